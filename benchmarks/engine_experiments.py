@@ -32,9 +32,8 @@ AGREEMENT = (("step", None), ("mass_change", 0), ("mass_change", 7), ("disturban
 
 def agreement() -> list[dict]:
     import supercav_ctrl as sc
-    from supercav_ctrl import scenarios
-    from supercav_ctrl.closed_loop import closed_loop, simulate
-    from supercav_ctrl.metrics import compute_metrics
+    from supercav_ctrl import closed_loop, scenarios, simulate
+    from supercav_ctrl.studies.metrics import compute_metrics
 
     rows = []
     for kind in ("afosmc", "stwsmc", "state_feedback"):
@@ -58,10 +57,9 @@ def agreement() -> list[dict]:
 
 def beta_sweep() -> dict:
     import supercav_ctrl as sc
-    from supercav_ctrl import scenarios
-    from supercav_ctrl.closed_loop import closed_loop, simulate
-    from supercav_ctrl.metrics import compute_metrics
-    from supercav_ctrl.sweep import parse_grid, sweep
+    from supercav_ctrl import closed_loop, scenarios, simulate
+    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.studies.sweep import parse_grid, sweep
 
     name, betas = parse_grid("beta=0.01:0.5:25")
     betas = sorted(set(betas) | set(CHECKED_BETAS))
@@ -82,7 +80,7 @@ def beta_sweep() -> dict:
 
 
 def tuned() -> dict:
-    from supercav_ctrl.tune import tune, write_result
+    from supercav_ctrl.studies.tune import tune, write_result
 
     result = tune("afosmc", "step", objective="iae",
                   free=("beta", "lambda1", "lambda2", "eta1", "eta2"),
@@ -149,7 +147,7 @@ def main() -> int:
     data["beta"] = beta_sweep()
     print("beta sweep done", flush=True)
     data["tuned"] = tuned()
-    from supercav_ctrl.reporting import json_safe
+    from supercav_ctrl.report.files import json_safe
 
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "engine_experiments.json").write_text(json.dumps(json_safe(data), indent=2) + "\n")

@@ -28,8 +28,7 @@ from pathlib import Path
 import control as ct
 
 import supercav_ctrl as sc
-from supercav_ctrl.closed_loop import closed_loop, simulate
-from supercav_ctrl.experiments import make_controller
+from supercav_ctrl import closed_loop, make_controller, simulate
 
 OUT = Path(__file__).resolve().parent / "results"
 

@@ -55,9 +55,8 @@ def _load() -> float:
 
 def single_runs(repeat: int) -> list[dict]:
     import supercav_ctrl as sc
-    from supercav_ctrl import scenarios
-    from supercav_ctrl.closed_loop import closed_loop, simulate
-    from supercav_ctrl.metrics import compute_metrics
+    from supercav_ctrl import closed_loop, scenarios, simulate
+    from supercav_ctrl.studies.metrics import compute_metrics
 
     rows = []
     scen = scenarios.step()
@@ -103,7 +102,7 @@ def _grid(n: int) -> dict:
 
 def sweeps(sizes, jit_sizes) -> list[dict]:
     from supercav_ctrl import scenarios
-    from supercav_ctrl.sweep import sweep
+    from supercav_ctrl.studies.sweep import sweep
 
     scen = scenarios.step()
     rows = []
@@ -133,9 +132,8 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
 
 def oustaloup_orders(orders) -> list[dict]:
     import supercav_ctrl as sc
-    from supercav_ctrl import scenarios
-    from supercav_ctrl.closed_loop import closed_loop, simulate
-    from supercav_ctrl.metrics import compute_metrics
+    from supercav_ctrl import closed_loop, scenarios, simulate
+    from supercav_ctrl.studies.metrics import compute_metrics
 
     scen = scenarios.step()
     rows = []
@@ -166,7 +164,7 @@ def oustaloup_orders(orders) -> list[dict]:
 _MEMORY_CHILD = """
 import sys, time
 from supercav_ctrl import scenarios
-from supercav_ctrl.sweep import sweep
+from supercav_ctrl.studies.sweep import sweep
 sys.path.insert(0, {here!r})
 from run import _grid
 n = {n}

@@ -14,8 +14,7 @@ import platform
 import time
 from pathlib import Path
 
-from supercav_ctrl import scenarios
-from supercav_ctrl.experiments import run
+from supercav_ctrl import run, scenarios
 
 OUT = Path(__file__).resolve().parent / "results"
 

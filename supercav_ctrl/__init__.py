@@ -1,35 +1,32 @@
 """supercav_ctrl: control design for a high-speed supercavitating vehicle (dive plane).
 
-The layout follows the architecture, imports flowing one way:
-model (``params``, ``vehicle``) -> blocks (``fractional``, ``controllers``)
--> closed loop (``reference``, ``scenarios``, ``closed_loop``) -> experiments
-(``metrics``, ``experiments``) -> command line (``cli``).
+The layout follows the architecture, imports flowing one way (``docs/architecture.md``):
+
+* :mod:`.model` -- parameters, math namespaces, the vehicle, its domain of validity;
+* :mod:`.fractional` -- Oustaloup filters as ``StateSpace`` blocks;
+* :mod:`.controllers` -- AFOSMC, STWSMC, state feedback, and their registry;
+* :mod:`.loop` -- reference, scenarios, :func:`closed_loop` for any controller, the
+  python-control simulation;
+* :mod:`.engine` -- the loop's python-control interconnection compiled by casadi;
+* :mod:`.studies` -- runs and metrics, the paper's experiments, sweeps, tuning,
+  bifurcation, feasibility;
+* :mod:`.report` -- files and figures; :mod:`.cli` -- the ``supercav-ctrl`` command.
 """
 
-from . import engine, experiments, metrics, plotting, scenarios
-from .bifurcation import (
-    BIFURCATION_GAIN_SETS,
-    BifurcationResult,
-    BifurcationSettings,
-    bifurcation,
-)
-from .closed_loop import (
-    DivergenceBounds,
-    SimulationDiverged,
-    SimulationFailed,
-    closed_loop,
-    simulate,
-)
+from . import engine
 from .controllers import (
+    CONTROLLERS,
     ActuatorLimits,
     AFOSMCSettings,
     NominalModel,
     StateFeedbackSettings,
     STWSMCSettings,
     afosmc,
+    make_controller,
     state_feedback,
     stwsmc,
 )
+from .engine import compile_system
 from .fractional import (
     CONTROLLER_OUSTALOUP,
     OustaloupSettings,
@@ -39,39 +36,60 @@ from .fractional import (
     oustaloup_zpk,
     zpk_frequency_response,
 )
-from .params import Coefficients, VehicleParams
-from .reference import ReferenceSpec
-from .scenarios import Scenario
-from .sweep import SweepTable, sweep
-from .tune import TuneResult, tune
-from .vehicle import (
+from .loop import ClosedLoop, ReferenceSpec, Scenario, closed_loop, scenarios
+from .model import (
     INPUTS,
     OUTPUTS,
     STATES,
     VARIANTS,
+    Coefficients,
+    DivergenceBounds,
+    LawSystem,
+    SimulationDiverged,
+    SimulationFailed,
     Trim,
+    VehicleParams,
+    lawsys,
     linearize,
     planing_force,
     supercav_plant,
     trim,
 )
+from .model.discretize import discretize
+from .report import plotting
+from .studies import experiments, metrics
+from .studies.bifurcation import (
+    BIFURCATION_GAIN_SETS,
+    BifurcationResult,
+    BifurcationSettings,
+    bifurcation,
+)
+from .studies.design import DesignSpace
+from .studies.runs import RunResult, run, simulate
+from .studies.sweep import SweepTable, sweep
+from .studies.tune import TuneResult, tune
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ActuatorLimits",
+    "AFOSMCSettings",
     "BIFURCATION_GAIN_SETS",
     "BifurcationResult",
     "BifurcationSettings",
-    "AFOSMCSettings",
+    "CONTROLLERS",
     "CONTROLLER_OUSTALOUP",
+    "ClosedLoop",
     "Coefficients",
+    "DesignSpace",
     "DivergenceBounds",
     "INPUTS",
+    "LawSystem",
     "NominalModel",
     "OUTPUTS",
     "OustaloupSettings",
     "ReferenceSpec",
+    "RunResult",
     "STATES",
     "STWSMCSettings",
     "Scenario",
@@ -87,16 +105,21 @@ __all__ = [
     "afosmc",
     "bifurcation",
     "closed_loop",
+    "compile_system",
+    "discretize",
     "engine",
     "experiments",
     "grunwald_letnikov",
+    "lawsys",
     "linearize",
+    "make_controller",
     "metrics",
     "oustaloup",
     "oustaloup_bank",
     "oustaloup_zpk",
     "planing_force",
     "plotting",
+    "run",
     "scenarios",
     "simulate",
     "state_feedback",

@@ -10,23 +10,25 @@ from scipy.integrate import solve_ivp
 
 import supercav_ctrl as sc
 from supercav_ctrl import scenarios
-from supercav_ctrl.bifurcation import (
+from supercav_ctrl.cli.main import main
+from supercav_ctrl.controllers.state_feedback import lqr_gain
+from supercav_ctrl.model.ops import SCALAR, casadi_ops
+from supercav_ctrl.studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
     BifurcationSettings,
-    Flow,
     _DomainStop,
-    classify_motion,
     closed_loop_flow,
+    parse_mass_range,
+)
+from supercav_ctrl.studies.bifurcation import bifurcation as run_bifurcation
+from supercav_ctrl.studies.dynamics import (
+    Flow,
+    classify_motion,
     find_equilibrium,
     orbit_samples,
-    parse_mass_range,
     periodic_orbit,
     simulate_flow,
 )
-from supercav_ctrl.bifurcation import bifurcation as run_bifurcation
-from supercav_ctrl.cli.main import main
-from supercav_ctrl.controllers.state_feedback import lqr_gain
-from supercav_ctrl.mathops import SCALAR, casadi_ops
 
 #: Period of the Van der Pol limit cycle for mu = 1 and its amplitude (literature values).
 VDP_PERIOD = 6.663286859323130
@@ -127,19 +129,24 @@ def test_shooting_refuses_an_equilibrium():
 
 # ----------------------------------------------------------------------------- vehicle loop
 @pytest.mark.parametrize("limits", ["default", None])
-def test_closed_loop_flow_is_the_same_equation_in_both_back_ends(rng, limits):
+def test_closed_loop_flow_is_the_python_control_loop(rng, limits):
+    """The flow is the one loop compiled: its right-hand side is the interconnection's, and
+    both of its back ends (casadi symbols, floats) give it."""
     flow = closed_loop_flow(limits=limits)
     import casadi as ca
 
     x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 1)
     f = ca.Function("f", [x, p], [ca.vertcat(*flow.rhs([x[i] for i in range(4)], [p[0]],
                                                        casadi_ops()))])
+    loop = flow.loop
     for _ in range(20):  # inside and beyond the planing onset, saturating and not
         xs = rng.uniform([-1, -4, -0.05, -3], [1, 4, 0.05, 3])
         dm = rng.uniform(-8, 12)
-        np.testing.assert_allclose(np.array(f(xs, dm)).ravel(),
-                                   np.array(flow.rhs(list(xs), [dm], SCALAR)), rtol=1e-12,
-                                   atol=1e-9)
+        hold = scenarios.step(depth=0.0, mass_schedule=((0.0, dm),))
+        ref = loop.dynamics(0.0, xs, [], params={"scenario": hold})
+        np.testing.assert_allclose(np.array(f(xs, dm)).ravel(), ref, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(np.array(flow.rhs(list(xs), [dm], SCALAR)), ref,
+                                   rtol=1e-12, atol=1e-9)
 
 
 def test_equilibrium_at_the_nominal_mass_is_the_trim_with_the_lqr_eigenvalues():
@@ -163,12 +170,12 @@ def test_scipy_path_matches_the_python_control_loop():
     traj = simulate_flow(flow, x0, 1.5, [dm], output_dt=1e-3, rtol=1e-10, atol=1e-12)
     loop = sc.closed_loop(sc.state_feedback(settings=BIFURCATION_GAIN_SETS["soft"]))
     scen = scenarios.step(depth=0.0, duration=1.5, mass_schedule=((0.0, dm),))
-    init = loop.initial_state(scen)
-    init[loop.plant_state_slice] = x0
+    init = loop.initial_state()
+    init[loop.plant_states] = x0
     resp = sc.simulate(loop, scen, initial_state=init, rtol=1e-10, atol=1e-12)
     assert np.max(np.abs(resp.outputs[1] - 0.0)) > 1.64  # planing was exercised
     np.testing.assert_allclose(resp.time, traj.t, atol=1e-12)
-    np.testing.assert_allclose(traj.x, resp.states[loop.plant_state_slice], atol=2e-6)
+    np.testing.assert_allclose(traj.x, resp.states[loop.plant_states], atol=2e-6)
 
 
 def test_solver_and_step_size_do_not_change_the_trajectory():

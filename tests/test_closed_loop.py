@@ -5,9 +5,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import supercav_ctrl as sc
-from supercav_ctrl import scenarios
-from supercav_ctrl.closed_loop import SimulationDiverged, closed_loop, simulate
-from supercav_ctrl.metrics import compute_metrics, signals
+from supercav_ctrl import SimulationDiverged, closed_loop, scenarios, simulate
+from supercav_ctrl.studies.metrics import compute_metrics, signals
 
 M = sc.VehicleParams().mass
 CASES = [scenarios.step()] + [scenarios.mass_change(s) for s in (0, 7, 42)] + \
@@ -40,8 +39,8 @@ def _reaching_error(derivative):
     ctrl = sc.afosmc(gamma1=0.0, gamma2=0.0, limits=None, derivative=derivative)
     loop = closed_loop(ctrl, sc.supercav_plant(planing=False))
     scen = scenarios.step(depth=0.0, duration=1.0)
-    x0 = loop.initial_state(scen)
-    x0[loop.plant_state_slice] = [0.0, 0.5, 0.0, 0.3]  # s(0) = (0.5, 0.3), e(0) = 0
+    x0 = loop.initial_state()
+    x0[loop.plant_states] = [0.0, 0.5, 0.0, 0.3]  # s(0) = (0.5, 0.3), e(0) = 0
     resp = simulate(loop, scen, initial_state=x0, rtol=1e-10, atol=1e-12)
     sig = signals(resp)
     st = ctrl.settings
@@ -104,8 +103,7 @@ def test_adaptation_reduces_the_steady_state_error_under_a_payload_change():
 
 def test_diverging_loop_is_reported_with_its_time():
     loop = closed_loop(sc.state_feedback(gain=np.zeros((2, 4))))  # trim held: open loop
-    x0 = loop.initial_state()
-    x0[loop.plant_state_slice] = [0.0, 0.0, 0.0, 0.05]  # excite the unstable mode
+    x0 = loop.initial_state({"vehicle_q": 0.05})  # excite the unstable mode
     with pytest.raises(SimulationDiverged) as exc:
         simulate(loop, scenarios.step(duration=10.0), initial_state=x0)
     err = exc.value

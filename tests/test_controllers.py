@@ -13,7 +13,7 @@ from supercav_ctrl.controllers.common import (
     switch,
 )
 from supercav_ctrl.controllers.stwsmc import stwsmc_law
-from supercav_ctrl.mathops import NUMPY, SCALAR, casadi_ops
+from supercav_ctrl.model.ops import NUMPY, SCALAR, casadi_ops
 
 P = sc.VehicleParams()
 MODEL = NominalModel(P)
@@ -136,17 +136,21 @@ def test_afosmc_io_system_signals():
                               "theta_ref", "theta_ref_dot", "theta_ref_ddot"]
     for name in ("delta_e", "delta_c", "s1", "s2", "alpha1", "alpha2"):
         assert name in c.output_labels
-    core, bank = c.blocks
+    core, bank = c.syslist
     assert bank.nstates == 6 * 11  # six Oustaloup filters of order N = 5
     assert np.all(bank.D == 0)  # feedthrough applied in the core
     assert c.settings.beta == 0.05 and c.settings.lambda1 == 16 and c.settings.gamma2 == 0.005
-    np.testing.assert_array_equal(c.initial_state()[:2], [1.0, 1.0])
+    assert core.params["lambda1"] == 16 and core.params["delta_e_max"] == 0.35
+    # At rest at the zero state (python-control's default): the correction factors are 1.
+    y = dict(zip(c.output_labels, c.output(0.0, np.zeros(c.nstates), np.zeros(10)),
+                 strict=True))
+    assert y["alpha1"] == y["alpha2"] == 1.0
 
 
 def test_afosmc_at_rest_outputs_the_trim():
     c = sc.afosmc()
     u = np.zeros(10)
-    y = c.output(0.0, c.initial_state(), u)
+    y = c.output(0.0, np.zeros(c.nstates), u)
     tr = sc.trim()
     np.testing.assert_allclose(y[:2], [tr.delta_e, tr.delta_c], rtol=1e-12)
     s = sc.stwsmc()

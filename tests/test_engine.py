@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 
 import supercav_ctrl as sc
-from supercav_ctrl import scenarios
-from supercav_ctrl.closed_loop import DivergenceBounds, SimulationDiverged, closed_loop, simulate
-from supercav_ctrl.engine import LoopModel, get_simulator, simulate_casadi
-from supercav_ctrl.metrics import compute_metrics, signals
-from supercav_ctrl.scenarios import ENVIRONMENT_SIGNALS
+from supercav_ctrl import DivergenceBounds, SimulationDiverged, closed_loop, scenarios, simulate
+from supercav_ctrl.engine import compile_system, get_simulator, simulate_casadi, structure_of
+from supercav_ctrl.loop.scenarios import ENVIRONMENT_SIGNALS
+from supercav_ctrl.studies.metrics import compute_metrics, signals
 
 
 @pytest.fixture(scope="module")
@@ -18,46 +17,65 @@ def loops():
 
 
 # ----------------------------------------------------------------------------- equations
+def _exogenous(loop, compiled, t, scen):
+    """The compiled loop's exogenous signals r at t, from the loop's own source blocks."""
+    blocks = {blk.name: blk for blk in loop.syslist}
+    return np.concatenate([blocks[path].signals(t, scen) for path, _k, _l in
+                           compiled.exogenous])
+
+
 @pytest.mark.parametrize("kind", ["afosmc", "stwsmc", "state-feedback"])
 def test_compiled_right_hand_side_is_the_python_control_one(loops, kind, rng):
-    """f(t, x) and the outputs of the casadi loop equal loop.dynamics/loop.output."""
+    """update(t, x, r, p) and output(...) of the compiled loop equal loop.dynamics/loop.output."""
     loop = loops[kind]
     scen = scenarios.mass_change(3)
-    model = LoopModel(loop)
-    f, y = model.continuous_functions(scen.reference)
-    p = model.pack(reference=scen.reference)
-    rows = model.output_rows()
+    compiled = compile_system(loop)
+    p = compiled.pack(loop)
     for _ in range(20):
-        x = loop.initial_state(scen) + rng.normal(scale=0.1, size=loop.nstates)
+        x = rng.normal(scale=0.1, size=loop.nstates)
         t = float(rng.uniform(0.0, 10.0))
-        env = scen.environment_signals(t)
+        r = _exogenous(loop, compiled, t, scen)
         ref = loop.dynamics(t, x, np.zeros(0), params={"scenario": scen})
-        got = np.asarray(f(t, x, p, env), dtype=float).ravel()
+        got = np.asarray(compiled.update(t, x, r, p), dtype=float).ravel()
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9 * np.max(np.abs(ref)))
-        y_ref = dict(zip(loop.output_labels,
-                         loop.output(t, x, np.zeros(0), params={"scenario": scen}),
-                         strict=True))
-        y_got = np.asarray(y(t, x, p), dtype=float).ravel()
-        for name, value in zip(rows, y_got, strict=True):
-            assert value == pytest.approx(y_ref[name], rel=1e-12, abs=1e-12), name
+        y_ref = loop.output(t, x, np.zeros(0), params={"scenario": scen})
+        y_got = np.asarray(compiled.output(t, x, r, p), dtype=float).ravel()
+        np.testing.assert_allclose(y_got, y_ref, rtol=1e-12, atol=1e-12)
 
 
 def test_a_new_beta_is_a_new_parameter_vector_not_a_new_loop():
-    """pack(settings with beta') simulates exactly the loop built with beta'."""
+    """A loop rebuilt with another beta, band and gain compiles to the same function; its
+    parameter vector simulates exactly that loop."""
     base = closed_loop(sc.afosmc())
     other = closed_loop(sc.afosmc(beta=0.2, lambda1=8.0, oustaloup=sc.OustaloupSettings(wb=1e-2)))
+    assert structure_of(other) == structure_of(base)
+    assert compile_system(other) is compile_system(base)
     scen = scenarios.step(duration=2.0)
     sim = get_simulator(base, scen)
-    settings = other.controller.settings
-    p = sim.model.pack(settings, reference=scen.reference)
-    np.testing.assert_array_equal(p, LoopModel(other).pack(reference=scen.reference))
-    X, Y, _ = sim.trajectory(base.initial_state(scen), p, scen)
+    p = sim.pack(other)
+    assert not np.array_equal(p, sim.pack(base))
+    X, Y, _ = sim.trajectory(other.initial_state(), p, scen)
     ref = simulate_casadi(other, scen)
     np.testing.assert_allclose(Y[0], ref.outputs[0], rtol=0, atol=1e-12)
-    with pytest.raises(ValueError, match="switching"):
-        sim.model.pack(settings.replace(switching="tanh"))
-    with pytest.raises(ValueError, match="order N"):
-        sim.model.pack(settings.replace(oustaloup=sc.OustaloupSettings(N=3)))
+    for changed in (sc.afosmc(switching="tanh"), sc.afosmc(oustaloup=sc.OustaloupSettings(N=3))):
+        assert structure_of(closed_loop(changed)) != structure_of(base)
+        with pytest.raises(ValueError, match="compiled structure"):
+            sim.compiled.pack(closed_loop(changed))
+
+
+def test_parameters_change_without_recompiling():
+    """A python-control parameter override is a new parameter vector of the same function,
+    and the result is the loop built with that value."""
+    loop = closed_loop(sc.stwsmc())
+    scen = scenarios.step(duration=2.0)
+    a = simulate(loop, scen, engine="casadi", params={"lambda1": 10.0})
+    b = simulate(closed_loop(sc.stwsmc(lambda1=10.0)), scen, engine="casadi")
+    assert a.numerics["compile_time"] == 0.0 or b.numerics["compile_time"] == 0.0
+    np.testing.assert_array_equal(a.outputs, b.outputs)
+    fast = simulate(loop, scen, engine="casadi",
+                    params={"vehicle": sc.VehicleParams(V=80.0)})
+    assert not np.array_equal(fast.outputs[0], a.outputs[0])
+    assert fast.vehicle_params.V == 80.0
 
 
 # ----------------------------------------------------------------------------- agreement

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from supercav_ctrl.feasibility import minimum_time_manoeuvre
+from supercav_ctrl.studies.feasibility import minimum_time_manoeuvre
 
 
 def test_minimum_time_without_planing_is_verified_and_monotone():

@@ -8,8 +8,8 @@ import pytest
 
 import supercav_ctrl as sc
 from supercav_ctrl import metrics, scenarios
-from supercav_ctrl.mathops import SCALAR, casadi_ops
-from supercav_ctrl.reference import ReferenceSpec, reference_signals
+from supercav_ctrl.loop.reference import ReferenceSpec, reference_signals
+from supercav_ctrl.model.ops import SCALAR, casadi_ops
 
 V = 75.0
 
@@ -103,6 +103,9 @@ def test_bad_reference_and_scenario_names():
 
 
 # ----------------------------------------------------------------------------- metrics
+P = sc.VehicleParams()
+
+
 def _first_order(tau=0.2, T=10.0, n=200001, depth=3.0):
     t = np.linspace(0.0, T, n)
     z = depth * (1 - np.exp(-t / tau))
@@ -114,7 +117,7 @@ def _first_order(tau=0.2, T=10.0, n=200001, depth=3.0):
 
 def test_metrics_of_a_first_order_response_by_hand():
     tau, T = 0.2, 10.0
-    m = metrics.compute_metrics(_first_order(tau, T), scenario=scenarios.step())
+    m = metrics.compute_metrics(_first_order(tau, T), scenario=scenarios.step(), params=P)
     assert m["iae"] == pytest.approx(3 * tau, rel=1e-6)
     assert m["ise"] == pytest.approx(9 * tau / 2, rel=1e-6)
     assert m["itae"] == pytest.approx(3 * tau**2, rel=1e-6)
@@ -132,7 +135,7 @@ def test_overshoot_and_chattering_by_hand():
     sig, wd = 1.5, 5.0 * math.sqrt(1 - 0.3**2)  # second order, zeta = 0.3, omega_n = 5
     d["z"] = 3 * (1 - np.exp(-sig * t) * (np.cos(wd * t) + sig / wd * np.sin(wd * t)))
     d["delta_e"] = 0.01 * np.sign(np.sin(2 * np.pi * 10 * t))  # 10 Hz square wave
-    m = metrics.compute_metrics(d, scenario=scenarios.step())
+    m = metrics.compute_metrics(d, scenario=scenarios.step(), params=P)
     assert m["overshoot"] == pytest.approx(100 * math.exp(-math.pi * sig / wd), rel=1e-6)
     # total variation 2 x 0.01 per half period, 20 half periods per second
     assert m["chattering"] == pytest.approx(0.4, rel=1e-2)
@@ -151,4 +154,18 @@ def test_disturbance_attenuation_definition():
 
 def test_settling_never_reached_is_inf():
     d = _first_order(tau=5.0, T=2.0, n=2001)
-    assert math.isinf(metrics.compute_metrics(d, scenario=scenarios.step())["settling_time"])
+    assert math.isinf(metrics.compute_metrics(d, scenario=scenarios.step(),
+                                              params=P)["settling_time"])
+
+
+def test_metrics_of_signals_need_the_vehicle_and_use_its_immersion_speed():
+    """No vehicle is assumed behind the caller's back; w_c is the model variant's."""
+    d = _first_order()
+    d["w"], d["q"] = np.full_like(d["time"], 1.0), np.full_like(d["time"], 2.0)
+    with pytest.raises(TypeError, match="params=VehicleParams"):
+        metrics.compute_metrics(d, scenario=scenarios.step())
+    dk = metrics.compute_metrics(d, scenario=scenarios.step(), params=P)
+    assert dk["peak_immersion_speed"] == pytest.approx(abs(1.0 - P.Lc * 2.0), rel=1e-12)
+    printed = metrics.compute_metrics(d, scenario=scenarios.step(), params=P,
+                                      variant="appendix-a")
+    assert printed["peak_immersion_speed"] == pytest.approx(1.0, rel=1e-12)  # w_c = w there

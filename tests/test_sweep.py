@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 
 import supercav_ctrl as sc
-from supercav_ctrl import scenarios
+from supercav_ctrl import closed_loop, scenarios, simulate
 from supercav_ctrl.cli.main import main
-from supercav_ctrl.closed_loop import closed_loop, simulate
-from supercav_ctrl.metrics import METRIC_KEYS, compute_metrics
-from supercav_ctrl.sweep import axis_names, parse_grid, sweep
+from supercav_ctrl.studies.metrics import METRIC_KEYS, compute_metrics
+from supercav_ctrl.studies.sweep import axis_names, parse_grid, sweep
 
 SHORT = scenarios.step(duration=2.0)
 
@@ -146,7 +145,7 @@ def test_cli_writes_table_metadata_and_figures(tmp_path, capsys):
         ("0.05", "8.0"), ("0.05", "16.0"), ("0.2", "8.0"), ("0.2", "16.0")]
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["status"] == "complete" and meta["points"] == 4
-    assert meta["base_settings"]["switching"] == "tanh"
+    assert meta["space"]["settings"]["switching"] == "tanh"
     assert meta["numerics"][0]["method"] == "cvodes" and "git" in meta and "versions" in meta
     assert "supercav-ctrl sweep" in meta["command_line"]
     for name in ("iae", "ise", "overshoot"):

@@ -7,7 +7,7 @@ import pytest
 
 from supercav_ctrl import scenarios
 from supercav_ctrl.cli.main import main
-from supercav_ctrl.tune import parse_bounds, parse_constraint, tune, write_result
+from supercav_ctrl.studies.tune import parse_bounds, parse_constraint, tune, write_result
 
 SHORT = scenarios.step(duration=2.0)
 

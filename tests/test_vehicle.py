@@ -17,8 +17,8 @@ from supercav_ctrl import (
     supercav_plant,
     trim,
 )
-from supercav_ctrl.mathops import NUMPY, SCALAR, casadi_ops
-from supercav_ctrl.vehicle import planing_force_prime, vehicle_outputs, vehicle_rhs
+from supercav_ctrl.model.ops import NUMPY, SCALAR, casadi_ops
+from supercav_ctrl.model.vehicle import planing_force_prime, vehicle_outputs, vehicle_rhs
 
 P = VehicleParams()
 M, I, Lc, Le, V, g = P.mass, P.Iyy, P.Lc, P.Le, P.V, P.g

@@ -29,16 +29,16 @@ import math
 import shlex
 from pathlib import Path
 
-from ..bifurcation import (
+from ..model.params import VehicleParams
+from ..model.vehicle import VARIANTS
+from ..report.files import metadata, write_json, write_rows
+from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
-    SIMULATION_METHODS,
     BifurcationSettings,
     bifurcation,
     parse_mass_range,
 )
-from ..params import VehicleParams
-from ..reporting import metadata, write_json, write_rows
-from ..vehicle import VARIANTS
+from ..studies.dynamics import SIMULATION_METHODS
 from .main import UsageError, add_common
 
 _DEFAULTS = BifurcationSettings()

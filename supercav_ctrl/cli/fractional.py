@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..fractional import FORMS, METHODS, oustaloup, oustaloup_accuracy, plot_bode_vs_ideal
-from ..reporting import git_revision, versions
+from ..report.files import git_revision, versions
 from .main import UsageError, add_common
 
 #: Columns of the summary printed on stdout (a Markdown table).

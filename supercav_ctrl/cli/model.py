@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ..params import VehicleParams
-from ..vehicle import VARIANTS, linearize
+from ..model.params import VehicleParams
+from ..model.vehicle import VARIANTS, linearize
 from .main import add_common
 
 

@@ -8,10 +8,10 @@ import re
 import time
 from pathlib import Path
 
-from ..experiments import PAPER_TABLE1, paper_jobs, run_jobs, spec_table, table1
-from ..metrics import METRIC_KEYS
-from ..plotting import figure_paper
-from ..reporting import metadata, write_json, write_rows
+from ..report.files import metadata, write_json, write_rows
+from ..report.plotting import figure_paper
+from ..studies.experiments import PAPER_TABLE1, paper_jobs, run_jobs, spec_table, table1
+from ..studies.metrics import METRIC_KEYS
 from .main import RunFailed, add_common
 
 BEGIN = "<!-- BEGIN GENERATED: supercav-ctrl reproduce -->"
@@ -188,7 +188,7 @@ def run_command(args) -> int:
         write_rows(out / "table1_designed.csv", table1(results, suffix="designed"), cols)
         write_rows(out / "spec_designed.csv", spec_table(results, suffix="designed"))
     figures = write_figures(out, results)
-    from ..plotting import numerics_caption
+    from ..report.plotting import numerics_caption
 
     ref = next((r for r in results if r.label == "afosmc/step"), results[0])
     numerics_line = numerics_caption(ref.numerics)

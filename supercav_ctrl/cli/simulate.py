@@ -5,12 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..experiments import CONTROLLERS, run
-from ..metrics import METRIC_UNITS
-from ..reference import PITCH_MODES, REFERENCE_SHAPES
-from ..reporting import metadata, write_json, write_rows
-from ..scenarios import SCENARIOS, make_scenario
-from .main import RunFailed, add_common
+from ..report.files import metadata, write_json, write_rows
+from ..studies.metrics import METRIC_UNITS
+from ..studies.runs import ENGINES
+from .common import (
+    add_controller_option,
+    add_scenario_options,
+    controller_from,
+    scenario_from,
+    settings_from,
+)
+from .main import RunFailed, UsageError, add_common
 
 #: Columns of response.csv, in order (those a run has).
 RESPONSE_COLUMNS = ("time", "z", "w", "theta", "q", "delta_e", "delta_c", "delta_e_cmd",
@@ -23,33 +28,27 @@ def register(sub) -> None:
     p = sub.add_parser(
         "simulate",
         help="simulate one controller on one scenario and write response, metrics, figure",
-        description="Simulate a controller on one of the paper's scenarios (planing on, "
+        description="Simulate a controller -- built-in, or your own python-control system "
+        "(--controller FILE.py:FACTORY) -- on one of the paper's scenarios (planing on, "
         "actuator limits on) and write DIR/response.csv, DIR/metrics.json and "
         "DIR/response.png; print the metrics. A diverged run exits with code 1.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--controller", choices=list(CONTROLLERS), default="afosmc")
-    p.add_argument("--scenario", choices=list(SCENARIOS), default="step")
+    add_controller_option(p)
     p.add_argument("--beta", type=float, default=None,
                    help="AFOSMC fractional order beta (default: the paper's 0.05)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the payload changes")
-    p.add_argument("--disturbance", type=float, default=200.0, metavar="SIZE",
-                   help="disturbance force from t = 3 s [N]")
-    p.add_argument("--engine", choices=["python-control", "casadi"], default="python-control")
+    p.add_argument("--engine", choices=ENGINES, default="python-control",
+                   help="python-control's input_output_response (the reference) or the "
+                   "compiled casadi engine")
     p.add_argument("--sample-time", type=float, default=None, metavar="TS",
                    help="digital controller with this sample time [s] (default: continuous)")
     p.add_argument("--switching", choices=["sign", "sat", "tanh"], default=None,
-                   help="switching function (default: the controller's, 'sat')")
+                   help="switching function of a sliding-mode controller (default 'sat')")
     p.add_argument("--delta-max", type=float, default=None, metavar="RAD",
                    help="deflection limit of both surfaces [rad] (default 0.35)")
-    p.add_argument("--reference-shape", choices=REFERENCE_SHAPES, default="step",
-                   help="raw step (the paper's) or a shaped reference")
-    p.add_argument("--reference-time", type=float, default=1.0, metavar="S",
-                   help="duration of a shaped reference [s]")
-    p.add_argument("--pitch", choices=PITCH_MODES, default="level",
-                   help="pitch reference: level (the paper's theta_d = 0) or along the flight "
-                        "path")
-    p.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time [s]")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
+                   help="a built-in controller setting (e.g. lambda1=20, allocation=clip)")
+    add_scenario_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write response.csv, metrics.json and response.png here")
     add_common(p)
@@ -57,14 +56,14 @@ def register(sub) -> None:
 
 
 def controller_options(args) -> dict:
-    opts = {}
+    opts = settings_from(args)
     if args.beta is not None:
         if args.controller != "afosmc":
-            raise ValueError("--beta applies to the afosmc controller only")
+            raise UsageError("--beta applies to the afosmc controller only")
         opts["beta"] = args.beta
     if args.switching is not None:
-        if args.controller == "state-feedback":
-            raise ValueError("--switching applies to the sliding-mode controllers only")
+        if args.controller not in ("afosmc", "stwsmc"):
+            raise UsageError("--switching applies to the sliding-mode controllers only")
         opts["switching"] = args.switching
     if args.delta_max is not None:
         opts["limits"] = args.delta_max
@@ -74,18 +73,28 @@ def controller_options(args) -> dict:
 
 
 def run_command(args) -> int:
-    scenario = make_scenario(args.scenario, seed=args.seed, disturbance_size=args.disturbance,
-                             shape=args.reference_shape, time=args.reference_time,
-                             pitch=args.pitch, duration=args.duration)
+    from ..controllers.registry import resolve_controller
+    from ..loop.assembly import closed_loop
+    from ..studies.runs import run_loop
+
+    scenario = scenario_from(args)
     opts = controller_options(args)
-    result = run(args.controller, scenario, engine=args.engine, **opts)
+    controller = controller_from(args)
+    sample_time = opts.pop("sample_time", None)
+    limits = opts.get("limits") if not isinstance(controller, str) else None
+    if limits is not None:
+        opts.pop("limits")
+    ctrl, spec, _ = resolve_controller(controller, sample_time=sample_time, settings=opts)
+    loop = closed_loop(ctrl, limits=limits)
+    name = spec.name if spec is not None else ctrl.name
+    result = run_loop(loop, scenario, engine=args.engine, controller=name)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        write_outputs(args.out, result, args, opts)
+        write_outputs(args.out, result, args, {**opts, "sample_time": sample_time})
     if result.status != "ok":
-        raise RunFailed(f"{args.controller} on {args.scenario}: {result.message}")
+        raise RunFailed(f"{name} on {args.scenario}: {result.message}")
     if not args.quiet:
-        print(f"{args.controller} on {args.scenario} ({args.engine}):")
+        print(f"{name} on {args.scenario} ({args.engine}):")
         for k, v in result.metrics.items():
             print(f"  {k:<24} {v:12.6g}  {METRIC_UNITS[k]}")
         if args.out is not None:
@@ -96,7 +105,8 @@ def run_command(args) -> int:
 def write_outputs(out: Path, result, args, opts) -> None:
     sig = result.signals
     if sig:
-        cols = [c for c in RESPONSE_COLUMNS if c in sig]
+        cols = [c for c in RESPONSE_COLUMNS if c in sig] + [c for c in sig
+                                                            if c not in RESPONSE_COLUMNS]
         rows = [dict(zip(cols, vals, strict=True)) for vals in zip(*(sig[c] for c in cols),
                                                                     strict=True)]
         write_rows(out / "response.csv", rows, cols)
@@ -110,7 +120,7 @@ def write_outputs(out: Path, result, args, opts) -> None:
     if sig:
         import matplotlib.pyplot as plt
 
-        from ..plotting import numerics_caption, plot_signals
+        from ..report.plotting import numerics_caption, plot_signals
 
         fig = plot_signals({result.controller: sig},
                            ["z", "w", "theta", "q", "delta_e", "delta_c"],

@@ -14,10 +14,16 @@ import argparse
 import math
 import shlex
 
-from ..experiments import CONTROLLERS
-from ..scenarios import SCENARIOS
+from ..loop.scenarios import SCENARIOS
+from .common import (
+    add_controller_option,
+    add_scenario_options,
+    command_words,
+    controller_from,
+    scenario_from,
+    settings_from,
+)
 from .main import UsageError, add_common
-from .sweep import parse_setting
 
 
 def register(sub) -> None:
@@ -31,14 +37,13 @@ def register(sub) -> None:
         "(paper) gains with the python-control path on the report scenarios.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--controller", default="afosmc",
-                   choices=list(CONTROLLERS), help="controller")
-    p.add_argument("--scenario", default="step", choices=list(SCENARIOS),
-                   help="tuning scenario")
+    add_controller_option(p)
+    add_scenario_options(p)
     p.add_argument("--objective", default="iae", choices=("iae", "ise", "itae"),
                    help="cost to minimize (m s, m^2 s, m s^2)")
     p.add_argument("--free", required=True, metavar="NAME,NAME,...",
-                   help="settings to tune, e.g. beta,lambda1,lambda2 (keyword names)")
+                   help="names to tune, e.g. beta,lambda1,lambda2: a controller's python-control "
+                   "parameters or numeric settings, nominal.FIELD (the names of sweep --grid)")
     p.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
                    help="search interval of a free parameter (default: a table, else a "
                    "factor 4 around the default)")
@@ -52,8 +57,6 @@ def register(sub) -> None:
                    help="population per free parameter (evaluated in parallel)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a fixed controller setting (e.g. switching=tanh)")
-    p.add_argument("--seed", type=int, default=0,
-                   help="seed of the search and of the mass_change scenario")
     p.add_argument("--jobs", type=int, default=None, metavar="J",
                    help="threads (default: all cores)")
     p.add_argument("--report", default="step,mass_change,disturbance", metavar="S,S,...",
@@ -70,8 +73,10 @@ def _fmt(v) -> str:
 
 
 def _command_line(args) -> str:
-    parts = ["supercav-ctrl", "tune", "--controller", args.controller, "--scenario",
-             args.scenario, "--objective", args.objective, "--free", args.free]
+    parts = ["supercav-ctrl", "tune", "--controller", args.controller,
+             *command_words(args, "scenario", "reference_shape", "reference_time", "pitch",
+                            "duration", "disturbance"),
+             "--objective", args.objective, "--free", args.free]
     for b in args.bounds:
         parts += ["--bounds", b]
     for c in args.constraint:
@@ -86,7 +91,7 @@ def _command_line(args) -> str:
 
 
 def run(args) -> int:
-    from ..tune import parse_bounds, tune, write_result
+    from ..studies.tune import parse_bounds, tune, write_result
 
     free = [n.strip() for n in args.free.split(",") if n.strip()]
     if not free:
@@ -96,10 +101,13 @@ def run(args) -> int:
     for s in report:
         if s not in SCENARIOS:
             raise UsageError(f"--report: unknown scenario {s!r}")
+    # The report scenarios share the shaping and duration flags of the tuning scenario.
+    report = [scenario_from(argparse.Namespace(**{**vars(args), "scenario": s})) for s in report]
     if args.maxiter < 1 or args.popsize < 2:
         raise UsageError("--maxiter must be >= 1 and --popsize >= 2")
-    fixed = dict(parse_setting(s) for s in args.fixed)
-    result = tune(args.controller, args.scenario, objective=args.objective, free=free,
+    fixed = settings_from(args)
+    controller = controller_from(args)
+    result = tune(controller, scenario_from(args), objective=args.objective, free=free,
                   bounds=bounds, constraints=args.constraint, method=args.method,
                   seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
                   jobs=args.jobs, settings=fixed, verify=not args.no_verify,

@@ -38,26 +38,30 @@ import control as ct
 import numpy as np
 
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
-from ..mathops import NUMPY, SCALAR
-from ..params import VehicleParams
+from ..model.discretize import discretize
+from ..model.lawsys import LawSystem
+from ..model.ops import NUMPY
+from ..model.params import VehicleParams
 from .common import (
     ALLOCATIONS,
     CONTROLLER_INPUTS,
     SWITCHING,
     ActuatorLimits,
+    Gains,
     NominalModel,
     SettingsMixin,
     allocate,
     check_allocation_matrix,
-    memoize_law,
-    state_update,
+    law_params,
+    law_settings,
+    limits_from,
     switch,
     tracking_errors,
     with_overrides,
 )
 
 __all__ = ["AFOSMCSettings", "afosmc", "afosmc_law", "fractional_bank", "ADAPTATIONS",
-           "DERIVATIVES", "AFOSMC_FRACTIONAL_SIGNALS"]
+           "DERIVATIVES", "AFOSMC_FRACTIONAL_SIGNALS", "AFOSMC_GAINS", "AFOSMC_OUTPUTS"]
 
 ADAPTATIONS = ("lyapunov", "paper")
 
@@ -217,6 +221,15 @@ def afosmc_law(x, ref, frac_sp, alpha_hat, g, model: NominalModel, direct, ops=N
     return delta, s, e, tuple(rates)
 
 
+#: Numeric settings of the AFOSMC that are python-control parameters of its core (a sweep
+#: or ``simulate(..., params=...)`` changes them without rebuilding the controller).
+AFOSMC_GAINS = ("lambda1", "lambda2", "eta1", "eta2", "gamma1", "gamma2", "k1", "k2", "phi1",
+                "phi2", "alpha_min", "alpha_max")
+
+#: Outputs of :func:`afosmc`.
+AFOSMC_OUTPUTS = ("delta_e", "delta_c", "s1", "s2", "e1", "e2", "alpha1", "alpha2")
+
+
 def afosmc(
     params: VehicleParams | None = None,
     *,
@@ -231,7 +244,7 @@ def afosmc(
     Parameters
     ----------
     params : VehicleParams, optional
-        Vehicle the nominal model is built from (default parameters).
+        Vehicle the nominal (design) model is built from (default parameters).
     variant : {"dk", "appendix-a"}
         Model variant of the nominal model (use the plant's).
     settings : AFOSMCSettings, optional
@@ -240,18 +253,22 @@ def afosmc(
     sample_time : float, optional
         If given, a digital controller: the core and the filters are discrete
         time with this period [s] (filters by zero-order hold, adaptation by
-        forward Euler), for a loop built with the same sample time.
+        forward Euler; :func:`~supercav_ctrl.model.discretize.discretize`).
     name : str
-        System name.
+        System name; the blocks are ``{name}_core`` and ``{name}_fractional``.
 
     Returns
     -------
     control.InterconnectedSystem
         Inputs ``z, w, theta, q, z_ref, z_ref_dot, z_ref_ddot, theta_ref,
         theta_ref_dot, theta_ref_ddot``; outputs ``delta_e, delta_c`` [rad]
-        and ``s1, s2, e1, e2, alpha1, alpha2``; states the correction factors
-        and the filter states.  Attributes: ``settings``, ``blocks`` (the core
-        and the bank, for flat interconnection), ``initial_state()``.
+        and ``s1, s2, e1, e2, alpha1, alpha2``; states ``dalpha1, dalpha2``
+        (the correction factors minus 1, so that the controller is at rest at
+        the zero state, python-control's default initial state) and the filter
+        states.  The core's python-control parameters are the gains
+        (:data:`AFOSMC_GAINS`) and the allocation limits ``delta_e_max``,
+        ``delta_c_max`` [rad].  Attributes, for the record: ``settings``,
+        ``nominal`` (the design model).
 
     Raises
     ------
@@ -264,44 +281,32 @@ def afosmc(
     model = NominalModel(params, variant)
     check_allocation_matrix(model.B, settings.allocation)
     bank, direct = fractional_bank(settings, f"{name}_fractional")
-    law_kw = dict(switching=settings.switching, adaptation=settings.adaptation,
-                  allocation=settings.allocation, limits=settings.limits)
+    limited = settings.limits.limited
+    kw = dict(switching=settings.switching, adaptation=settings.adaptation,
+              allocation=settings.allocation)
 
-    @memoize_law
-    def law(xa, u):
-        return afosmc_law(u[0:4], u[4:10], u[10:16], xa, settings, model, direct, SCALAR,
-                          **law_kw)
+    def numeric(p):
+        st = law_settings(settings, AFOSMC_GAINS, p)
+        q = law_params(st, AFOSMC_GAINS)
+        q["direct"] = direct  # the filters' feedthrough: numbers of this beta and band
+        return q
 
-    updfcn, dt = state_update(law, sample_time)
+    def law(t, x, u, q, ops):
+        alpha_hat = (1.0 + x[0], 1.0 + x[1])
+        delta, s, e, rates = afosmc_law(u[0:4], u[4:10], u[10:16], alpha_hat, Gains(q), model,
+                                        q["direct"], ops, limits=limits_from(q, limited), **kw)
+        return rates, (*delta, *s, *e, *alpha_hat)
+
+    core = LawSystem(
+        law, inputs=[*CONTROLLER_INPUTS, *AFOSMC_FRACTIONAL_SIGNALS], outputs=AFOSMC_OUTPUTS,
+        states=["dalpha1", "dalpha2"], params=law_params(settings, AFOSMC_GAINS),
+        numeric=numeric, structure=("afosmc-core", tuple(kw.values()), limited,
+                                    model.params, model.variant),
+        name=f"{name}_core")
+    sys = ct.interconnect([core, bank], name=name, inputs=list(CONTROLLER_INPUTS),
+                          outputs=list(AFOSMC_OUTPUTS))
     if sample_time is not None:
-        bank = ct.sample_system(bank, sample_time, method="zoh", name=bank.name)
-
-    def outfcn(t, xa, u, _p):
-        delta, s, e, _ = law(t, xa, u)
-        return np.array([*delta, *s, *e, xa[0], xa[1]], dtype=float)
-
-    core = ct.nlsys(
-        updfcn, outfcn, name=f"{name}_core", dt=dt,
-        inputs=[*CONTROLLER_INPUTS, *AFOSMC_FRACTIONAL_SIGNALS],
-        outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2", "alpha1", "alpha2"],
-        states=["alpha1", "alpha2"],
-    )
-    sys = ct.interconnect(
-        [core, bank], name=name, inputs=list(CONTROLLER_INPUTS),
-        outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2", "alpha1", "alpha2"],
-    )
+        sys = discretize(sys, sample_time)
     sys.settings = settings
-    sys.fractional_direct = direct
-    sys.blocks = (core, bank)
-    sys.kind = "afosmc"
-    sys.sample_time = sample_time
-    sys.nominal_model = model
-    sys.initial_state = lambda: _initial_state(sys)
+    sys.nominal = model
     return sys
-
-
-def _initial_state(sys) -> np.ndarray:
-    """Correction factors at 1, filters at rest."""
-    x0 = np.zeros(sys.nstates)
-    x0[:2] = 1.0
-    return x0

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from ..mathops import NUMPY
-from ..params import VehicleParams
-from ..vehicle import check_variant, depth_rate, vehicle_rhs
+from ..model.ops import NUMPY
+from ..model.params import VehicleParams
+from ..model.vehicle import check_variant, depth_rate, vehicle_rhs
 
 __all__ = [
     "SWITCHING",
@@ -25,6 +25,11 @@ __all__ = [
     "tracking_errors",
     "allocate",
     "saturate",
+    "Gains",
+    "law_params",
+    "law_settings",
+    "limits_params",
+    "limits_from",
     "CONTROLLER_INPUTS",
 ]
 
@@ -94,6 +99,8 @@ class NominalModel:
 
     def __init__(self, params: VehicleParams | None = None, variant: str = "dk"):
         self.params = params or VehicleParams()
+        if not isinstance(self.params, VehicleParams):
+            raise TypeError(f"params must be a VehicleParams, got {type(self.params).__name__}")
         self.variant = check_variant(variant)
         self.c = self.params.coefficients
         self._c_mass = self.c._replace(g=0.0)  # the part that scales with 1/mass
@@ -162,38 +169,51 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     return settings.replace(**overrides) if overrides else settings
 
 
-def state_update(law, sample_time):
-    """Update function and time base of a controller core whose ``law(t, x, u)`` returns
-    the state *rates* last: continuous time, or forward Euler at ``sample_time``."""
-    if sample_time is None:
-        def updfcn(t, x, u, _p):
-            return np.array(law(t, x, u)[-1], dtype=float)
-        return updfcn, 0
-    if not sample_time > 0:
-        raise ValueError(f"sample_time = {sample_time!r} s is invalid: must be > 0")
+class Gains:
+    """Attribute access to a law's numbers ``q`` (floats or casadi symbols)."""
 
-    def updfcn(t, x, u, _p):
-        return x + sample_time * np.array(law(t, x, u)[-1], dtype=float)
-    return updfcn, sample_time
+    def __init__(self, q):
+        self.__dict__.update(q)
 
 
-def memoize_law(law):
-    """Cache ``law(t, x, u)`` for the last arguments.
+def law_params(settings, names) -> dict:
+    """python-control parameters of a controller law: the numeric settings ``names`` and the
+    allocation limits (:func:`limits_params`)."""
+    return {**{n: float(getattr(settings, n)) for n in names}, **limits_params(settings.limits)}
 
-    python-control evaluates each block's outputs several times per
-    right-hand-side call of an interconnection (and its state derivative once
-    more) with identical arguments; the cache makes the repeats free.
-    """
-    last = [None, None]
 
-    def cached(t, x, u):
-        key = (t, x.tobytes(), u.tobytes())
-        if last[0] != key:
-            last[0] = key
-            last[1] = law(x.tolist(), u.tolist())
-        return last[1]
+def law_settings(settings, names, params):
+    """``settings`` with the fields ``names`` and the limits taken from ``params`` (validated:
+    a bad value raises the settings' ``ValueError`` naming it)."""
+    missing = [n for n in (*names, "delta_e_max", "delta_c_max") if n not in params]
+    if missing:
+        raise ValueError(f"{settings._label}: parameter(s) {', '.join(missing)} missing")
+    changes = {n: params[n] for n in names}
+    changes["limits"] = ActuatorLimits(params["delta_e_max"], params["delta_c_max"])
+    return settings.replace(**changes)
 
-    return cached
+
+def limits_params(limits: ActuatorLimits) -> dict:
+    """The allocation limits as python-control parameters ``delta_e_max``, ``delta_c_max``."""
+    return {"delta_e_max": limits.delta_e_max, "delta_c_max": limits.delta_c_max}
+
+
+class _LimitsView:
+    """Limits whose values are numbers or casadi symbols, for :func:`allocate`."""
+
+    def __init__(self, limited: bool, de, dc):
+        self.limited = limited
+        self._lim = (de, dc)
+
+    def as_tuple(self):
+        return self._lim
+
+
+def limits_from(q, limited: bool):
+    """Allocation limits read from a law's numbers ``q`` (keys of :func:`limits_params`);
+    ``limited`` (whether any limit was finite when the controller was built) selects the
+    code path, which is part of the law's structure."""
+    return _LimitsView(limited, q["delta_e_max"], q["delta_c_max"])
 
 
 # ----------------------------------------------------------------------------- laws

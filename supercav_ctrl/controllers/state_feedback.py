@@ -23,9 +23,11 @@ import dataclasses
 import control as ct
 import numpy as np
 
-from ..mathops import NUMPY, SCALAR
-from ..params import VehicleParams
-from ..vehicle import linearize, trim
+from ..model.discretize import discretize
+from ..model.lawsys import LawSystem
+from ..model.ops import NUMPY
+from ..model.params import VehicleParams
+from ..model.vehicle import linearize, trim
 from .common import (
     ALLOCATIONS,
     CONTROLLER_INPUTS,
@@ -34,6 +36,9 @@ from .common import (
     SettingsMixin,
     allocate,
     check_allocation_matrix,
+    law_settings,
+    limits_from,
+    limits_params,
     with_overrides,
 )
 
@@ -114,8 +119,12 @@ def state_feedback(
 
     Parameters
     ----------
+    params : VehicleParams, optional
+        Vehicle the gain and the trim are designed for (default parameters).
     gain : array_like (2, 4), optional
         Use this K instead of the LQR gain of ``settings``.
+    sample_time : float, optional
+        A digital controller at this sample time [s] (static: the same law, held).
     **weights
         Override :class:`StateFeedbackSettings` fields (``z_scale``, ``limits``, ...).
 
@@ -123,7 +132,10 @@ def state_feedback(
     -------
     control.NonlinearIOSystem
         Inputs as the sliding-mode controllers; outputs ``delta_e, delta_c``,
-        ``e1, e2``.  Attributes ``gain`` (K), ``trim``, ``settings``.
+        ``e1, e2``; no states.  python-control parameters ``gain`` (K, 2 x 4),
+        ``delta_trim`` (2) [rad] and the allocation limits ``delta_e_max``,
+        ``delta_c_max``.  Attributes, for the record: ``gain``, ``trim``,
+        ``settings``, ``nominal``.
     """
     settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
     params = params or VehicleParams()
@@ -131,28 +143,40 @@ def state_feedback(
     if K.shape != (2, 4) or not np.all(np.isfinite(K)):
         raise ValueError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
     tr = trim(params, variant=variant)
-    delta_trim = (tr.delta_e, tr.delta_c)
-    V = params.V
-    limits = settings.limits
     model = NominalModel(params, variant)
     check_allocation_matrix(model.B, settings.allocation)
+    limited = settings.limits.limited
+    allocation = settings.allocation
 
-    def outfcn(t, _x, u, _p):
-        u = u.tolist()
-        x, ref = u[0:4], u[4:10]
-        delta = state_feedback_law(x, ref, K, delta_trim, V, limits, model, SCALAR,
-                                   settings.allocation)
-        return np.array([*delta, x[0] - ref[0], x[2] - ref[3]], dtype=float)
+    def numeric(p):
+        law_settings(settings, (), p)  # validates the limits
+        K = np.asarray(p.get("gain"), dtype=float)
+        trim_d = np.asarray(p.get("delta_trim"), dtype=float)
+        if K.shape != (2, 4) or not np.all(np.isfinite(K)):
+            raise ValueError(f"state feedback parameter gain must be a finite 2 x 4 matrix, "
+                             f"got shape {K.shape}")
+        if trim_d.shape != (2,) or not np.all(np.isfinite(trim_d)):
+            raise ValueError("state feedback parameter delta_trim must be 2 finite numbers")
+        return {"gain": K, "delta_trim": trim_d, "delta_e_max": float(p["delta_e_max"]),
+                "delta_c_max": float(p["delta_c_max"])}
 
-    sys = ct.nlsys(None, outfcn, name=name, inputs=list(CONTROLLER_INPUTS),
-                   outputs=["delta_e", "delta_c", "e1", "e2"],
-                   dt=0 if sample_time is None else sample_time)
+    def law(t, x, u, q, ops):
+        xp, ref = u[0:4], u[4:10]
+        delta = state_feedback_law(xp, ref, q["gain"], q["delta_trim"], model.c.V,
+                                   limits_from(q, limited), model, ops, allocation)
+        return (), (*delta, xp[0] - ref[0], xp[2] - ref[3])
+
+    sys = LawSystem(law, inputs=CONTROLLER_INPUTS, outputs=["delta_e", "delta_c", "e1", "e2"],
+                    params={"gain": K.copy(), "delta_trim": np.array([tr.delta_e, tr.delta_c]),
+                            **limits_params(settings.limits)},
+                    numeric=numeric,
+                    structure=("state-feedback", allocation, limited, model.params,
+                               model.variant),
+                    name=name)
+    if sample_time is not None:
+        sys = discretize(sys, sample_time)
     sys.settings = settings
-    sys.nominal_model = model
+    sys.nominal = model
     sys.gain = K
     sys.trim = tr
-    sys.blocks = (sys,)
-    sys.kind = "state-feedback"
-    sys.sample_time = sample_time
-    sys.initial_state = lambda: np.zeros(0)
     return sys

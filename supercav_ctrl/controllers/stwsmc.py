@@ -17,27 +17,30 @@ from __future__ import annotations
 import dataclasses
 
 import control as ct
-import numpy as np
 
-from ..mathops import NUMPY, SCALAR
-from ..params import VehicleParams
+from ..model.discretize import discretize
+from ..model.lawsys import LawSystem
+from ..model.ops import NUMPY
+from ..model.params import VehicleParams
 from .common import (
     ALLOCATIONS,
     CONTROLLER_INPUTS,
     SWITCHING,
     ActuatorLimits,
+    Gains,
     NominalModel,
     SettingsMixin,
     allocate,
     check_allocation_matrix,
-    memoize_law,
-    state_update,
+    law_params,
+    law_settings,
+    limits_from,
     switch,
     tracking_errors,
     with_overrides,
 )
 
-__all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law"]
+__all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,6 +112,10 @@ def stwsmc_law(x, ref, nu, g, model: NominalModel, ops=NUMPY, *, switching="sat"
     return delta, s, e, rates
 
 
+#: Numeric settings of the STWSMC that are python-control parameters of the system.
+STWSMC_GAINS = ("lambda1", "lambda2", "k1", "k2", "ki1", "ki2", "phi1", "phi2")
+
+
 def stwsmc(
     params: VehicleParams | None = None,
     *,
@@ -122,32 +129,36 @@ def stwsmc(
 
     Inputs as :func:`~supercav_ctrl.controllers.afosmc.afosmc`; outputs
     ``delta_e, delta_c, s1, s2, e1, e2``; states ``nu1, nu2`` (the
-    super-twisting integrals).  Keyword arguments override ``settings``
-    fields; ``sample_time`` makes it a digital controller (forward Euler).
+    super-twisting integrals, at rest at zero); python-control parameters the
+    gains (:data:`STWSMC_GAINS`) and the allocation limits ``delta_e_max``,
+    ``delta_c_max``.  Keyword arguments override ``settings`` fields;
+    ``sample_time`` makes it a digital controller (forward Euler).
+    Attributes, for the record: ``settings``, ``nominal``.
     """
     settings = with_overrides(settings, STWSMCSettings, gains, "stwsmc")
     model = NominalModel(params, variant)
     check_allocation_matrix(model.B, settings.allocation)
-    law_kw = dict(switching=settings.switching, allocation=settings.allocation,
-                  limits=settings.limits, anti_windup=settings.anti_windup)
+    limited = settings.limits.limited
+    kw = dict(switching=settings.switching, allocation=settings.allocation,
+              anti_windup=settings.anti_windup)
 
-    @memoize_law
-    def law(nu, u):
-        return stwsmc_law(u[0:4], u[4:10], nu, settings, model, SCALAR, **law_kw)
+    def numeric(p):
+        return law_params(law_settings(settings, STWSMC_GAINS, p), STWSMC_GAINS)
 
-    updfcn, dt = state_update(law, sample_time)
+    def law(t, x, u, q, ops):
+        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, Gains(q), model, ops,
+                                        limits=limits_from(q, limited), **kw)
+        return rates, (*delta, *s, *e)
 
-    def outfcn(t, nu, u, _p):
-        delta, s, e, _ = law(t, nu, u)
-        return np.array([*delta, *s, *e], dtype=float)
-
-    sys = ct.nlsys(updfcn, outfcn, name=name, dt=dt, inputs=list(CONTROLLER_INPUTS),
-                   outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2"],
-                   states=["nu1", "nu2"])
+    sys = LawSystem(law, inputs=CONTROLLER_INPUTS,
+                    outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2"],
+                    states=["nu1", "nu2"], params=law_params(settings, STWSMC_GAINS),
+                    numeric=numeric,
+                    structure=("stwsmc", tuple(kw.values()), limited, model.params,
+                               model.variant),
+                    name=name)
+    if sample_time is not None:
+        sys = discretize(sys, sample_time)
     sys.settings = settings
-    sys.blocks = (sys,)
-    sys.kind = "stwsmc"
-    sys.sample_time = sample_time
-    sys.nominal_model = model
-    sys.initial_state = lambda: np.zeros(2)
+    sys.nominal = model
     return sys

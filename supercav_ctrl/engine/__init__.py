@@ -1,18 +1,19 @@
-"""The casadi engine: the toolbox's equations compiled, for thousands of closed-loop runs.
+"""The casadi engine: the python-control loop compiled, for thousands of closed-loop runs.
 
-python-control is the toolbox's face; this package is its engine.  It
-evaluates the single definition of every equation (vehicle, reference,
-control laws, allocation) on casadi symbols -- no second copy -- and
-integrates the loop with cvodes (or a fixed-step sample-and-hold scheme for
-the ideal ``sign``).  ``docs/engine.md`` describes it, with the agreement and
-speed measured against the python-control path.
+python-control is the toolbox's face; this package is its engine.  It reads
+the loop's python-control interconnection itself and evaluates every block's
+equations on casadi symbols -- no second copy -- then integrates with cvodes
+(or a fixed-step scheme for sampled-data loops and the ideal ``sign``).
+``docs/engine.md`` describes it, with the agreement and speed measured
+against the python-control path.
 
+* :func:`compile_system` -- a python-control system as casadi functions;
 * :func:`simulate_casadi` -- what ``simulate(loop, scenario, engine="casadi")`` calls;
-* :class:`LoopModel` -- the loop as casadi expressions with a numeric parameter vector;
 * :class:`Simulator` -- the compiled functions for one loop structure and time grid.
 """
 
-from .casadi_engine import (
+from .compiler import CompiledSystem, TraceError, compile_system, structure_of
+from .simulator import (
     ENGINE_DEFAULTS,
     METHODS,
     Runner,
@@ -20,7 +21,6 @@ from .casadi_engine import (
     get_simulator,
     simulate_casadi,
 )
-from .model import LoopModel
 
-__all__ = ["ENGINE_DEFAULTS", "METHODS", "LoopModel", "Runner", "Simulator", "get_simulator",
-           "simulate_casadi"]
+__all__ = ["CompiledSystem", "ENGINE_DEFAULTS", "METHODS", "Runner", "Simulator", "TraceError",
+           "compile_system", "get_simulator", "simulate_casadi", "structure_of"]

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .mathops import NUMPY
+from ..model.ops import NUMPY
 
 __all__ = ["REFERENCE_SHAPES", "PITCH_MODES", "ReferenceSpec", "reference_signals",
            "REFERENCE_SIGNALS"]

@@ -1,53 +1,69 @@
 """Compiled closed-loop simulation with casadi: one run, or thousands mapped over cores.
 
 :func:`simulate_casadi` is what ``simulate(loop, scenario, engine="casadi")``
-calls.  It integrates the equations of :class:`~supercav_ctrl.engine.model.LoopModel`
--- the same functions the python-control blocks evaluate -- and returns the
-same ``TimeResponseData`` (same output labels, same time grid, states
-included), so :func:`~supercav_ctrl.metrics.compute_metrics` works unchanged.
-
-Integration is chosen by the switching mode:
+calls.  It compiles the loop -- the python-control interconnection itself,
+through :func:`~supercav_ctrl.engine.compiler.compile_system` -- supplies the
+scenario's signals, integrates, and returns the same ``TimeResponseData`` as
+the python-control path (same output labels, same time grid, states
+included).
 
 ==========================  ==================================================
 loop                        integration
 ==========================  ==================================================
-continuous, ``sat``/``tanh``  cvodes (variable-order BDF, Newton iteration with
-or state feedback           the exact sparse Jacobian by automatic
+continuous                  cvodes (variable-order BDF, Newton iteration with
+                            the exact sparse Jacobian by automatic
                             differentiation), restarted at every breakpoint of
                             the scenario (payload changes, disturbance on/off,
                             end of a shaped reference), output on the
                             scenario's grid
-continuous, ideal ``sign``  sample-and-hold: the controller is evaluated every
-                            ``hold`` s (default 1e-4 s) and held, the filters
-                            advance by their zero-order-hold matrices, the
-                            plant by RK4 sub-steps -- variable-step solvers
+continuous, ideal ``sign``  sample-and-hold: the loop with its controller
+(or ``method="hold"``)      discretized at ``hold`` s (default 1e-4 s: filters
+                            by zero-order hold, other states by forward Euler,
+                            :func:`~supercav_ctrl.model.discretize.discretize`),
+                            the plant by RK4 sub-steps -- variable-step solvers
                             stall or silently go wrong on an ideal ``sign``
-sampled-data (built with    the same fixed-step scheme at the loop's sample
-``sample_time=Ts``)         time (the discretization of ``closed_loop``)
+sampled-data (a discrete    the loop's own discretization, step by step
+controller)
 ==========================  ==================================================
 
-:class:`Simulator` is the compiled object behind it; sweeps and the tuner
-reuse one :class:`Simulator` for every parameter vector of a structure
-(:meth:`Simulator.batch_function` maps it over many points).
+The scenario enters as data: the reference is evaluated on casadi symbols
+in time with its depth and shaping time as parameters, the environment
+(payload, disturbance) is constant between breakpoints and enters each
+segment as parameters; a fixed-step loop receives both sampled.
+:class:`Simulator` is the compiled object behind a run; sweeps and the tuner
+reuse one :class:`Simulator` for every point of a structure
+(:meth:`Simulator.runner` maps it over many points).
 """
 
 from __future__ import annotations
 
+import collections
 import math
 import time as _time
+from types import SimpleNamespace
 
 import control as ct
 import numpy as np
 
-from ..closed_loop import SOLVER_DEFAULTS, SimulationDiverged, SimulationFailed, loop_numerics
-from ..mathops import NUMPY
-from ..reference import REFERENCE_SIGNALS, reference_signals
-from ..scenarios import ENVIRONMENT_SIGNALS, Scenario
-from ..vehicle import mass_change_error
-from .model import LoopModel
+from ..loop.assembly import ClosedLoop, closed_loop
+from ..loop.reference import REFERENCE_SIGNALS, reference_signals
+from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
+from ..loop.simulate import (
+    SOLVER_DEFAULTS,
+    effective_vehicle,
+    loop_numerics,
+    recording_grid,
+    run_params,
+)
+from ..model.discretize import check_sample_time, discretize
+from ..model.domain import SimulationDiverged, SimulationFailed
+from ..model.ops import NUMPY, casadi_ops
+from ..model.vehicle import mass_change_error
+from .compiler import compile_system
+from .quiet import quiet_stderr
 
 __all__ = ["simulate_casadi", "Simulator", "Runner", "BufferedCall", "get_simulator",
-           "ENGINE_DEFAULTS", "METHODS"]
+           "ENGINE_DEFAULTS", "METHODS", "FREEZE_MARGIN", "held_loop", "short_error"]
 
 #: Integration methods: ``"cvodes"`` (``"BDF"`` is accepted as its synonym, so
 #: that ``method="BDF"`` means the same for both engines) and ``"hold"`` (the
@@ -56,7 +72,7 @@ METHODS = ("cvodes", "BDF", "hold")
 
 #: Engine options and their defaults (``simulate(..., engine="casadi", **options)``).
 ENGINE_DEFAULTS = {
-    "rtol": None,  # None: as the python-control path (closed_loop.SOLVER_DEFAULTS)
+    "rtol": None,  # None: as the python-control path (loop.simulate.SOLVER_DEFAULTS)
     "atol": None,
     "hold": 1e-4,  # [s] hold period of the sample-and-hold scheme on a continuous loop
     "substeps": None,  # RK4 plant steps per sample (default: the loop's, else 10)
@@ -65,9 +81,18 @@ ENGINE_DEFAULTS = {
     "jit": False,  # compile the right-hand side and its Jacobian to C (needs a C compiler)
 }
 
+#: The engine stops integrating (the state derivative is set to zero) once the
+#: state is this far outside the divergence bounds (margin < -FREEZE_MARGIN,
+#: i.e. 1.5 times a bound): the run is reported as diverged at the first
+#: recorded time outside the bounds (margin < 0), where the trajectory is
+#: still the model's, and the solver is spared a blow-up it would only fail on.
+FREEZE_MARGIN = 0.5
 
 #: casadi options that compile a function to C with the system compiler.
 _JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+
+#: Scenario numbers of one cvodes segment: depth, shaping time, the environment.
+_SEGMENT_ROWS = ("depth", "ref_time", *ENVIRONMENT_SIGNALS)
 
 
 def _segments(T: np.ndarray, breakpoints) -> list[tuple[float, float, np.ndarray, bool]]:
@@ -95,16 +120,46 @@ def _time_key(scenario: Scenario, continuous: bool) -> tuple:
             ref.time if ref.shape != "step" else None)
 
 
+def held_loop(loop: ClosedLoop, hold: float, substeps: int | None = None) -> ClosedLoop:
+    """The sampled-data version of a continuous loop: its controller discretized at ``hold``
+    s (:func:`~supercav_ctrl.model.discretize.discretize`), the plant by RK4 sub-steps."""
+    hold = check_sample_time(hold, "hold")
+    return closed_loop(discretize(loop.controller, hold), loop.plant, limits=loop.limits,
+                       substeps=10 if substeps is None else substeps, bounds=loop.bounds,
+                       name=loop.name)
+
+
+def _reference_source(loop):
+    for blk in loop.syslist:
+        if getattr(blk, "kind", None) == "reference":
+            return blk
+    raise ValueError("the loop has no reference block")
+
+
+def _exogenous(compiled, ref, env):
+    """The exogenous vector r in the compiled order, from the reference and environment."""
+    parts = []
+    for _path, kind, _labels in compiled.exogenous:
+        parts += list(ref) if kind == "reference" else list(env)
+    return parts
+
+
 class Simulator:
     """A compiled closed loop on one recording grid, for any parameter vector.
 
     Parameters
     ----------
-    model : LoopModel
+    loop : ClosedLoop
     scenario : Scenario
         Fixes the recording grid, the breakpoints and the reference shape and
         pitch mode; any scenario with the same :meth:`time_key` can be
         simulated with it (different payloads, disturbance sizes, depths).
+    params : dict, optional
+        python-control parameter overrides the compiled structure must admit.
+    hold : float, optional
+        Simulate a continuous loop sample-and-hold at this period [s].
+    substeps : int, optional
+        RK4 steps of the plant per sample (held loops; default 10).
     rtol, atol, max_num_steps, linear_solver, jit
         cvodes settings (:data:`ENGINE_DEFAULTS`); ``jit`` also compiles the
         fixed-step scheme.
@@ -112,13 +167,13 @@ class Simulator:
     Attributes
     ----------
     method : {"cvodes", "hold"}
-        cvodes for a continuous model, the fixed-step scheme for a sampled one.
+    model_loop : ClosedLoop
+        The loop compiled (the held version of ``loop`` if ``hold``).
+    compiled : CompiledSystem
     time : ndarray
-        Recording grid [s] (the scenario's ``timepts``, or every sample of a
-        sampled-data loop, as the python-control path records).
+        Recording grid [s].
     rows : tuple of str
-        Output rows the compiled functions return (the loop outputs but the
-        environment signals, which are piecewise-constant data).
+        The loop's outputs, in order.
     compile_time : float
         Seconds spent building the casadi functions.
     """
@@ -127,42 +182,67 @@ class Simulator:
     #: takes super-linear time to build beyond a few thousand steps).
     BLOCK_STEPS = 2000
 
-    def __init__(self, model: LoopModel, scenario: Scenario, *, rtol: float = 1e-6,
+    def __init__(self, loop: ClosedLoop, scenario: Scenario, params: dict | None = None, *,
+                 hold: float | None = None, substeps: int | None = None, rtol: float = 1e-6,
                  atol: float = 1e-8, max_num_steps: int = 10_000,
                  linear_solver: str = "csparse", jit: bool = False):
         import casadi as ca
 
         t_start = _time.perf_counter()
-        self.model = model
-        self.method = "hold" if model.sample_time is not None else "cvodes"
+        if not isinstance(loop, ClosedLoop):
+            raise TypeError(f"the casadi engine simulates a ClosedLoop from closed_loop(), got "
+                            f"{type(loop).__name__}")
+        self.loop = loop
+        self.held = hold is not None and loop.sample_time is None
+        self.model_loop = held_loop(loop, hold, substeps) if self.held else loop
+        self.compiled = compile_system(self.model_loop, params)
+        self.sample_time = self.model_loop.sample_time
+        self.substeps = self.model_loop.substeps
+        self.method = "cvodes" if self.sample_time is None else "hold"
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_num_steps = int(max_num_steps)
         self.linear_solver, self.jit = linear_solver, bool(jit)
-        self.rows = model.output_rows()
+        self.rows = self.compiled.output_labels
+        self.nx, self.np = self.compiled.nx, self.compiled.np
+        self.bounds = loop.bounds
+        self.V = _reference_source(self.model_loop).V
         self.breakpoints = scenario.breakpoints if self.method == "cvodes" else ()
         self._key = self.time_key(scenario)
+        self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
+        self._ps = self.model_loop.plant_states
+        c = self.compiled
         if self.method == "cvodes":
             self.time = scenario.timepts
-            f, yfun = model.continuous_functions(scenario.reference)
-            opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_num_steps,
-                    "linear_solver": linear_solver, "disable_internal_warnings": True}
-            dae_t = ca.SX.sym("t")
-            dae_x = ca.SX.sym("x", model.nx)
-            dae_p = ca.SX.sym("p", model.np + len(ENVIRONMENT_SIGNALS))
-            ode = f(dae_t, dae_x, dae_p[:model.np], dae_p[model.np:])
-            dae = {"t": dae_t, "x": dae_x, "p": dae_p, "ode": ode}
+            t = ca.SX.sym("t")
+            x = ca.SX.sym("x", self.nx)
+            p = ca.SX.sym("p", self.np)
+            s = ca.SX.sym("s", len(_SEGMENT_ROWS))
+            spec = SimpleNamespace(depth=s[0], shape=self._ref_shape[0], time=s[1],
+                                   pitch=self._ref_shape[1])
+            ref = reference_signals(t, spec, self.V, casadi_ops())
+            r = ca.vertcat(*_exogenous(c, ref, [s[2 + i] for i in range(3)]))
+            xdot = c.update(t, x, r, p) * self._guard(x, ref[0])
+            y = c.output(t, x, r, p)
+            P = ca.vertcat(p, s)
+            opts = {"reltol": self.rtol, "abstol": self.atol,
+                    "max_num_steps": self.max_num_steps, "linear_solver": linear_solver,
+                    "disable_internal_warnings": True}
             if jit:
                 # cvodes compiles the right-hand side and its Jacobian (about 5 s; compiling
                 # only the right-hand side takes 1.5 s but runs about 25 % slower).
                 opts.update(_JIT)
+            dae = {"t": t, "x": x, "p": P, "ode": xdot}
             self.segments = _segments(self.time, self.breakpoints)
             self.integrators = [ca.integrator(f"segment{i}", "cvodes", dae, a, list(tout), opts)
                                 for i, (a, _b, tout, _e) in enumerate(self.segments)]
-            self._yfun = yfun
+            self._yfun = ca.Function("closed_loop_outputs", [t, x, P], [y], ["t", "x", "p"],
+                                     ["y"], _JIT if jit else {})
             self._ymaps = {}
+            self._input_spec = ("segments", tuple(0.5 * (a + b) for a, b, _t, _e in
+                                                  self.segments))
         else:
-            Ts = model.sample_time
-            if model.held:  # continuous loop under sample-and-hold: record the scenario grid
+            Ts = self.sample_time
+            if self.held:  # recorded on the scenario grid, every `every` samples
                 m = int(round(scenario.output_dt / Ts))
                 if m < 1 or abs(m * Ts - scenario.output_dt) > 1e-9 * scenario.output_dt:
                     raise ValueError(f"hold = {Ts!r} s must divide the scenario's output_dt = "
@@ -170,54 +250,77 @@ class Simulator:
                 self.time = scenario.timepts
                 self.every = m
             else:  # a sampled-data loop is recorded at every sample (as python-control does)
-                n = int(round(scenario.duration / Ts))
-                self.time = np.linspace(0.0, n * Ts, n + 1)
+                self.time = recording_grid(loop, scenario)
                 self.every = 1
             nrec = self.time.size
             nblocks = max(1, math.ceil(nrec * self.every / self.BLOCK_STEPS))
-            self.block_records = math.ceil(nrec / nblocks)  # recorded samples per block
+            self.block_records = math.ceil(nrec / nblocks)
             self.block_steps = self.block_records * self.every
             self.nblocks = math.ceil(nrec / self.block_records)
             self.sample_times = np.arange(self.nblocks * self.block_steps) * Ts
-            step = model.discrete_function()
+            x = ca.SX.sym("x", self.nx)
+            p = ca.SX.sym("p", self.np)
+            d = ca.SX.sym("d", 1 + c.nr)  # time and exogenous signals at the sample
+            r = d[1:]
+            x_next = c.update(d[0], x, r, p)
+            keep = self._guard(x, r[self._z_cmd_row()])
+            x_next = keep * x_next + (1.0 - keep) * x
+            y = c.output(d[0], x, r, p)
+            step = ca.Function("closed_loop_step", [x, p, d], [x_next, y],
+                               ["x", "p", "d"], ["x_next", "y"])
             self._step = _jitted(step) if jit else step
             self._accum = self._step.mapaccum("block", self.block_steps, [0], [0])
-        if self.method == "cvodes":
-            self._input_spec = ("segments", tuple(0.5 * (a + b) for a, b, _t, _e in self.segments))
-        else:
-            self._input_spec = ("samples", self.sample_times, model.c.V)
+            self._input_spec = ("samples", self.sample_times, self.V, c.exogenous)
         self._runners = {}
         self.compile_time = _time.perf_counter() - t_start
         self.used = False  # simulate_casadi reports the compile time with the first run
+
+    def _z_cmd_row(self) -> int:
+        i = 0
+        for _path, kind, labels in self.compiled.exogenous:
+            if kind == "reference":
+                return i + list(labels).index("z_cmd")
+            i += len(labels)
+        raise ValueError("the loop has no reference block")
+
+    def _guard(self, x, z_cmd):
+        """1 while the plant state is within (1 + FREEZE_MARGIN) times the bounds, else 0."""
+        ops = casadi_ops()
+        ps = self._ps
+        worst = self.bounds.ratio([x[ps.start + i] for i in range(4)], z_cmd, ops)
+        return ops.if_else(worst < 1.0 + FREEZE_MARGIN, 1.0, 0.0)
 
     # ------------------------------------------------------------------ scenario data
     def time_key(self, scenario: Scenario) -> tuple:
         """What a scenario must share with this simulator's (grid, breakpoints, shape)."""
         return _time_key(scenario, self.method == "cvodes")
 
-    def check_scenario(self, scenario: Scenario) -> None:
-        """Raise ``ValueError`` unless ``scenario`` fits this simulator (and the mass stays > 0)."""
+    def check_scenario(self, scenario: Scenario, vehicle=None) -> None:
+        """Raise ``ValueError`` unless ``scenario`` fits this simulator (and the mass of
+        ``vehicle`` -- default the loop's -- stays > 0)."""
         if self.time_key(scenario) != self._key:
             raise ValueError("scenario has another grid, breakpoints or reference shape than "
                              "the one this Simulator was compiled for")
-        c = self.model.c
+        c = (vehicle or self.loop.vehicle_params).coefficients
         for _, dm in ((0.0, scenario.initial_mass_change), *scenario.mass_schedule):
             if not c.M + dm > 0:
                 raise mass_change_error(dm, c)
 
+    def pack(self, loop=None, params: dict | None = None) -> np.ndarray:
+        """Parameter vector of ``loop`` (default: this simulator's; same structure) with
+        python-control parameter overrides ``params``."""
+        target = self.model_loop if loop is None else \
+            (held_loop(loop, self.sample_time, self.substeps) if self.held else loop)
+        return self.compiled.pack(target, params)
+
     def inputs(self, scenario: Scenario) -> list[np.ndarray]:
         """Numeric scenario inputs of the compiled functions (after x0 and p).
 
-        cvodes: the environment signals of each segment (3 x segments).
-        Fixed step: the reference and environment signals at every sample
-        (7 x steps, 3 x steps), from their single definitions.
+        cvodes: the depth, shaping time and environment of each segment
+        (5 x segments).  Fixed step: the time and exogenous signals at every
+        sample ((1 + nr) x steps), from their single definitions.
         """
         return _scenario_inputs(self._input_spec, scenario)
-
-    def environment(self, scenario: Scenario) -> np.ndarray:
-        """The environment signals on the recording grid (3 x n), from the scenario."""
-        env = np.array(scenario.environment_signals(self.time, NUMPY), dtype=float)
-        return np.broadcast_to(env, (len(ENVIRONMENT_SIGNALS), self.time.size)).copy()
 
     # ------------------------------------------------------------------ compiled runs
     def runner(self, rows=None, states: bool = False) -> Runner:
@@ -229,49 +332,80 @@ class Simulator:
         if key in self._runners:
             return self._runners[key]
         idx = [self.rows.index(r) for r in rows]
-        x0 = ca.MX.sym("x0", self.model.nx)
-        p = ca.MX.sym("p", self.model.np)
+        x0 = ca.MX.sym("x0", self.nx)
+        p = ca.MX.sym("p", self.np)
         if self.method == "cvodes":
-            env = ca.MX.sym("env", len(ENVIRONMENT_SIGNALS), len(self.segments))
-            cols = [x0]
-            xa = x0
-            for i, (integ, (_a, _b, _tout, end_extra)) in enumerate(
-                    zip(self.integrators, self.segments, strict=True)):
-                X = integ(x0=xa, p=ca.vertcat(p, env[:, i]))["xf"]
-                xa = X[:, -1]
-                cols.append(X[:, :-1] if end_extra else X)
-            X = ca.horzcat(*cols)
-            Y = self._output_map(idx)(ca.DM(self.time[None, :]), X, p)
+            S = ca.MX.sym("s", len(_SEGMENT_ROWS), len(self.segments))
+            Xs, Ys = [], []
+            for X, tk, P in self.chain(x0, p, S):
+                Ys.append(self._output_map(idx, tk.size)(ca.DM(tk[None, :]), X, P))
+                Xs.append(X)
+            X = ca.horzcat(*Xs)
+            Y = ca.horzcat(*Ys)
             outs = [ca.densify(X), ca.densify(Y)] if states else [ca.densify(Y)]
-            fn = ca.Function("closed_loop_run", [x0, p, env], outs)
+            fn = ca.Function("closed_loop_run", [x0, p, S], outs)
             blocks = None
         else:
             K = self.block_steps
-            ref = ca.MX.sym("ref", len(REFERENCE_SIGNALS), K)
-            env = ca.MX.sym("env", len(ENVIRONMENT_SIGNALS), K)
-            Xn, Y = self._accum(x0, p, ref, env)
+            D = ca.MX.sym("d", 1 + self.compiled.nr, K)
+            Xn, Y = self._accum(x0, p, D)
             X = ca.horzcat(x0, Xn[:, :-1])[:, ::self.every]
             Y = Y[idx, ::self.every]
             outs = [Xn[:, -1], ca.densify(Y)]
             if states:
                 outs.insert(1, ca.densify(X))
-            fn = ca.Function("closed_loop_block", [x0, p, ref, env], outs)
+            fn = ca.Function("closed_loop_block", [x0, p, D], outs)
             blocks = (self.nblocks, K, self.time.size)
-        runner = self._runners[key] = Runner(fn, rows, states, blocks, self.model.nx,
+        runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
                                              self._input_spec, self.time)
         return runner
 
-    def _output_map(self, idx):
-        """The outputs ``idx`` (of :attr:`rows`) evaluated on the whole grid."""
+    def chain(self, x0, p, S):
+        """The cvodes segment chain: ``[(X, times, P), ...]``, stretches of the grid in order.
+
+        ``X`` are the states at ``times`` (the grid, the initial sample
+        included) and ``P`` the parameters the outputs there are evaluated
+        with: ``p`` and the scenario numbers ``S[:, i]`` of the segment that
+        holds the time (a sample exactly at a breakpoint takes the next
+        segment's, as the scenario's signals are right-continuous).  casadi MX
+        expressions of ``x0``, ``p`` and ``S`` (numbers give numbers), so the
+        same chain serves runs, sweeps and gradient-based tuning.
+        """
         import casadi as ca
 
-        key = tuple(idx)
+        out = []
+        xa = x0
+        last = len(self.segments) - 1
+        for i, (integ, (_a, _b, tout, end_extra)) in enumerate(
+                zip(self.integrators, self.segments, strict=True)):
+            P = ca.vertcat(p, S[:, i])
+            if i == 0:  # the initial sample
+                out.append((x0, self.time[:1], P))
+            X = integ(x0=xa, p=P)["xf"]
+            xa = X[:, -1]
+            Xk = X[:, :-1] if end_extra else X
+            tk = tout[:-1] if end_extra else tout
+            if not end_extra and i < last:  # the sample at the breakpoint: the next segment's
+                Xk, tk, X_b, t_b = Xk[:, :-1], tk[:-1], Xk[:, -1], tk[-1:]
+            else:
+                X_b = None
+            if tk.size:
+                out.append((Xk, tk, P))
+            if X_b is not None:
+                out.append((X_b, t_b, ca.vertcat(p, S[:, i + 1])))
+        return out
+
+    def _output_map(self, idx, n):
+        """The outputs ``idx`` (of :attr:`rows`) evaluated at ``n`` grid points."""
+        import casadi as ca
+
+        key = (tuple(idx), n)
         if key not in self._ymaps:
             sx_in = self._yfun.sx_in()
             y = self._yfun.call(sx_in)[0]
             fn = ca.Function("closed_loop_outputs", sx_in, [y[list(idx)]], ["t", "x", "p"],
                              ["y"], _JIT if self.jit else {})
-            self._ymaps[key] = fn.map(self.time.size)
+            self._ymaps[key] = fn.map(n)
         return self._ymaps[key]
 
     def trajectory(self, x0, p, scenario: Scenario):
@@ -283,25 +417,27 @@ class Simulator:
         extra = self.inputs(scenario)
         runner = self.runner(states=True)
         try:
-            X, Y = runner.run(x0[None, :], np.asarray(p, float)[None, :], [extra])
+            with quiet_casadi():
+                X, Y = runner.run(x0[None, :], np.asarray(p, float)[None, :], [extra])
         except RuntimeError as exc:
-            raise SimulationFailed(self._failure_time(x0, p, extra), _short(exc)) from None
+            raise SimulationFailed(self._failure_time(x0, p, extra), short_error(exc)) from None
         stats = {"rhs_calls": None, "steps": None, "jacobian_evaluations": None}
         if self.method == "hold":
             stats["steps"] = (self.time.size - 1) * self.every
-            stats["rhs_calls"] = stats["steps"] * self.model.substeps * 4
+            stats["rhs_calls"] = stats["steps"] * (self.substeps or 0) * 4
         return X[0], Y[0], stats
 
     def _failure_time(self, x0, p, extra) -> float:
         """Re-run segment by segment to find where cvodes gave up."""
         if self.method != "cvodes":
             return float("nan")
-        env = extra[0]
+        S = extra[0]
         xa = x0
         for i, (integ, (a, _b, _tout, _e)) in enumerate(
                 zip(self.integrators, self.segments, strict=True)):
             try:
-                X = integ(x0=xa, p=np.concatenate([p, env[:, i]]))["xf"].full()
+                with quiet_casadi():
+                    X = integ(x0=xa, p=np.concatenate([p, S[:, i]]))["xf"].full()
             except RuntimeError:
                 try:
                     t = float(integ.stats().get("tcur", a))
@@ -314,13 +450,18 @@ class Simulator:
 
 def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
     if spec[0] == "segments":
-        env = [scenario.environment_signals(t, NUMPY) for t in spec[1]]
-        return [np.array(env, dtype=float).T]
-    _, ts, V = spec
-    ref = np.array(reference_signals(ts, scenario.reference, V, NUMPY), dtype=float)
-    env = np.array(scenario.environment_signals(ts, NUMPY), dtype=float)
-    return [np.broadcast_to(ref, (len(REFERENCE_SIGNALS), ts.size)).copy(),
-            np.broadcast_to(env, (len(ENVIRONMENT_SIGNALS), ts.size)).copy()]
+        ref = scenario.reference
+        cols = [[ref.depth, ref.time, *scenario.environment_signals(t, NUMPY)] for t in spec[1]]
+        return [np.array(cols, dtype=float).T]
+    _, ts, V, exogenous = spec
+    ref = np.broadcast_to(np.array(reference_signals(ts, scenario.reference, V, NUMPY),
+                                   dtype=float), (len(REFERENCE_SIGNALS), ts.size))
+    env = np.broadcast_to(np.array(scenario.environment_signals(ts, NUMPY), dtype=float),
+                          (len(ENVIRONMENT_SIGNALS), ts.size))
+    rows = [ts[None, :]]
+    for _path, kind, _labels in exogenous:
+        rows.append(ref if kind == "reference" else env)
+    return [np.vstack(rows)]
 
 
 def _jitted(fn):
@@ -354,16 +495,16 @@ class Runner:
         state["fn"] = self.fn.serialize()
         return state
 
-    def inputs(self, scenario: Scenario) -> list[np.ndarray]:
-        """The scenario inputs of one point (see :meth:`Simulator.inputs`)."""
-        return _scenario_inputs(self.input_spec, scenario)
-
     def __setstate__(self, state):
         import casadi as ca
 
         self.__dict__.update(state)
         self.fn = ca.Function.deserialize(state["fn"])
         self._maps = {}
+
+    def inputs(self, scenario: Scenario) -> list[np.ndarray]:
+        """The scenario inputs of one point (see :meth:`Simulator.inputs`)."""
+        return _scenario_inputs(self.input_spec, scenario)
 
     def _mapped(self, n: int, threads: int) -> BufferedCall:
         key = (n, threads)
@@ -399,9 +540,8 @@ class Runner:
             res = call(x, ps.T, *extra)
             x = res[0]
             parts.append(self._split(res[1:], n))
-        out = [np.concatenate([pt[j] for pt in parts], axis=2)[:, :, :nrec]
-               for j in range(len(parts[0]))]
-        return out
+        return [np.concatenate([pt[j] for pt in parts], axis=2)[:, :, :nrec]
+                for j in range(len(parts[0]))]
 
     def _split(self, res, n):
         """(rows x n*time) matrices -> arrays (n x rows x time)."""
@@ -446,7 +586,7 @@ class BufferedCall:
         return [o.T for o in outs]
 
 
-def _short(exc: Exception) -> str:
+def short_error(exc: Exception) -> str:
     """The informative line of a casadi error message."""
     import re
 
@@ -458,6 +598,12 @@ def _short(exc: Exception) -> str:
         if "CV_" in ln or "IDA_" in ln or "failed" in ln.lower():
             return ln[:300]
     return (lines[-1] if lines else type(exc).__name__)[:300]
+
+
+def quiet_casadi():
+    """Keep casadi's dump of a failed call (its inputs, printed by the C++ layer) off the
+    terminal; the failure still raises ``RuntimeError``."""
+    return quiet_stderr()
 
 
 # ----------------------------------------------------------------------------- entry point
@@ -481,48 +627,62 @@ def _options(method, rtol, atol, options) -> dict:
     return opts
 
 
-def get_simulator(loop, scenario: Scenario, *, method=None, rtol=None, atol=None,
-                  **options) -> Simulator:
-    """The :class:`Simulator` of ``loop`` for ``scenario``'s grid (compiled once, cached)."""
+_SIMULATORS: collections.OrderedDict = collections.OrderedDict()
+
+
+def needs_hold(loop) -> bool:
+    """Whether a continuous loop must be simulated sample-and-hold: a built-in controller
+    with the ideal ``sign`` (variable-step solvers fail on it)."""
+    return getattr(getattr(loop.controller, "settings", None), "switching", None) == "sign"
+
+
+def get_simulator(loop, scenario: Scenario, params: dict | None = None, *, method=None,
+                  rtol=None, atol=None, **options) -> Simulator:
+    """The :class:`Simulator` of ``loop`` for ``scenario``'s grid (compiled once, cached
+    by the loop's structure, so a rebuilt loop of the same structure reuses it)."""
+    from .compiler import structure_of
+
     opts = _options(method, rtol, atol, options)
-    settings = loop.controller.settings
     hold = None
-    if loop.sample_time is None and (opts["method"] == "hold" or
-                                     getattr(settings, "switching", None) == "sign"):
+    if loop.sample_time is None and (opts["method"] == "hold" or needs_hold(loop)):
         hold = float(opts["hold"])
-    cache = loop.__dict__.setdefault("_casadi_engine_cache", {})
-    mkey = ("model", hold, opts["substeps"])
-    model = cache.get(mkey)
-    if model is None:
-        model = cache[mkey] = LoopModel(loop, hold=hold, substeps=opts["substeps"])
-    skey = ("sim", mkey, _time_key(scenario, model.sample_time is None), opts["rtol"], opts["atol"],
-            opts["max_num_steps"], opts["linear_solver"], opts["jit"])
-    sim = cache.get(skey)
+    key = (structure_of(loop, params), hold, opts["substeps"], loop.bounds,
+           _time_key(scenario, loop.sample_time is None and hold is None), opts["rtol"],
+           opts["atol"], opts["max_num_steps"], opts["linear_solver"], opts["jit"])
+    sim = _SIMULATORS.get(key)
     if sim is None:
-        sim = cache[skey] = Simulator(model, scenario, rtol=opts["rtol"], atol=opts["atol"],
-                                      max_num_steps=opts["max_num_steps"],
-                                      linear_solver=opts["linear_solver"], jit=opts["jit"])
+        sim = Simulator(loop, scenario, params, hold=hold, substeps=opts["substeps"],
+                        rtol=opts["rtol"], atol=opts["atol"],
+                        max_num_steps=opts["max_num_steps"],
+                        linear_solver=opts["linear_solver"], jit=opts["jit"])
+        _SIMULATORS[key] = sim
+        while len(_SIMULATORS) > 32:
+            _SIMULATORS.popitem(last=False)
+    else:
+        _SIMULATORS.move_to_end(key)
     return sim
 
 
-def simulate_casadi(loop, scenario: Scenario, *, method: str | None = None,
-                    rtol: float | None = None, atol: float | None = None, initial_state=None,
-                    **options):
+def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
+                    method: str | None = None, rtol: float | None = None,
+                    atol: float | None = None, initial_state=None, **options):
     """Simulate a closed loop on a scenario with the compiled casadi engine.
 
     Parameters
     ----------
-    loop : from :func:`~supercav_ctrl.closed_loop.closed_loop`
+    loop : ClosedLoop
     scenario : Scenario
+    params : dict, optional
+        python-control parameter overrides (as ``input_output_response``).
     method : {"cvodes", "BDF", "hold"}, optional
-        Default: cvodes for a continuous loop with a boundary layer (or state
-        feedback); the sample-and-hold scheme for an ideal ``sign`` or a
-        sampled-data loop.  ``"hold"`` forces the latter.
+        Default: cvodes for a continuous loop; the sample-and-hold scheme for
+        a built-in controller with the ideal ``sign`` or a sampled-data loop.
+        ``"hold"`` forces the latter.
     rtol, atol : float, optional
         cvodes tolerances (default: the python-control path's,
-        :data:`~supercav_ctrl.closed_loop.SOLVER_DEFAULTS`).
-    initial_state : array, optional
-        Loop state at t = 0 (default ``loop.initial_state(scenario)``).
+        :data:`~supercav_ctrl.loop.simulate.SOLVER_DEFAULTS`).
+    initial_state : array or dict, optional
+        Loop state at t = 0 (default: zero, see :meth:`ClosedLoop.initial_state`).
     **options
         :data:`ENGINE_DEFAULTS`: ``hold`` [s], ``substeps``, ``max_num_steps``,
         ``linear_solver``, ``jit``.
@@ -532,7 +692,7 @@ def simulate_casadi(loop, scenario: Scenario, *, method: str | None = None,
     control.TimeResponseData
         The loop's outputs (same labels as the python-control path) and
         states on the scenario's grid (every sample for a sampled-data loop),
-        with ``numerics`` and ``scenario`` attributes.
+        with ``numerics``, ``scenario``, ``vehicle_params`` and ``variant``.
 
     Raises
     ------
@@ -544,33 +704,32 @@ def simulate_casadi(loop, scenario: Scenario, *, method: str | None = None,
 
     Notes
     -----
-    The first call for a loop and a scenario structure compiles the casadi
-    functions (about 0.1 s; ``numerics["compile_time"]``); later calls with
-    the same loop reuse them.  The divergence time is resolved to the
-    recording grid (the python-control path locates it exactly with an event).
+    The first call for a loop structure and a scenario grid compiles the
+    casadi functions (``numerics["compile_time"]``); later calls -- with the
+    same loop or any loop of the same structure -- reuse them.  The divergence
+    time is resolved to the recording grid (the python-control path locates it
+    exactly with an event).
     """
     import casadi as ca
 
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     t_start = _time.perf_counter()
-    sim = get_simulator(loop, scenario, method=method, rtol=rtol, atol=atol, **options)
+    prm = run_params(loop, scenario, params)
+    prm.pop("scenario")
+    sim = get_simulator(loop, scenario, prm, method=method, rtol=rtol, atol=atol, **options)
     compiled_now = 0.0 if sim.used else sim.compile_time  # compiled by this call
     sim.used = True
-    sim.check_scenario(scenario)
-    model = sim.model
-    p = model.pack(reference=scenario.reference)
-    x0 = loop.initial_state(scenario) if initial_state is None else initial_state
-    x0 = np.asarray(x0, dtype=float).reshape(-1)
-    if x0.shape != (model.nx,):
-        raise ValueError(f"initial_state must have {model.nx} elements, got {x0.shape}")
+    vehicle = effective_vehicle(loop, prm)
+    sim.check_scenario(scenario, vehicle)
+    p = sim.pack(loop, prm)
+    x0 = loop.initial_state(initial_state)
+    if sim.held:  # the held loop has the same states, in the same order
+        x0 = sim.model_loop.initial_state(x0)
     t_run = _time.perf_counter()
     X, Y, stats = sim.trajectory(x0, p, scenario)
     run_time = _time.perf_counter() - t_run
-    env = sim.environment(scenario)
-    rows = {name: Y[i] for i, name in enumerate(sim.rows)}
-    rows.update({name: env[i] for i, name in enumerate(ENVIRONMENT_SIGNALS)})
-    outputs = np.array([rows[name] for name in loop.output_labels])
+    outputs = np.array([Y[sim.rows.index(name)] for name in loop.output_labels])
     numerics = loop_numerics(loop, scenario)
     if sim.method == "cvodes":
         numerics.update(solver=f"cvodes (BDF, Newton, {sim.linear_solver} LU)",
@@ -579,37 +738,35 @@ def simulate_casadi(loop, scenario: Scenario, *, method: str | None = None,
                                     "(cvodes restarted at each)",
                         breakpoints=list(sim.breakpoints))
     else:
-        numerics.update(solver=f"fixed-step RK4, {model.substeps} sub-steps per sample",
+        numerics.update(solver=f"fixed-step RK4, {sim.substeps} sub-steps per sample",
                         rtol=None, atol=None, max_step=None,
                         integration=("sample-and-hold of the continuous controller every "
-                                     f"{model.sample_time:g} s" if model.held else
+                                     f"{sim.sample_time:g} s" if sim.held else
                                      "sampled-data loop at its sample time"),
                         breakpoints=[])
-        if model.held:
-            numerics["hold"] = model.sample_time
+        if sim.held:
+            numerics["hold"] = sim.sample_time
     numerics.update(engine="casadi", casadi=ca.__version__, jit=sim.jit,
                     rhs_calls=stats["rhs_calls"], steps=stats["steps"],
                     jacobian_evaluations=stats["jacobian_evaluations"],
                     compile_time=compiled_now, run_time=run_time,
                     wall_time=_time.perf_counter() - t_start)
-    z_cmd = scenario.reference.depth
-    ps = loop.plant_state_slice
-    bad = loop.bounds.first_violation(X[ps], z_cmd)
+    ps = loop.plant_states
 
     def response(n):
         resp = ct.TimeResponseData(sim.time[:n], outputs[:, :n], states=X[:, :n],
                                    inputs=np.zeros((0, n)), issiso=False, input_labels=[],
                                    output_labels=list(loop.output_labels),
                                    state_labels=list(loop.state_labels), sysname=loop.name,
-                                   params={"scenario": scenario},
+                                   params={"scenario": scenario, **prm},
                                    title=f"Input/output response for {loop.name}")
         resp.numerics = numerics
         resp.scenario = scenario
+        resp.vehicle_params = vehicle
+        resp.variant = loop.plant.variant
         return resp
 
+    bad = loop.bounds.verdict(sim.time, X[ps], scenario.reference.depth)
     if bad is not None:
-        x_bad = X[ps, bad]
-        reason = loop.bounds.violation(x_bad, z_cmd) or loop.bounds.closest(x_bad, z_cmd)
-        raise SimulationDiverged(float(sim.time[bad]), reason, response(bad + 1))
+        raise SimulationDiverged(bad[1], bad[2], response(bad[0] + 1))
     return response(sim.time.size)
-

@@ -25,7 +25,8 @@ key                        unit    definition
 ``time_saturated``         s       time with a commanded deflection at or beyond
                                    its limit
 ``peak_planing_force``     N       max |F_p|
-``peak_immersion_speed``   m/s     max |w_c| = max |w - Lc q|
+``peak_immersion_speed``   m/s     max |w_c|, the transom's immersion speed
+                                   (:func:`~supercav_ctrl.model.vehicle.planing_velocity`)
 ``max_deflection``         rad     max |delta_e|, |delta_c| applied
 ``disturbance_attenuation``  -     1 - max |z - z_undisturbed| over
                                    [t_d, t_d + T_w] / (F_d T_w^2 / (2 M)), see below
@@ -45,7 +46,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import VehicleParams
+from ..model.params import VehicleParams
+from ..model.vehicle import check_variant, planing_velocity
 
 __all__ = ["METRIC_KEYS", "METRIC_UNITS", "compute_metrics", "signals", "iae", "ise", "itae",
            "settling_time", "rise_time", "overshoot", "chattering_index",
@@ -136,8 +138,8 @@ def disturbance_attenuation(t, z, z_undisturbed, force, start, mass, window=1.0)
 
 
 def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehicleParams | None = None,
-                    steady_start: float = 4.0, attenuation_window: float = 1.0,
-                    limits=None) -> dict:
+                    variant: str | None = None, steady_start: float = 4.0,
+                    attenuation_window: float = 1.0, limits=None) -> dict:
     """Every criterion of the module table, as a dict keyed by :data:`METRIC_KEYS`.
 
     Parameters
@@ -149,6 +151,9 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
         The same loop without the disturbance (for ``disturbance_attenuation``).
     scenario : Scenario, optional
         Default ``resp.scenario``.
+    params, variant : VehicleParams and model variant of the vehicle flown
+        Default ``resp.vehicle_params`` and ``resp.variant`` (a response from
+        :func:`~supercav_ctrl.simulate` carries both); required for a mapping.
     steady_start : float
         Start of the steady-state window t_ss [s] (default 4 s: after the
         default manoeuvres have settled, before the large payload changes at
@@ -158,7 +163,11 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
     """
     sig = signals(resp)
     scenario = scenario if scenario is not None else getattr(resp, "scenario", None)
-    params = params or VehicleParams()
+    params = params if params is not None else getattr(resp, "vehicle_params", None)
+    variant = check_variant(variant or getattr(resp, "variant", None) or "dk")
+    if not isinstance(params, VehicleParams):
+        raise TypeError("compute_metrics: give params=VehicleParams of the vehicle flown (a "
+                        "response from supercav_ctrl.simulate carries its own)")
     t, z = sig["time"], sig["z"]
     z_cmd = sig["z_cmd"]
     depth = scenario.reference.depth if scenario is not None else float(z_cmd[-1])
@@ -188,7 +197,8 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
     else:
         out["time_saturated"] = float("nan")
     out["peak_planing_force"] = float(np.max(np.abs(sig["planing_force"])))
-    out["peak_immersion_speed"] = float(np.max(np.abs(sig["w"] - params.Lc * sig["q"])))
+    w_c = planing_velocity(sig["w"], sig["q"], params.coefficients, variant)
+    out["peak_immersion_speed"] = float(np.max(np.abs(w_c)))
     out["max_deflection"] = float(max(np.max(np.abs(sig["delta_e"])),
                                       np.max(np.abs(sig["delta_c"]))))
     if undisturbed is not None and scenario is not None and scenario.dist_force != 0:

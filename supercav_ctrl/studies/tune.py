@@ -1,7 +1,10 @@
 """Gain tuning on the compiled closed loop, re-verified on the python-control path.
 
-:func:`tune` finds the controller settings (``free``: gains, beta, boundary
-layers, Oustaloup band) that minimize a cost of :mod:`supercav_ctrl.metrics`
+:func:`tune` finds the values of ``free`` names -- a controller's gains,
+beta, boundary layers, Oustaloup band, any python-control parameter of a
+user's controller, the design model's ``nominal.FIELD`` (the names of
+:class:`~supercav_ctrl.studies.design.DesignSpace`) -- that minimize a cost
+of :mod:`supercav_ctrl.studies.metrics`
 (``iae``, ``ise``, ``itae``) on a scenario, subject to constraints on any
 metric (``"overshoot<=0"``, ``"settling_time<=2"``,
 ``"disturbance_attenuation>=0.7"``), then simulates the optimum -- and the
@@ -36,13 +39,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import scenarios as _scenarios
-from .closed_loop import SimulationDiverged, SimulationFailed, closed_loop, simulate
-from .engine.casadi_engine import get_simulator
-from .experiments import CONTROLLERS
-from .metrics import METRIC_KEYS, compute_metrics
-from .scenarios import Scenario
-from .sweep import METRIC_ROWS, _have_compiler, _settings_class, evaluate_points
+from ..loop.scenarios import Scenario, make_scenario
+from .design import DesignSpace
+from .metrics import METRIC_KEYS
+from .runs import run_loop
+from .sweep import _have_compiler, controller_label, evaluate_points, plan_tasks
 
 __all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "METHODS",
            "default_bounds"]
@@ -60,33 +61,16 @@ _PENALTY = 1e3  # cost per unit (relative) constraint violation
 _FAILED = 1e6  # cost of a diverged or failed point
 
 
-def _tunable(controller: str) -> tuple[str, ...]:
-    base = _settings_class(controller)
-    names = [f.name for f in dataclasses.fields(base)
-             if isinstance(getattr(base, f.name), (int, float))
-             and not isinstance(getattr(base, f.name), bool)]
-    if hasattr(base, "oustaloup"):
-        names += ["wb", "wh"]
-    return tuple(names)
+def _tunable(space: DesignSpace) -> tuple[str, ...]:
+    """Names :func:`tune` may vary: every name of the space but the scenario's."""
+    return tuple(n for n in space.axis_names() if space.kind(n) != "scenario")
 
 
-def _value(settings, name):
-    return getattr(settings.oustaloup, name) if name in ("wb", "wh") else getattr(settings, name)
-
-
-def _with(settings, values: Mapping):
-    o = {k: v for k, v in values.items() if k in ("wb", "wh")}
-    rest = {k: v for k, v in values.items() if k not in o}
-    if o:
-        rest["oustaloup"] = settings.oustaloup.replace(**o)
-    return settings.replace(**rest)
-
-
-def default_bounds(controller: str, name: str, settings=None) -> tuple[float, float]:
-    """Search interval of ``name``: a table for a few, else a factor 4 around the default."""
+def default_bounds(space: DesignSpace, name: str) -> tuple[float, float]:
+    """Search interval of ``name``: a table for a few, else a factor 4 around the base value."""
     if name in _BOUNDS:
         return _BOUNDS[name]
-    v = _value(settings or _settings_class(controller), name)
+    v = space.value(name)
     return (v / 4.0, v * 4.0) if v > 0 else (0.0, 1.0)
 
 
@@ -135,10 +119,11 @@ class TuneResult:
     bounds: dict
     constraints: tuple
     method: str
-    start: dict  #: the free parameters' starting (default, paper) values
+    start: dict  #: the free names' starting values
     best: dict  #: the tuned values
-    settings: object  #: the tuned settings dataclass
-    start_settings: object  #: the settings the search started from
+    settings: object  #: the tuned settings dataclass (built-in controllers; else None)
+    start_settings: object  #: the settings the search started from (or None)
+    params: dict  #: the python-control parameter overrides at the optimum
     cost: float  #: penalized objective at the optimum (casadi engine)
     feasible: bool  #: all constraints hold at the optimum (casadi engine)
     metrics: dict  #: tuned, casadi engine, tuning scenario
@@ -148,6 +133,8 @@ class TuneResult:
     history: list  #: (values, objective, cost, status) of every evaluation
     wall_time: float
     message: str = ""
+    traces: dict = dataclasses.field(default_factory=dict)
+    """Signals of the start and the optimum on the tuning scenario (casadi engine), by label."""
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("controller", "objective", "free", "bounds",
@@ -155,40 +142,34 @@ class TuneResult:
                                           "feasible", "metrics", "verified", "report",
                                           "evaluations", "wall_time", "message")}
         d["scenario"] = self.scenario.as_dict()
-        d["settings"] = self.settings.as_dict()
+        d["settings"] = self.settings.as_dict() if self.settings is not None else None
+        d["params"] = {k: v for k, v in self.params.items() if k != "vehicle"}
         return d
 
 
 class _Evaluator:
-    """Cost of many parameter vectors at once on one compiled simulator."""
+    """Cost of many candidate points at once on the compiled loop."""
 
-    def __init__(self, controller, scenario, base_settings, free, objective, constraints,
-                 sample_time, jobs, engine_options):
+    def __init__(self, space: DesignSpace, free, objective, constraints, jobs, engine_options):
+        self.space = space
         self.free = free
         self.objective = objective
         self.constraints = constraints
-        self.base = base_settings
-        self.scenario = scenario
         self.jobs = jobs
-        ctrl = CONTROLLERS[controller](settings=base_settings, sample_time=sample_time)
-        self.loop = closed_loop(ctrl)
-        self.sim = get_simulator(self.loop, scenario, **engine_options)
-        self.sim.check_scenario(scenario)
-        self.runner = self.sim.runner(METRIC_ROWS)
-        self.x0 = self.loop.initial_state(scenario)
+        self.engine_options = engine_options
         self.history = []
 
-    def settings(self, x) -> object:
-        return _with(self.base, dict(zip(self.free, map(float, x), strict=True)))
+    def values(self, x) -> dict:
+        return dict(zip(self.free, map(float, x), strict=True))
 
     def metrics(self, X) -> list[dict]:
-        pts = []
-        for i, x in enumerate(X):
-            s = self.settings(x)
-            p = self.sim.model.pack(s, limits=self.loop.limits,
-                                    reference=self.scenario.reference)
-            pts.append((i, self.x0, p, self.scenario, self.loop.limits, self.loop.bounds))
-        return [res for _, res in evaluate_points(self.runner, pts, threads=self.jobs)]
+        tasks, runners, _ = plan_tasks(self.space, [(i, self.values(x)) for i, x in
+                                                    enumerate(X)], chunk=max(1, len(X)),
+                                       engine_options=self.engine_options)
+        results = {}
+        for key, pts in tasks:
+            results.update(dict(evaluate_points(runners[key], pts, threads=self.jobs)))
+        return [results[i] for i in range(len(X))]
 
     def cost(self, res) -> float:
         if res["status"] != "ok" or not math.isfinite(res[self.objective]):
@@ -219,24 +200,26 @@ class _Evaluator:
         return np.array(out)
 
 
-def tune(controller: str = "afosmc", scenario="step", *, objective: str = "iae",
+def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
          free: Sequence[str] = ("beta", "lambda1", "lambda2"), bounds: Mapping | None = None,
          constraints: Sequence[str] = (), method: str = "de", seed: int = 0,
          maxiter: int = 30, popsize: int = 10, polish: bool = True, jobs: int | None = None,
-         settings: Mapping | None = None, verify: bool = True,
+         settings: Mapping | None = None, vehicle=None, verify: bool = True,
          report_scenarios: Sequence = ("step", "mass_change", "disturbance"),
          progress: bool = True, **engine_options) -> TuneResult:
-    """Tune ``free`` settings of ``controller`` to minimize ``objective`` on ``scenario``.
+    """Tune ``free`` names of ``controller`` to minimize ``objective`` on ``scenario``.
 
     Parameters
     ----------
-    controller : {"afosmc", "stwsmc", "state-feedback"}
+    controller : str, callable or python-control system
+        A built-in name, ``"FILE.py:FACTORY"``, a factory or a system (as :func:`sweep`).
     scenario : str or Scenario
         Tuning scenario (``"mass_change"`` is drawn with ``seed``).
     objective : {"iae", "ise", "itae"}
     free : sequence of str
-        Settings fields to tune (``beta``, ``lambda1``, ``k2``, ``phi1``, ``wb``, ...);
-        the others keep the controller's defaults (or ``settings``).
+        Names to tune (:class:`~supercav_ctrl.studies.design.DesignSpace`:
+        ``beta``, ``lambda1``, ``k2``, ``phi1``, ``wb``, a user's ``gain``,
+        ``nominal.V``, ...); the others keep their base values.
     bounds : mapping name -> (lo, hi), optional
         Search box (default :func:`default_bounds`).
     constraints : sequence of str
@@ -252,7 +235,9 @@ def tune(controller: str = "afosmc", scenario="step", *, objective: str = "iae",
     jobs : int, optional
         Threads for the population (default all cores).
     settings : mapping, optional
-        Fixed controller keyword arguments (e.g. ``{"switching": "tanh"}``).
+        Fixed built-in controller settings (e.g. ``{"switching": "tanh"}``).
+    vehicle : VehicleParams, optional
+        The vehicle flown and designed for.
     verify : bool
         Re-simulate the start and the optimum with the python-control path.
     report_scenarios : sequence of str or Scenario
@@ -270,40 +255,37 @@ def tune(controller: str = "afosmc", scenario="step", *, objective: str = "iae",
                          + ", ".join(map(repr, OBJECTIVES)))
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is unknown; valid: " + ", ".join(map(repr, METHODS)))
-    tunable = _tunable(controller)
+    space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
+    tunable = _tunable(space)
     free = tuple(free)
     if not free:
         raise ValueError("free: name at least one parameter to tune")
     for name in free:
         if name not in tunable:
-            raise ValueError(f"free: {name!r} is not a tunable parameter of {controller}; "
-                             "valid: " + ", ".join(tunable))
+            raise ValueError(f"free: {name!r} is not a tunable parameter of "
+                             f"{space.controller_name}; valid: " + ", ".join(tunable))
     if len(set(free)) != len(free):
         raise ValueError("free: a parameter is named twice")
-    fixed = dict(settings or {})
-    sample_time = fixed.pop("sample_time", None)
-    try:
-        base = CONTROLLERS[controller](**fixed).settings
-    except TypeError as exc:
-        raise ValueError(f"settings: {exc}") from None
     box = {}
     for name in free:
-        box[name] = tuple(map(float, (bounds or {}).get(name) or
-                              default_bounds(controller, name, base)))
+        box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
         if not box[name][0] < box[name][1]:
             raise ValueError(f"bounds {name}: need LO < HI, got {box[name]}")
     for name in (bounds or {}):
         if name not in free:
             raise ValueError(f"bounds: {name!r} is not a free parameter")
     cons = tuple(parse_constraint(c) if isinstance(c, str) else tuple(c) for c in constraints)
-    scen = (_scenarios.make_scenario(scenario, seed=seed) if isinstance(scenario, str)
-            else scenario)
-    start = {n: float(_value(base, n)) for n in free}
+    scen = space.scenario
+    start = {n: space.value(n) for n in free}
     x_start = np.array([np.clip(start[n], *box[n]) for n in free])
     # Validate the box corners once (a bound outside a setting's range is a usage error).
     for corner in (np.array([box[n][0] for n in free]), np.array([box[n][1] for n in free])):
         try:
-            _with(base, dict(zip(free, map(float, corner), strict=True)))
+            pt = space.point(dict(zip(free, map(float, corner), strict=True)))
+            space.settings_of(dict(zip(free, map(float, corner), strict=True)))
+            from ..engine.compiler import compile_system
+
+            compile_system(pt.loop, pt.params).pack(pt.loop, pt.params)
         except ValueError as exc:
             raise ValueError(f"bounds: {exc}") from None
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
@@ -311,63 +293,47 @@ def tune(controller: str = "afosmc", scenario="step", *, objective: str = "iae",
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
         engine_options["jit"] = (method == "de" and maxiter * popsize * len(free) >= 500
                                  and _have_compiler())
-    ev = _Evaluator(controller, scen, base, free, objective, cons, sample_time, jobs,
-                    engine_options)
+    ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
     if method == "de":
         x_best, message = _differential_evolution(ev, box, x_start, seed, maxiter, popsize,
                                                   polish, progress)
     else:
         x_best, message = _ipopt(ev, box, x_start, cons, maxiter)
     res = ev.metrics([x_best])[0]
-    best_settings = ev.settings(x_best)
     best = dict(zip(free, map(float, x_best), strict=True))
-    verified = None
-    report = []
-    reports = [(_scenarios.make_scenario(s, seed=seed) if isinstance(s, str) else s)
+    start_pt, best_pt = space.point({}), space.point(best)
+    report, verified, traces = [], None, {}
+    reports = [(make_scenario(s, seed=seed, params=space.vehicle) if isinstance(s, str) else s)
                for s in report_scenarios]
+    opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
     for rs in reports:
-        for label, st in (("start", base), ("tuned", best_settings)):
-            engines = ("casadi", "python-control") if verify else ("casadi",)
-            for engine in engines:
-                row = _report_run(controller, st, sample_time, rs, engine, engine_options)
-                report.append({"scenario": rs.name, "gains": label, "engine": engine, **row})
-                if (verify and label == "tuned" and engine == "python-control"
-                        and rs == scen):
-                    verified = {k: row[k] for k in METRIC_KEYS}
+        for label, pt in (("start", start_pt), ("tuned", best_pt)):
+            for engine in ("casadi", "python-control") if verify else ("casadi",):
+                t0 = _time.perf_counter()
+                r = run_loop(pt.loop, rs, engine=engine, params=pt.params,
+                             **(opts if engine == "casadi" else {}))
+                report.append({"scenario": rs.name, "gains": label, "engine": engine,
+                               "status": r.status, **r.metrics, "error": r.message,
+                               "wall_time": _time.perf_counter() - t0})
+                if engine == "casadi" and rs == scen:
+                    traces[label] = r.signals
+                if verify and label == "tuned" and engine == "python-control" and rs == scen:
+                    verified = dict(r.metrics)
     if verify and verified is None:
-        row = _report_run(controller, best_settings, sample_time, scen, "python-control",
-                          engine_options)
-        verified = {k: row[k] for k in METRIC_KEYS}
+        verified = dict(run_loop(best_pt.loop, scen, params=best_pt.params).metrics)
+    if len(traces) < 2:
+        for label, pt in (("start", start_pt), ("tuned", best_pt)):
+            if label not in traces:
+                traces[label] = run_loop(pt.loop, scen, engine="casadi", params=pt.params,
+                                         **opts).signals
     return TuneResult(
-        controller=controller, scenario=scen, objective=objective, free=free, bounds=box,
-        constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons), method=method, start=start,
-        best=best, settings=best_settings, start_settings=base, cost=ev.cost(res),
-        feasible=ev.feasible(res),
-        metrics={k: res[k] for k in METRIC_KEYS}, verified=verified, report=report,
-        evaluations=len(ev.history), history=ev.history,
-        wall_time=_time.perf_counter() - t_start, message=message)
-
-
-def _report_run(controller, settings, sample_time, scen, engine, engine_options) -> dict:
-    loop = closed_loop(CONTROLLERS[controller](settings=settings, sample_time=sample_time))
-    # One run per loop: no compilation to C (it would cost more than it saves).
-    opts = {k: v for k, v in engine_options.items() if k != "jit"} if engine == "casadi" else {}
-    t0 = _time.perf_counter()
-    try:
-        resp = simulate(loop, scen, engine=engine, **opts)
-    except (SimulationDiverged, SimulationFailed) as exc:
-        return {**dict.fromkeys(METRIC_KEYS, math.nan),
-                "status": "diverged" if isinstance(exc, SimulationDiverged) else "failed",
-                "error": str(exc), "wall_time": _time.perf_counter() - t0}
-    undisturbed = None
-    if scen.has_disturbance:
-        try:
-            undisturbed = simulate(loop, scen.replace(dist_force=0.0, dist_moment=0.0),
-                                   engine=engine, **opts)
-        except (SimulationDiverged, SimulationFailed):
-            undisturbed = None
-    m = compute_metrics(resp, undisturbed=undisturbed)
-    return {**m, "status": "ok", "error": "", "wall_time": _time.perf_counter() - t0}
+        controller=controller_label(controller), scenario=scen, objective=objective,
+        free=free, bounds=box, constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons),
+        method=method, start=start, best=best, settings=space.settings_of(best),
+        start_settings=space.base_settings, params=best_pt.params, cost=ev.cost(res),
+        feasible=ev.feasible(res), metrics={k: res[k] for k in METRIC_KEYS},
+        verified=verified, report=report, evaluations=len(ev.history), history=ev.history,
+        wall_time=_time.perf_counter() - t_start, message=message, traces=traces)
 
 
 def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
@@ -418,40 +384,38 @@ def _ipopt(ev, box, x_start, cons, maxiter):
     """nlpsol/Ipopt with the cvodes simulation inside (smooth loops)."""
     import casadi as ca
 
+    from ..engine.simulator import get_simulator
+
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
             raise ValueError(f"method 'ipopt' takes only overshoot<=VALUE constraints, not "
                              f"{name}{op}; use method 'de'")
-    sim = ev.sim
+    space = ev.space
+    names = ev.free
+    for n in names:
+        if space.kind(n) != "param":
+            raise ValueError(f"method 'ipopt' cannot differentiate with respect to {n!r} (not "
+                             f"a python-control parameter of the controller); use method 'de'")
+    pt = space.point(ev.values(x_start))
+    sim = get_simulator(pt.loop, pt.scenario, pt.params,
+                        **{k: v for k, v in ev.engine_options.items() if k != "jit"})
     if sim.method != "cvodes":
         raise ValueError("method 'ipopt' needs a continuous loop with a boundary layer "
                          "(cvodes); use method 'de'")
-    model = sim.model
-    names = ev.free
     u = ca.MX.sym("u", len(names))  # scaled to [0, 1]
     lo = np.array([box[n][0] for n in names])
     hi = np.array([box[n][1] for n in names])
     x = lo + u * (hi - lo)
-    p0 = model.pack(ev.settings(x_start), limits=ev.loop.limits,
-                    reference=ev.scenario.reference)
-    P = ca.MX(ca.DM(p0))
+    P = ca.MX(ca.DM(sim.pack(pt.loop, pt.params)))
     for i, n in enumerate(names):
-        if n in model.slices:
-            P[model.slices[n].start] = x[i]
-        else:
-            raise ValueError(f"method 'ipopt' cannot differentiate with respect to {n!r} "
-                             f"(it changes the Oustaloup matrices); use method 'de'")
-    env = sim.inputs(ev.scenario)[0]
-    xa = ca.DM(ev.x0)
-    cols = [xa]
-    for i, (integ, (_a, _b, _t, extra)) in enumerate(
-            zip(sim.integrators, sim.segments, strict=True)):
-        X = integ(x0=xa, p=ca.vertcat(P, ca.DM(env[:, i])))["xf"]
-        xa = X[:, -1]
-        cols.append(X[:, :-1] if extra else X)
-    z = ca.horzcat(*cols)[model.nc, :]
+        for k in sim.compiled.positions(n):
+            P[k] = x[i]
+    S = sim.inputs(pt.scenario)[0]
+    X = ca.horzcat(*[Xk for Xk, _t, _P in sim.chain(ca.DM(pt.loop.initial_state()), P,
+                                                    ca.DM(S))])
+    z = X[pt.loop.plant_states.start, :]
     T = sim.time
-    depth = ev.scenario.reference.depth
+    depth = pt.scenario.reference.depth
     e = z - depth
     w = np.diff(T)
     eps = 1e-4 * abs(depth)
@@ -477,7 +441,8 @@ def _ipopt(ev, box, x_start, cons, maxiter):
 
 def write_result(result: TuneResult, out, *, command_line: str | None = None) -> list[Path]:
     """``tune.json``, ``report.csv``, ``history.csv``, ``metadata.json`` and ``response.png``."""
-    from .reporting import metadata, write_json, write_rows
+    from ..report.files import metadata, write_json, write_rows
+    from ..report.plotting import tune_figure
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -492,36 +457,9 @@ def write_result(result: TuneResult, out, *, command_line: str | None = None) ->
         objective=result.objective, free=list(result.free), bounds=result.bounds,
         constraints=list(result.constraints), method=result.method,
         evaluations=result.evaluations, wall_time=result.wall_time, message=result.message,
-        tuned_settings=result.settings, command_line=command_line))
+        tuned_settings=result.settings, tuned_params=result.as_dict()["params"],
+        command_line=command_line))
     paths = [out / n for n in ("tune.json", "report.csv", "history.csv", "metadata.json")]
-    try:
-        paths.append(_figure(result, out / "response.png"))
-    except (SimulationDiverged, SimulationFailed):
-        pass
+    if tune_figure(result, out / "response.png") is not None:
+        paths.append(out / "response.png")
     return paths
-
-
-def _figure(result: TuneResult, path: Path) -> Path:
-    from matplotlib.figure import Figure
-
-    from .metrics import signals
-
-    fig = Figure(figsize=(8, 6), layout="constrained")
-    ax_z, ax_d = fig.subplots(2, 1, sharex=True)
-    for label, st in (("start", result.start_settings), ("tuned", result.settings)):
-        loop = closed_loop(CONTROLLERS[result.controller](settings=st))
-        sig = signals(simulate(loop, result.scenario, engine="casadi"))
-        ax_z.plot(sig["time"], sig["z"], label=label)
-        ax_d.plot(sig["time"], np.degrees(sig["delta_e"]), label=f"{label}: delta_e")
-        ax_d.plot(sig["time"], np.degrees(sig["delta_c"]), "--", label=f"{label}: delta_c")
-    ax_z.axhline(result.scenario.reference.depth, color="k", lw=0.6)
-    ax_z.set_ylabel("depth z [m]")
-    ax_z.legend()
-    ax_d.set_ylabel("deflection [deg]")
-    ax_d.set_xlabel("time [s]")
-    ax_d.legend(fontsize="small", ncol=2)
-    ax_z.set_title(f"{result.controller} tuned for {result.objective} on {result.scenario.name}: "
-                   + ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items()),
-                   fontsize="medium")
-    fig.savefig(path, dpi=110)
-    return path

@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from .mathops import NUMPY
-from .params import VehicleParams
+from ..model.ops import NUMPY
+from ..model.params import VehicleParams
 from .reference import ReferenceSpec
 
 __all__ = [
@@ -40,9 +40,6 @@ ENVIRONMENT_SIGNALS = ("mass_change", "dist_force", "dist_moment")
 
 #: Scenario names accepted by :func:`make_scenario` and the command line.
 SCENARIOS = ("step", "mass_change", "disturbance")
-
-#: Nominal mass the payload changes are scaled by [kg].
-_M_NOMINAL = VehicleParams().mass
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,6 +113,13 @@ class Scenario:
     def has_disturbance(self) -> bool:
         return self.dist_force != 0.0 or self.dist_moment != 0.0
 
+    def undisturbed(self) -> Scenario | None:
+        """The same scenario without its disturbance force -- the twin run disturbance
+        attenuation is measured against -- or None if there is no force to attenuate."""
+        if self.dist_force == 0.0:
+            return None
+        return self.replace(dist_force=0.0, dist_moment=0.0)
+
     @property
     def breakpoints(self) -> tuple[float, ...]:
         """Times at which an exogenous signal jumps (the engines restart there)."""
@@ -175,7 +179,8 @@ def step(*, depth: float = 3.0, shape: str = "step", time: float = 1.0,
 
 
 def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
-                interval: float = 0.5, mass: float = _M_NOMINAL, **kwargs) -> Scenario:
+                interval: float = 0.5, params: VehicleParams | None = None,
+                **kwargs) -> Scenario:
     """The step plus random payload changes around the nominal mass (paper Fig. 7b).
 
     The payload is redrawn every ``interval`` s from ``t = interval`` on, uniformly
@@ -183,7 +188,10 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     t = 5 s to +-``large`` of the nominal mass and at t = 7 s to the opposite
     sign (each jump scaled by a factor drawn uniformly from [0.8, 1], with a
     random common sign).  ``seed`` selects the draw (numpy ``default_rng``).
+    The fractions are of ``params.mass``, the nominal mass of the vehicle
+    flown (``params`` default: the paper's vehicle, ``VehicleParams()``).
     """
+    mass = (params if params is not None else VehicleParams()).mass
     if not 0 <= small < 1 or not 0 <= large < 1:
         raise ValueError(f"mass_change: small = {small!r} and large = {large!r} must be "
                          f"fractions of the mass in [0, 1)")
@@ -228,12 +236,18 @@ def beta_sweep(betas=(0.01, 0.05, 0.1, 0.2, 0.3), **kwargs) -> BetaSweep:
 
 
 def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = None,
-                  **kwargs) -> Scenario:
-    """Scenario by name (``"step"``, ``"mass_change"``, ``"disturbance"``)."""
+                  params: VehicleParams | None = None, **kwargs) -> Scenario:
+    """Scenario by name (``"step"``, ``"mass_change"``, ``"disturbance"``).
+
+    ``seed`` draws the payload changes of ``"mass_change"`` (as fractions of
+    ``params.mass``), ``disturbance_size`` is the force of ``"disturbance"``
+    [N]; ``kwargs`` go to the factory (``shape``, ``time``, ``pitch``,
+    ``duration``, ...).
+    """
     if name == "step":
         return step(**kwargs)
     if name == "mass_change":
-        return mass_change(seed, **kwargs)
+        return mass_change(seed, params=params, **kwargs)
     if name == "disturbance":
         return disturbance(200.0 if disturbance_size is None else disturbance_size, **kwargs)
     raise ValueError(f"scenario = {name!r} is unknown; valid: " + ", ".join(map(repr, SCENARIOS)))

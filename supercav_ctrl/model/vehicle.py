@@ -1,7 +1,7 @@
 """The dive-plane vehicle: equations of motion, planing force, plant, trim, linearization.
 
 The equations are written once, as arithmetic over a math namespace ``ops``
-(:mod:`supercav_ctrl.mathops`), and evaluated by python-control (numpy) and by
+(:mod:`supercav_ctrl.model.ops`), and evaluated by python-control (numpy) and by
 the casadi engine (symbols).  ``docs/model.md`` derives them.
 
 States, inputs and outputs of :func:`supercav_plant`:
@@ -29,7 +29,8 @@ from typing import NamedTuple
 import control as ct
 import numpy as np
 
-from .mathops import NUMPY, SCALAR, casadi_ops
+from .lawsys import LawSystem
+from .ops import NUMPY, casadi_ops
 from .params import Coefficients, VehicleParams
 
 __all__ = [
@@ -44,6 +45,8 @@ __all__ = [
     "vehicle_rhs",
     "vehicle_outputs",
     "supercav_plant",
+    "VehiclePlant",
+    "vehicle_coefficients",
     "Trim",
     "trim",
     "linearize",
@@ -187,19 +190,54 @@ def mass_change_error(dm, c: Coefficients) -> ValueError:
     )
 
 
+class VehiclePlant(LawSystem):
+    """The dive-plane vehicle as a python-control system (built by :func:`supercav_plant`).
+
+    Its one parameter, ``"vehicle"``, is the :class:`VehicleParams` it flies
+    with: ``simulate(..., params={"vehicle": p.replace(V=80.0)})`` flies
+    another vehicle through the same loop (and, on the casadi engine, the same
+    compiled function: the coefficients are run-time parameters).
+    """
+
+    @property
+    def vehicle_params(self) -> VehicleParams:
+        """The default :class:`VehicleParams` of the plant."""
+        return self.params["vehicle"]
+
+    @property
+    def variant(self) -> str:
+        """Model variant (``"dk"`` or ``"appendix-a"``)."""
+        return self.structure[1]
+
+    @property
+    def planing(self) -> bool:
+        """Whether the planing force is modelled."""
+        return self.structure[2]
+
+
+def vehicle_coefficients(params) -> dict:
+    """``{"c": Coefficients}`` of the plant parameter ``params["vehicle"]`` (validated)."""
+    vp = params.get("vehicle")
+    if not isinstance(vp, VehicleParams):
+        raise TypeError(f"the plant parameter 'vehicle' must be a VehicleParams, got "
+                        f"{type(vp).__name__}")
+    return {"c": vp.coefficients}
+
+
 def supercav_plant(
     params: VehicleParams | None = None,
     *,
     variant: str = "dk",
     planing: bool = True,
     name: str = "vehicle",
-) -> ct.NonlinearIOSystem:
+) -> VehiclePlant:
     """Dive-plane vehicle as a python-control ``NonlinearIOSystem``.
 
     Parameters
     ----------
     params : VehicleParams, optional
-        Vehicle parameters (default: ``VehicleParams()``).
+        Vehicle parameters (default: ``VehicleParams()``), the system's
+        python-control parameter ``"vehicle"``.
     variant : {"dk", "appendix-a"}
         ``"dk"``: the consistent rigid-body model of ``docs/model.md``;
         ``"appendix-a"``: the paper's Appendix A matrices as printed (with
@@ -211,15 +249,16 @@ def supercav_plant(
 
     Returns
     -------
-    control.NonlinearIOSystem
-        States ``z, w, theta, q``; inputs ``delta_e, delta_c, dist_force,
-        dist_moment, mass_change``; outputs ``z, w, theta, q, planing_force``
-        (see the module docstring for units).
+    VehiclePlant
+        A ``NonlinearIOSystem`` with states ``z, w, theta, q``; inputs
+        ``delta_e, delta_c, dist_force, dist_moment, mass_change``; outputs
+        ``z, w, theta, q, planing_force`` (see the module docstring for units);
+        parameter ``"vehicle"``.
 
     Notes
     -----
     The planing force is continuous but its slope jumps at onset (about
-    3.4 kN per m/s just past it): use a stiff or tightly toleranced solver.
+    3.7 kN per m/s just past it): use a stiff or tightly toleranced solver.
     A ``mass_change`` input that makes the mass non-positive raises
     ``ValueError`` instead of producing NaNs.
 
@@ -234,39 +273,25 @@ def supercav_plant(
     if not isinstance(params, VehicleParams):
         raise TypeError(f"params must be a VehicleParams, got {type(params).__name__}")
     check_variant(variant)
-    c = params.coefficients
 
-    def _check(x, u):
-        if x.shape != (4,):
-            raise ValueError(
-                f"state must have 4 elements (z, w, theta, q), got shape {x.shape}"
-            )
-        if u.shape != (5,):
-            raise ValueError(
-                f"input must have 5 elements ({', '.join(INPUTS)}), got shape {u.shape}"
-            )
+    def law(t, x, u, q, ops):
+        c = q["c"]
+        return (vehicle_rhs(x, u, c, ops, variant=variant, planing=planing),
+                vehicle_outputs(x, c, ops, variant=variant, planing=planing))
+
+    def guard(t, x, u, q):
+        if len(x) != 4:
+            raise ValueError(f"state must have 4 elements (z, w, theta, q), got {len(x)}")
+        if len(u) != 5:
+            raise ValueError(f"input must have 5 elements ({', '.join(INPUTS)}), got {len(u)}")
+        c = q["c"]
         if not c.M + u[4] > 0:
             raise mass_change_error(float(u[4]), c)
 
-    def updfcn(t, x, u, _params):
-        _check(x, u)
-        return np.array(vehicle_rhs(x.tolist(), u.tolist(), c, SCALAR, variant=variant,
-                                    planing=planing))
-
-    def outfcn(t, x, u, _params):
-        _check(x, u)
-        return np.array(vehicle_outputs(x.tolist(), c, SCALAR, variant=variant,
-                                        planing=planing))
-
-    sys = ct.nlsys(
-        updfcn, outfcn, states=list(STATES), inputs=list(INPUTS), outputs=list(OUTPUTS),
-        name=name,
-    )
-    # Keep what built the system with it, so controllers and engines reuse it.
-    sys.vehicle_params = params
-    sys.variant = variant
-    sys.planing = planing
-    return sys
+    return VehiclePlant(law, inputs=INPUTS, outputs=OUTPUTS, states=STATES,
+                        params={"vehicle": params}, numeric=vehicle_coefficients,
+                        structure=("supercav_plant", variant, bool(planing)), guard=guard,
+                        name=name)
 
 
 # ----------------------------------------------------------------------------- trim

@@ -1,12 +1,10 @@
-"""The paper's experiments: controllers by name, runs, Table 1 and the five requirements.
+"""The paper's experiments: the runs of ``reproduce``, Table 1 and the five requirements.
 
-:func:`make_controller` builds a controller from its command-line name;
-:func:`run` simulates one controller on one scenario and computes every
-metric (with the undisturbed twin run that disturbance attenuation needs);
 :func:`paper_jobs` lists the runs of ``supercav-ctrl reproduce`` and
-:func:`run_jobs` executes them (in parallel processes, with a progress bar);
-:func:`table1` and :func:`spec_table` turn the results into the paper's
-Table 1 and its five design requirements, measured on our model.
+:func:`run_jobs` executes them (in parallel processes, with a progress bar;
+each is :func:`~supercav_ctrl.studies.runs.run`); :func:`table1` and
+:func:`spec_table` turn the results into the paper's Table 1 and its five
+design requirements, measured on our model.
 """
 
 from __future__ import annotations
@@ -18,18 +16,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from . import scenarios as scen
-from .closed_loop import SimulationDiverged, SimulationFailed, closed_loop, simulate
-from .controllers import afosmc, state_feedback, stwsmc
-from .metrics import METRIC_KEYS, compute_metrics, signals
-from .params import VehicleParams
-from .vehicle import supercav_plant
+from ..loop import scenarios as scen
+from .runs import RunResult, run
 
-__all__ = ["CONTROLLERS", "PAPER_TABLE1", "REQUIREMENTS", "make_controller", "run", "Job",
-           "RunResult", "paper_jobs", "run_jobs", "table1", "spec_table"]
-
-#: Controller names of the command line and their factories.
-CONTROLLERS = {"afosmc": afosmc, "stwsmc": stwsmc, "state-feedback": state_feedback}
+__all__ = ["PAPER_TABLE1", "REQUIREMENTS", "Job", "paper_jobs", "run_jobs", "table1",
+           "spec_table"]
 
 #: The paper's Table 1 (IAE, ISE) by (scenario, controller).
 PAPER_TABLE1 = {
@@ -37,30 +28,6 @@ PAPER_TABLE1 = {
     ("mass_change", "afosmc"): (0.5161, 0.9480), ("mass_change", "stwsmc"): (1.3415, 2.6109),
     ("disturbance", "afosmc"): (0.5144, 0.9492), ("disturbance", "stwsmc"): (1.5867, 2.6713),
 }
-
-
-def make_controller(kind: str, params: VehicleParams | None = None, *, variant: str = "dk",
-                    sample_time: float | None = None, **options):
-    """Controller IO system by name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``)."""
-    if kind not in CONTROLLERS:
-        raise ValueError(f"controller = {kind!r} is unknown; valid: "
-                         + ", ".join(map(repr, CONTROLLERS)))
-    return CONTROLLERS[kind](params, variant=variant, sample_time=sample_time, **options)
-
-
-@dataclasses.dataclass
-class RunResult:
-    """One run: its label, status, metrics, numerics and recorded signals."""
-
-    label: str
-    controller: str
-    scenario: scen.Scenario
-    status: str  #: "ok", "diverged" or "failed"
-    metrics: dict
-    numerics: dict
-    signals: dict  #: arrays by name ("time", "z", ...); partial for a diverged run
-    message: str = ""
-    time_reached: float = math.nan
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,37 +40,6 @@ class Job:
     options: tuple = ()  #: controller keyword arguments as ((name, value), ...)
     engine: str = "python-control"
     planing: bool = True
-
-
-def run(kind: str, scenario: scen.Scenario, *, engine: str = "python-control",
-        planing: bool = True, label: str | None = None, **options) -> RunResult:
-    """Simulate one controller on one scenario; never raises for a diverged run.
-
-    A disturbance scenario is simulated twice (with and without the
-    disturbance) so that ``disturbance_attenuation`` can be computed.
-    """
-    ctrl = make_controller(kind, **options)
-    loop = closed_loop(ctrl, supercav_plant(planing=planing))
-    label = label or f"{kind}/{scenario.name}"
-    try:
-        resp = simulate(loop, scenario, engine=engine)
-    except SimulationDiverged as exc:
-        part = signals(exc.response) if exc.response is not None else {}
-        return RunResult(label, kind, scenario, "diverged", dict.fromkeys(METRIC_KEYS, math.nan),
-                         getattr(exc.response, "numerics", {}), part, str(exc), exc.time)
-    except SimulationFailed as exc:
-        return RunResult(label, kind, scenario, "failed", dict.fromkeys(METRIC_KEYS, math.nan),
-                         {}, {}, str(exc), exc.time)
-    undisturbed = None
-    if scenario.has_disturbance:
-        quiet = scenario.replace(dist_force=0.0, dist_moment=0.0)
-        try:
-            undisturbed = simulate(loop, quiet, engine=engine)
-        except (SimulationDiverged, SimulationFailed):
-            undisturbed = None
-    m = compute_metrics(resp, undisturbed=undisturbed)
-    return RunResult(label, kind, scenario, "ok", m, resp.numerics, signals(resp), "",
-                     float(resp.time[-1]))
 
 
 def _run_job(job: Job) -> RunResult:

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-__all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "figure_paper"]
+__all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "figure_paper", "sweep_figures",
+           "FIGURE_METRICS"]
 
 #: name -> (axis label, scale from SI to the plotted unit)
 SIGNAL_AXES = {
@@ -141,3 +142,98 @@ def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None):
     fig = plot_signals(runs, spec[0], title=spec[1], caption=numerics_caption(numerics))
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+#: Metrics drawn by :func:`sweep_figures` (with their axis labels).
+FIGURE_METRICS = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"), ("overshoot", "overshoot [%]"),
+                  ("settling_time", "settling time [s]"))
+
+
+def sweep_figures(table, out) -> list:
+    """Metric against the axis (one axis) or heat maps (two or more: the first two axes,
+    the best value over the others).  Returns the files written."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    axes = table.axes
+    rows = table.rows
+    paths = []
+    if not rows:
+        return paths
+    if len(axes) == 1:
+        a = axes[0]
+        x = np.array([r[a] for r in rows], float)
+        fig = Figure(figsize=(9, 6.5), layout="constrained")
+        panels = fig.subplots(2, 2, sharex=True).ravel()
+        for ax, (m, label) in zip(panels, FIGURE_METRICS, strict=True):
+            y = np.array([r[m] if r["status"] == "ok" else math.nan for r in rows], float)
+            ax.plot(x, y, "o-", ms=3)
+            bad = np.array([r["status"] != "ok" for r in rows])
+            if bad.any():
+                ax.plot(x[bad], np.zeros(bad.sum()), "rx", label="diverged/failed")
+                ax.legend(fontsize="small")
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+        for ax in panels[2:]:
+            ax.set_xlabel(a)
+        fig.suptitle(f"sweep over {a}")
+        path = out / f"sweep_{a}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+        return paths
+    a, b = axes[0], axes[1]
+    xa = sorted({r[a] for r in rows})
+    xb = sorted({r[b] for r in rows})
+    for m, label in FIGURE_METRICS[:3]:
+        Z = np.full((len(xb), len(xa)), np.nan)
+        for r in rows:
+            if r["status"] != "ok" or not math.isfinite(r[m]):
+                continue
+            i, j = xb.index(r[b]), xa.index(r[a])
+            Z[i, j] = r[m] if math.isnan(Z[i, j]) else min(Z[i, j], r[m])
+        fig = Figure(figsize=(7, 5.5), layout="constrained")
+        ax = fig.subplots()
+        im = ax.imshow(Z, origin="lower", aspect="auto", interpolation="nearest",
+                       cmap="viridis")
+        ax.set_xticks(range(len(xa)), [f"{v:.3g}" for v in xa], rotation=45, fontsize="small")
+        ax.set_yticks(range(len(xb)), [f"{v:.3g}" for v in xb], fontsize="small")
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        fig.colorbar(im, ax=ax, label=label)
+        rest = [n for n in axes if n not in (a, b)]
+        ax.set_title(f"{m} (blank: diverged or failed)"
+                     + (f"; best over {', '.join(rest)}" if rest else ""), fontsize="medium")
+        path = out / f"heatmap_{m}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
+
+
+def tune_figure(result, path):
+    """The start and the tuned design on the tuning scenario (from ``result.traces``):
+    depth and deflections.  Returns the path, or None if no run finished."""
+    from matplotlib.figure import Figure
+
+    traces = {k: v for k, v in (result.traces or {}).items() if v and "z" in v}
+    if not traces:
+        return None
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    ax_z, ax_d = fig.subplots(2, 1, sharex=True)
+    for label, sig in traces.items():
+        ax_z.plot(sig["time"], sig["z"], label=label)
+        ax_d.plot(sig["time"], np.degrees(sig["delta_e"]), label=f"{label}: delta_e")
+        ax_d.plot(sig["time"], np.degrees(sig["delta_c"]), "--", label=f"{label}: delta_c")
+    ax_z.axhline(result.scenario.reference.depth, color="k", lw=0.6)
+    ax_z.set_ylabel("depth z [m]")
+    ax_z.invert_yaxis()
+    ax_z.legend()
+    ax_d.set_ylabel("deflection [deg]")
+    ax_d.set_xlabel("time [s]")
+    ax_d.legend(fontsize="small", ncol=2)
+    ax_z.set_title(f"{result.controller} tuned for {result.objective} on {result.scenario.name}: "
+                   + ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items()),
+                   fontsize="medium")
+    fig.savefig(path, dpi=110)
+    return path

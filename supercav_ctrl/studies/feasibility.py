@@ -24,9 +24,10 @@ import math
 
 import numpy as np
 
-from .mathops import SCALAR, casadi_ops
-from .params import VehicleParams
-from .vehicle import check_variant, vehicle_rhs
+from ..model.discretize import rk4
+from ..model.ops import SCALAR, casadi_ops
+from ..model.params import VehicleParams
+from ..model.vehicle import check_variant, planing_velocity, trim, vehicle_rhs
 
 __all__ = ["Manoeuvre", "minimum_time_manoeuvre"]
 
@@ -42,6 +43,7 @@ class Manoeuvre:
     verify_error: float  #: max defect of the optimizer's intervals against scipy's integration
     status: str  #: Ipopt's return status
     settings: dict  #: depth, delta_max, theta_max, N, substeps, planing, variant
+    params: VehicleParams  #: the vehicle
 
     @property
     def max_theta(self) -> float:
@@ -49,9 +51,10 @@ class Manoeuvre:
 
     @property
     def max_immersion_speed(self) -> float:
-        """max |w - Lc q| along the manoeuvre [m/s]."""
-        lc = VehicleParams().Lc
-        return float(np.max(np.abs(self.states[1] - lc * self.states[3])))
+        """max |w_c| along the manoeuvre [m/s] (the transom's immersion speed)."""
+        w_c = planing_velocity(self.states[1], self.states[3], self.params.coefficients,
+                               self.settings["variant"])
+        return float(np.max(np.abs(w_c)))
 
 
 def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
@@ -105,13 +108,7 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
     T = opti.variable()
     h = T / (N * substeps)
     for k in range(N):
-        x = X[:, k]
-        for _ in range(substeps):
-            k1 = f(x, U[:, k])
-            k2 = f(x + h / 2 * k1, U[:, k])
-            k3 = f(x + h / 2 * k2, U[:, k])
-            k4 = f(x + h * k3, U[:, k])
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4(lambda _t, x, k=k: f(x, U[:, k]), 0.0, X[:, k], h, substeps, vector=True)
         opti.subject_to(X[:, k + 1] == x)
     target = np.array([depth, 0.0, 0.0, 0.0])
     opti.subject_to(X[:, 0] == 0)
@@ -121,8 +118,6 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
     opti.subject_to(opti.bounded(-25.0, X[1, :], 25.0))
     opti.subject_to(opti.bounded(0.02, T, 20.0))
     opti.minimize(T)
-    from .vehicle import trim
-
     tr = trim(params, variant=variant)
     opti.set_initial(T, guess)
     opti.set_initial(X[0, :], np.linspace(0.0, depth, N + 1))
@@ -156,4 +151,4 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
                      status=str(opti.stats()["return_status"]),
                      settings={"depth": depth, "delta_max": delta_max, "theta_max": theta_max,
                                "N": N, "substeps": substeps, "planing": planing,
-                               "variant": variant})
+                               "variant": variant}, params=params)

@@ -1,0 +1,216 @@
+"""The controllers by name, and what each of their settings is (the one list of both).
+
+:data:`CONTROLLERS` maps the command-line names to a :class:`ControllerSpec`:
+the factory and its settings dataclass.  A settings field is *numeric* (a
+number: a gain, beta, a boundary layer -- a sweep axis, a tuning variable) or
+*structural* (a choice that changes the equations: switching function,
+allocation, anti-windup, ...), and :meth:`ControllerSpec.numeric` /
+:meth:`ControllerSpec.structural` say which, from the dataclass itself.  The
+Oustaloup band ``wb``, ``wh`` and order ``N`` of a controller with
+fractional operators are numeric too.
+
+Nothing else in the toolbox needs to know which controllers exist: the loop,
+the engine and the studies take any python-control system as the controller
+(:func:`resolve_controller` turns a name, a factory or a system into one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import control as ct
+
+from .afosmc import AFOSMCSettings, afosmc
+from .common import ActuatorLimits
+from .state_feedback import StateFeedbackSettings, state_feedback
+from .stwsmc import STWSMCSettings, stwsmc
+
+__all__ = ["ControllerSpec", "CONTROLLERS", "controller_spec", "spec_of", "make_controller",
+           "load_factory", "resolve_controller", "describe", "OUSTALOUP_AXES"]
+
+#: Fields of the Oustaloup settings a sweep may vary (band [rad/s], order).
+OUSTALOUP_AXES = ("wb", "wh", "N")
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerSpec:
+    """A built-in controller: its name, factory and settings dataclass."""
+
+    name: str
+    factory: Callable
+    settings: type
+
+    def default_settings(self):
+        return self.settings()
+
+    def numeric(self) -> tuple[str, ...]:
+        """Settings that are numbers (sweep axes, tuning variables), with the Oustaloup band
+        and order where the controller has fractional operators."""
+        base = self.settings()
+        names = [f.name for f in dataclasses.fields(base)
+                 if isinstance(getattr(base, f.name), (int, float))
+                 and not isinstance(getattr(base, f.name), bool)]
+        if hasattr(base, "oustaloup"):
+            names += list(OUSTALOUP_AXES)
+        return tuple(names)
+
+    def structural(self) -> tuple[str, ...]:
+        """Settings that change the equations (set once per study, not swept)."""
+        numeric = set(self.numeric())
+        return tuple(f.name for f in dataclasses.fields(self.settings)
+                     if f.name not in numeric and f.name not in ("limits", "oustaloup"))
+
+    def setting(self, settings, name):
+        """The value of setting ``name`` (``wb``, ``wh``, ``N`` from the Oustaloup settings)."""
+        if name in OUSTALOUP_AXES:
+            return getattr(settings.oustaloup, name)
+        return getattr(settings, name)
+
+    def with_settings(self, settings, changes: dict):
+        """``settings`` with ``changes`` (Oustaloup fields included), validated."""
+        o = {k: v for k, v in changes.items() if k in OUSTALOUP_AXES}
+        rest = {k: v for k, v in changes.items() if k not in OUSTALOUP_AXES}
+        if o:
+            rest["oustaloup"] = settings.oustaloup.replace(**o)
+        return settings.replace(**rest) if rest else settings
+
+    def build(self, params=None, *, variant="dk", settings=None, sample_time=None, **kw):
+        return self.factory(params, variant=variant, settings=settings,
+                            sample_time=sample_time, **kw)
+
+
+#: The built-in controllers by command-line name.
+CONTROLLERS = {
+    "afosmc": ControllerSpec("afosmc", afosmc, AFOSMCSettings),
+    "stwsmc": ControllerSpec("stwsmc", stwsmc, STWSMCSettings),
+    "state-feedback": ControllerSpec("state-feedback", state_feedback, StateFeedbackSettings),
+}
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    """The spec of a built-in controller (``ValueError`` listing the valid names)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller = {name!r} is unknown; valid: "
+                         + ", ".join(map(repr, CONTROLLERS)))
+    return CONTROLLERS[name]
+
+
+def spec_of(controller) -> ControllerSpec | None:
+    """The spec of a system built by a built-in factory (by its ``settings``), else None."""
+    settings = getattr(controller, "settings", None)
+    for spec in CONTROLLERS.values():
+        if type(settings) is spec.settings:
+            return spec
+    return None
+
+
+def make_controller(kind: str, params=None, *, variant: str = "dk",
+                    sample_time: float | None = None, **options):
+    """Controller IO system by name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``)."""
+    return controller_spec(kind).factory(params, variant=variant, sample_time=sample_time,
+                                         **options)
+
+
+def load_factory(text: str) -> Callable:
+    """A controller factory from ``"FILE.py:FACTORY"`` or ``"module:FACTORY"``.
+
+    The factory is a callable returning a python-control system (it may take
+    ``params=`` -- the design :class:`~supercav_ctrl.VehicleParams` -- for
+    ``nominal.FIELD`` studies).  Raises ``ValueError`` naming what is wrong.
+    """
+    path, sep, attr = text.rpartition(":")
+    if not sep or not path or not attr.isidentifier():
+        raise ValueError(f"--controller {text!r}: a controller is a name ("
+                         + ", ".join(CONTROLLERS) + "), FILE.py:FACTORY or module:FACTORY")
+    if path.endswith(".py"):
+        file = Path(path)
+        if not file.is_file():
+            raise ValueError(f"--controller {text!r}: no file {path!r}")
+        spec = importlib.util.spec_from_file_location(f"_supercav_user_{file.stem}", file)
+        module = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # the user's file: say what it raised
+            raise ValueError(f"--controller {text!r}: importing {path} raised "
+                             f"{type(exc).__name__}: {exc}") from None
+    else:
+        try:
+            module = importlib.import_module(path)
+        except ImportError as exc:
+            raise ValueError(f"--controller {text!r}: cannot import module {path!r} "
+                             f"({exc})") from None
+    factory = getattr(module, attr, None)
+    if not callable(factory):
+        raise ValueError(f"--controller {text!r}: {path} has no callable {attr!r}")
+    return factory
+
+
+def resolve_controller(controller, *, params=None, variant: str = "dk",
+                       sample_time: float | None = None, settings: dict | None = None):
+    """``(system, spec, factory)`` for a controller given by name, factory or system.
+
+    ``spec`` is the :class:`ControllerSpec` of a built-in controller (None for
+    a user's), ``factory`` a callable that rebuilds the controller for a design
+    model (``factory(params=VehicleParams)``) or None when there is none.
+    """
+    settings = dict(settings or {})
+    if isinstance(controller, str) and controller in CONTROLLERS:
+        spec = CONTROLLERS[controller]
+        try:
+            system = spec.factory(params, variant=variant, sample_time=sample_time, **settings)
+        except TypeError as exc:
+            raise ValueError(f"settings: {exc}") from None
+
+        def factory(params=None, _spec=spec, _s=system.settings):
+            return _spec.factory(params, variant=variant, settings=_s, sample_time=sample_time)
+
+        return system, spec, factory
+    if isinstance(controller, str):
+        controller = load_factory(controller)
+    if settings:
+        raise ValueError("settings apply to the built-in controllers; set a user controller's "
+                         "python-control parameters instead")
+    if isinstance(controller, ct.InputOutputSystem):
+        system, factory = controller, None
+    elif callable(controller):
+        factory = controller
+        try:
+            system = factory(params=params) if params is not None else factory()
+        except TypeError as exc:
+            raise ValueError(f"controller factory {getattr(factory, '__name__', factory)!r}: "
+                             f"{exc}") from None
+    else:
+        raise TypeError(f"controller must be a name, a factory or a python-control system, "
+                        f"got {type(controller).__name__}")
+    if not isinstance(system, ct.InputOutputSystem):
+        raise TypeError(f"the controller factory returned {type(system).__name__}, not a "
+                        f"python-control system")
+    if sample_time is not None and (system.dt == 0 or system.dt is None):
+        from ..model.discretize import discretize
+
+        system = discretize(system, sample_time)
+    return system, spec_of(system), factory
+
+
+def describe(controller) -> dict:
+    """What is recorded of a controller with every result (its numerics)."""
+    s = getattr(controller, "settings", None)
+    spec = spec_of(controller)
+    out = {"controller": spec.name if spec else controller.name,
+           "controller_class": type(controller).__name__,
+           "switching": getattr(s, "switching", None),
+           "boundary_layer": None, "allocation": getattr(s, "allocation", None)}
+    if hasattr(s, "phi1") and getattr(s, "switching", "sign") != "sign":
+        out["boundary_layer"] = [s.phi1, s.phi2]
+    osets = getattr(s, "oustaloup", None)
+    if osets is not None:
+        out["oustaloup"] = osets.as_dict()
+    if s is not None and hasattr(s, "limits") and isinstance(s.limits, ActuatorLimits):
+        lim = s.limits.as_tuple()
+        out["allocation_limits"] = [v if math.isfinite(v) else "inf" for v in lim]
+    return out

@@ -1,0 +1,622 @@
+"""A python-control system compiled to casadi functions: the one road from a loop to speed.
+
+:func:`compile_system` reads a python-control system -- an interconnection
+(its subsystems, connection, input and output maps), ``StateSpace`` blocks,
+nonlinear blocks -- and builds its equations on casadi symbols:
+
+=====================  ====================================================
+block                  how it is compiled
+=====================  ====================================================
+``StateSpace``         by its matrices (their nonzero entries are run-time
+                       parameters: a new beta is new numbers, not a new
+                       compilation)
+:class:`LawSystem`     its law over the casadi namespace (the plant, the
+                       actuator, the built-in controllers)
+other ``nlsys``        its own update and output functions *traced* with
+                       casadi symbols (numpy code: ``K @ e``, ``np.tanh``,
+                       ``params`` gains), then checked against the
+                       functions themselves at seeded points
+interconnection        its blocks in the order their direct feedthrough
+                       needs (an algebraic loop is an error naming it)
+``ScenarioSignals``    not compiled: its outputs are the function's
+                       exogenous inputs ``r`` (the scenario's signals)
+=====================  ====================================================
+
+The result, :class:`CompiledSystem`, has two casadi functions,
+``update(t, x, r, p)`` (the state derivative, or the next state of a discrete
+system) and ``output(t, x, r, p)``, over the system's states ``x`` (its own
+order), the exogenous signals ``r`` and the parameter vector ``p``: every
+number of every block's python-control ``params`` (after the block's
+``numeric``), and every nonzero of every ``StateSpace`` matrix.
+:meth:`CompiledSystem.pack` turns a system of the same structure, with
+python-control parameter overrides, into that vector -- so a sweep changes
+gains, vehicle parameters or filter matrices without compiling again.
+:func:`structure_of` is the hashable description two systems must share to use
+one compiled function.
+
+A block that cannot be traced (Python branching on a value, ``float()`` of a
+state, a call outside numpy) raises :class:`TraceError` naming the block and
+why; such a block can be declared over the ``ops`` namespace with
+:func:`~supercav_ctrl.lawsys` instead.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import math
+import warnings
+
+import control as ct
+import numpy as np
+
+from ..loop.assembly import ScenarioSignals
+from ..model.lawsys import LawSystem
+from ..model.ops import casadi_ops
+
+__all__ = ["CompiledSystem", "compile_system", "structure_of", "TraceError"]
+
+#: How many compiled systems :func:`compile_system` keeps (least recently used go first).
+CACHE_SIZE = 32
+
+
+class TraceError(TypeError):
+    """A block's functions cannot be evaluated on casadi symbols."""
+
+
+# ----------------------------------------------------------------------------- parameters
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool,
+                                                                                      np.bool_))
+
+
+def _flatten(value, name: str = ""):
+    """``(numbers, signature, names)`` of a parameter value: numbers, numeric arrays,
+    (named) tuples, lists and dicts of them are numbers; anything else is a constant, kept
+    by value in the signature (so that it is part of the structure)."""
+    if _is_number(value):
+        return [float(value)], "s", [name]
+    if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
+        idx = [",".join(map(str, i)) for i in np.ndindex(value.shape)]
+        return ([float(v) for v in value.ravel()], ("a", value.shape),
+                [f"{name}[{i}]" for i in idx])
+    if isinstance(value, (tuple, list)):
+        fields = getattr(value, "_fields", None)
+        nums, sigs, names = [], [], []
+        for i, v in enumerate(value):
+            sub = f"{name}.{fields[i]}" if fields else f"{name}[{i}]"
+            n, sg, nm = _flatten(v, sub)
+            nums += n
+            sigs.append(sg)
+            names += nm
+        kind = type(value) if fields else type(value).__name__
+        return nums, ("t", kind, tuple(sigs)), names
+    if isinstance(value, dict):
+        nums, sigs, names = [], [], []
+        for k in sorted(value, key=str):
+            n, sg, nm = _flatten(value[k], f"{name}.{k}" if name else str(k))
+            nums += n
+            sigs.append((k, sg))
+            names += nm
+        return nums, ("d", tuple(sigs)), names
+    try:
+        hash(value)
+        return [], ("c", value), []
+    except TypeError:
+        return [], ("c", id(value)), []
+
+
+def _rebuild(value, symbols):
+    """``value`` with its numbers replaced by the next entries of the iterator ``symbols``."""
+    if _is_number(value):
+        return next(symbols)
+    if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
+        return np.array([next(symbols) for _ in range(value.size)],
+                        dtype=object).reshape(value.shape)
+    if isinstance(value, (tuple, list)):
+        items = [_rebuild(v, symbols) for v in value]
+        if hasattr(value, "_fields"):
+            return type(value)(*items)
+        return type(value)(items)
+    if isinstance(value, dict):
+        return {k: _rebuild(value[k], symbols) for k in sorted(value, key=str)}
+    return value
+
+
+def _resolve(sub, parent, passed: dict) -> dict:
+    """A subsystem's parameters as python-control resolves them in an interconnection."""
+    local = dict(sub.params)
+    local.update(parent.params)
+    local.update(passed)
+    return local
+
+
+def _own(sys, passed: dict) -> dict:
+    """A block's parameters at the top level (python-control: own defaults, then overrides)."""
+    local = dict(sys.params)
+    local.update(passed)
+    return local
+
+
+def _law_numbers(block, eff):
+    try:
+        return block.numeric(eff)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"block {block.name!r}: {exc}") from None
+
+
+def _param_value(block, eff):
+    """The numbers a block contributes to the parameter vector, before flattening: a law
+    system's ``numeric``, or a traced block's own parameters (python-control passes every
+    parameter of the loop; a traced function reads its own)."""
+    if isinstance(block, LawSystem):
+        return _law_numbers(block, eff)
+    return {k: eff[k] for k in block.params}
+
+
+# ----------------------------------------------------------------------------- structure
+def _labels(sys):
+    return (tuple(sys.input_labels), tuple(sys.output_labels), tuple(sys.state_labels),
+            sys.dt)
+
+
+def _ss_patterns(sys):
+    return tuple((M.shape, (np.asarray(M) != 0).tobytes()) for M in (sys.A, sys.B, sys.C, sys.D))
+
+
+def structure_of(sys, params: dict | None = None, _parent=None, _passed=None) -> tuple:
+    """Hashable description of everything in ``sys`` that is not a run-time parameter.
+
+    Two systems with equal structures (with their parameter overrides
+    ``params``) compile to the same functions.  It holds the block kinds and
+    names, the signal names, the time base, the interconnection maps, the
+    sparsity of every ``StateSpace`` matrix, each law system's declared
+    ``structure`` and, for traced blocks, their functions themselves.
+    """
+    passed = dict(params or {}) if _passed is None else _passed
+    eff = _own(sys, passed) if _parent is None else _resolve(sys, _parent, passed)
+    head = (type(sys).__name__, sys.name, _labels(sys))
+    if isinstance(sys, ScenarioSignals):
+        return (*head, "source", sys.kind, sys.V)
+    if isinstance(sys, ct.StateSpace):
+        return (*head, "ss", _ss_patterns(sys))
+    if isinstance(sys, ct.InterconnectedSystem):
+        children = tuple(structure_of(s, None, sys, eff) for s in sys.syslist)
+        maps = tuple((M.shape, np.ascontiguousarray(M).tobytes())
+                     for M in (sys.connect_map, sys.input_map, sys.output_map))
+        return (*head, "ic", maps, children)
+    if isinstance(sys, LawSystem):
+        return (*head, "law", sys.structure, _flatten(_law_numbers(sys, eff))[1])
+    if isinstance(sys, ct.NonlinearIOSystem):
+        return (*head, "nl", sys.updfcn, sys.outfcn, _flatten(_param_value(sys, eff))[1])
+    raise TypeError(f"cannot compile a {type(sys).__name__} ({sys.name!r})")
+
+
+# ----------------------------------------------------------------------------- tracing
+@contextlib.contextmanager
+def _numpy_legacy():
+    """casadi's legacy numpy mode, silently, while user functions are traced: numpy
+    functions on object arrays of symbols call casadi's element functions."""
+    import casadi as ca
+
+    get = getattr(ca.GlobalOptions, "getNumpyMode", None)
+    if get is None:
+        yield
+        return
+    old = get()
+    ca.GlobalOptions.setNumpyMode(-1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            yield
+    finally:
+        ca.GlobalOptions.setNumpyMode(old)
+
+
+def _to_list(value, n: int, block, what: str) -> list:
+    """The ``n`` values a traced function returned, as casadi SX scalars."""
+    import casadi as ca
+
+    if isinstance(value, (ca.SX, ca.DM, ca.MX)):
+        if isinstance(value, ca.MX):
+            raise TraceError(f"block {block.name!r}: its {what} function returned a casadi MX; "
+                             f"the engine traces with SX")
+        items = [value[i] for i in range(value.numel())]
+    else:
+        items = list(np.asarray(value, dtype=object).ravel())
+    if len(items) != n:
+        raise TraceError(f"block {block.name!r}: its {what} function returned {len(items)} "
+                         f"values on casadi symbols, expected {n}")
+    out = []
+    for v in items:
+        if isinstance(v, ca.SX):
+            out.append(v)
+        elif _is_number(v) or isinstance(v, ca.DM):
+            f = float(v)
+            if math.isnan(f):
+                raise TraceError(f"block {block.name!r}: its {what} function gave NaN on casadi "
+                                 f"symbols -- float() or a math.* call on a state or an input? "
+                                 f"Use numpy functions, or declare the block with "
+                                 f"supercav_ctrl.lawsys")
+            out.append(ca.SX(f))
+        else:
+            raise TraceError(f"block {block.name!r}: its {what} function returned a "
+                             f"{type(v).__name__} on casadi symbols")
+    return out
+
+
+def _trace_call(block, fn, what, *args):
+    try:
+        with _numpy_legacy():
+            return fn(*args)
+    except TraceError:
+        raise
+    except Exception as exc:
+        raise TraceError(
+            f"block {block.name!r}: its {what} function cannot be evaluated on casadi symbols "
+            f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); Python "
+            f"branching on a value, float() of a state or a call outside numpy cannot be "
+            f"traced: write it with numpy arithmetic and functions (np.tanh, np.abs, "
+            f"np.sign, ...) or declare it with supercav_ctrl.lawsys over the ops namespace "
+            f"(ops.if_else, ops.fmax, ...)") from None
+
+
+def _verify(block, fn_sym, eff, nx, nu, rng_seed=20261215):
+    """Compare a traced block with its own functions at seeded points (TraceError if not)."""
+    rng = np.random.default_rng(rng_seed)
+    points = [(0.0, np.zeros(nx), np.zeros(nu))]
+    points += [(float(rng.uniform(0, 5)), rng.normal(0, 0.1, nx), rng.normal(0, 0.1, nu))
+               for _ in range(3)]
+    pvec = np.array(_flatten(eff)[0], dtype=float)
+    checked = 0
+    for t, x, u in points:
+        try:
+            ref_u = np.asarray(block.updfcn(t, x, u, eff), dtype=float).ravel() \
+                if block.nstates else np.zeros(0)
+            ref_y = (np.asarray(block.outfcn(t, x, u, eff), dtype=float).ravel()
+                     if block.outfcn is not None else x[:block.noutputs])
+        except Exception:  # outside the block's own domain: nothing to compare there
+            continue
+        got_u, got_y = (np.array(v, dtype=float).ravel() for v in fn_sym(t, x, u, pvec))
+        for ref, got, what in ((ref_u, got_u, "update"), (ref_y, got_y, "output")):
+            if ref.shape != got.shape:
+                raise TraceError(f"block {block.name!r}: its {what} function returns "
+                                 f"{ref.size} values, its trace {got.size}")
+            both_nan = np.isnan(ref) & np.isnan(got)
+            ok = both_nan | (np.abs(ref - got) <= 1e-9 * np.abs(ref) + 1e-12)
+            if not np.all(ok):
+                i = int(np.flatnonzero(~ok)[0])
+                raise TraceError(
+                    f"block {block.name!r}: the casadi trace of its {what} function gives "
+                    f"{got[i]!r} where the function gives {ref[i]!r} (at t = {t:g}); it "
+                    f"depends on values the trace cannot see (float(), math.*, a Python "
+                    f"branch): write it with numpy functions or declare it with "
+                    f"supercav_ctrl.lawsys")
+        checked += 1
+    return checked
+
+
+# ----------------------------------------------------------------------------- compiling
+class _Builder:
+    """Walks a system, allocating parameter and exogenous symbols in traversal order."""
+
+    def __init__(self, verify: bool):
+        import casadi as ca
+
+        self.ca = ca
+        self.ops = casadi_ops()
+        self.verify = verify
+        self.t = ca.SX.sym("t")
+        self.params = []  # (name, SX column)
+        self.signatures = []  # per leaf block: (path, signature)
+        self.exogenous = []  # (path, kind, labels, SX column)
+
+    # -- symbols
+    def param(self, names):
+        """One SX symbol per parameter entry (``names``: one per entry)."""
+        syms = [self.ca.SX.sym(n) for n in names]
+        self.params += list(zip(names, syms, strict=True))
+        return syms
+
+    # -- blocks
+    def block(self, sys, path, x, u, eff):
+        """``(update, output)`` of one block as lists of SX, in terms of ``x`` and ``u``."""
+        ca = self.ca
+        if isinstance(sys, ScenarioSignals):
+            r = ca.SX.sym(path, sys.noutputs)
+            self.exogenous.append((path, sys.kind, tuple(sys.output_labels), r))
+            self.signatures.append((path, "source"))
+            return [], [r[i] for i in range(sys.noutputs)]
+        if isinstance(sys, ct.StateSpace):
+            return self._ss(sys, path, x, u)
+        if isinstance(sys, ct.InterconnectedSystem):
+            return self._ic(sys, path, x, u, eff)
+        if isinstance(sys, LawSystem):
+            value = _law_numbers(sys, eff)
+            _nums, sig, names = _flatten(value, path)
+            self.signatures.append((path, sig))
+            q = _rebuild(value, iter(self.param(names)))
+            try:
+                upd, out = sys.law(self.t, x, u, q, self.ops)
+            except TraceError:
+                raise
+            except Exception as exc:
+                raise TraceError(f"block {sys.name!r}: its law cannot be evaluated on casadi "
+                                 f"symbols ({type(exc).__name__}: {exc})") from None
+            return (_to_list(upd, sys.nstates, sys, "update"),
+                    _to_list(out, sys.noutputs, sys, "output"))
+        if isinstance(sys, ct.NonlinearIOSystem):
+            return self._traced(sys, path, x, u, eff)
+        raise TypeError(f"cannot compile a {type(sys).__name__} ({sys.name!r})")
+
+    def _ss(self, sys, path, x, u):
+        ca = self.ca
+        mats = []
+        sig = []
+        for label, M in zip("ABCD", (sys.A, sys.B, sys.C, sys.D), strict=True):
+            M = np.asarray(M, dtype=float)
+            rows, cols = np.nonzero(M.T)  # column-major order: casadi's
+            n = rows.size
+            syms = self.param([f"{path}.{label}[{r},{c}]" for r, c in zip(cols, rows,
+                                                                         strict=True)])
+            sp = ca.Sparsity.triplet(M.shape[0], M.shape[1], cols.tolist(), rows.tolist())
+            mats.append(ca.SX(sp, ca.vertcat(*syms)) if n else ca.SX(M.shape[0], M.shape[1]))
+            sig.append((M.shape, (M != 0).tobytes()))
+        self.signatures.append((path, ("ss", tuple(sig))))
+        A, B, C, D = mats
+        xv = ca.vertcat(*x) if x else ca.SX(0, 1)
+        uv = ca.vertcat(*u) if u else ca.SX(0, 1)
+        upd = A @ xv + B @ uv if sys.nstates else ca.SX(0, 1)
+        out = C @ xv + D @ uv
+        return ([upd[i] for i in range(sys.nstates)], [out[i] for i in range(sys.noutputs)])
+
+    def _traced(self, sys, path, x, u, eff):
+        ca = self.ca
+        value = _param_value(sys, eff)
+        _nums, sig, names = _flatten(value, path)
+        self.signatures.append((path, sig))
+        syms = self.param(names)
+        q = _rebuild(value, iter(syms))
+        xo = np.array(x, dtype=object) if x else np.zeros(0, dtype=object)
+        uo = np.array(u, dtype=object) if u else np.zeros(0, dtype=object)
+        upd = _to_list(_trace_call(sys, sys.updfcn, "update", self.t, xo, uo, q),
+                       sys.nstates, sys, "update") if sys.nstates else []
+        if sys.outfcn is None:
+            out = list(x[:sys.noutputs])
+        else:
+            out = _to_list(_trace_call(sys, sys.outfcn, "output", self.t, xo, uo, q),
+                           sys.noutputs, sys, "output")
+        if self.verify:
+            sub = ca.Function("trace", [self.t, ca.vertcat(*x) if x else ca.SX(0, 1),
+                                        ca.vertcat(*u) if u else ca.SX(0, 1),
+                                        ca.vertcat(*syms) if syms else ca.SX(0, 1)],
+                              [ca.vertcat(*upd) if upd else ca.SX(0, 1),
+                               ca.vertcat(*out) if out else ca.SX(0, 1)])
+            _verify(sys, sub, value, sys.nstates, sys.ninputs)
+        return upd, out
+
+    def _ic(self, sys, path, x, u, eff):
+        """An interconnection: its blocks in feedthrough order, then its maps."""
+        ca = self.ca
+        subs = sys.syslist
+        parts = []
+        for i, sub in enumerate(subs):
+            xo = sys.state_offset[i]
+            xi = x[xo:xo + sub.nstates]
+            ui_sym = ca.SX.sym(f"{path}.{sub.name}.u", sub.ninputs)
+            ui = [ui_sym[k] for k in range(sub.ninputs)]
+            upd, out = self.block(sub, f"{path}.{sub.name}" if path else sub.name, xi, ui,
+                                  _resolve(sub, sys, eff))
+            yv = ca.vertcat(*out) if out else ca.SX(0, 1)
+            feed = bool(sub.ninputs) and bool(out) and \
+                any(ca.depends_on(yv, ui_sym[k]) for k in range(sub.ninputs))
+            parts.append({"u_sym": ui_sym, "upd": upd, "out": out, "feed": feed})
+        n_out = sum(s.noutputs for s in subs)
+        owner = [i for i, s in enumerate(subs) for _ in range(s.noutputs)]
+        cmap, imap = np.asarray(sys.connect_map), np.asarray(sys.input_map)
+        Y = [None] * n_out
+        U = [None] * cmap.shape[0]
+
+        def inputs_of(i):
+            off = sys.input_offset[i]
+            vals = []
+            for k in range(off, off + subs[i].ninputs):
+                acc = 0
+                for j in np.flatnonzero(cmap[k]):
+                    acc = acc + float(cmap[k, j]) * Y[j]
+                for e in np.flatnonzero(imap[k]):
+                    acc = acc + float(imap[k, e]) * u[e]
+                vals.append(ca.SX(acc) if not isinstance(acc, ca.SX) else acc)
+            return vals
+
+        state = ["new"] * len(subs)
+
+        def visit(i, trail):
+            if state[i] == "done":
+                return
+            if state[i] == "active":
+                loop = " -> ".join(subs[j].name for j in (*trail, i))
+                raise ValueError(f"{sys.name!r}: algebraic loop through direct feedthrough: "
+                                 f"{loop}")
+            state[i] = "active"
+            out = parts[i]["out"]
+            if parts[i]["feed"]:
+                off = sys.input_offset[i]
+                for k in range(off, off + subs[i].ninputs):
+                    for j in np.flatnonzero(cmap[k]):
+                        visit(owner[j], (*trail, i))
+                ui = inputs_of(i)
+                yv = ca.substitute(ca.vertcat(*out), parts[i]["u_sym"], ca.vertcat(*ui))
+                out = [yv[k] for k in range(len(out))]
+            o = sys.output_offset[i]
+            Y[o:o + len(out)] = out
+            state[i] = "done"
+
+        for i in range(len(subs)):
+            visit(i, ())
+        upd_all = []
+        for i, sub in enumerate(subs):
+            ui = inputs_of(i)
+            off = sys.input_offset[i]
+            U[off:off + sub.ninputs] = ui
+            if parts[i]["upd"]:
+                uv = ca.substitute(ca.vertcat(*parts[i]["upd"]), parts[i]["u_sym"],
+                                   ca.vertcat(*ui)) if ui else ca.vertcat(*parts[i]["upd"])
+                upd_all += [uv[k] for k in range(sub.nstates)]
+        ylist = Y + U
+        omap = np.asarray(sys.output_map)
+        outs = []
+        for r in range(omap.shape[0]):
+            acc = 0
+            for j in np.flatnonzero(omap[r]):
+                acc = acc + float(omap[r, j]) * ylist[j]
+            outs.append(acc if isinstance(acc, ca.SX) else ca.SX(acc))
+        return upd_all, outs
+
+
+class CompiledSystem:
+    """A python-control system as casadi functions of (t, x, r, p); see the module docstring.
+
+    Attributes
+    ----------
+    structure : tuple
+        :func:`structure_of` the system compiled.
+    dt : 0 or float
+        The system's time base (``update`` is a derivative for 0, the next state else).
+    nx, nr, np : int
+        Numbers of states, exogenous signals and parameters.
+    state_labels, output_labels : tuple of str
+    exogenous : tuple of (path, kind, labels)
+        The ``ScenarioSignals`` blocks whose outputs make up ``r``, in order.
+    param_names : tuple of str
+        What each entry of ``p`` is (``block.key`` or ``block.A`` ...).
+    update, output : casadi.Function
+        ``update(t, x, r, p)`` and ``output(t, x, r, p)``.
+    compile_time : float
+        Seconds spent building it.
+    """
+
+    def __init__(self, sys, params: dict | None = None, *, verify: bool = True):
+        import time
+
+        import casadi as ca
+
+        t0 = time.perf_counter()
+        params = dict(params or {})
+        self.structure = structure_of(sys, params)
+        self._source = sys  # packing this system needs no structure check
+        self.dt = sys.dt
+        self.nx = sys.nstates
+        self.state_labels = tuple(sys.state_labels)
+        self.output_labels = tuple(sys.output_labels)
+        if sys.ninputs:
+            raise ValueError(f"compile_system: {sys.name!r} has inputs "
+                             f"({', '.join(sys.input_labels)}); the engine compiles closed "
+                             f"systems (exogenous signals come from ScenarioSignals blocks)")
+        b = _Builder(verify)
+        x = ca.SX.sym("x", self.nx)
+        xs = [x[i] for i in range(self.nx)]
+        if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
+            upd, out = b._ic(sys, "", xs, [], params)
+        else:
+            upd, out = b.block(sys, sys.name, xs, [], _own(sys, params))
+        self._signatures = tuple(b.signatures)
+        self.exogenous = tuple((path, kind, labels) for path, kind, labels, _ in b.exogenous)
+        self.nr = sum(len(labels) for _, _, labels in self.exogenous)
+        r = ca.vertcat(*[sym for *_, sym in b.exogenous]) if b.exogenous else ca.SX(0, 1)
+        p = ca.vertcat(*[s for _, s in b.params]) if b.params else ca.SX(0, 1)
+        self.np = int(p.numel())
+        self.param_names = tuple(name for name, _ in b.params)
+        upd_v = ca.vertcat(*upd) if upd else ca.SX(0, 1)
+        out_v = ca.vertcat(*out) if out else ca.SX(0, 1)
+        self.update = ca.Function("update", [b.t, x, r, p], [upd_v], ["t", "x", "r", "p"],
+                                  ["x_next" if self.dt else "xdot"])
+        self.output = ca.Function("output", [b.t, x, r, p], [out_v], ["t", "x", "r", "p"],
+                                  ["y"])
+        self.compile_time = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ parameters
+    def pack(self, sys, params: dict | None = None) -> np.ndarray:
+        """The parameter vector of ``sys`` (of this structure) with python-control
+        parameter overrides ``params`` (as ``input_output_response(params=...)``)."""
+        params = dict(params or {})
+        if sys is not self._source and structure_of(sys, params) != self.structure:
+            raise ValueError(f"pack: {sys.name!r} does not have the compiled structure (another "
+                             f"block, signal, switching, allocation, filter order ...): "
+                             f"compile it with compile_system")
+        leaves = []
+        if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
+            _leaf_values(sys, params, "", leaves, top=True)
+        else:
+            _leaf_values(sys, _own(sys, params), sys.name, leaves, top=False)
+        sigs = tuple((path, sig) for path, sig, _ in leaves)
+        if sigs != self._signatures:
+            bad = next(((a, b) for a, b in zip(sigs, self._signatures, strict=False) if a != b),
+                       None)
+            where = f" (block {bad[1][0]!r})" if bad else ""
+            raise ValueError(f"pack: the system or its parameters do not fit the compiled "
+                             f"structure{where}: compile it again")
+        values = [v for _, _, vals in leaves for v in vals]
+        return np.array(values, dtype=float)
+
+    def positions(self, key: str) -> list[int]:
+        """Indices in ``p`` of the scalar parameter ``key`` of any block (``block.key``)."""
+        return [i for i, name in enumerate(self.param_names)
+                if name == key or name.endswith("." + key)]
+
+    def exogenous_slices(self) -> dict:
+        """``{kind: slice of r}`` for the exogenous blocks."""
+        out, i = {}, 0
+        for _path, kind, labels in self.exogenous:
+            out[kind] = slice(i, i + len(labels))
+            i += len(labels)
+        return out
+
+
+def _leaf_values(sys, eff, path, leaves, top):
+    """Append ``(path, signature, numbers)`` of every leaf block in compile order."""
+    if top:
+        for sub in sys.syslist:
+            _leaf(sub, _resolve(sub, sys, eff), sub.name, leaves)
+    else:
+        _leaf(sys, eff, path, leaves)
+
+
+def _leaf(sys, eff, path, leaves):
+    if isinstance(sys, ScenarioSignals):
+        leaves.append((path, "source", []))
+    elif isinstance(sys, ct.StateSpace):
+        vals, sig = [], []
+        for M in (sys.A, sys.B, sys.C, sys.D):
+            M = np.asarray(M, dtype=float)
+            rows, cols = np.nonzero(M.T)
+            vals += M.T[rows, cols].tolist()
+            sig.append((M.shape, (M != 0).tobytes()))
+        leaves.append((path, ("ss", tuple(sig)), vals))
+    elif isinstance(sys, ct.InterconnectedSystem):
+        for sub in sys.syslist:
+            _leaf(sub, _resolve(sub, sys, eff), f"{path}.{sub.name}", leaves)
+    else:
+        nums, sig, _names = _flatten(_param_value(sys, eff))
+        leaves.append((path, sig, nums))
+
+
+_CACHE: collections.OrderedDict = collections.OrderedDict()
+
+
+def compile_system(sys, params: dict | None = None, *, verify: bool = True) -> CompiledSystem:
+    """The :class:`CompiledSystem` of ``sys`` (compiled once per structure, then cached).
+
+    ``params`` are python-control parameter overrides the compiled structure
+    must admit (their shapes; their values go to :meth:`CompiledSystem.pack`).
+    """
+    key = structure_of(sys, params)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    compiled = CompiledSystem(sys, params, verify=verify)
+    _CACHE[key] = compiled
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return compiled

@@ -1,0 +1,353 @@
+"""The closed loop: reference, environment, any controller, actuator limits and the plant.
+
+:func:`closed_loop` wires five kinds of blocks by signal name into one
+python-control interconnection, a :class:`ClosedLoop`:
+
+===============  ==========================================================
+block            role
+===============  ==========================================================
+``reference``    depth command and the trajectory to track (from the scenario)
+``environment``  payload change and disturbance force/moment (from the scenario)
+controller       any python-control IO system (see below)
+``actuator``     deflection limits of the fin and the cavitator
+``vehicle``      the plant (:func:`~supercav_ctrl.model.vehicle.supercav_plant`)
+===============  ==========================================================
+
+**The controller** is any python-control system -- ``NonlinearIOSystem``,
+``StateSpace``, ``InterconnectedSystem`` -- whose inputs are loop signals
+(:data:`LOOP_SIGNALS`: the plant outputs ``z, w, theta, q, planing_force``;
+the reference ``z_cmd, z_ref, z_ref_dot, z_ref_ddot, theta_ref,
+theta_ref_dot, theta_ref_ddot``; the environment ``mass_change, dist_force,
+dist_moment``) and whose outputs include ``delta_e, delta_c`` [rad], the
+deflection *commands*.  Its other outputs become loop outputs.  An
+interconnected controller is wired block by block (one flat interconnection:
+python-control evaluates it 2.6 times faster than nested).  A continuous
+controller gives a continuous loop; a discrete one (``dt = Ts``) a
+sampled-data loop whose plant is integrated by RK4 over each sample.
+
+**Initial state.**  The loop starts at python-control's default, the zero
+state: level flight at depth 0 with every controller state at zero.  The
+built-in controllers are written so that zero is their rest state (the
+AFOSMC's states are its correction factors minus 1).  A controller whose rest
+state is not zero states it through :meth:`ClosedLoop.initial_state`
+(``simulate(..., initial_state={label: value})``).
+
+The reference and environment blocks read the scenario from the system
+parameter ``"scenario"``, which :func:`~supercav_ctrl.simulate` passes to
+``input_output_response``; the loop itself is scenario-independent.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+
+from ..controllers.common import ActuatorLimits, saturate
+from ..model.discretize import rk4_discretize
+from ..model.domain import DivergenceBounds
+from ..model.lawsys import LawSystem
+from ..model.ops import NUMPY, SCALAR
+from ..model.vehicle import INPUTS as PLANT_INPUTS
+from ..model.vehicle import OUTPUTS as PLANT_OUTPUTS
+from ..model.vehicle import VehiclePlant, supercav_plant
+from .reference import REFERENCE_SIGNALS, reference_signals
+from .scenarios import ENVIRONMENT_SIGNALS
+from .scenarios import step as step_scenario
+
+__all__ = ["closed_loop", "ClosedLoop", "ScenarioSignals", "LOOP_SIGNALS", "actuator",
+           "Diverged"]
+
+#: Signals a controller may take as inputs (the plant's outputs, the reference, the
+#: environment).
+LOOP_SIGNALS = (*PLANT_OUTPUTS, *REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)
+
+#: Names of the loop's own blocks.
+_RESERVED = ("reference", "environment", "actuator")
+
+
+# ----------------------------------------------------------------------------- blocks
+class ScenarioSignals(ct.NonlinearIOSystem):
+    """The exogenous signals of a scenario as a block with no inputs and no states.
+
+    ``kind="reference"``: :data:`~supercav_ctrl.loop.reference.REFERENCE_SIGNALS`
+    (the flight-path pitch reference uses the speed ``V`` [m/s] the loop was
+    built with: guidance flies the design speed); ``kind="environment"``:
+    :data:`~supercav_ctrl.loop.scenarios.ENVIRONMENT_SIGNALS`.  The scenario
+    is the python-control parameter ``"scenario"``.  The casadi engine takes
+    these blocks' outputs as the loop's exogenous inputs.
+    """
+
+    KINDS = ("reference", "environment")
+
+    def __init__(self, kind: str, V: float, dt=0):
+        if kind not in self.KINDS:
+            raise ValueError(f"ScenarioSignals kind = {kind!r}; valid: {self.KINDS}")
+        self.kind, self.V = kind, float(V)
+        last = [None, None]
+
+        def outfcn(t, x, u, params):
+            scenario = params["scenario"]
+            key = (t, id(scenario))
+            if last[0] != key:
+                last[0] = key
+                last[1] = np.array(self.signals(float(t), scenario, SCALAR), dtype=float)
+            return last[1]
+
+        outputs = REFERENCE_SIGNALS if kind == "reference" else ENVIRONMENT_SIGNALS
+        super().__init__(None, outfcn, name=kind, inputs=0, outputs=list(outputs),
+                         params={"scenario": step_scenario()}, dt=dt)
+
+    def signals(self, t, scenario, ops=NUMPY):
+        """The block's outputs at time ``t`` (float, array or casadi symbol)."""
+        if self.kind == "reference":
+            return reference_signals(t, scenario.reference, self.V, ops)
+        return scenario.environment_signals(t, ops)
+
+
+def actuator(limits: ActuatorLimits, dt=0) -> LawSystem:
+    """The actuators: commands clipped surface by surface at ``limits`` [rad].
+
+    python-control parameters ``actuator_delta_e_max``, ``actuator_delta_c_max``.
+    """
+    def numeric(p):
+        lim = ActuatorLimits(p["actuator_delta_e_max"], p["actuator_delta_c_max"])
+        return {"limits": lim.as_tuple()}
+
+    def law(t, x, u, q, ops):
+        return (), saturate(u, q["limits"], ops)
+
+    return LawSystem(law, inputs=["delta_e_cmd", "delta_c_cmd"], outputs=["delta_e", "delta_c"],
+                     params={"actuator_delta_e_max": limits.delta_e_max,
+                             "actuator_delta_c_max": limits.delta_c_max},
+                     numeric=numeric, structure=("actuator",), dt=dt, name="actuator")
+
+
+class Diverged(Exception):
+    """Raised inside a sampled-data loop's plant when the state leaves the domain."""
+
+    def __init__(self, t, reason):
+        super().__init__(reason)
+        self.t, self.reason = t, reason
+
+
+# ----------------------------------------------------------------------------- the loop
+class ClosedLoop(ct.InterconnectedSystem):
+    """A closed loop built by :func:`closed_loop`: an ordinary python-control interconnection.
+
+    ``ct.input_output_response(loop, T, 0, X0=0, params={"scenario": s})``
+    simulates it directly; :func:`~supercav_ctrl.simulate` adds the numerics,
+    the divergence verdict and the casadi engine.
+
+    Attributes
+    ----------
+    controller : the controller system as given
+    plant : VehiclePlant (continuous; discretized inside a sampled-data loop)
+    limits : ActuatorLimits of the actuator block
+    bounds : DivergenceBounds (domain of validity)
+    sample_time : float or None (None: continuous time)
+    substeps : int or None (RK4 steps of the plant per sample)
+    plant_states : slice of the loop state holding z, w, theta, q
+    controller_states : slice of the loop state holding the controller's states
+    """
+
+    def initial_state(self, values=None) -> np.ndarray:
+        """The loop's initial state: zero (level flight at depth 0, controller at rest),
+        with ``values`` -- an array, or ``{state label: value}`` -- applied."""
+        x0 = np.zeros(self.nstates)
+        if values is None:
+            return x0
+        if isinstance(values, dict):
+            for label, v in values.items():
+                if label not in self.state_index:
+                    raise ValueError(f"initial_state: {label!r} is not a state of the loop; "
+                                     f"states: {', '.join(self.state_labels)}")
+                x0[self.state_index[label]] = float(v)
+            return x0
+        x = np.asarray(values, dtype=float).reshape(-1)
+        if x.shape != (self.nstates,):
+            raise ValueError(f"initial_state must have {self.nstates} elements (the loop's "
+                             f"states), got {x.size}")
+        return x
+
+    @property
+    def vehicle_params(self):
+        """The plant's default :class:`~supercav_ctrl.VehicleParams`."""
+        return self.plant.vehicle_params
+
+
+def _flat_blocks(controller):
+    """The controller's blocks and wiring for a flat loop, or None to wire it as one block.
+
+    Returns ``(blocks, inputs, outputs)``: ``inputs[k]`` lists the sources of
+    block input k (flat numbering over ``blocks``) as ``("block", j, name, gain)``
+    or ``("external", label, gain)``; ``outputs[label]`` is ``(j, name)``.
+    """
+    if not isinstance(controller, ct.InterconnectedSystem) or \
+            isinstance(controller, ct.StateSpace):
+        return None
+    subs = list(controller.syslist)
+    names = [s.name for s in subs]
+    if len(set(names)) != len(names) or set(names) & {*_RESERVED, "vehicle"}:
+        return None
+    out_labels = [f"{j}:{name}" for j, s in enumerate(subs) for name in s.output_labels]
+    out_where = [(j, name) for j, s in enumerate(subs) for name in s.output_labels]
+    n_out = len(out_labels)
+    inputs = []
+    for k in range(controller.connect_map.shape[0]):
+        src = [("block", *out_where[j], g) for j, g in enumerate(controller.connect_map[k]) if g]
+        src += [("external", controller.input_labels[e], g)
+                for e, g in enumerate(controller.input_map[k]) if g]
+        inputs.append(src)
+    outputs = {}
+    for r, label in enumerate(controller.output_labels):
+        nz = np.flatnonzero(controller.output_map[r])
+        if nz.size != 1 or nz[0] >= n_out or controller.output_map[r, nz[0]] != 1:
+            return None  # an output that is a sum or a passed-through input: keep it whole
+        outputs[label] = out_where[nz[0]]
+    return subs, inputs, outputs
+
+
+def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
+                bounds: DivergenceBounds | None = None, name: str = "closed_loop") -> ClosedLoop:
+    """Wire reference, environment, controller, actuator limits and plant by signal names.
+
+    Parameters
+    ----------
+    controller : python-control IO system
+        Inputs among :data:`LOOP_SIGNALS`, outputs including ``delta_e,
+        delta_c`` [rad] (commands); continuous or discrete time.
+    plant : VehiclePlant, optional
+        Default :func:`~supercav_ctrl.supercav_plant` (planing on).
+    limits : ActuatorLimits, float, pair or None, optional
+        Actuator deflection limits [rad]; default: the controller's own
+        (``controller.settings.limits`` of a built-in controller), else +-0.35 rad.
+    substeps : int
+        RK4 steps per sample period of the plant in a sampled-data loop.
+    bounds : DivergenceBounds, optional
+        Domain of validity (default :class:`DivergenceBounds()`).
+    name : str
+
+    Returns
+    -------
+    ClosedLoop
+        Outputs: the plant outputs ``z, w, theta, q, planing_force``; the
+        applied ``delta_e, delta_c`` and the commanded ``delta_e_cmd,
+        delta_c_cmd``; the controller's other outputs (``s1``, ``e1``,
+        ``alpha1``, ...); the reference and environment signals.  No inputs
+        (the scenario drives it).
+
+    Raises
+    ------
+    ValueError
+        A controller input that no block provides, a missing ``delta_e`` or
+        ``delta_c`` output, a controller output named like a loop signal, a
+        bad plant or time base (each message names it).
+    """
+    if not isinstance(controller, ct.InputOutputSystem):
+        raise TypeError(f"controller must be a python-control system, got "
+                        f"{type(controller).__name__}")
+    plant = plant if plant is not None else supercav_plant()
+    if not isinstance(plant, VehiclePlant) or plant.dt != 0:
+        raise TypeError("plant must be a continuous supercav_plant() (a VehiclePlant)")
+    missing = [s for s in ("delta_e", "delta_c") if s not in controller.output_labels]
+    if missing:
+        raise ValueError(f"closed_loop: the controller {controller.name!r} has no output "
+                         f"{', '.join(missing)} [rad]; its outputs: "
+                         f"{', '.join(controller.output_labels)}")
+    unknown = [s for s in controller.input_labels if s not in LOOP_SIGNALS]
+    if unknown:
+        raise ValueError(f"closed_loop: no block provides the controller input(s) "
+                         f"{', '.join(unknown)}; loop signals: {', '.join(LOOP_SIGNALS)}")
+    clash = [s for s in controller.output_labels
+             if s not in ("delta_e", "delta_c") and s in (*LOOP_SIGNALS, "delta_e_cmd",
+                                                          "delta_c_cmd")]
+    if clash:
+        raise ValueError(f"closed_loop: controller output(s) {', '.join(clash)} clash with "
+                         f"loop signals of the same name; rename them")
+    if controller.dt is True:
+        raise ValueError("closed_loop: the controller is discrete with an unspecified "
+                         "sample time (dt=True); give it dt = Ts")
+    dt = None if controller.dt in (0, None) else float(controller.dt)
+    if limits is None:
+        own = getattr(getattr(controller, "settings", None), "limits", None)
+        limits = own if isinstance(own, ActuatorLimits) else ActuatorLimits()
+    limits = ActuatorLimits.coerce(limits)
+    bounds = bounds or DivergenceBounds()
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
+    sys_dt = 0 if dt is None else dt
+    loop_plant = plant
+    if dt is not None:
+        def check(t, x):  # the depth error is checked by simulate(), which knows the command
+            xp = (0.0, *x[1:4])
+            if not all(math.isfinite(v) for v in x) or bounds.margin(xp, 0.0) < 0:
+                raise Diverged(t, bounds.violation(xp, 0.0))
+        loop_plant = rk4_discretize(plant, dt, substeps, check=check)
+
+    V = plant.vehicle_params.V
+    head = [ScenarioSignals("reference", V, sys_dt), ScenarioSignals("environment", V, sys_dt)]
+    flat = _flat_blocks(controller)
+    if flat is None:
+        if controller.name in (*_RESERVED, "vehicle"):
+            raise ValueError(f"closed_loop: rename the controller: {controller.name!r} is the "
+                             f"name of one of the loop's blocks")
+        ctrl_blocks = [controller]
+    else:
+        ctrl_blocks = flat[0]
+    tail = [actuator(limits, sys_dt), loop_plant]
+    blocks = [*head, *ctrl_blocks, *tail]
+    index = {id(b): i for i, b in enumerate(blocks)}
+    i_ref, i_env = 0, 1
+    i_act, i_plant = len(blocks) - 2, len(blocks) - 1
+    sources = {name: (i_plant, name) for name in PLANT_OUTPUTS}
+    sources.update({name: (i_ref, name) for name in REFERENCE_SIGNALS})
+    sources.update({name: (i_env, name) for name in ENVIRONMENT_SIGNALS})
+    if flat is None:
+        ctrl_out = {name: (index[id(controller)], name) for name in controller.output_labels}
+    else:
+        ctrl_out = {label: (index[id(ctrl_blocks[j])], sig) for label, (j, sig) in
+                    flat[2].items()}
+    connections = []
+    if flat is None:
+        for sig in controller.input_labels:
+            connections.append([(index[id(controller)], sig), sources[sig]])
+    else:
+        k = 0
+        for blk in ctrl_blocks:
+            for sig in blk.input_labels:
+                spec = [(index[id(blk)], sig)]
+                for src in flat[1][k]:
+                    if src[0] == "block":
+                        spec.append((index[id(ctrl_blocks[src[1]])], src[2], src[3]))
+                    else:
+                        spec.append((*sources[src[1]], src[2]))
+                if len(spec) > 1:
+                    connections.append(spec)
+                k += 1
+    connections += [[(i_act, "delta_e_cmd"), ctrl_out["delta_e"]],
+                    [(i_act, "delta_c_cmd"), ctrl_out["delta_c"]],
+                    [(i_plant, "delta_e"), (i_act, "delta_e")],
+                    [(i_plant, "delta_c"), (i_act, "delta_c")]]
+    connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
+                    if sig in ENVIRONMENT_SIGNALS]
+    extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
+    outs = {**{s: sources[s] for s in PLANT_OUTPUTS},
+            "delta_e": (i_act, "delta_e"), "delta_c": (i_act, "delta_c"),
+            "delta_e_cmd": ctrl_out["delta_e"], "delta_c_cmd": ctrl_out["delta_c"],
+            **{s: ctrl_out[s] for s in extra},
+            **{s: sources[s] for s in (*REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)}}
+    loop = ClosedLoop(blocks, connections=connections, inplist=[], outlist=list(outs.values()),
+                      outputs=list(outs), name=name, dt=sys_dt)
+    loop.controller = controller
+    loop.plant = plant
+    loop.limits = limits
+    loop.bounds = bounds
+    loop.sample_time = dt
+    loop.substeps = int(substeps) if dt is not None else None
+    offsets = np.cumsum([0, *[b.nstates for b in blocks]])
+    first_ctrl = len(head)
+    loop.controller_states = slice(int(offsets[first_ctrl]), int(offsets[i_act]))
+    loop.plant_states = slice(int(offsets[i_plant]), int(offsets[i_plant]) + 4)
+    return loop

@@ -1,0 +1,143 @@
+"""The closed loop through python-control's ``input_output_response`` (the reference path).
+
+:func:`simulate_python_control` is what ``simulate(loop, scenario)`` runs by
+default: the interconnected loop, integrated by ``solve_ivp`` (BDF, rtol = atol =
+1e-6 unless told otherwise) or stepped at its sample time.  It records the
+numerics with the result and never returns a diverged trajectory as if it
+were one (:class:`~supercav_ctrl.model.domain.SimulationDiverged`, with the
+time and the reason).  The casadi engine is checked against this path.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+
+import control as ct
+import numpy as np
+
+from ..controllers.registry import describe
+from ..model.domain import SimulationDiverged, SimulationFailed
+from .assembly import ClosedLoop, Diverged
+from .scenarios import Scenario
+
+__all__ = ["simulate_python_control", "loop_numerics", "SOLVER_DEFAULTS", "run_params",
+           "effective_vehicle", "recording_grid"]
+
+#: Default solver settings of the python-control path (continuous-time loops).
+SOLVER_DEFAULTS = {"method": "BDF", "rtol": 1e-6, "atol": 1e-6}
+
+
+def run_params(loop, scenario: Scenario, params: dict | None = None) -> dict:
+    """The python-control parameters of a run: the scenario and the caller's overrides."""
+    if params is not None and not isinstance(params, dict):
+        raise TypeError(f"params must be a dict of python-control parameters, got "
+                        f"{type(params).__name__}")
+    out = dict(params or {})
+    unknown = sorted(set(out) - set(loop.params))
+    if unknown:
+        raise ValueError(f"params: {', '.join(map(repr, unknown))} is not a parameter of the "
+                         f"loop; parameters: {', '.join(sorted(loop.params))}")
+    out["scenario"] = scenario
+    return out
+
+
+def effective_vehicle(loop, params: dict | None = None):
+    """The :class:`~supercav_ctrl.VehicleParams` the plant flies with in a run."""
+    return (params or {}).get("vehicle", loop.params.get("vehicle", loop.vehicle_params))
+
+
+def recording_grid(loop, scenario: Scenario) -> np.ndarray:
+    """The times a run is recorded at: the scenario's grid, or every sample of a digital loop."""
+    if loop.sample_time is None:
+        return scenario.timepts
+    n = int(round(scenario.duration / loop.sample_time))
+    if n < 1:
+        raise ValueError(f"the sample time {loop.sample_time:g} s is longer than the "
+                         f"scenario's duration {scenario.duration:g} s")
+    return np.linspace(0.0, n * loop.sample_time, n + 1)
+
+
+def loop_numerics(loop, scenario) -> dict:
+    """The numerics of a loop on a scenario, as recorded with its response."""
+    out = describe(loop.controller)
+    out.update({
+        "sample_time": loop.sample_time,
+        "substeps": loop.substeps,
+        "actuator_limits": list(loop.limits.as_tuple()),
+        "output_dt": scenario.output_dt,
+        "divergence_bounds": loop.bounds.as_dict(),
+        "variant": loop.plant.variant,
+        "planing": loop.plant.planing,
+    })
+    return out
+
+
+def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None, rtol=None,
+                            atol=None, max_step: float = math.inf, initial_state=None,
+                            params: dict | None = None):
+    """Simulate ``loop`` on ``scenario`` with ``ct.input_output_response``.
+
+    See :func:`supercav_ctrl.simulate` for the parameters and the result.
+    """
+    T = recording_grid(loop, scenario)
+    x0 = loop.initial_state(initial_state)
+    prm = run_params(loop, scenario, params)
+    bounds = loop.bounds
+    ps = loop.plant_states
+    z_cmd = scenario.reference.depth
+    numerics = loop_numerics(loop, scenario)
+    calls = [0]
+    rhs = loop._rhs
+
+    def counted_rhs(t, x, u):
+        calls[0] += 1
+        return rhs(t, x, u)
+
+    loop._rhs = counted_rhs
+    t_start = _time.perf_counter()
+    try:
+        if loop.sample_time is None:
+            opts = dict(SOLVER_DEFAULTS)
+            opts.update({k: v for k, v in (("method", method), ("rtol", rtol), ("atol", atol))
+                         if v is not None})
+            last_t = [0.0]
+
+            def event(t, x):
+                last_t[0] = t
+                return bounds.margin(x[ps], z_cmd)
+
+            event.terminal = True
+            kw = {"rtol": opts["rtol"], "atol": opts["atol"], "events": event}
+            if math.isfinite(max_step):
+                kw["max_step"] = max_step
+            numerics.update(solver=opts["method"], rtol=opts["rtol"], atol=opts["atol"],
+                            max_step=max_step if math.isfinite(max_step) else None)
+            try:
+                resp = ct.input_output_response(
+                    loop, T, 0.0, x0, params=prm, solve_ivp_method=opts["method"],
+                    solve_ivp_kwargs=kw, evaluation_times=T)
+            except RuntimeError as exc:
+                raise SimulationFailed(last_t[0], str(exc)) from None
+        else:
+            numerics.update(solver=f"fixed-step RK4, {numerics['substeps']} sub-steps per "
+                                   f"sample", rtol=None, atol=None, max_step=None)
+            try:
+                resp = ct.input_output_response(loop, T, 0.0, x0, params=prm,
+                                                evaluation_times=T)
+            except Diverged as exc:
+                raise SimulationDiverged(exc.t, exc.reason) from None
+    finally:
+        loop._rhs = rhs
+    numerics["rhs_calls"] = calls[0]
+    numerics["wall_time"] = _time.perf_counter() - t_start
+    numerics["engine"] = "python-control"
+    resp.numerics = numerics
+    resp.scenario = scenario
+    resp.vehicle_params = effective_vehicle(loop, params)
+    resp.variant = loop.plant.variant
+    complete = resp.time[-1] >= T[-1] - 1e-9
+    bad = bounds.verdict(resp.time, resp.states[ps], z_cmd, complete=complete)
+    if bad is not None:
+        raise SimulationDiverged(bad[1], bad[2], resp)
+    return resp

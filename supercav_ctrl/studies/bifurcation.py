@@ -1,0 +1,725 @@
+"""Bifurcation analysis of the state-feedback loop against the vehicle mass (paper Fig. 2).
+
+The paper flies the vehicle under linear state feedback, changes its mass and
+reports bifurcations of the heave velocity ``w`` near the nominal 23 kg, with a
+stable range at 25-27 kg.  This module repeats that study on our model:
+
+* :func:`bifurcation` -- the brute-force diagram.  For each total mass, the
+  controlled vehicle (designed once for the *nominal* vehicle, not retuned) is
+  simulated from several seeded initial conditions long enough to pass the
+  transient; the motion after it is classified (:func:`classify_motion`) and the
+  local extrema of ``w`` and the period are recorded.  Periodic motions are
+  located precisely by shooting (:func:`periodic_orbit`) and their Floquet
+  multipliers reported; the closed-loop equilibrium is found by a root solve
+  and its eigenvalues reported (:func:`find_equilibrium`).  Because brute
+  force only ever sees attractors, the edge of the basin of attraction is
+  also tracked (:func:`track_edge`) and the periodic orbit on it -- an
+  unstable tail-slap cycle, in this model -- located and continued in mass.
+* The generic tools -- :class:`~.dynamics.Flow`, :func:`~.dynamics.simulate_flow`,
+  :func:`~.dynamics.classify_motion`, :func:`~.dynamics.find_equilibrium`,
+  :func:`~.dynamics.periodic_orbit`, :func:`~.dynamics.track_edge` -- live in
+  :mod:`.dynamics`, tested on systems with known answers.
+
+The closed loop is the toolbox's one loop: :func:`~supercav_ctrl.closed_loop`
+of the state feedback and the plant, compiled by the engine
+(:func:`~supercav_ctrl.engine.compile_system`) with the reference held at
+depth 0 and the payload as the flow's parameter.  The compiled right-hand
+side serves cvodes, the Jacobians and the shooting's sensitivities, and is
+called numerically by scipy's integrators (the cross-checks).
+
+States of the closed loop (the plant's): ``z`` [m], ``w`` [m/s], ``theta`` [rad],
+``q`` [rad/s]; parameter: ``mass_change`` [kg] = total mass - nominal mass.
+``docs/bifurcation.md`` gives the measured diagram and what it means.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+
+import numpy as np
+
+from ..controllers.common import ActuatorLimits
+from ..controllers.state_feedback import (
+    STATE_FEEDBACK_GAIN_SETS,
+    StateFeedbackSettings,
+    state_feedback,
+)
+from ..engine.compiler import compile_system
+from ..loop.assembly import closed_loop
+from ..model.domain import DivergenceBounds
+from ..model.params import VehicleParams
+from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
+from .dynamics import (
+    MOTION_KINDS,
+    SIMULATION_METHODS,
+    Equilibrium,
+    Flow,
+    classify_motion,
+    cluster,
+    find_equilibrium,
+    local_extrema,
+    orbit_from_edge,
+    orbit_samples,
+    periodic_orbit,
+    simulate_flow,
+    track_edge,
+)
+
+__all__ = [
+    "BIFURCATION_GAIN_SETS",
+    "MOTION_KINDS",
+    "BifurcationSettings",
+    "BifurcationResult",
+    "bifurcation",
+    "closed_loop_flow",
+    "parse_mass_range",
+]
+
+#: Gain sets of the study: the two of :data:`STATE_FEEDBACK_GAIN_SETS` (LQR
+#: with Bryson weights at the nominal trim) and ``"weak"``, added here because
+#: the two given sets show no bifurcation at all in 15-35 kg (docs/bifurcation.md):
+#: ten to a hundred times larger acceptable excursions (z 10 m, w 10 m/s,
+#: theta 1 rad, q 10 rad/s; deflections 0.1 rad), so low gains that a mass
+#: change pushes the equilibrium towards the planing onset.  It illustrates
+#: what a bifurcation of this model looks like; it is not a design to fly.
+BIFURCATION_GAIN_SETS = {
+    **STATE_FEEDBACK_GAIN_SETS,
+    "weak": StateFeedbackSettings(z_scale=10.0, w_scale=10.0, theta_scale=1.0, q_scale=10.0),
+}
+
+
+class _DomainStop:
+    """:class:`DivergenceBounds` (depth command 0) as the ``stop`` of :func:`simulate_flow`."""
+
+    def __init__(self, bounds: DivergenceBounds):
+        self.bounds = bounds
+
+    def __call__(self, t, x):
+        return self.bounds.margin(x, 0.0)
+
+    def first_violation(self, X):
+        return self.bounds.first_violation(X, 0.0)
+
+
+def _resolve_settings(gain_set, settings):
+    if settings is not None:
+        if not isinstance(settings, StateFeedbackSettings):
+            raise TypeError("settings must be a StateFeedbackSettings")
+        return settings
+    if gain_set not in BIFURCATION_GAIN_SETS:
+        raise ValueError(f"gain_set = {gain_set!r} is unknown; valid: "
+                         + ", ".join(map(repr, BIFURCATION_GAIN_SETS)))
+    return BIFURCATION_GAIN_SETS[gain_set]
+
+
+def closed_loop_flow(params: VehicleParams | None = None, *, gain_set: str = "default",
+                     settings: StateFeedbackSettings | None = None, gain=None,
+                     limits="default", variant: str = "dk", planing: bool = True) -> Flow:
+    """The vehicle under the nominal state feedback, holding depth 0, as a :class:`Flow`.
+
+    The loop is :func:`~supercav_ctrl.closed_loop` of the state feedback and
+    the plant, compiled by the engine, with the reference held at depth 0 and
+    the flow's parameter ``p = [dm]`` the payload change [kg].  The gain K is
+    the LQR gain of ``settings`` (or of ``BIFURCATION_GAIN_SETS[gain_set]``) at
+    the *nominal* trim, or ``gain``; the feedforward is the nominal trim.
+    Neither is retuned for the mass: that is the perturbation the study examines.
+
+    Parameters
+    ----------
+    limits : "default", None, float, pair or ActuatorLimits
+        ``"default"``: the settings' limits (+-0.35 rad, pitch-priority
+        allocation); None: unlimited deflections.
+
+    Returns
+    -------
+    Flow
+        States: the loop's (the plant's ``z, w, theta, q``).  Attributes
+        ``gain`` (K, 2 x 4), ``settings``, ``limits``, ``delta_trim``,
+        ``params``, ``variant``, ``planing``, ``loop`` and ``deflections(x)``.
+    """
+    import casadi as ca
+
+    params = params or VehicleParams()
+    if not isinstance(params, VehicleParams):
+        raise TypeError(f"params must be a VehicleParams, got {type(params).__name__}")
+    check_variant(variant)
+    s = _resolve_settings(gain_set, settings)
+    lim = s.limits if isinstance(limits, str) and limits == "default" else \
+        ActuatorLimits.coerce(limits)
+    ctrl = state_feedback(params, variant=variant, settings=s.replace(limits=lim), gain=gain)
+    loop = closed_loop(ctrl, supercav_plant(params, variant=variant, planing=planing),
+                       limits=lim)
+    compiled = compile_system(loop)
+    p0 = compiled.pack(loop)
+    x = ca.SX.sym("x", compiled.nx)
+    dm = ca.SX.sym("dm")
+    exo = []
+    for _path, kind, labels in compiled.exogenous:  # hold depth 0; the payload is dm
+        exo += [dm if (kind == "environment" and name == "mass_change") else 0.0
+                for name in labels]
+    r = ca.vertcat(*exo)
+    f = ca.Function("closed_loop_flow", [x, dm], [compiled.update(0.0, x, r, p0)])
+    y = compiled.output(0.0, x, r, p0)
+    rows = compiled.output_labels
+    g = ca.Function("deflections", [x, dm],
+                    [ca.vertcat(y[rows.index("delta_e")], y[rows.index("delta_c")])])
+    flow = Flow.from_casadi(f, state_names=tuple(loop.state_labels))
+    flow.gain, flow.settings, flow.limits = ctrl.gain, s, lim
+    flow.delta_trim = (ctrl.trim.delta_e, ctrl.trim.delta_c)
+    flow.params, flow.variant, flow.planing, flow.loop = params, variant, planing, loop
+    flow.deflections = lambda x, dm=0.0: tuple(
+        float(v) for v in np.array(g(np.asarray(x, float), dm)).ravel())
+    return flow
+
+
+@dataclasses.dataclass(frozen=True)
+class BifurcationSettings:
+    """Numerics and initial conditions of :func:`bifurcation` (recorded with the result)."""
+
+    duration: float = 40.0
+    """Simulated time per run [s]."""
+    transient: float = 30.0
+    """Time discarded before the motion is classified [s]."""
+    seeds: int = 8
+    """Initial conditions per mass: the level-flight trim, then ``seeds - 1`` random draws."""
+    seed: int = 0
+    """Seed of the draws (numpy ``default_rng``); the same draws at every mass."""
+    ic_box: tuple = (0.5, 2.5, 0.02, 1.0)
+    """Half-widths of the uniform draws of (z [m], w [m/s], theta [rad], q [rad/s]) about
+    level flight at depth 0; w beyond the planing onset (1.64 m/s) so that some runs start
+    with the tail planing."""
+    output_dt: float = 1e-3
+    """Sampling of the simulated response [s]."""
+    method: str = "cvodes"
+    """Integrator (:data:`SIMULATION_METHODS`): casadi's cvodes, or a ``solve_ivp`` method."""
+    rtol: float = 1e-8
+    """Relative tolerance of the integrator."""
+    atol: float = 1e-10
+    """Absolute tolerance of the integrator."""
+    eq_tol: float = 1e-5
+    """Peak-to-peak of w [m/s] below which the motion is an equilibrium."""
+    rel_tol: float = 1e-3
+    """Relative repetition tolerance of the periodicity test."""
+    shooting: bool = True
+    """Locate periodic motions by shooting and report their Floquet multipliers."""
+    shooting_tol: float = 1e-8
+    """Convergence tolerance of the shooting (relative to the state; see :func:`periodic_orbit`)."""
+    bounds: DivergenceBounds = dataclasses.field(default_factory=DivergenceBounds)
+    """Domain of validity; leaving it ends a run as ``"diverged"``."""
+    edge_tracking: bool = True
+    """Look for the periodic orbit on the edge of the basin of attraction (unstable, so
+    invisible to brute force): bisect the initial heave velocity w0 (from level flight)
+    between recovery and divergence, then shoot from the oscillation the edge run lingers in;
+    at the next mass, continue the orbit by shooting from the previous one."""
+    edge_w0_max: float = 20.0
+    """Largest initial heave velocity of the bisection [m/s]."""
+    edge_horizon: float = 5.0
+    """Time after which a bisection run that has not diverged counts as recovered [s]."""
+    edge_bisections: int = 44
+    """Bisection steps (44 halvings of 20 m/s: about 1e-12 m/s)."""
+
+    def __post_init__(self):
+        if not (self.duration > 0 and math.isfinite(self.duration)):
+            raise ValueError(f"BifurcationSettings.duration = {self.duration!r} s must be > 0")
+        if not 0 <= self.transient < self.duration:
+            raise ValueError(f"BifurcationSettings.transient = {self.transient!r} s must be in "
+                             f"[0, duration = {self.duration!r} s)")
+        if not 0 < self.output_dt <= (self.duration - self.transient) / 20:
+            raise ValueError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
+                             "(0, (duration - transient)/20]")
+        if int(self.seeds) != self.seeds or self.seeds < 1:
+            raise ValueError(f"BifurcationSettings.seeds = {self.seeds!r} must be an "
+                             f"integer >= 1")
+        if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
+            raise ValueError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
+                             "half-widths >= 0 (z, w, theta, q)")
+        for f in ("rtol", "atol", "eq_tol", "rel_tol", "shooting_tol"):
+            if not getattr(self, f) > 0:
+                raise ValueError(f"BifurcationSettings.{f} = {getattr(self, f)!r} must be > 0")
+        if not (self.edge_w0_max > 0 and self.edge_horizon > 0):
+            raise ValueError("BifurcationSettings.edge_w0_max and edge_horizon must be > 0")
+        if int(self.edge_bisections) != self.edge_bisections or self.edge_bisections < 1:
+            raise ValueError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
+                             " must be an integer >= 1")
+        if self.method not in SIMULATION_METHODS:
+            raise ValueError(f"BifurcationSettings.method = {self.method!r} is unknown; "
+                             "valid: " + ", ".join(SIMULATION_METHODS))
+
+    def replace(self, **changes) -> BifurcationSettings:
+        return dataclasses.replace(self, **changes)
+
+    def initial_conditions(self) -> np.ndarray:
+        """``seeds x 4`` initial states: level flight at depth 0 first, then the draws."""
+        rng = np.random.default_rng(self.seed)
+        box = np.asarray(self.ic_box, float)
+        draws = rng.uniform(-1.0, 1.0, size=(self.seeds - 1, 4)) * box
+        return np.vstack([np.zeros((1, 4)), draws])
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["ic_box"] = list(self.ic_box)
+        d["bounds"] = self.bounds.as_dict()
+        return d
+
+
+def parse_mass_range(text: str) -> np.ndarray:
+    """``"LO:HI:N"`` -> N masses from LO to HI kg inclusive (``"M"`` alone: one mass)."""
+    parts = str(text).split(":")
+    try:
+        if len(parts) == 1:
+            lo = hi = float(parts[0])
+            n = 1
+        elif len(parts) == 3:
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"mass range {text!r} is invalid: expected LO:HI:N (kg, kg, count), "
+                         "e.g. 15:35:41") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi < lo or n < 1 or \
+            (n == 1 and hi != lo):
+        raise ValueError(f"mass range {text!r} is invalid: need 0 < LO <= HI and N >= 1 "
+                         "(N = 1 only with LO = HI)")
+    return np.linspace(lo, hi, n)
+
+
+def _fmt_values(values, fmt="{:.6g}") -> str:
+    return ";".join(fmt.format(v) for v in values)
+
+
+def _fmt_complex(values) -> str:
+    return ";".join(f"{v.real:.6g}{v.imag:+.6g}j" for v in values)
+
+
+@dataclasses.dataclass
+class BifurcationResult:
+    """Outcome of :func:`bifurcation`: tidy tables plus the inputs that produced them.
+
+    ``runs``: one dict per (mass, initial condition); ``equilibria``: one per
+    mass; ``extrema``: one per point of the diagram (mass, w); ``orbits``: one
+    per mass, the periodic orbit on the edge of the basin (empty without edge
+    tracking).  Column meanings are documented in ``docs/bifurcation.md``.
+    """
+
+    gain_set: str
+    masses: np.ndarray
+    runs: list
+    equilibria: list
+    extrema: list
+    orbits: list
+    gain: np.ndarray
+    settings: StateFeedbackSettings
+    limits: ActuatorLimits
+    numerics: BifurcationSettings
+    nominal_mass: float
+    wall_time: float
+
+    def summary(self) -> list[dict]:
+        """Per mass: counts of each outcome, the w range after the transient, max Re(eig)."""
+        out = []
+        for mass, eq in zip(self.masses, self.equilibria, strict=True):
+            runs = [r for r in self.runs if r["mass_kg"] == mass]
+            counts = {k: sum(r["classification"] == k for r in runs)
+                      for k in (*MOTION_KINDS, "diverged")}
+            w = [v for r in runs if r["classification"] != "diverged"
+                 for v in (r["w_min"], r["w_max"])]
+            out.append({"mass_kg": float(mass), **{f"n_{k}": v for k, v in counts.items()},
+                        "w_low": min(w) if w else math.nan, "w_high": max(w) if w else math.nan,
+                        "w_equilibrium": eq["w_eq"], "max_real_eig": eq["max_real_eig"]})
+        return out
+
+    def metadata(self) -> dict:
+        return {
+            "gain_set": self.gain_set,
+            "gain_K": self.gain.tolist(),
+            "gain_K_rows": ["delta_e", "delta_c"],
+            "gain_K_columns": list(STATES),
+            "state_feedback_settings": self.settings.as_dict(),
+            "actuator_limits": list(self.limits.as_tuple()),
+            "nominal_mass_kg": self.nominal_mass,
+            "masses_kg": self.masses.tolist(),
+            "numerics": self.numerics.as_dict(),
+            "wall_time_s": self.wall_time,
+        }
+
+    def plot(self, axes=None, *, label: str | None = None, paper_band=(25.0, 27.0)):
+        """Fig. 2 style: w extrema against mass, with eigenvalues, Floquet moduli and counts.
+
+        ``axes``: two or three matplotlib axes (created, three, if None).
+
+        1. w after the transient: equilibria (black dots), extrema of periodic
+           (red dots) and other (blue) motions, and the extrema of the periodic
+           orbit on the basin edge (red circles: open if unstable, filled if
+           stable); diverged runs marked by a grey x along the top; the planing
+           onset dotted.
+        2. max Re(eigenvalue) at the equilibrium (black) and the largest
+           nontrivial |Floquet multiplier| of the orbits found (red, log scale).
+        3. Outcome of the initial conditions per mass (bars) and the critical
+           initial heave velocity ``edge_w0`` (line, right axis).
+
+        The paper's recommended range (25-27 kg) is shaded and the nominal mass
+        dashed.  Returns the artists.
+        """
+        if axes is None:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(7, 8), layout="constrained")
+            axes = fig.subplots(3, 1, sharex=True, height_ratios=[3, 2, 1.4])
+        ax1, ax2 = axes[0], axes[1]
+        arts = []
+        styles = {"equilibrium": dict(color="k", marker=".", s=6),
+                  "periodic": dict(color="C3", marker=".", s=8),
+                  "other": dict(color="C0", marker=".", s=3)}
+        for kind, st in styles.items():
+            pts = [(e["mass_kg"], e["w"]) for e in self.extrema if e["classification"] == kind]
+            if pts:
+                m, w = np.array(pts).T
+                arts.append(ax1.scatter(m, w, label=kind, **st))
+        found = [o for o in self.orbits if o["orbit_found"]]
+        for stable in (False, True):
+            pts = [(o["mass_kg"], float(v)) for o in found if bool(o["stable"]) == stable
+                   for v in o["w_extrema"].split(";")]
+            if pts:
+                m, w = np.array(pts).T
+                arts.append(ax1.scatter(m, w, s=14, marker="o", edgecolors="C3",
+                                        facecolors="C3" if stable else "none",
+                                        label=("stable" if stable else "unstable")
+                                        + " periodic orbit (edge)"))
+        div = sorted({r["mass_kg"] for r in self.runs if r["classification"] == "diverged"})
+        if div:
+            arts.append(ax1.scatter(div, [0.97] * len(div), marker="x", color="0.5",
+                                    transform=ax1.get_xaxis_transform(), clip_on=False,
+                                    label="diverged (some ICs)"))
+        onset = self.equilibria[0]["planing_onset"] if self.equilibria else math.nan
+        w_all = [abs(e["w"]) for e in self.extrema] + [
+            abs(float(v)) for o in found for v in o["w_extrema"].split(";")]
+        if w_all and max(w_all) > 0.5 * onset:
+            for sgn in (1, -1):
+                ax1.axhline(sgn * onset, color="C1", lw=0.8, ls=":")
+            ax1.text(0.99, -onset, "planing onset |w_c| ", color="C1", fontsize="x-small",
+                     ha="right", va="top", transform=ax1.get_yaxis_transform())
+        lo, hi = float(self.masses.min()), float(self.masses.max())
+        pad = 0.03 * (hi - lo) if hi > lo else 0.5
+        for ax in axes:
+            if paper_band and paper_band[1] >= lo and paper_band[0] <= hi:
+                ax.axvspan(*paper_band, color="C2", alpha=0.12, lw=0)
+            if lo <= self.nominal_mass <= hi:
+                ax.axvline(self.nominal_mass, color="0.6", lw=0.8, ls="--")
+            ax.set_xlim(lo - pad, hi + pad)
+        ax1.set_ylabel("w after the transient [m/s]")
+        ax1.set_title(label or f"gain set {self.gain_set!r}", fontsize="small")
+        ax1.legend(fontsize="x-small", loc="best")
+        m = [e["mass_kg"] for e in self.equilibria]
+        re = [e["max_real_eig"] for e in self.equilibria]
+        arts += ax2.plot(m, re, "k.-", lw=1, label="max Re(eig) at equilibrium")
+        ax2.axhline(0.0, color="0.3", lw=0.6)
+        finite = [v for v in re if math.isfinite(v)]
+        if finite and max(finite) > 0 and max(finite) - min(finite) > 50:
+            ax2.set_yscale("symlog", linthresh=1.0)
+        ax2.set_ylabel("max Re(eigenvalue) [1/s]")
+        ax2.set_xlabel("total vehicle mass [kg]")
+        fl = [(o["mass_kg"], o["floquet_max_nontrivial"]) for o in found] + [
+            (r["mass_kg"], r["floquet_max_nontrivial"]) for r in self.runs
+            if r["orbit_converged"]]
+        if fl:
+            tw = ax2.twinx()
+            mm, mu = np.array(fl).T
+            arts += tw.plot(mm, mu, "o", color="C3", ms=3, mfc="none",
+                            label="max nontrivial |Floquet multiplier|")
+            tw.axhline(1.0, color="C3", lw=0.6, ls=":")
+            tw.set_yscale("log")
+            tw.set_ylabel("|Floquet multiplier| (orbits)", color="C3")
+            tw.legend(fontsize="x-small", loc="lower right")
+        ax2.legend(fontsize="x-small", loc="upper left")
+        if len(axes) > 2:
+            ax3 = axes[2]
+            rows = self.summary()
+            m = np.array([r["mass_kg"] for r in rows])
+            width = 0.8 * (np.min(np.diff(m)) if m.size > 1 else 1.0)
+            bottom = np.zeros(m.size)
+            colors = {"equilibrium": "k", "periodic": "C3", "other": "C0", "diverged": "0.6"}
+            for kind, color in colors.items():
+                n = np.array([r[f"n_{kind}"] for r in rows], dtype=float)
+                if n.any():
+                    arts.append(ax3.bar(m, n, width, bottom=bottom, color=color, label=kind))
+                bottom += n
+            ax3.set_ylabel("initial conditions")
+            ax3.set_xlabel("total vehicle mass [kg]")
+            ax3.legend(fontsize="x-small", loc="lower left")
+            edge = [(o["mass_kg"], o["edge_w0"]) for o in self.orbits
+                    if math.isfinite(o["edge_w0"])]
+            if edge:
+                tw3 = ax3.twinx()
+                em, ew = np.array(edge).T
+                arts += tw3.plot(em, ew, "-", color="C1", lw=1.2)
+                tw3.set_ylabel("edge w0 [m/s]", color="C1")
+            ax2.set_xlabel("")
+        return arts
+
+
+def _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset, s):
+    late = traj.t >= s.transient
+    x_end = traj.x[:, -1]
+    wc_all = planing_velocity(traj.x[1], traj.x[3], c, flow.variant)
+    row = {
+        "mass_kg": float(mass), "mass_change_kg": float(dm), "seed": int(k),
+        "z0": x0[0], "w0": x0[1], "theta0": x0[2], "q0": x0[3],
+        "classification": "diverged" if not traj.completed else motion.kind,
+        "trend": "" if motion is None else motion.trend,
+        "diverged_at_s": math.nan if traj.completed else traj.t_stop,
+        "diverged_reason": "" if traj.completed else (s.bounds.violation(x_end, 0.0)
+                                                       or s.bounds.closest(x_end, 0.0)),
+        "n_w_extrema": 0 if motion is None else motion.n_extrema,
+        "w_extrema": "" if motion is None else _fmt_values(motion.extrema),
+        "w_min": math.nan if motion is None else float(traj.x[1, late].min()),
+        "w_max": math.nan if motion is None else float(traj.x[1, late].max()),
+        "period_s": math.nan if motion is None else motion.period,
+        "maxima_per_period": 0 if motion is None else motion.maxima_per_period,
+        "orbit_converged": False, "orbit_period_s": math.nan, "orbit_residual": math.nan,
+        "floquet_multipliers": "", "floquet_max_nontrivial": math.nan,
+        "limit_cycle_stable": "",
+        "max_abs_wc_transient": float(np.abs(wc_all).max()),
+        "planed_in_transient": bool(np.any(np.abs(wc_all[~late]) > onset)),
+        "max_abs_wc_late": math.nan if motion is None else float(np.abs(wc_all[late]).max()),
+        "final_z": x_end[0], "final_w": x_end[1], "final_theta": x_end[2], "final_q": x_end[3],
+        "distance_to_equilibrium": float(np.max(np.abs(x_end - eq.state)))
+        if traj.completed and eq.converged else math.nan,
+    }
+    if orbit is not None:
+        row.update(orbit_converged=orbit.converged, orbit_period_s=orbit.period,
+                   orbit_residual=orbit.residual,
+                   floquet_multipliers=_fmt_complex(orbit.multipliers),
+                   floquet_max_nontrivial=orbit.max_nontrivial_modulus,
+                   limit_cycle_stable=orbit.stable if orbit.converged else "")
+    return row
+
+
+def _equilibrium_columns(flow, mass, dm, eq, c, onset):
+    x = eq.state
+    wc = float(planing_velocity(x[1], x[3], c, flow.variant))
+    de, dc = (float(v) for v in flow.deflections(x))
+    lim = flow.limits.as_tuple()
+    row = {"mass_kg": float(mass), "mass_change_kg": float(dm),
+           "converged": eq.converged, "residual": eq.residual,
+           "z_eq": x[0], "w_eq": x[1], "theta_eq": x[2], "q_eq": x[3], "wc_eq": wc,
+           "planing_onset": onset, "kink_margin": onset - abs(wc),
+           "tail_in_cavity": abs(wc) <= onset,
+           "delta_e_eq": de, "delta_c_eq": dc,
+           "at_limit": bool(abs(de) >= lim[0] - 1e-12 or abs(dc) >= lim[1] - 1e-12),
+           "max_real_eig": eq.max_real, "stable": eq.stable}
+    if not eq.converged:  # not a root: its "eigenvalues" mean nothing
+        row["max_real_eig"] = math.nan
+    for i, lam in enumerate(eq.eigenvalues, 1):
+        row[f"eig{i}_real"] = float(lam.real) if eq.converged else math.nan
+        row[f"eig{i}_imag"] = float(lam.imag) if eq.converged else math.nan
+    return row
+
+
+def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
+    """Edge of the basin along w0 and the periodic orbit on it (one row of ``orbits``)."""
+    sim = {"output_dt": s.output_dt, "method": s.method, "rtol": s.rtol, "atol": s.atol}
+    edge = track_edge(flow, lambda a: np.array([0.0, a, 0.0, 0.0]), 0.0, s.edge_w0_max, [dm],
+                      stop=stop, horizon=s.edge_horizon, bisections=s.edge_bisections, **sim)
+    orbit, how = None, ""
+    if previous is not None:  # natural-parameter continuation from the previous mass
+        try:
+            cand = periodic_orbit(flow, previous.state, previous.period, [dm],
+                                  tol=s.shooting_tol, max_iter=15)
+        except (RuntimeError, ValueError):
+            cand = None
+        if cand is not None and cand.converged and 0.5 < cand.period / previous.period < 2:
+            orbit, how = cand, "continuation"
+    if orbit is None and edge is not None:
+        orbit = orbit_from_edge(flow, edge[1], [dm], tol=s.shooting_tol)
+        how = "edge" if orbit is not None else ""
+    row = {"mass_kg": float(mass), "mass_change_kg": dm,
+           "edge_w0": math.nan if edge is None else edge[0],
+           "orbit_found": orbit is not None, "orbit_method": how}
+    if orbit is None:
+        return row, None
+    t, x = orbit_samples(flow, orbit, [dm])
+    w = x[1]
+    wc = planing_velocity(x[1], x[3], c, flow.variant)
+    amp = float(np.ptp(w))
+    ext = []
+    for kind in ("max", "min"):  # extrema over one period, the ends wrapped around
+        _, v = local_extrema(np.concatenate([t - t[-1], t[1:]]), np.concatenate([w, w[1:]]),
+                              kind)
+        ext.extend(v)
+    ext = cluster(ext, 1e-4 * amp + s.eq_tol)
+    de, dc = np.array([flow.deflections(xi) for xi in x.T]).T
+    lim = flow.limits.as_tuple()
+    at_limit = (np.abs(de) >= lim[0] - 1e-9) | (np.abs(dc) >= lim[1] - 1e-9)
+    row.update({
+        "period_s": orbit.period, "frequency_hz": 1.0 / orbit.period,
+        "w_max": float(w.max()), "w_min": float(w.min()),
+        "wc_max": float(wc.max()), "wc_min": float(wc.min()),
+        "tail_slap": bool(wc.max() > onset and wc.min() < -onset),
+        "planing_fraction": float(np.mean(np.abs(wc) > onset)),
+        "saturated_fraction": float(np.mean(at_limit)),
+        "n_w_extrema": int(ext.size), "w_extrema": _fmt_values(ext),
+        "z0": orbit.state[0], "w0": orbit.state[1], "theta0": orbit.state[2],
+        "q0": orbit.state[3],
+        "floquet_multipliers": _fmt_complex(orbit.multipliers),
+        "trivial_multiplier": float(abs(orbit.multipliers[orbit.trivial_index])),
+        "floquet_max_nontrivial": orbit.max_nontrivial_modulus,
+        "stable": orbit.stable, "residual": orbit.residual, "iterations": orbit.iterations,
+    })
+    return row, orbit
+
+
+def _continued_equilibrium(flow, guess, dm, max_solves: int = 400) -> Equilibrium:
+    """Equilibrium at mass change ``dm``: from ``guess``, else continued from the nominal.
+
+    At the nominal mass the level-flight trim (x = 0) is an exact equilibrium
+    of the loop; the fallback follows the branch from there in mass steps
+    that halve when a solve fails (as at the planing kink, where the branch
+    turns sharply) and grow again after a success.
+    """
+    eq = find_equilibrium(flow, guess, [dm])
+    if eq.converged or dm == 0.0:
+        return eq
+    x, d, h = np.zeros(4), 0.0, dm / 20.0
+    for _ in range(max_solves):
+        trial = d + h if abs(h) < abs(dm - d) else dm
+        eq = find_equilibrium(flow, x, [trial])
+        if eq.converged:
+            x, d = eq.state, trial
+            if d == dm:
+                return eq
+            h *= 2.0
+        else:
+            h *= 0.5
+            if abs(h) < 1e-6 * max(1.0, abs(dm)):
+                return eq
+    return eq
+
+
+def bifurcation(masses, *, gain_set: str = "default",
+                settings: StateFeedbackSettings | None = None, gain=None, limits="default",
+                params: VehicleParams | None = None, variant: str = "dk",
+                numerics: BifurcationSettings | None = None, progress=False,
+                **numerics_changes) -> BifurcationResult:
+    """Brute-force bifurcation diagram of the state-feedback loop against the total mass.
+
+    Parameters
+    ----------
+    masses : array_like or str
+        Total vehicle masses [kg], or ``"LO:HI:N"``.  The plant gets
+        ``mass_change = M - M_nominal`` (inertia scaled with the mass).
+    gain_set : str
+        Key of :data:`BIFURCATION_GAIN_SETS` (ignored if ``settings`` is given).
+    settings : StateFeedbackSettings, optional
+        LQR weights and limits of the controller.
+    gain : array (2, 4), optional
+        Use this K instead of the LQR gain.
+    limits : "default", None, float or pair
+        Deflection limits: ``"default"`` the settings' (+-0.35 rad,
+        pitch-priority allocation); None: unlimited.
+    params : VehicleParams, optional
+    numerics : BifurcationSettings, optional
+        Durations, initial conditions, tolerances; ``**numerics_changes``
+        override its fields (``seeds=4``, ``duration=20.0``, ...).
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    BifurcationResult
+
+    Notes
+    -----
+    For each mass: the equilibrium is found by a root solve continued from the
+    previous mass (from level flight for the first) and its eigenvalues taken
+    from the casadi Jacobian (one-sided at the planing onset or at a
+    deflection limit: ``kink_margin`` and ``at_limit`` say how close it is).
+    Every initial condition is simulated for ``duration`` s by ``solve_ivp``
+    (runs leaving ``numerics.bounds`` are ``"diverged"``, with the time); the
+    w signal after ``transient`` s is classified by :func:`classify_motion`,
+    and a periodic one is refined by :func:`periodic_orbit` from the last
+    sampled maximum of w.
+    """
+    t_start = _time.perf_counter()
+    if isinstance(masses, str):
+        masses = parse_mass_range(masses)
+    masses = np.atleast_1d(np.asarray(masses, float))
+    if masses.ndim != 1 or masses.size == 0 or not np.all(np.isfinite(masses)):
+        raise ValueError("bifurcation: masses must be a non-empty 1-D array of finite values")
+    params = params or VehicleParams()
+    nominal = params.mass
+    if np.any(masses <= 0):
+        raise ValueError(f"bifurcation: every total mass must be > 0 kg, got {masses.min():g}")
+    s = numerics or BifurcationSettings()
+    if numerics_changes:
+        unknown = set(numerics_changes) - {f.name for f in dataclasses.fields(s)}
+        if unknown:
+            raise TypeError("bifurcation() got unknown keyword argument(s): "
+                            + ", ".join(sorted(unknown)))
+        s = s.replace(**numerics_changes)
+    flow = closed_loop_flow(params, gain_set=gain_set, settings=settings, gain=gain,
+                            limits=limits, variant=variant)
+    c = params.coefficients
+    onset = params.planing_onset_speed
+    ics = s.initial_conditions()
+    bounds = s.bounds
+
+    stop = _DomainStop(bounds)
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=masses.size * len(ics), unit="run",
+                   desc=f"bifurcation {gain_set if settings is None else 'custom'}")
+    runs, equilibria, extrema, orbits = [], [], [], []
+    guess = np.zeros(4)
+    previous_orbit = None
+    try:
+        for mass in masses:
+            dm = float(mass - nominal)
+            eq = _continued_equilibrium(flow, guess, dm)
+            if eq.converged:
+                guess = eq.state
+            eq_row = _equilibrium_columns(flow, mass, dm, eq, c, onset)
+            equilibria.append(eq_row)
+            if s.edge_tracking:
+                row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop, c,
+                                                  onset)
+                orbits.append(row)
+            for k, x0 in enumerate(ics):
+                traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
+                                     method=s.method, rtol=s.rtol, atol=s.atol, stop=stop)
+                motion = orbit = None
+                if traj.completed:
+                    late = traj.t >= s.transient
+                    motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
+                                             rel_tol=s.rel_tol)
+                    if motion.kind == "periodic" and s.shooting:
+                        tl, xl = traj.t[late], traj.x[:, late]
+                        tmax, _ = local_extrema(tl, xl[1], "max")
+                        i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
+                        try:
+                            orbit = periodic_orbit(flow, xl[:, i], motion.period, [dm],
+                                                   tol=s.shooting_tol)
+                        except (RuntimeError, ValueError):
+                            orbit = None
+                row = _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset,
+                                   s)
+                runs.append(row)
+                if motion is not None:
+                    for w in motion.extrema:
+                        extrema.append({"mass_kg": float(mass), "seed": int(k),
+                                        "classification": motion.kind, "w": float(w)})
+                if bar is not None:
+                    bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return BifurcationResult(
+        gain_set="custom" if settings is not None or gain is not None else gain_set,
+        masses=masses, runs=runs, equilibria=equilibria, extrema=extrema, orbits=orbits,
+        gain=flow.gain,
+        settings=flow.settings, limits=flow.limits, numerics=s, nominal_mass=nominal,
+        wall_time=_time.perf_counter() - t_start)

@@ -1,0 +1,292 @@
+"""What a study may vary, and how each name reaches the loop (one definition for all studies).
+
+A :class:`DesignSpace` is a controller (any python-control system, a factory,
+or a built-in name with its settings), the vehicle it flies, the actuator
+limits and a scenario.  Sweeps, tuning and robustness studies name the
+quantities they vary; :meth:`DesignSpace.point` turns values of those names
+into ``(loop, params, scenario)`` -- the loop to simulate, its python-control
+parameter overrides and the scenario:
+
+======================  ======  =============================================
+name                    unit    what it changes
+======================  ======  =============================================
+a ``params`` key        --      a python-control parameter of a controller
+                                block (the built-in gains: ``lambda1``,
+                                ``k2``, ...; a user's ``gain``): a run-time
+                                parameter, no rebuild
+a numeric setting       --      a built-in controller setting that is not a
+                                parameter (``beta``, Oustaloup ``wb``,
+                                ``wh`` [rad/s], ``N``): the controller is
+                                rebuilt with it
+``vehicle.FIELD``       --      a :class:`~supercav_ctrl.VehicleParams` field
+                                of the vehicle *flown* (the controller keeps
+                                its design model)
+``nominal.FIELD``       --      the same field of the controller's design
+                                model (rebuilt by its factory)
+``delta_max``           rad     deflection limit of both surfaces (actuator,
+                                and a built-in controller's allocation);
+                                ``delta_e_max``, ``delta_c_max`` one each
+``mass_change``         kg      constant payload change from t = 0 (added to
+                                the scenario's own schedule)
+``disturbance``         N       vertical disturbance force from the
+                                scenario's ``dist_start`` (3 s)
+``depth``               m       depth command
+======================  ======  =============================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ..controllers.common import ActuatorLimits
+from ..controllers.registry import OUSTALOUP_AXES, resolve_controller
+from ..loop.assembly import closed_loop
+from ..loop.scenarios import Scenario, make_scenario
+from ..model.params import VehicleParams
+from ..model.vehicle import supercav_plant
+
+__all__ = ["DesignSpace", "Point", "LIMIT_AXES", "SCENARIO_AXES", "INTEGER_AXES",
+           "VEHICLE_FIELDS"]
+
+LIMIT_AXES = ("delta_max", "delta_e_max", "delta_c_max")
+SCENARIO_AXES = ("mass_change", "disturbance", "depth")
+INTEGER_AXES = ("N",)
+#: Fields of :class:`VehicleParams` (for ``vehicle.FIELD`` and ``nominal.FIELD``).
+VEHICLE_FIELDS = tuple(f.name for f in dataclasses.fields(VehicleParams))
+
+
+@dataclasses.dataclass
+class Point:
+    """One point of a study: what to simulate."""
+
+    loop: object  #: the ClosedLoop
+    params: dict  #: python-control parameter overrides
+    scenario: Scenario
+    limits: ActuatorLimits  #: the actuator limits of the point
+    vehicle: VehicleParams  #: the vehicle flown
+
+
+def _param_keys(system) -> set:
+    """python-control parameter keys of a system and of its blocks."""
+    import control as ct
+
+    keys = set(system.params)
+    if isinstance(system, ct.InterconnectedSystem):
+        for sub in system.syslist:
+            keys |= _param_keys(sub)
+    return keys
+
+
+class DesignSpace:
+    """A controller on a vehicle in a scenario, and the names a study may vary.
+
+    Parameters
+    ----------
+    controller : str, callable or python-control system
+        A built-in name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``),
+        ``"FILE.py:FACTORY"`` / ``"module:FACTORY"``, a factory (a callable
+        returning the controller; it may take ``params=`` for
+        ``nominal.FIELD``) or a system.
+    scenario : str or Scenario
+    settings : dict, optional
+        Built-in controller settings (``{"switching": "tanh", "limits": 0.5}``)
+        and ``sample_time``.
+    vehicle : VehicleParams, optional
+        The vehicle flown and, by default, designed for.
+    nominal : VehicleParams, optional
+        The controller's design model (default: ``vehicle``).
+    variant, planing
+        Plant model variant and planing force.
+    limits : actuator limits, optional
+        Default: the controller's own (built-in) or +-0.35 rad.
+    seed : int
+        Seed of a named ``mass_change`` scenario.
+    bounds : DivergenceBounds, optional
+    """
+
+    def __init__(self, controller="afosmc", scenario="step", *, settings=None, vehicle=None,
+                 nominal=None, variant: str = "dk", planing: bool = True, limits=None,
+                 seed: int = 0, bounds=None, disturbance: float | None = None):
+        settings = dict(settings or {})
+        self.sample_time = settings.pop("sample_time", None)
+        self.vehicle = vehicle if vehicle is not None else VehicleParams()
+        if not isinstance(self.vehicle, VehicleParams):
+            raise TypeError("vehicle must be a VehicleParams")
+        self.nominal = nominal if nominal is not None else self.vehicle
+        self.variant, self.planing = variant, planing
+        self.system, self.spec, self.factory = resolve_controller(
+            controller, params=self.nominal, variant=variant, sample_time=self.sample_time,
+            settings=settings)
+        self.base_settings = getattr(self.system, "settings", None) if self.spec else None
+        if isinstance(scenario, str):
+            scenario = make_scenario(scenario, seed=seed, disturbance_size=disturbance,
+                                     params=self.vehicle)
+        if not isinstance(scenario, Scenario):
+            raise TypeError("scenario must be a scenario name or a Scenario")
+        self.scenario = scenario
+        self.plant = supercav_plant(self.vehicle, variant=variant, planing=planing)
+        self.bounds = bounds
+        self.loop = closed_loop(self.system, self.plant, limits=limits, bounds=bounds)
+        self.limits = self.loop.limits
+        self._params = _param_keys(self.system)
+        self._loops = {}
+
+    # ------------------------------------------------------------------ names
+    @property
+    def controller_name(self) -> str:
+        return self.spec.name if self.spec else self.system.name
+
+    def axis_names(self) -> tuple[str, ...]:
+        """Every name a study may vary (see the module table)."""
+        names = []
+        if self.spec is not None:
+            names += list(self.spec.numeric())
+        names += sorted(k for k in self._params if k not in names
+                        and k not in ("delta_e_max", "delta_c_max"))
+        names += list(LIMIT_AXES)
+        names += [f"vehicle.{f}" for f in VEHICLE_FIELDS]
+        if self.spec is not None or self.factory is not None:
+            names += [f"nominal.{f}" for f in VEHICLE_FIELDS]
+        names += list(SCENARIO_AXES)
+        return tuple(names)
+
+    def kind(self, name: str) -> str:
+        """``"param"``, ``"setting"``, ``"vehicle"``, ``"nominal"``, ``"limit"`` or
+        ``"scenario"``; ``ValueError`` listing the valid names for any other."""
+        if name in SCENARIO_AXES:
+            return "scenario"
+        if name in LIMIT_AXES:
+            return "limit"
+        if name in self._params and name not in ("delta_e_max", "delta_c_max"):
+            return "param"
+        if self.spec is not None and name in self.spec.numeric():
+            return "setting"
+        head, _, field = name.partition(".")
+        if head == "vehicle" and field in VEHICLE_FIELDS:
+            return "vehicle"
+        if head == "nominal" and field in VEHICLE_FIELDS and (self.spec or self.factory):
+            return "nominal"
+        raise ValueError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
+                         + ", ".join(self.axis_names()))
+
+    def value(self, name: str) -> float:
+        """The base value of ``name`` (the controller's, the vehicle's, the scenario's)."""
+        kind = self.kind(name)
+        if kind == "param":
+            return float(self.loop.params[name])
+        if kind == "setting":
+            return float(self.spec.setting(self.base_settings, name))
+        if kind in ("vehicle", "nominal"):
+            return float(getattr(self.vehicle if kind == "vehicle" else self.nominal,
+                                 name.partition(".")[2]))
+        if kind == "limit":
+            lim = self.limits
+            return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
+        return {"mass_change": 0.0, "disturbance": self.scenario.dist_force,
+                "depth": self.scenario.reference.depth}[name]
+
+    # ------------------------------------------------------------------ points
+    def point(self, values: dict) -> Point:
+        """The loop, parameter overrides and scenario of ``values`` (name -> number).
+
+        Raises ``ValueError`` naming the value and its allowed range.
+        """
+        try:
+            return self._point(values)
+        except ValueError as exc:
+            where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+            raise ValueError(f"point {where}: {exc}") from None
+
+    def _point(self, values: dict) -> Point:
+        settings, nominal, params, vehicle = {}, {}, {}, {}
+        lim = self.limits
+        scen = self.scenario
+        for name, v in values.items():
+            kind = self.kind(name)
+            if kind == "param":
+                params[name] = v
+            elif kind == "setting":
+                settings[name] = v
+            elif kind == "vehicle":
+                vehicle[name.partition(".")[2]] = v
+            elif kind == "nominal":
+                nominal[name.partition(".")[2]] = v
+            elif kind == "limit":
+                if name == "delta_max":
+                    lim = ActuatorLimits(v, v)
+                elif name == "delta_e_max":
+                    lim = ActuatorLimits(v, lim.delta_c_max)
+                else:
+                    lim = ActuatorLimits(lim.delta_e_max, v)
+            elif name == "mass_change":
+                sched = [(t, dm + v) for t, dm in scen.mass_schedule if t > 0]
+                scen = scen.replace(mass_schedule=((0.0, scen.initial_mass_change + v), *sched))
+            elif name == "disturbance":
+                scen = scen.replace(dist_force=float(v))
+            else:
+                scen = scen.replace(reference=scen.reference.replace(depth=float(v)))
+        for k, v in settings.items():
+            if k in INTEGER_AXES:
+                if v != round(v):
+                    raise ValueError(f"{k} takes integer values, got {v!r}")
+                settings[k] = int(round(v))
+        loop = self._loop(settings, nominal)
+        if lim != self.limits:
+            if not all(math.isfinite(x) for x in lim.as_tuple()):
+                raise ValueError("deflection limits in a study must be finite")
+            params["actuator_delta_e_max"], params["actuator_delta_c_max"] = lim.as_tuple()
+            if "delta_e_max" in self._params:  # the controller allocates within its limits
+                params["delta_e_max"], params["delta_c_max"] = lim.as_tuple()
+        flown = self.vehicle.replace(**vehicle) if vehicle else self.vehicle
+        if vehicle:
+            params["vehicle"] = flown
+        return Point(loop, params, scen, lim, flown)
+
+    def _loop(self, settings: dict, nominal: dict):
+        """The loop of rebuilt settings or design model (cached), or the base loop."""
+        if not settings and not nominal:
+            return self.loop
+        key = (tuple(sorted(settings.items())), tuple(sorted(nominal.items())))
+        loop = self._loops.get(key)
+        if loop is None:
+            design = self.nominal.replace(**nominal) if nominal else self.nominal
+            if self.spec is not None:
+                st = self.spec.with_settings(self.base_settings, settings)
+                ctrl = self.spec.factory(design, variant=self.variant, settings=st,
+                                         sample_time=self.sample_time)
+            else:
+                try:
+                    ctrl = self.factory(params=design)
+                except TypeError as exc:
+                    raise ValueError(f"nominal.*: the controller factory does not take "
+                                     f"params= ({exc})") from None
+                if self.sample_time is not None:
+                    from ..model.discretize import discretize
+
+                    ctrl = discretize(ctrl, self.sample_time)
+            loop = closed_loop(ctrl, self.plant, limits=self.limits, bounds=self.bounds)
+            if len(self._loops) > 256:
+                self._loops.clear()
+            self._loops[key] = loop
+        return loop
+
+    def settings_of(self, values: dict):
+        """The built-in controller settings at ``values`` (gains and settings applied), or
+        None for a user's controller."""
+        if self.spec is None:
+            return None
+        changes = {k: v for k, v in values.items()
+                   if self.kind(k) in ("param", "setting") and k not in OUSTALOUP_AXES
+                   and hasattr(self.base_settings, k)}
+        changes.update({k: v for k, v in values.items() if k in OUSTALOUP_AXES})
+        return self.spec.with_settings(self.base_settings, changes)
+
+    def describe(self) -> dict:
+        """What defines the space, for ``metadata.json``."""
+        return {"controller": self.controller_name,
+                "controller_class": type(self.system).__name__,
+                "settings": self.base_settings, "sample_time": self.sample_time,
+                "vehicle": self.vehicle, "nominal": self.nominal, "variant": self.variant,
+                "planing": self.planing, "limits": list(self.limits.as_tuple()),
+                "scenario": self.scenario.as_dict()}

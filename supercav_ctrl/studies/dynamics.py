@@ -1,0 +1,711 @@
+"""Dynamics of any autonomous ODE: simulation, motion classes, equilibria, periodic orbits.
+
+The generic tools of the bifurcation study (:mod:`.bifurcation`), usable on
+any right-hand side written once over a math namespace or compiled by the
+engine:
+
+* :class:`Flow` -- ``x' = f(x; p)`` with its casadi Jacobian, compiled cvodes
+  integrators and flow map with sensitivities;
+* :func:`simulate_flow` -- cvodes (or a ``solve_ivp`` method) on a sampling
+  grid, stopped at the edge of a domain;
+* :func:`classify_motion` -- equilibrium, periodic (period-k) or other, from a
+  sampled signal after the transient;
+* :func:`find_equilibrium`, :func:`periodic_orbit` (shooting, Floquet
+  multipliers), :func:`track_edge` (the edge of a basin of attraction),
+  :func:`orbit_from_edge`, :func:`orbit_samples`.
+
+They are tested on systems with known answers (a damped oscillator, the Van
+der Pol oscillator and its time reversal).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..engine.quiet import quiet_stderr
+from ..model.ops import SCALAR, casadi_ops
+
+__all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "Equilibrium", "PeriodicOrbit",
+           "SIMULATION_METHODS", "simulate_flow", "classify_motion", "find_equilibrium",
+           "periodic_orbit", "track_edge", "orbit_from_edge", "orbit_samples",
+           "local_extrema", "cluster"]
+
+#: Classes of the motion after the transient; a run that leaves the domain is recorded as
+#: ``"diverged"`` (with its time) instead.
+MOTION_KINDS = ("equilibrium", "periodic", "other")
+
+class Flow:
+    """An autonomous ODE ``x' = f(x; p)`` written once over a math namespace.
+
+    Parameters
+    ----------
+    rhs : callable ``rhs(x, p, ops) -> sequence of n``
+        The right-hand side as plain arithmetic over ``ops``; ``x`` and ``p``
+        are sequences (floats, or casadi symbols).
+    n_states : int
+    n_params : int
+        Length of ``p`` (0 for none).
+    state_names : sequence of str, optional
+
+    Notes
+    -----
+    scipy's integrators evaluate ``rhs`` with :data:`~supercav_ctrl.model.ops.SCALAR`;
+    the cvodes integrators, the Jacobian and the flow map with its
+    sensitivities (for the shooting) come from the same ``rhs`` evaluated on
+    casadi symbols, built once per :class:`Flow` and re-used with new ``p``.
+    Where ``rhs`` has a kink (``fmax``, ``fabs``), casadi's derivative is the
+    one-sided derivative of the branch it evaluates.
+
+    Examples
+    --------
+    >>> vdp = Flow(lambda x, p, ops: (x[1], p[0] * (1 - x[0] ** 2) * x[1] - x[0]), 2, 1)
+    >>> vdp([2.0, 0.0], [1.0]).tolist()
+    [0.0, -2.0]
+    """
+
+    def __init__(self, rhs: Callable, n_states: int, n_params: int = 0, *,
+                 state_names: Sequence[str] | None = None):
+        if int(n_states) != n_states or n_states < 1:
+            raise ValueError(f"Flow: n_states = {n_states!r} must be an integer >= 1")
+        if int(n_params) != n_params or n_params < 0:
+            raise ValueError(f"Flow: n_params = {n_params!r} must be an integer >= 0")
+        self.rhs = rhs
+        self.n_states = int(n_states)
+        self.n_params = int(n_params)
+        self.state_names = tuple(state_names) if state_names is not None else tuple(
+            f"x{i}" for i in range(self.n_states))
+        if len(self.state_names) != self.n_states:
+            raise ValueError("Flow: state_names must have n_states entries")
+        self._casadi = None
+        self._flow_maps = {}
+        self._grids = {}
+
+    @classmethod
+    def from_casadi(cls, fn, *, state_names: Sequence[str] | None = None) -> Flow:
+        """A flow from a casadi ``Function`` ``fn(x, p) -> xdot`` (e.g. a compiled loop).
+
+        Both back ends evaluate ``fn``: on casadi symbols it inlines, on floats
+        it is called numerically.
+        """
+        import casadi as ca
+
+        n, m = fn.size1_in(0), fn.size1_in(1)
+
+        def rhs(x, p, ops):
+            if ops.name == "casadi":
+                out = fn(ca.vertcat(*x) if n else ca.SX(0, 1),
+                         ca.vertcat(*p) if m else ca.SX(0, 1))
+                return [out[i] for i in range(n)]
+            return np.array(fn(np.asarray(x, float), np.asarray(p, float)),
+                            dtype=float).ravel().tolist()
+
+        return cls(rhs, n, m, state_names=state_names)
+
+    # ---------------------------------------------------------------- numpy side
+    def _p(self, p) -> list:
+        p = [] if p is None else [float(v) for v in np.atleast_1d(np.asarray(p, float))]
+        if len(p) != self.n_params:
+            raise ValueError(f"Flow: p must have {self.n_params} element(s), got {len(p)}")
+        return p
+
+    def __call__(self, x, p=None) -> np.ndarray:
+        """``f(x; p)`` as a float array (SCALAR back end)."""
+        return np.array(self.rhs([float(v) for v in x], self._p(p), SCALAR), dtype=float)
+
+    def ivp_fun(self, p=None) -> Callable:
+        """``fun(t, x)`` for :func:`scipy.integrate.solve_ivp` at parameters ``p``."""
+        pl = self._p(p)
+        rhs = self.rhs
+
+        def fun(t, x):
+            return np.array(rhs(x.tolist(), pl, SCALAR), dtype=float)
+
+        return fun
+
+    # ---------------------------------------------------------------- casadi side
+    def _symbols(self):
+        if self._casadi is None:
+            import casadi as ca
+
+            ops = casadi_ops()
+            x = ca.SX.sym("x", self.n_states)
+            p = ca.SX.sym("p", self.n_params)
+            f = ca.vertcat(*self.rhs([x[i] for i in range(self.n_states)],
+                                     [p[i] for i in range(self.n_params)], ops))
+            if f.shape != (self.n_states, 1):
+                raise ValueError(f"Flow: rhs returned {f.shape[0]} values for "
+                                 f"{self.n_states} states")
+            jac = ca.Function("flow_jacobian", [x, p], [f, ca.jacobian(f, x)])
+            self._casadi = (x, p, f, jac)
+        return self._casadi
+
+    def jacobian(self, x, p=None) -> np.ndarray:
+        """``df/dx`` at ``(x, p)`` by casadi's automatic differentiation of ``rhs``."""
+        _, _, _, jac = self._symbols()
+        return np.array(jac(np.asarray(x, float), self._p(p))[1], dtype=float)
+
+    def grid_integrator(self, samples: int, dt: float, rtol: float, atol: float):
+        """Compiled cvodes integrator returning the state at ``dt, 2 dt, ..., samples dt``."""
+        import casadi as ca
+
+        key = (int(samples), float(dt), float(rtol), float(atol))
+        if key not in self._grids:
+            xs, ps, f, _ = self._symbols()
+            grid = [float(dt) * (i + 1) for i in range(int(samples))]
+            self._grids[key] = ca.integrator(
+                "simulate", "cvodes", {"x": xs, "p": ps, "ode": f}, 0.0, grid,
+                {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
+                 "disable_internal_warnings": True, "show_eval_warnings": False})
+        return self._grids[key]
+
+    def flow_map(self, x0, period: float, p=None, *, tol: float = 1e-10):
+        """``(x(T), dx(T)/dx0)``: the flow over ``period`` and its sensitivity (cvodes).
+
+        The time is scaled to [0, 1] with ``T`` a parameter, so one compiled
+        integrator serves every period; the sensitivity (the monodromy matrix
+        at a periodic orbit) comes from cvodes' forward sensitivities.
+        """
+        import casadi as ca
+
+        key = float(tol)
+        if key not in self._flow_maps:
+            xs, ps, f, _ = self._symbols()
+            T = ca.SX.sym("T")
+            integ = ca.integrator("flow", "cvodes",
+                                  {"x": xs, "p": ca.vertcat(ps, T), "ode": T * f}, 0.0, 1.0,
+                                  {"abstol": tol, "reltol": tol, "max_num_steps": 200000,
+                                   "disable_internal_warnings": True,
+                                   "show_eval_warnings": False})
+            X0 = ca.MX.sym("x0", self.n_states)
+            P = ca.MX.sym("p", self.n_params)
+            TT = ca.MX.sym("T")
+            xf = integ(x0=X0, p=ca.vertcat(P, TT))["xf"]
+            self._flow_maps[key] = ca.Function("flow_map", [X0, P, TT],
+                                               [xf, ca.jacobian(xf, X0)])
+        with quiet_stderr():
+            xf, M = self._flow_maps[key](np.asarray(x0, float), self._p(p), float(period))
+        return np.array(xf, dtype=float).ravel(), np.array(M, dtype=float)
+
+
+@dataclasses.dataclass(frozen=True)
+class Trajectory:
+    """A simulated run: samples ``t`` [s] and states ``x`` (n_states x len(t))."""
+
+    t: np.ndarray
+    x: np.ndarray
+    completed: bool
+    """False if the run was stopped by the ``stop`` event (divergence)."""
+    t_stop: float
+    """Time the run ended [s] (the duration if ``completed``)."""
+    nfev: int
+    """Right-hand-side evaluations."""
+    wall_time: float
+
+
+#: Integrators of :func:`simulate_flow`: casadi's cvodes (compiled, the default) and
+#: scipy's ``solve_ivp`` methods.
+SIMULATION_METHODS = ("cvodes", "LSODA", "BDF", "Radau", "RK45", "DOP853")
+
+_CHUNK = 250  # samples per cvodes call: the stop condition is checked between calls
+
+
+def _first_violation(stop, t, X):
+    """Index of the first column of X where ``stop`` is negative, or None."""
+    if hasattr(stop, "first_violation"):
+        return stop.first_violation(X)
+    for k in range(X.shape[1]):
+        if stop(t[k], X[:, k]) < 0:
+            return k
+    return None
+
+
+def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float = 1e-3,
+                  method: str = "cvodes", rtol: float = 1e-8, atol: float = 1e-10,
+                  stop: Callable | None = None) -> Trajectory:
+    """Integrate ``flow`` from ``x0`` over ``[0, duration]``, sampled every ``output_dt``.
+
+    Parameters
+    ----------
+    method : str
+        ``"cvodes"`` (default): casadi's variable-order BDF on the compiled
+        right-hand side, called on chunks of samples; a chunk cvodes fails on
+        is redone by scipy's LSODA.  Otherwise a ``solve_ivp`` method, given
+        the casadi Jacobian if it is implicit.
+    stop : callable ``stop(t, x)``, optional
+        Positive inside the domain of validity.  With a ``solve_ivp`` method it
+        is a terminal event (the crossing is located); with cvodes it is checked
+        at the samples (the run ends at the first sample outside, so the time
+        is known to ``output_dt``).  An object with a
+        ``first_violation(X)`` method is checked a chunk at a time.
+
+    Returns
+    -------
+    Trajectory
+        ``completed`` is False if ``stop`` ended the run.
+    """
+    if not duration > 0 or not output_dt > 0:
+        raise ValueError(f"simulate_flow: duration = {duration!r} and output_dt = "
+                         f"{output_dt!r} s must be > 0")
+    if method not in SIMULATION_METHODS:
+        raise ValueError(f"simulate_flow: method = {method!r} is unknown; valid: "
+                         + ", ".join(SIMULATION_METHODS))
+    n = int(round(duration / output_dt))
+    t_eval = np.linspace(0.0, n * output_dt, n + 1)
+    x0 = np.asarray(x0, float)
+    t0 = _time.perf_counter()
+    if method == "cvodes":
+        return _simulate_cvodes(flow, x0, t_eval, output_dt, p, rtol, atol, stop, t0)
+    from scipy.integrate import solve_ivp
+
+    fun = flow.ivp_fun(p)
+    kw = {"rtol": rtol, "atol": atol, "t_eval": t_eval}
+    if method in ("LSODA", "BDF", "Radau"):
+        pl = flow._p(p)
+        kw["jac"] = lambda t, x: flow.jacobian(x, pl)
+    if stop is not None:
+        def event(t, x):
+            return stop(t, x)
+
+        event.terminal = True
+        kw["events"] = event
+    sol = solve_ivp(fun, (0.0, t_eval[-1]), x0, method=method, **kw)
+    wall = _time.perf_counter() - t0
+    stopped = stop is not None and sol.status == 1
+    if sol.status == -1:
+        raise RuntimeError(f"simulate_flow: the solver failed at t = {sol.t[-1]:.4g} s: "
+                           f"{sol.message}")
+    t_stop = float(sol.t_events[0][0]) if stopped else float(t_eval[-1])
+    return Trajectory(t=sol.t, x=sol.y, completed=not stopped, t_stop=t_stop,
+                      nfev=int(sol.nfev), wall_time=wall)
+
+
+def _simulate_cvodes(flow, x0, t_eval, dt, p, rtol, atol, stop, t0):
+    from scipy.integrate import solve_ivp
+
+    pl = flow._p(p)
+    n = t_eval.size - 1
+    cols, k, x, nfev = [x0[:, None]], 0, x0, 0
+    completed, t_stop = True, float(t_eval[-1])
+    if stop is not None and stop(0.0, x0) < 0:
+        n, completed, t_stop = 0, False, 0.0
+    while k < n:
+        m = min(_CHUNK, n - k)
+        integ = flow.grid_integrator(m, dt, rtol, atol)
+        try:
+            with quiet_stderr():
+                out = integ(x0=x, p=pl)["xf"]
+            X = np.array(out, dtype=float).reshape(flow.n_states, m)
+            nfev += int(integ.stats()["nfevals"])
+        except RuntimeError:  # e.g. too much work at a kink: redo the chunk with LSODA
+            sol = solve_ivp(flow.ivp_fun(pl), (0.0, m * dt), x, method="LSODA", rtol=rtol,
+                            atol=atol, t_eval=np.arange(1, m + 1) * dt,
+                            jac=lambda t, y: flow.jacobian(y, pl))
+            if sol.status != 0 or sol.y.shape[1] != m:
+                raise RuntimeError(f"simulate_flow: cvodes and LSODA failed after "
+                                   f"t = {t_eval[k]:.4g} s: {sol.message}") from None
+            X, nfev = sol.y, nfev + int(sol.nfev)
+        if not np.all(np.isfinite(X)):
+            bad = int(np.argmin(np.all(np.isfinite(X), axis=0)))
+            X = X[:, :bad]
+            if stop is None:
+                raise RuntimeError(f"simulate_flow: the state is not finite at "
+                                   f"t = {t_eval[k + bad + 1]:.4g} s")
+            cols.append(X)
+            completed, t_stop = False, float(t_eval[k + bad + 1])
+            break
+        j = None if stop is None else _first_violation(stop, t_eval[k + 1:k + m + 1], X)
+        if j is not None:
+            cols.append(X[:, :j + 1])
+            completed, t_stop = False, float(t_eval[k + j + 1])
+            break
+        cols.append(X)
+        x, k = X[:, -1], k + m
+    x_all = np.hstack(cols)
+    return Trajectory(t=t_eval[:x_all.shape[1]], x=x_all, completed=completed, t_stop=t_stop,
+                      nfev=nfev, wall_time=_time.perf_counter() - t0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Motion:
+    """Classification of a sampled signal after the transient (:func:`classify_motion`)."""
+
+    kind: str
+    """``"equilibrium"``, ``"periodic"`` or ``"other"`` (quasi-periodic, chaotic, unsettled)."""
+    extrema: np.ndarray
+    """Distinct values of the local extrema (sorted); the final value for an equilibrium."""
+    period: float
+    """Period [s] of a periodic motion (NaN otherwise)."""
+    maxima_per_period: int
+    """Local maxima in one period (1: a simple cycle, k: period-k); 0 if not periodic."""
+    amplitude: float
+    """Peak-to-peak value over the window."""
+    trend: str
+    """``"steady"`` (below the tolerance), ``"decaying"``, ``"repeating"``, ``"growing"``
+    or ``"irregular"``."""
+    n_maxima: int
+    """Local maxima found in the window."""
+
+    @property
+    def n_extrema(self) -> int:
+        """Number of distinct extremum values."""
+        return int(self.extrema.size)
+
+
+def local_extrema(t, y, kind):
+    """Times and values of the local maxima (``kind="max"``) or minima, parabola-refined."""
+    s = 1.0 if kind == "max" else -1.0
+    d = np.diff(s * y)
+    idx = np.nonzero((d[:-1] > 0) & (d[1:] <= 0))[0] + 1
+    if idx.size == 0:
+        return np.zeros(0), np.zeros(0)
+    y0, y1, y2 = s * y[idx - 1], s * y[idx], s * y[idx + 1]
+    h = t[idx + 1] - t[idx]
+    den = y0 - 2.0 * y1 + y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(den != 0, 0.5 * (y0 - y2) / den, 0.0)
+    off = np.clip(off, -1.0, 1.0)
+    tv = t[idx] + off * h
+    yv = y1 - 0.25 * (y0 - y2) * off
+    return tv, s * yv
+
+
+def cluster(values, tol):
+    """Distinct values: sorted, merged where consecutive gaps are <= tol (cluster means)."""
+    v = np.sort(np.asarray(values, float))
+    if v.size == 0:
+        return v
+    groups = np.split(v, np.nonzero(np.diff(v) > tol)[0] + 1)
+    return np.array([g.mean() for g in groups])
+
+
+def classify_motion(t, y, *, eq_tol: float = 1e-5, rel_tol: float = 1e-3,
+                    max_maxima_per_period: int = 16, min_repeats: int = 3,
+                    decay_tol: float = 0.05, max_recorded: int = 200) -> Motion:
+    """Classify a sampled signal (after the transient) as equilibrium, periodic or other.
+
+    Parameters
+    ----------
+    t, y : arrays
+        Uniformly sampled times [s] and the signal (e.g. ``w`` [m/s]).
+    eq_tol : float
+        Absolute tolerance in the signal's unit: a peak-to-peak value below it
+        is an equilibrium, and it is added to the repetition tolerance.
+    rel_tol : float
+        Relative tolerance of the repetition test (of the amplitude, for the
+        extrema; of the period, for their times).
+    max_maxima_per_period : int
+        Largest k of a period-k motion looked for.
+    min_repeats : int
+        Periods the repetition must hold over (the window must contain them).
+    decay_tol : float
+        Peak-to-peak of the second half of the window below ``1 - decay_tol``
+        times that of the first half counts as a decaying transient (an
+        equilibrium being approached); above ``1 + decay_tol``, growing.
+    max_recorded : int
+        Cap on the extrema recorded for an ``"other"`` motion.
+
+    Returns
+    -------
+    Motion
+
+    Notes
+    -----
+    The order of the tests matters: (1) peak-to-peak below ``eq_tol`` ->
+    equilibrium; (2) the maxima and minima repeat, value and time, with some
+    k <= ``max_maxima_per_period`` over at least ``min_repeats`` periods ->
+    periodic; (3) decaying envelope or monotone approach -> equilibrium;
+    otherwise other.  A very slowly decaying oscillation (less than
+    ``rel_tol`` of amplitude lost per period) passes (2): the shooting and
+    Floquet multipliers of :func:`periodic_orbit` tell the two apart.
+    Extrema are located on the samples and refined by a parabola through three
+    samples (error of order (dt/period)^2 of the amplitude).
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    if t.shape != y.shape or t.ndim != 1 or t.size < 5:
+        raise ValueError("classify_motion: t and y must be 1-D arrays of the same length >= 5")
+    if not np.all(np.isfinite(y)):
+        raise ValueError("classify_motion: y is not finite")
+    amp = float(np.ptp(y))
+    if amp <= eq_tol:
+        return Motion("equilibrium", np.array([y[-1]]), math.nan, 0, amp, "steady", 0)
+    dt = float(np.median(np.diff(t)))
+    tmax, ymax = local_extrema(t, y, "max")
+    tmin, ymin = local_extrema(t, y, "min")
+    ytol = rel_tol * amp + eq_tol
+    for k in range(1, max_maxima_per_period + 1):
+        if min(ymax.size, ymin.size) < min_repeats * k + 1:
+            break
+        dT = tmax[k:] - tmax[:-k]
+        period = float(np.median(dT))
+        ttol = rel_tol * period + 2.0 * dt
+        if (np.all(np.abs(ymax[k:] - ymax[:-k]) <= ytol)
+                and np.all(np.abs(ymin[k:] - ymin[:-k]) <= ytol)
+                and np.all(np.abs(dT - period) <= ttol)
+                and np.all(np.abs(tmin[k:] - tmin[:-k] - period) <= ttol)):
+            ext = cluster(np.concatenate([ymax[-k:], ymin[-k:]]), ytol)
+            return Motion("periodic", ext, period, k, amp, "repeating", int(ymax.size))
+    half = y.size // 2
+    a1, a2 = float(np.ptp(y[:half])), float(np.ptp(y[half:]))
+    if a2 < (1.0 - decay_tol) * a1:
+        return Motion("equilibrium", np.array([y[-1]]), math.nan, 0, amp, "decaying",
+                      int(ymax.size))
+    trend = "growing" if a2 > (1.0 + decay_tol) * a1 else "irregular"
+    ext = cluster(np.concatenate([ymax, ymin]), ytol)
+    if ext.size > max_recorded:
+        ext = ext[np.linspace(0, ext.size - 1, max_recorded).round().astype(int)]
+    return Motion("other", ext, math.nan, 0, amp, trend, int(ymax.size))
+
+
+@dataclasses.dataclass(frozen=True)
+class Equilibrium:
+    """A root of ``f(x; p) = 0`` and the eigenvalues of ``df/dx`` there."""
+
+    state: np.ndarray
+    eigenvalues: np.ndarray
+    """Sorted by decreasing real part."""
+    jacobian: np.ndarray
+    residual: float
+    """max |f(x)| at the solution."""
+    converged: bool
+
+    @property
+    def max_real(self) -> float:
+        """Largest real part of the eigenvalues [1/s]."""
+        return float(self.eigenvalues.real.max())
+
+    @property
+    def stable(self) -> bool:
+        return self.converged and self.max_real < 0
+
+
+def find_equilibrium(flow: Flow, x_guess, p=None, *, tol: float = 1e-10) -> Equilibrium:
+    """Root of the right-hand side near ``x_guess`` and its eigenvalues.
+
+    The root solve is MINPACK's hybrid method (``scipy.optimize.root``) with
+    the casadi Jacobian; the eigenvalues are those of that Jacobian at the
+    root.  At a kink of ``rhs`` (e.g. the planing onset) the Jacobian is
+    one-sided: the caller should say how far the root is from it.
+    """
+    from scipy.optimize import root
+
+    pl = flow._p(p)
+    sol = root(lambda x: flow(x, pl), np.asarray(x_guess, float),
+               jac=lambda x: flow.jacobian(x, pl), method="hybr", tol=tol)
+    x = np.asarray(sol.x, float)
+    res = float(np.max(np.abs(flow(x, pl))))
+    J = flow.jacobian(x, pl)
+    eig = np.linalg.eigvals(J)
+    eig = eig[np.lexsort((-eig.imag, -eig.real))]
+    # Judged by the residual, not by MINPACK's flag (which reports "no progress"
+    # when started on the root, as the mass continuation often does).
+    scale = max(1.0, float(np.max(np.abs(J))) * max(1.0, float(np.max(np.abs(x)))))
+    return Equilibrium(state=x, eigenvalues=eig, jacobian=J, residual=res,
+                       converged=bool(res <= 1e-9 * scale))
+
+
+@dataclasses.dataclass(frozen=True)
+class PeriodicOrbit:
+    """A periodic orbit located by shooting, with its Floquet multipliers."""
+
+    state: np.ndarray
+    """A point of the orbit (on the phase plane through the initial guess)."""
+    period: float
+    """Period [s]."""
+    monodromy: np.ndarray
+    """dx(T)/dx(0) over one period at :attr:`state`."""
+    multipliers: np.ndarray
+    """Eigenvalues of the monodromy matrix, sorted by decreasing modulus."""
+    residual: float
+    """max |x(T) - x(0)| at the solution."""
+    iterations: int
+    converged: bool
+
+    @property
+    def trivial_index(self) -> int:
+        """Index of the multiplier closest to 1 (the direction along the orbit)."""
+        return int(np.argmin(np.abs(self.multipliers - 1.0)))
+
+    @property
+    def nontrivial(self) -> np.ndarray:
+        """Multipliers other than the trivial one."""
+        return np.delete(self.multipliers, self.trivial_index)
+
+    @property
+    def max_nontrivial_modulus(self) -> float:
+        nt = self.nontrivial
+        return float(np.abs(nt).max()) if nt.size else 0.0
+
+    @property
+    def stable(self) -> bool:
+        """Converged, with every nontrivial multiplier inside the unit circle."""
+        return self.converged and self.max_nontrivial_modulus < 1.0
+
+
+def periodic_orbit(flow: Flow, x0, period: float, p=None, *, tol: float = 1e-8,
+                   max_iter: int = 30, integrator_tol: float = 1e-11) -> PeriodicOrbit:
+    """Locate a periodic orbit by single shooting on the periodicity condition.
+
+    Unknowns ``(x0, T)``; equations ``phi_T(x0) - x0 = 0`` and the phase
+    condition ``f(x_g) . (x0 - x_g) = 0`` (the orbit point lies on the plane
+    through the guess ``x_g`` normal to the flow).  Newton steps use the
+    monodromy matrix from cvodes' sensitivities (:meth:`Flow.flow_map`) and
+    ``dphi/dT = f(phi)``, solved in the least-squares sense and halved until the
+    residual decreases.
+
+    Parameters
+    ----------
+    x0 : array
+        A point near the orbit (e.g. the last sampled extremum of a simulation).
+    period : float
+        Period guess [s] (e.g. from :func:`classify_motion`).
+    tol : float
+        Convergence: ``max |phi_T(x0) - x0| <= tol * max(1, |x0|)``.  It cannot
+        be below the integration error amplified over one period (about
+        3e-9 for the vehicle's tail-slap orbit with ``integrator_tol = 1e-11``).
+
+    Returns
+    -------
+    PeriodicOrbit
+        ``converged`` is False if Newton did not converge or the period
+        collapsed (an equilibrium is not a periodic orbit).
+
+    Notes
+    -----
+    The Floquet multipliers are the eigenvalues of the monodromy matrix; one
+    is 1 (the phase direction) up to the integration error, which is a check
+    on the result.  For a right-hand side with kinks (no jumps), the monodromy
+    matrix is still the product of the variational flows, provided the orbit
+    crosses the kinks transversally.
+    """
+    if not period > 0:
+        raise ValueError(f"periodic_orbit: period = {period!r} must be > 0")
+    pl = flow._p(p)
+    xg = np.asarray(x0, float).copy()
+    fg = flow(xg, pl)
+    if not np.any(fg):
+        raise ValueError("periodic_orbit: the guess is an equilibrium (f(x0) = 0)")
+    n = flow.n_states
+    x, T = xg.copy(), float(period)
+
+    def residual(x, T):
+        xf, M = flow.flow_map(x, T, pl, tol=integrator_tol)
+        r = np.concatenate([xf - x, [fg @ (x - xg)]])
+        return r, xf, M
+
+    def small(r, x):
+        return float(np.max(np.abs(r[:n]))) <= tol * max(1.0, float(np.max(np.abs(x))))
+
+    r, xf, M = residual(x, T)
+    it = 0
+    converged = small(r, x)
+    while not converged and it < max_iter:
+        it += 1
+        J = np.zeros((n + 1, n + 1))
+        J[:n, :n] = M - np.eye(n)
+        J[:n, n] = flow(xf, pl)
+        J[n, :n] = fg
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        lam, norm0, accepted = 1.0, float(np.linalg.norm(r)), None
+        for _ in range(8):  # halve the step until the residual decreases
+            x_new, T_new = x + lam * step[:n], T + lam * step[n]
+            if T_new > 0:
+                try:
+                    trial = residual(x_new, T_new)
+                except RuntimeError:  # the integrator failed on a wild step
+                    trial = None
+                if trial is not None and np.all(np.isfinite(trial[0])) and \
+                        np.linalg.norm(trial[0]) < norm0:
+                    accepted = (x_new, T_new, *trial)
+                    break
+            lam *= 0.5
+        if accepted is None:
+            break
+        x, T, r, xf, M = accepted
+        converged = small(r, x)
+    if converged and (not T > 1e-6 * period
+                      or np.max(np.abs(flow(x, pl))) <= 1e-8 * np.max(np.abs(fg))):
+        converged = False  # collapsed onto an equilibrium (a "cycle" of any period)
+    mult = np.linalg.eigvals(M)
+    mult = mult[np.argsort(-np.abs(mult), kind="stable")]
+    return PeriodicOrbit(state=x, period=T, monodromy=M, multipliers=mult,
+                         residual=float(np.max(np.abs(r[:n]))), iterations=it,
+                         converged=converged)
+
+
+def track_edge(flow: Flow, x_of, lo: float, hi: float, p=None, *, stop: Callable,
+               horizon: float, bisections: int = 44, **simulate_options):
+    """Bisect a one-parameter family of initial states on the edge of a basin of attraction.
+
+    ``x_of(a)`` is the initial state for parameter ``a``; a run from it either
+    reaches ``horizon`` (recovers) or is ended by the ``stop`` event
+    (diverges).  The runs from ``lo`` must recover and from ``hi`` diverge.
+
+    Returns
+    -------
+    (a_edge, Trajectory) or None
+        The last recovering ``a`` and its run, which follows the edge state
+        (the saddle separating the outcomes) for a while before it recovers;
+        None if ``lo`` diverges or ``hi`` recovers (no edge in between).
+    """
+    def run(a):
+        return simulate_flow(flow, x_of(a), horizon, p, stop=stop, **simulate_options)
+
+    best = run(lo)
+    if not best.completed or run(hi).completed:
+        return None
+    for _ in range(int(bisections)):
+        mid = 0.5 * (lo + hi)
+        traj = run(mid)
+        if traj.completed:
+            lo, best = mid, traj
+        else:
+            hi = mid
+    return lo, best
+
+
+def orbit_from_edge(flow: Flow, traj: Trajectory, p=None, *, signal: int = 1,
+                    tries: int = 3, max_iter: int = 15,
+                    **shooting_options) -> PeriodicOrbit | None:
+    """Shoot from the oscillation an edge run lingers in (see :func:`track_edge`).
+
+    The pairs of consecutive maxima of ``x[signal]`` that repeat best (value
+    and time) give the guesses; the first converged orbit is returned.
+    """
+    y = traj.x[signal]
+    tmax, ymax = local_extrema(traj.t, y, "max")
+    if ymax.size < 3:
+        return None
+    dT = np.diff(tmax)
+    # Swing of each cycle (max minus the lowest value before the next max): the edge
+    # state is the large oscillation the run lingers in, not the decay that follows.
+    idx = np.searchsorted(traj.t, tmax)
+    swing = np.array([ymax[i] - y[idx[i]:idx[i + 1] + 1].min() for i in range(dT.size)])
+    mismatch = np.abs(np.diff(ymax)) / (np.ptp(y) + 1e-300) + \
+        np.abs(np.diff(dT, prepend=dT[0])) / dT
+    mismatch[swing < 0.5 * swing.max()] = np.inf
+    for i in np.argsort(mismatch)[:tries]:
+        if not np.isfinite(mismatch[i]):
+            break
+        j = int(np.argmin(np.abs(traj.t - tmax[i])))
+        try:
+            orbit = periodic_orbit(flow, traj.x[:, j], float(dT[i]), p, max_iter=max_iter,
+                                   **shooting_options)
+        except (RuntimeError, ValueError):
+            continue
+        if orbit.converged:
+            return orbit
+    return None
+
+
+def orbit_samples(flow: Flow, orbit: PeriodicOrbit, p=None, *,
+                  samples: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+    """The orbit over one period, sampled ``samples + 1`` times: ``(t, x)``."""
+    traj = simulate_flow(flow, orbit.state, orbit.period, p, output_dt=orbit.period / samples,
+                         rtol=1e-11, atol=1e-13)
+    return traj.t, traj.x

@@ -1,0 +1,156 @@
+"""One run: a loop on a scenario, on either engine, with every metric -- defined once.
+
+:func:`simulate` is the toolbox's entry point for a single simulation: the
+python-control interconnection (the reference) or the compiled casadi engine,
+the same ``TimeResponseData`` either way.  :func:`run` simulates a controller
+on a scenario and computes every metric -- with the undisturbed twin run that
+disturbance attenuation needs -- and never raises for a diverged or failed
+run: it returns a :class:`RunResult` whose status says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ..engine.simulator import simulate_casadi
+from ..loop.assembly import closed_loop
+from ..loop.scenarios import Scenario
+from ..loop.scenarios import step as step_scenario
+from ..loop.simulate import simulate_python_control
+from ..model.domain import SimulationDiverged, SimulationFailed
+from ..model.vehicle import supercav_plant
+from .metrics import METRIC_KEYS, compute_metrics, signals
+
+__all__ = ["simulate", "run", "run_loop", "RunResult", "ENGINES"]
+
+#: The engines of :func:`simulate`.
+ENGINES = ("python-control", "casadi")
+
+
+def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-control",
+             params: dict | None = None, method: str | None = None, rtol: float | None = None,
+             atol: float | None = None, max_step: float = math.inf, initial_state=None,
+             **engine_options):
+    """Simulate a closed loop on a scenario.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        From :func:`~supercav_ctrl.closed_loop`.
+    scenario : Scenario, optional
+        Default: the 3 m step (:func:`supercav_ctrl.scenarios.step`).
+    engine : {"python-control", "casadi"}
+        ``"python-control"`` (default): ``ct.input_output_response`` on the
+        interconnected loop, the reference path.  ``"casadi"``: the same
+        interconnection compiled by the engine
+        (:func:`supercav_ctrl.engine.simulate_casadi`); ``engine_options`` go to it.
+    params : dict, optional
+        python-control parameter overrides for this run, e.g.
+        ``{"lambda1": 20.0}`` or ``{"vehicle": sc.VehicleParams(V=80.0)}``.
+    method, rtol, atol, max_step
+        ``solve_ivp`` settings for a continuous-time loop (python-control
+        defaults: BDF, rtol 1e-6, atol 1e-6); cvodes tolerances on the casadi
+        engine.  A sampled-data loop steps at its sample time (plant by RK4).
+    initial_state : array or dict, optional
+        Loop state at t = 0, or ``{state label: value}`` on top of the default
+        zero state (level flight at depth 0, controller at rest).
+
+    Returns
+    -------
+    control.TimeResponseData
+        With ``numerics`` (solver, tolerances, switching, boundary layer,
+        sample time, Oustaloup settings, calls, wall time), ``scenario``,
+        ``vehicle_params`` and ``variant``.
+
+    Raises
+    ------
+    SimulationDiverged
+        If the state leaves ``loop.bounds`` (time, reason, partial response).
+    SimulationFailed
+        If the solver stops early.
+    """
+    scenario = scenario if scenario is not None else step_scenario()
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if engine == "casadi":
+        if math.isfinite(max_step):
+            raise TypeError("max_step applies to the python-control engine only")
+        return simulate_casadi(loop, scenario, params=params, method=method, rtol=rtol,
+                               atol=atol, initial_state=initial_state, **engine_options)
+    if engine != "python-control":
+        raise ValueError(f"engine = {engine!r} is unknown; valid: "
+                         + ", ".join(map(repr, ENGINES)))
+    if engine_options:
+        raise TypeError("simulate() got unknown keyword argument(s): "
+                        + ", ".join(sorted(engine_options)))
+    return simulate_python_control(loop, scenario, method=method, rtol=rtol, atol=atol,
+                                   max_step=max_step, initial_state=initial_state,
+                                   params=params)
+
+
+@dataclasses.dataclass
+class RunResult:
+    """One run: its label, status, metrics, numerics and recorded signals."""
+
+    label: str
+    controller: str
+    scenario: Scenario
+    status: str  #: "ok", "diverged" or "failed"
+    metrics: dict
+    numerics: dict
+    signals: dict  #: arrays by name ("time", "z", ...); partial for a diverged run
+    message: str = ""
+    time_reached: float = math.nan
+
+
+def run_loop(loop, scenario: Scenario, *, engine: str = "python-control", params=None,
+             label: str | None = None, controller: str | None = None,
+             **simulate_options) -> RunResult:
+    """Simulate ``loop`` on ``scenario`` and compute every metric; never raises for a run
+    that diverged or that the solver gave up on.
+
+    A scenario with a disturbance force is simulated a second time without it
+    (:meth:`Scenario.undisturbed`), for ``disturbance_attenuation``.
+    """
+    controller = controller or loop.controller.name
+    label = label or f"{controller}/{scenario.name}"
+    try:
+        resp = simulate(loop, scenario, engine=engine, params=params, **simulate_options)
+    except SimulationDiverged as exc:
+        part = signals(exc.response) if exc.response is not None else {}
+        return RunResult(label, controller, scenario, "diverged",
+                         dict.fromkeys(METRIC_KEYS, math.nan),
+                         getattr(exc.response, "numerics", {}), part, str(exc), exc.time)
+    except SimulationFailed as exc:
+        return RunResult(label, controller, scenario, "failed",
+                         dict.fromkeys(METRIC_KEYS, math.nan), {}, {}, str(exc), exc.time)
+    undisturbed = None
+    twin = scenario.undisturbed()
+    if twin is not None:
+        try:
+            undisturbed = simulate(loop, twin, engine=engine, params=params, **simulate_options)
+        except (SimulationDiverged, SimulationFailed):
+            undisturbed = None
+    m = compute_metrics(resp, undisturbed=undisturbed)
+    return RunResult(label, controller, scenario, "ok", m, resp.numerics, signals(resp), "",
+                     float(resp.time[-1]))
+
+
+def run(kind, scenario: Scenario, *, engine: str = "python-control", planing: bool = True,
+        label: str | None = None, params=None, plant=None, **options) -> RunResult:
+    """Simulate one controller (a name of :data:`~supercav_ctrl.controllers.CONTROLLERS`,
+    a factory or a python-control system) on one scenario; see :func:`run_loop`.
+
+    ``options`` are the controller's settings (built-in controllers) and
+    ``sample_time``; ``plant`` (default: :func:`~supercav_ctrl.supercav_plant`
+    with ``planing``) the vehicle flown.
+    """
+    from ..controllers.registry import resolve_controller
+
+    sample_time = options.pop("sample_time", None)
+    ctrl, spec, _ = resolve_controller(kind, sample_time=sample_time, settings=options)
+    plant = plant if plant is not None else supercav_plant(planing=planing)
+    loop = closed_loop(ctrl, plant)
+    name = spec.name if spec is not None else ctrl.name
+    return run_loop(loop, scenario, engine=engine, params=params, label=label, controller=name)
