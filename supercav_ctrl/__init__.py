@@ -14,6 +14,7 @@ The layout follows the architecture, imports flowing one way (``docs/architectur
 """
 
 from . import engine
+from ._version import __version__
 from .controllers import (
     CONTROLLERS,
     ActuatorLimits,
@@ -68,8 +69,6 @@ from .studies.design import DesignSpace
 from .studies.runs import RunResult, run, simulate
 from .studies.sweep import SweepTable, sweep
 from .studies.tune import TuneResult, tune
-
-__version__ = "0.2.0"
 
 __all__ = [
     "ActuatorLimits",

@@ -36,3 +36,14 @@ def test_readme_commands_match_ci():
     install, run = (part.strip() for part in test_cmd.split("&&"))
     assert install in ci and run in ci
     assert any("supercav-ctrl" in b for b in bash)
+
+
+def test_readme_own_controller_example_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code = _blocks("python")[2]
+    namespace = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    assert abs(namespace["resp"].outputs[0][-1] - 3.0) < 0.01
+    table = namespace["table"]
+    assert len(table) == 6 and set(table["status"]) == {"ok"}
+    assert len(set(table["iae"].round(9))) == 6

@@ -199,3 +199,19 @@ def test_killed_command_resumes_to_the_same_file(tmp_path):
     proc.wait(timeout=60)
     assert main(["sweep", *args, "--resume", "--out", str(out)]) == 0
     assert _csv(out / "sweep.csv") == _csv(tmp_path / "full" / "sweep.csv")
+
+
+def test_vehicle_fields_are_axes_from_the_shell(tmp_path, capsys):
+    """sweep --grid vehicle.V=70:80:3: the vehicle flown changes, the design model does not."""
+    out = tmp_path / "v"
+    assert main(["sweep", "--controller", "stwsmc", "--duration", "2", "--grid",
+                 "vehicle.V=70:80:3", "--quiet", "--out", str(out)]) == 0
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert [float(r["vehicle.V"]) for r in rows] == [70.0, 75.0, 80.0]
+    assert len({r["iae"] for r in rows}) == 3 and {r["status"] for r in rows} == {"ok"}
+    base = compute_metrics(simulate(closed_loop(sc.stwsmc()), SHORT, engine="casadi"))
+    assert float(rows[1]["iae"]) == pytest.approx(base["iae"], rel=1e-9)
+    assert main(["sweep", "--controller", "stwsmc", "--grid", "vehicle.nosuch=1",
+                 "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown parameter 'vehicle.nosuch'" in err and "vehicle.sigma" in err

@@ -21,8 +21,9 @@ def add_controller_option(p: argparse.ArgumentParser, default: str = "afosmc") -
                    "signals, outputs including delta_e, delta_c [rad])")
 
 
-def controller_from(args):
-    """The ``--controller`` value: a built-in name, or the loaded factory."""
+def controller_from(args) -> str:
+    """The ``--controller`` value, checked: a built-in name, or ``FILE.py:FACTORY`` /
+    ``module:FACTORY`` whose factory loads (so that a bad one fails before any work)."""
     from ..controllers.registry import load_factory
 
     text = args.controller
@@ -31,7 +32,8 @@ def controller_from(args):
     if ":" not in text:
         raise UsageError(f"--controller {text!r} is unknown; valid: "
                          + ", ".join(CONTROLLERS) + ", FILE.py:FACTORY or module:FACTORY")
-    return load_factory(text)
+    load_factory(text)
+    return text
 
 
 def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -> None:

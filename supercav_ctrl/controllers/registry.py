@@ -116,13 +116,19 @@ def make_controller(kind: str, params=None, *, variant: str = "dk",
                                          **options)
 
 
+_FACTORIES: dict = {}
+
+
 def load_factory(text: str) -> Callable:
     """A controller factory from ``"FILE.py:FACTORY"`` or ``"module:FACTORY"``.
 
     The factory is a callable returning a python-control system (it may take
     ``params=`` -- the design :class:`~supercav_ctrl.VehicleParams` -- for
-    ``nominal.FIELD`` studies).  Raises ``ValueError`` naming what is wrong.
+    ``nominal.FIELD`` studies).  A file is imported once per process.  Raises
+    ``ValueError`` naming what is wrong.
     """
+    if text in _FACTORIES:
+        return _FACTORIES[text]
     path, sep, attr = text.rpartition(":")
     if not sep or not path or not attr.isidentifier():
         raise ValueError(f"--controller {text!r}: a controller is a name ("
@@ -147,6 +153,7 @@ def load_factory(text: str) -> Callable:
     factory = getattr(module, attr, None)
     if not callable(factory):
         raise ValueError(f"--controller {text!r}: {path} has no callable {attr!r}")
+    _FACTORIES[text] = factory
     return factory
 
 

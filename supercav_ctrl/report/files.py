@@ -43,7 +43,7 @@ def versions() -> dict:
     import matplotlib
     import scipy
 
-    from .. import __version__
+    from .._version import __version__
 
     return {
         "supercav_ctrl": __version__,

@@ -1,0 +1,3 @@
+"""The toolbox version (one place; the package and its reports read it)."""
+
+__version__ = "0.2.0"
