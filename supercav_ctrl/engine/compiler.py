@@ -25,7 +25,9 @@ interconnection        its blocks in the order their direct feedthrough
 The result, :class:`CompiledSystem`, has two casadi functions,
 ``update(t, x, r, p)`` (the state derivative, or the next state of a discrete
 system) and ``output(t, x, r, p)``, over the system's states ``x`` (its own
-order), the exogenous signals ``r`` and the parameter vector ``p``: every
+order), the exogenous signals ``r`` -- the system's own inputs, if it has any
+(a controller compiled on its own), then the outputs of its
+``ScenarioSignals`` blocks (a closed loop) -- and the parameter vector ``p``: every
 number of every block's python-control ``params`` (after the block's
 ``numeric``), and every nonzero of every ``StateSpace`` matrix.
 :meth:`CompiledSystem.pack` turns a system of the same structure, with
@@ -487,7 +489,9 @@ class CompiledSystem:
         Numbers of states, exogenous signals and parameters.
     state_labels, output_labels : tuple of str
     exogenous : tuple of (path, kind, labels)
-        The ``ScenarioSignals`` blocks whose outputs make up ``r``, in order.
+        What makes up ``r``, in order: the system's inputs (kind ``"input"``), then
+        the outputs of its ``ScenarioSignals`` blocks (``"reference"``,
+        ``"environment"``).
     param_names : tuple of str
         What each entry of ``p`` is (``block.key`` or ``block.A`` ...).
     update, output : casadi.Function
@@ -509,17 +513,19 @@ class CompiledSystem:
         self.nx = sys.nstates
         self.state_labels = tuple(sys.state_labels)
         self.output_labels = tuple(sys.output_labels)
-        if sys.ninputs:
-            raise ValueError(f"compile_system: {sys.name!r} has inputs "
-                             f"({', '.join(sys.input_labels)}); the engine compiles closed "
-                             f"systems (exogenous signals come from ScenarioSignals blocks)")
         b = _Builder(verify)
         x = ca.SX.sym("x", self.nx)
         xs = [x[i] for i in range(self.nx)]
+        # The system's own inputs come first in r (an open system: a controller on its own).
+        us = []
+        if sys.ninputs:
+            u = ca.SX.sym("u", sys.ninputs)
+            us = [u[i] for i in range(sys.ninputs)]
+            b.exogenous.append(("", "input", tuple(sys.input_labels), u))
         if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
-            upd, out = b._ic(sys, "", xs, [], params)
+            upd, out = b._ic(sys, "", xs, us, params)
         else:
-            upd, out = b.block(sys, sys.name, xs, [], _own(sys, params))
+            upd, out = b.block(sys, sys.name, xs, us, _own(sys, params))
         self._signatures = tuple(b.signatures)
         self.exogenous = tuple((path, kind, labels) for path, kind, labels, _ in b.exogenous)
         self.nr = sum(len(labels) for _, _, labels in self.exogenous)

@@ -40,10 +40,10 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.scenarios import Scenario, make_scenario
+from .batch import controller_label, evaluate_points, have_compiler, plan_tasks
 from .design import DesignSpace
 from .metrics import METRIC_KEYS
 from .runs import run_loop
-from .sweep import _have_compiler, controller_label, evaluate_points, plan_tasks
 
 __all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "METHODS",
            "default_bounds"]
@@ -292,7 +292,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
         engine_options["jit"] = (method == "de" and maxiter * popsize * len(free) >= 500
-                                 and _have_compiler())
+                                 and have_compiler())
     ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
     if method == "de":
         x_best, message = _differential_evolution(ev, box, x_start, seed, maxiter, popsize,
