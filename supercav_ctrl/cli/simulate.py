@@ -48,6 +48,10 @@ def register(sub) -> None:
                    help="deflection limit of both surfaces [rad] (default 0.35)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a built-in controller setting (e.g. lambda1=20, allocation=clip)")
+    p.add_argument("--fallback", type=float, default=None, metavar="TS",
+                   help="if the variable-step solver gives up with the state inside the "
+                   "model's domain, simulate the sampled-data loop at TS [s] instead "
+                   "(recorded in metadata.json); default: report the failure")
     add_scenario_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write response.csv, metrics.json and response.png here")
@@ -87,7 +91,8 @@ def run_command(args) -> int:
     ctrl, spec, _ = resolve_controller(controller, sample_time=sample_time, settings=opts)
     loop = closed_loop(ctrl, limits=limits)
     name = spec.name if spec is not None else ctrl.name
-    result = run_loop(loop, scenario, engine=args.engine, controller=name)
+    result = run_loop(loop, scenario, engine=args.engine, controller=name,
+                      fallback=args.fallback)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         write_outputs(args.out, result, args, {**opts, "sample_time": sample_time})

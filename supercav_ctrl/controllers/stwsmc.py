@@ -40,7 +40,10 @@ from .common import (
     with_overrides,
 )
 
-__all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS"]
+__all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS", "ANTI_WINDUP"]
+
+#: Anti-windup schemes of the STWSMC (see :func:`stwsmc_law`).
+ANTI_WINDUP = ("back-calculation", "conditional", "off")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,24 +72,37 @@ class STWSMCSettings(SettingsMixin):
     """Deflection limits the allocation respects [rad]."""
     allocation: str = "pitch-priority"
     """What to give up when a limit is reached."""
-    anti_windup: bool = True
-    """Stop integrating nu_i while channel i's demand is not met (actuators at their limits)."""
+    anti_windup: str = "back-calculation"
+    """What keeps nu_i from winding up while channel i's demand is not met (actuators at
+    their limits): ``"back-calculation"`` (default: nu_i' gains -kaw times the unmet
+    acceleration, continuous in the state), ``"conditional"`` (nu_i held while integrating
+    would ask for more -- a discontinuous right-hand side) or ``"off"``."""
+    kaw: float = 10.0
+    """Back-calculation gain [1/s]: the rate at which nu_i is pulled back to what the
+    actuators can give (``anti_windup="back-calculation"``)."""
 
     _label = "STWSMC"
 
     def __post_init__(self):
+        if isinstance(self.anti_windup, bool):  # the earlier on/off switch
+            object.__setattr__(self, "anti_windup", "conditional" if self.anti_windup else "off")
         self._check(positive=("lambda1", "lambda2", "phi1", "phi2"),
-                    nonnegative=("k1", "k2", "ki1", "ki2"),
-                    choices={"switching": SWITCHING, "allocation": ALLOCATIONS})
+                    nonnegative=("k1", "k2", "ki1", "ki2", "kaw"),
+                    choices={"switching": SWITCHING, "allocation": ALLOCATIONS,
+                             "anti_windup": ANTI_WINDUP})
 
 
 def stwsmc_law(x, ref, nu, g, model: NominalModel, ops=NUMPY, *, switching="sat",
-               allocation="pitch-priority", limits=None, anti_windup=True):
+               allocation="pitch-priority", limits=None, anti_windup="back-calculation"):
     """One evaluation of the STWSMC: deflections, sliding variables, errors, nu rates.
 
-    With ``anti_windup``, nu_i is held (conditional integration) while the
-    allocation cannot meet channel i's demand and integrating would ask for
-    more of what it cannot give.
+    ``anti_windup``: with ``"back-calculation"``, nu_i' = -ki_i sw(s_i) - kaw u_i
+    where u_i is channel i's unmet acceleration (demand minus what the
+    allocated deflections give; zero inside the actuators' limits), so nu
+    tracks what the actuators can deliver and the right-hand side stays
+    continuous; with ``"conditional"``, nu_i is held while the demand is not
+    met and integrating would ask for more (a discontinuous right-hand side:
+    where the loop slides along that switch, variable-step solvers stall).
     """
     lam = (g.lambda1, g.lambda2)
     k = (g.k1, g.k2)
@@ -100,20 +116,23 @@ def stwsmc_law(x, ref, nu, g, model: NominalModel, ops=NUMPY, *, switching="sat"
     demand = tuple(v[i] - psi[i] - phi[i] for i in range(2))
     delta = allocate(demand, model.B, model.Binv, limits, ops, allocation)
     rates = (-ki[0] * sw[0], -ki[1] * sw[1])
-    if anti_windup:
+    if anti_windup != "off":
         B = model.B
-        held = []
-        for i in range(2):
-            unmet = demand[i] - (B[i, 0] * delta[0] + B[i, 1] * delta[1])
-            windup = ops.if_else(ops.fabs(unmet) > 1e-9 * (1.0 + ops.fabs(demand[i])),
-                                 unmet * rates[i] > 0, 0.0)
-            held.append(ops.if_else(windup > 0, 0.0, rates[i]))
-        rates = tuple(held)
+        unmet = tuple(demand[i] - (B[i, 0] * delta[0] + B[i, 1] * delta[1]) for i in range(2))
+        if anti_windup == "back-calculation":
+            rates = tuple(rates[i] - g.kaw * unmet[i] for i in range(2))
+        else:
+            held = []
+            for i in range(2):
+                windup = ops.if_else(ops.fabs(unmet[i]) > 1e-9 * (1.0 + ops.fabs(demand[i])),
+                                     unmet[i] * rates[i] > 0, 0.0)
+                held.append(ops.if_else(windup > 0, 0.0, rates[i]))
+            rates = tuple(held)
     return delta, s, e, rates
 
 
 #: Numeric settings of the STWSMC that are python-control parameters of the system.
-STWSMC_GAINS = ("lambda1", "lambda2", "k1", "k2", "ki1", "ki2", "phi1", "phi2")
+STWSMC_GAINS = ("lambda1", "lambda2", "k1", "k2", "ki1", "ki2", "phi1", "phi2", "kaw")
 
 
 def stwsmc(

@@ -63,7 +63,8 @@ from .compiler import compile_system
 from .quiet import quiet_stderr
 
 __all__ = ["simulate_casadi", "Simulator", "Runner", "BufferedCall", "get_simulator",
-           "ENGINE_DEFAULTS", "METHODS", "FREEZE_MARGIN", "held_loop", "short_error"]
+           "ENGINE_DEFAULTS", "METHODS", "FREEZE_MARGIN", "held_loop", "short_error",
+           "judged_failure"]
 
 #: Integration methods: ``"cvodes"`` (``"BDF"`` is accepted as its synonym, so
 #: that ``method="BDF"`` means the same for both engines) and ``"hold"`` (the
@@ -411,7 +412,9 @@ class Simulator:
     def trajectory(self, x0, p, scenario: Scenario):
         """States (nx x n) and outputs (rows x n) on the recording grid, and solver statistics.
 
-        Raises :class:`SimulationFailed` if cvodes gives up (with the time reached).
+        Raises :class:`SimulationFailed` if cvodes gives up, with the time it
+        reached and ``partial`` = (time, states) up to the last recorded sample
+        before it.
         """
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         extra = self.inputs(scenario)
@@ -420,32 +423,63 @@ class Simulator:
             with quiet_casadi():
                 X, Y = runner.run(x0[None, :], np.asarray(p, float)[None, :], [extra])
         except RuntimeError as exc:
-            raise SimulationFailed(self._failure_time(x0, p, extra), short_error(exc)) from None
+            t_fail, T, Xp = self.partial(x0, p, extra)
+            err = SimulationFailed(t_fail, short_error(exc))
+            err.partial = (T, Xp)
+            raise err from None
         stats = {"rhs_calls": None, "steps": None, "jacobian_evaluations": None}
         if self.method == "hold":
             stats["steps"] = (self.time.size - 1) * self.every
             stats["rhs_calls"] = stats["steps"] * (self.substeps or 0) * 4
         return X[0], Y[0], stats
 
-    def _failure_time(self, x0, p, extra) -> float:
-        """Re-run segment by segment to find where cvodes gave up."""
+    def partial(self, x0, p, extra):
+        """Where cvodes gave up, and the trajectory up to it: re-run segment by segment.
+
+        Returns ``(t_fail, times, states)``: the time cvodes reached and the
+        states on the recording grid before it.
+        """
+        import casadi as ca
+
         if self.method != "cvodes":
-            return float("nan")
+            return float("nan"), self.time[:1], np.asarray(x0, float)[:, None]
         S = extra[0]
-        xa = x0
-        for i, (integ, (a, _b, _tout, _e)) in enumerate(
+        xa = np.asarray(x0, float)
+        times, cols = [self.time[:1]], [xa[:, None]]
+        for i, (integ, (a, _b, tout, end_extra)) in enumerate(
                 zip(self.integrators, self.segments, strict=True)):
+            P = np.concatenate([p, S[:, i]])
             try:
                 with quiet_casadi():
-                    X = integ(x0=xa, p=np.concatenate([p, S[:, i]]))["xf"].full()
+                    X = integ(x0=xa, p=P)["xf"].full()
             except RuntimeError:
                 try:
                     t = float(integ.stats().get("tcur", a))
                 except RuntimeError:
                     t = a
-                return t if np.isfinite(t) else a
+                t = t if np.isfinite(t) else a
+                good = tout[(tout < t) & (tout <= self.time[-1])]
+                if end_extra:
+                    good = good[good < tout[-1]]
+                if good.size:  # the grid before the failure, integrated again
+                    dae = integ.oracle()
+                    opts = {"reltol": self.rtol, "abstol": self.atol,
+                            "max_num_steps": self.max_num_steps,
+                            "linear_solver": self.linear_solver,
+                            "disable_internal_warnings": True}
+                    part = ca.integrator("partial", "cvodes", dae, a, list(good), opts)
+                    try:
+                        with quiet_casadi():
+                            cols.append(part(x0=xa, p=P)["xf"].full())
+                        times.append(good)
+                    except RuntimeError:
+                        pass
+                return t, np.concatenate(times), np.hstack(cols)
             xa = X[:, -1]
-        return float(self.time[-1])
+            keep = X[:, :-1] if end_extra else X
+            times.append(tout[:-1] if end_extra else tout)
+            cols.append(keep)
+        return float(self.time[-1]), np.concatenate(times), np.hstack(cols)
 
 
 def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
@@ -630,6 +664,27 @@ def _options(method, rtol, atol, options) -> dict:
 _SIMULATORS: collections.OrderedDict = collections.OrderedDict()
 
 
+def judged_failure(loop, scenario, exc: SimulationFailed, T, X_plant):
+    """A solver failure told apart: the state had left the model's domain before it
+    (:class:`SimulationDiverged`, with the physical reason) or not (the integrator gave up
+    on a non-smooth right-hand side: :class:`SimulationFailed` saying so)."""
+    bad = loop.bounds.verdict(T, X_plant, scenario.reference.depth) if len(T) else None
+    if bad is not None:
+        return SimulationDiverged(bad[1], bad[2])
+    where = ""
+    if len(T):
+        x = X_plant[:, -1]
+        ratio = float(loop.bounds.ratio(list(x), scenario.reference.depth))
+        where = (f" with the state inside the model's domain at t = {T[-1]:.4f} s (largest "
+                 f"|signal|/bound {ratio:.2f}: {loop.bounds.closest(x, scenario.reference.depth)})")
+    out = SimulationFailed(exc.time, f"{exc.message}{where}: the integrator could not step "
+                                     f"across a non-smooth right-hand side (a switching "
+                                     f"surface); simulate(..., fallback=TS) runs the "
+                                     f"sampled-data loop instead")
+    out.inside_domain = bool(len(T))
+    return out
+
+
 def needs_hold(loop) -> bool:
     """Whether a continuous loop must be simulated sample-and-hold: a built-in controller
     with the ideal ``sign`` (variable-step solvers fail on it)."""
@@ -727,7 +782,11 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
     if sim.held:  # the held loop has the same states, in the same order
         x0 = sim.model_loop.initial_state(x0)
     t_run = _time.perf_counter()
-    X, Y, stats = sim.trajectory(x0, p, scenario)
+    try:
+        X, Y, stats = sim.trajectory(x0, p, scenario)
+    except SimulationFailed as exc:
+        T, Xp = exc.partial
+        raise judged_failure(loop, scenario, exc, T, Xp[loop.plant_states]) from None
     run_time = _time.perf_counter() - t_run
     outputs = np.array([Y[sim.rows.index(name)] for name in loop.output_labels])
     numerics = loop_numerics(loop, scenario)

@@ -73,6 +73,23 @@ def loop_numerics(loop, scenario) -> dict:
     return out
 
 
+def _judged(loop, scenario, t, x, message):
+    """A solver failure told apart (as the engine does): diverged, or a non-smooth
+    right-hand side the integrator could not cross with the state inside the domain."""
+    z_cmd = scenario.reference.depth
+    reason = loop.bounds.violation(list(x), z_cmd)
+    if reason is not None:
+        return SimulationDiverged(t, reason)
+    ratio = float(loop.bounds.ratio(list(x), z_cmd))
+    out = SimulationFailed(t, f"{message.strip()} with the state inside the model's domain "
+                              f"(largest |signal|/bound {ratio:.2f}: "
+                              f"{loop.bounds.closest(x, z_cmd)}): the integrator could not step "
+                              f"across a non-smooth right-hand side (a switching surface); "
+                              f"simulate(..., fallback=TS) runs the sampled-data loop instead")
+    out.inside_domain = True
+    return out
+
+
 def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None, rtol=None,
                             atol=None, max_step: float = math.inf, initial_state=None,
                             params: dict | None = None):
@@ -101,10 +118,10 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
             opts = dict(SOLVER_DEFAULTS)
             opts.update({k: v for k, v in (("method", method), ("rtol", rtol), ("atol", atol))
                          if v is not None})
-            last_t = [0.0]
+            last = [0.0, x0[ps]]
 
             def event(t, x):
-                last_t[0] = t
+                last[0], last[1] = t, x[ps]
                 return bounds.margin(x[ps], z_cmd)
 
             event.terminal = True
@@ -118,7 +135,7 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
                     loop, T, 0.0, x0, params=prm, solve_ivp_method=opts["method"],
                     solve_ivp_kwargs=kw, evaluation_times=T)
             except RuntimeError as exc:
-                raise SimulationFailed(last_t[0], str(exc)) from None
+                raise _judged(loop, scenario, last[0], last[1], str(exc)) from None
         else:
             numerics.update(solver=f"fixed-step RK4, {numerics['substeps']} sub-steps per "
                                    f"sample", rtol=None, atol=None, max_step=None)

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
-from ..engine.simulator import simulate_casadi
+from ..engine.simulator import held_loop, simulate_casadi
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario
 from ..loop.scenarios import step as step_scenario
 from ..loop.simulate import simulate_python_control
+from ..model.discretize import check_sample_time
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.vehicle import supercav_plant
 from .metrics import METRIC_KEYS, compute_metrics, signals
@@ -31,7 +33,7 @@ ENGINES = ("python-control", "casadi")
 def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-control",
              params: dict | None = None, method: str | None = None, rtol: float | None = None,
              atol: float | None = None, max_step: float = math.inf, initial_state=None,
-             **engine_options):
+             fallback: float | None = None, **engine_options):
     """Simulate a closed loop on a scenario.
 
     Parameters
@@ -55,6 +57,12 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
     initial_state : array or dict, optional
         Loop state at t = 0, or ``{state label: value}`` on top of the default
         zero state (level flight at depth 0, controller at rest).
+    fallback : float, optional
+        Opt-in: if the variable-step solver gives up with the state inside the
+        model's domain (a non-smooth right-hand side it cannot step across),
+        simulate the sampled-data loop instead -- the controller discretized at
+        ``fallback`` s, the plant by RK4 -- and record it in
+        ``numerics["fallback"]`` (with a warning).  Never silent; off by default.
 
     Returns
     -------
@@ -66,13 +74,42 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
     Raises
     ------
     SimulationDiverged
-        If the state leaves ``loop.bounds`` (time, reason, partial response).
+        If the state leaves ``loop.bounds`` (time, the physical reason, the
+        partial response where there is one) -- also when a solver gave up
+        after the state had left it.
     SimulationFailed
-        If the solver stops early.
+        If the solver stops early with the state inside the domain (the
+        message says so; see ``fallback``).
     """
     scenario = scenario if scenario is not None else step_scenario()
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if fallback is not None:
+        fallback = check_sample_time(fallback, "fallback")
+        try:
+            return simulate(loop, scenario, engine=engine, params=params, method=method,
+                            rtol=rtol, atol=atol, max_step=max_step,
+                            initial_state=initial_state, **engine_options)
+        except SimulationFailed as exc:
+            if not getattr(exc, "inside_domain", False) or loop.sample_time is not None:
+                raise
+            failure = exc
+        warnings.warn(f"{failure}; simulating the sampled-data loop at {fallback:g} s instead",
+                      RuntimeWarning, stacklevel=2)
+        if engine == "casadi":
+            opts = {k: v for k, v in engine_options.items() if k != "hold"}
+            resp = simulate_casadi(loop, scenario, params=params, method="hold",
+                                   initial_state=initial_state, hold=fallback, **opts)
+        else:
+            digital = held_loop(loop, fallback, loop.substeps)
+            resp = simulate_python_control(digital, scenario, initial_state=initial_state,
+                                           params=params)
+        resp.numerics["fallback"] = {
+            "sample_time": fallback, "failure": str(failure), "failed_at": failure.time,
+            "integration": f"sampled-data loop: controller discretized at {fallback:g} s "
+                           f"(filters by zero-order hold, other states by forward Euler), "
+                           f"plant by RK4"}
+        return resp
     if engine == "casadi":
         if math.isfinite(max_step):
             raise TypeError("max_step applies to the python-control engine only")
