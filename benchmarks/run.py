@@ -1,15 +1,20 @@
-"""Benchmarks of the casadi engine against the python-control path, measured side by side.
+"""Benchmarks of the engines against the python-control path, measured side by side.
 
 Run ``python benchmarks/run.py`` (``--quick`` for a smaller version); writes
-``benchmarks/results/engine.json`` and ``benchmarks/results/engine.md``:
+``benchmarks/results/engine.json`` and ``benchmarks/results/engine.md`` and
+replaces the generated part of the speed section of ``docs/engine.md``:
 
-1. one 10-s scenario (AFOSMC and STWSMC, raw 3 m step) through python-control
-   and through the engine (compile time apart, then the median of repeated
-   runs; with and without compiling the engine to C), and their ratio;
-2. sweep throughput (simulations per second) for 1, 10, 100 and 1,000 points
-   of the 10-s step, with 1 and 2 threads, and 2 processes / 2 Dask workers;
-3. cost against the Oustaloup order N = 3, 5, 7, 10 (both engines, IAE too);
-4. peak memory (RSS) of a 1,000-point sweep, against an idle process.
+1. one 10-s scenario (AFOSMC, STWSMC and state feedback, raw 3 m step) through
+   the python-control interconnection, through python-control on the loop
+   compiled into one system (``engine="python-control-compiled"``) and through
+   the casadi engine (compile time apart, then the median of repeated runs;
+   with and without compiling to C), and the ratios;
+2. sweep throughput for 1, 10, 100 and 1,000 points of the 10-s step, with 1
+   and 2 threads, 2 processes and 2 Dask workers, and the ratio to one
+   python-control run per point (wall time including compilation);
+3. the fixed overhead: importing the toolbox, compiling, writing figures;
+4. cost against the Oustaloup order N = 3, 5, 7, 10 (both engines, IAE too);
+5. peak memory (RSS) of a 1,000-point sweep, against an idle process.
 
 The machine is shared with other work: the load average before and after each
 part is recorded with the numbers.
@@ -53,6 +58,16 @@ def _load() -> float:
     return round(os.getloadavg()[0], 2)
 
 
+def _median_time(fn, repeat):
+    fn()  # the first call compiles
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
 def single_runs(repeat: int) -> list[dict]:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
@@ -60,32 +75,68 @@ def single_runs(repeat: int) -> list[dict]:
 
     rows = []
     scen = scenarios.step()
-    for kind in ("afosmc", "stwsmc"):
-        loop = closed_loop(getattr(sc, kind)())
+    for kind in ("afosmc", "stwsmc", "state-feedback"):
+        loop = closed_loop(sc.make_controller(kind))
         load0 = _load()
         t0 = time.perf_counter()
         ref = simulate(loop, scen)
         t_pc = time.perf_counter() - t0
         iae_pc = compute_metrics(ref)["iae"]
+        t0 = time.perf_counter()
+        comp = simulate(loop, scen, engine="python-control-compiled")
+        t_pcc = time.perf_counter() - t0
+        row = {"controller": kind, "scenario": "step (10 s)", "python_control_s": t_pc,
+               "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
+               "python_control_compiled_s": t_pcc, "compiled_ratio": t_pc / t_pcc,
+               "iae_python_control": iae_pc,
+               "iae_python_control_compiled": compute_metrics(comp)["iae"]}
         for jit in (False, True):
             first = time.perf_counter()
-            resp = simulate(loop, scen, engine="casadi", jit=jit)
+            simulate(loop, scen, engine="casadi", jit=jit)
             first = time.perf_counter() - first
-            times = []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                resp = simulate(loop, scen, engine="casadi", jit=jit)
-                times.append(time.perf_counter() - t0)
-            t_cas = statistics.median(times)
-            rows.append({"controller": kind, "scenario": "step (10 s)", "jit": jit,
-                         "python_control_s": t_pc, "python_control_rhs_calls":
-                             ref.numerics.get("rhs_calls"),
-                         "casadi_first_call_s": first, "casadi_s": t_cas,
-                         "ratio": t_pc / t_cas, "iae_python_control": iae_pc,
-                         "iae_casadi": compute_metrics(resp)["iae"], "load": [load0, _load()]})
-            print(f"{kind} jit={jit}: python-control {t_pc:.2f} s, casadi {t_cas * 1e3:.1f} ms "
-                  f"(first call {first:.2f} s): {t_pc / t_cas:.0f}x", flush=True)
+            t_cas, resp = _median_time(lambda jit=jit, loop=loop: simulate(
+                loop, scen, engine="casadi", jit=jit), repeat)
+            key = "casadi_jit" if jit else "casadi"
+            row.update({f"{key}_first_call_s": first, f"{key}_s": t_cas,
+                        f"{key}_ratio": t_pc / t_cas,
+                        f"iae_{key}": compute_metrics(resp)["iae"]})
+        row["load"] = [load0, _load()]
+        rows.append(row)
+        print(f"{kind}: python-control {t_pc:.2f} s, compiled system {t_pcc:.3f} s "
+              f"({row['compiled_ratio']:.1f}x), casadi {row['casadi_s'] * 1e3:.1f} ms "
+              f"({row['casadi_ratio']:.0f}x), compiled to C {row['casadi_jit_s'] * 1e3:.1f} ms "
+              f"({row['casadi_jit_ratio']:.0f}x)", flush=True)
     return rows
+
+
+def overhead() -> dict:
+    """Fixed costs: importing the toolbox, compiling the AFOSMC loop, writing sweep figures."""
+    code = ("import time; t0 = time.perf_counter(); import supercav_ctrl; "
+            "print(time.perf_counter() - t0)")
+    imp = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                check=True).stdout) for _ in range(3)]
+    import supercav_ctrl as sc
+    from supercav_ctrl import scenarios
+    from supercav_ctrl.engine import Simulator
+    from supercav_ctrl.report.plotting import sweep_figures
+    from supercav_ctrl.studies.sweep import sweep
+
+    loop = sc.closed_loop(sc.afosmc())
+    res = {"import_s": statistics.median(imp)}
+    for jit in (False, True):
+        t0 = time.perf_counter()
+        Simulator(loop, scenarios.step(), jit=jit).runner()
+        res[f"compile{'_jit' if jit else ''}_s"] = time.perf_counter() - t0
+    table = sweep("stwsmc", scenarios.step(duration=2.0), {"k1": [50.0, 100.0],
+                                                          "ki1": [500.0, 1000.0]},
+                  progress=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        sweep_figures(table, tmp)
+        res["figures_s"] = time.perf_counter() - t0
+    print(f"overhead: import {res['import_s']:.2f} s, compile {res['compile_s']:.2f} s "
+          f"(to C {res['compile_jit_s']:.1f} s), heat maps {res['figures_s']:.2f} s", flush=True)
+    return res
 
 
 def _grid(n: int) -> dict:
@@ -138,7 +189,7 @@ def oustaloup_orders(orders) -> list[dict]:
     scen = scenarios.step()
     rows = []
     for N in orders:
-        loop = closed_loop(sc.afosmc(oustaloup=sc.OustaloupSettings(N=N)))
+        loop = closed_loop(sc.afosmc(oustaloup=sc.CONTROLLER_OUSTALOUP.replace(N=N)))
         t0 = time.perf_counter()
         ref = simulate(loop, scen)
         t_pc = time.perf_counter() - t0
@@ -200,29 +251,51 @@ def memory(n: int) -> dict:
     return res
 
 
+BEGIN = "<!-- BEGIN GENERATED: python benchmarks/run.py -->"
+END = "<!-- END GENERATED -->"
+
+
 def markdown(data: dict) -> str:
+    """The tables of the speed section (also written into docs/engine.md)."""
     m = data["machine"]
-    lines = [f"# Engine benchmarks ({data['date']})", "",
-             f"Machine: {m['cpu']}, {m['cores']} cores, {m['platform']}; Python {m['python']}, "
-             f"casadi {m['casadi']}, python-control {m['control']}.  Load average at start "
-             f"{data['load_start']} (the machine is shared; each row records its own).", "",
-             "## One 10-s scenario (raw 3 m step), same run", "",
-             "| controller | engine compiled to C | python-control [s] | casadi [ms] | "
-             "casadi first call [s] | ratio | IAE python-control | IAE casadi |",
-             "|---|---|---|---|---|---|---|---|"]
+    single = {r["controller"]: r for r in data["single"]}
+    pc = single["afosmc"]["python_control_s"]
+    lines = [f"Measured by `python benchmarks/run.py` on {data['date']}: {m['cpu']}, "
+             f"{m['cores']} cores, Python {m['python']}, casadi {m['casadi']}, "
+             f"python-control {m['control']}; load average {data['load_start']} at the start "
+             f"(the machine is shared; each row of `benchmarks/results/engine.json` records "
+             f"its own).  Ratios are measured side by side in this run.", "",
+             "**One 10-s scenario** (raw 3 m step; engines: median of repeated runs after the "
+             "first, which compiles):", "",
+             "| controller | python-control interconnection | python-control, compiled system "
+             "| casadi engine | compiled to C (`jit=True`) | first call (compiles) "
+             "| IAE: interconnection / compiled system / casadi / C |",
+             "|---|---|---|---|---|---|---|"]
     for r in data["single"]:
-        lines.append(f"| {r['controller']} | {'yes' if r['jit'] else 'no'} | "
-                     f"{r['python_control_s']:.2f} | {r['casadi_s'] * 1e3:.1f} | "
-                     f"{r['casadi_first_call_s']:.2f} | {r['ratio']:.0f}x | "
-                     f"{r['iae_python_control']:.5f} | {r['iae_casadi']:.5f} |")
-    lines += ["", "## Sweep throughput (AFOSMC, 10-s step; wall time includes compilation)", "",
-              "| points | workers | how | compiled to C | wall [s] | simulations/s |",
-              "|---|---|---|---|---|---|"]
+        lines.append(
+            f"| {r['controller']} | {r['python_control_s']:.2f} s "
+            f"| {r['python_control_compiled_s']:.2f} s ({r['compiled_ratio']:.1f}x) "
+            f"| {r['casadi_s'] * 1e3:.1f} ms ({r['casadi_ratio']:.0f}x) "
+            f"| {r['casadi_jit_s'] * 1e3:.1f} ms ({r['casadi_jit_ratio']:.0f}x) "
+            f"| {r['casadi_first_call_s']:.2f} s / {r['casadi_jit_first_call_s']:.1f} s "
+            f"| {r['iae_python_control']:.6f} / {r['iae_python_control_compiled']:.6f} / "
+            f"{r['iae_casadi']:.6f} / {r['iae_casadi_jit']:.6f} |")
+    lines += ["", f"**Sweep throughput** (AFOSMC on the 10-s step, beta x lambda1 grids; wall "
+              f"time of `sweep()` including compilation; ratio: one python-control run "
+              f"({pc:.2f} s, above) per point over the sweep's time per point):", "",
+              "| points | workers | how | compiled to C | wall [s] | per point [ms] | ratio |",
+              "|---|---|---|---|---|---|---|"]
     for r in data["sweeps"]:
+        per = r["wall_s"] / r["points"]
         lines.append(f"| {r['points']} | {r['workers']} | {r['parallel']} | "
-                     f"{'yes' if r['jit'] else 'no'} | {r['wall_s']:.2f} | "
-                     f"{r['sims_per_s']:.1f} |")
-    lines += ["", "## Cost against the Oustaloup order N (AFOSMC, 10-s step)", "",
+                     f"{'yes' if r['jit'] else 'no'} | {r['wall_s']:.2f} | {per * 1e3:.1f} | "
+                     f"{pc / per:.0f}x |")
+    o = data["overhead"]
+    lines += ["", f"**Fixed overhead**: importing the toolbox {o['import_s']:.2f} s; compiling "
+              f"the AFOSMC loop for cvodes {o['compile_s']:.2f} s interpreted, "
+              f"{o['compile_jit_s']:.1f} s to C; the heat maps of a two-axis sweep "
+              f"{o['figures_s']:.2f} s.", "",
+              "**Cost against the Oustaloup order N** (AFOSMC, 10-s step, interpreted):", "",
               "| N | loop states | python-control [s] | casadi [ms] | ratio | IAE python-control "
               "| IAE casadi | overshoot [%] |", "|---|---|---|---|---|---|---|---|"]
     for r in data["orders"]:
@@ -231,12 +304,21 @@ def markdown(data: dict) -> str:
                      f"{r['iae_python_control']:.4f} | {r['iae_casadi']:.4f} | "
                      f"{r['overshoot']:.2f} |")
     mem = data["memory"]
-    lines += ["", "## Peak memory", "",
-              f"A {mem['points']}-point sweep (2 threads, writing sweep.csv and figures) peaked "
-              f"at {mem['sweep_peak_rss_mib']:.0f} MiB resident, against "
-              f"{mem['idle_peak_rss_mib']:.0f} MiB for a process that only imports the engine "
-              f"(+{mem['extra_mib']:.0f} MiB); it took {mem['sweep_wall_s']:.1f} s.", ""]
+    lines += ["", f"**Peak memory**: a {mem['points']}-point sweep (2 threads, writing "
+              f"`sweep.csv` and figures) peaked at {mem['sweep_peak_rss_mib']:.0f} MiB "
+              f"resident, against {mem['idle_peak_rss_mib']:.0f} MiB for a process that only "
+              f"imports the engine (+{mem['extra_mib']:.0f} MiB); it took "
+              f"{mem['sweep_wall_s']:.1f} s."]
     return "\n".join(lines)
+
+
+def update_doc(path: Path, text: str) -> None:
+    doc = path.read_text()
+    if BEGIN not in doc:
+        raise SystemExit(f"{path} has no {BEGIN} marker")
+    head, rest = doc.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    path.write_text(head + BEGIN + "\n" + text + "\n" + END + tail)
 
 
 def main(argv=None) -> int:
@@ -247,6 +329,7 @@ def main(argv=None) -> int:
             "load_start": _load()}
     t0 = time.perf_counter()
     data["single"] = single_runs(repeat=2 if args.quick else 5)
+    data["overhead"] = overhead()
     sizes = (1, 10) if args.quick else (1, 10, 100, 1000)
     data["sweeps"] = sweeps(sizes, jit_sizes=() if args.quick else (1000,))
     data["orders"] = oustaloup_orders((3, 5) if args.quick else (3, 5, 7, 10))
@@ -255,7 +338,9 @@ def main(argv=None) -> int:
     OUT.mkdir(parents=True, exist_ok=True)
     suffix = "_quick" if args.quick else ""
     (OUT / f"engine{suffix}.json").write_text(json.dumps(data, indent=2) + "\n")
-    (OUT / f"engine{suffix}.md").write_text(markdown(data))
+    (OUT / f"engine{suffix}.md").write_text(f"# Engine benchmarks\n\n{markdown(data)}\n")
+    if not args.quick:
+        update_doc(Path(__file__).resolve().parents[1] / "docs" / "engine.md", markdown(data))
     print(f"wrote {OUT / f'engine{suffix}.json'} and .md ({data['total_s']:.0f} s)")
     return 0
 

@@ -47,7 +47,8 @@ def test_a_new_beta_is_a_new_parameter_vector_not_a_new_loop():
     """A loop rebuilt with another beta, band and gain compiles to the same function; its
     parameter vector simulates exactly that loop."""
     base = closed_loop(sc.afosmc())
-    other = closed_loop(sc.afosmc(beta=0.2, lambda1=8.0, oustaloup=sc.OustaloupSettings(wb=1e-2)))
+    other = closed_loop(sc.afosmc(beta=0.2, lambda1=8.0,
+                                  oustaloup=sc.CONTROLLER_OUSTALOUP.replace(wb=1e-2)))
     assert structure_of(other) == structure_of(base)
     assert compile_system(other) is compile_system(base)
     scen = scenarios.step(duration=2.0)
@@ -57,7 +58,8 @@ def test_a_new_beta_is_a_new_parameter_vector_not_a_new_loop():
     X, Y, _ = sim.trajectory(other.initial_state(), p, scen)
     ref = simulate_casadi(other, scen)
     np.testing.assert_allclose(Y[0], ref.outputs[0], rtol=0, atol=1e-12)
-    for changed in (sc.afosmc(switching="tanh"), sc.afosmc(oustaloup=sc.OustaloupSettings(N=3))):
+    for changed in (sc.afosmc(switching="tanh"),
+                    sc.afosmc(oustaloup=sc.CONTROLLER_OUSTALOUP.replace(N=3))):
         assert structure_of(closed_loop(changed)) != structure_of(base)
         with pytest.raises(ValueError, match="compiled structure"):
             sim.compiled.pack(closed_loop(changed))

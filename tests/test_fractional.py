@@ -369,7 +369,7 @@ def test_settings_build_blocks_and_validate():
     np.testing.assert_array_equal(s.zpk(0.95)[1], oustaloup_zpk(0.95, 1e-2, 1e3, 4)[1])
     assert s.bank([("e", "De", 0.95)]).nstates == 9
     assert s.replace(N=7).N == 7 and s.as_dict()["wb"] == 1e-2
-    assert CONTROLLER_OUSTALOUP == OustaloupSettings(1e-3, 1e3, 5, "oustaloup")
+    assert CONTROLLER_OUSTALOUP == OustaloupSettings(1e-3, 1e3, 5, "oustaloup", form="modal")
     with pytest.raises(ValueError, match="wh"):
         s.replace(wh=1e-3)
 

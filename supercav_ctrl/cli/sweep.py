@@ -60,7 +60,7 @@ def register(sub) -> None:
                    help="continue the sweep in DIR, skipping the points already in sweep.csv")
     p.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
                    help="compile the simulator to C (default: if a C compiler is found and "
-                   "there are >= 500 points)")
+                   "there are >= 200 points)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     add_common(p)
     p.set_defaults(func=run)

@@ -8,11 +8,13 @@ equations on casadi symbols -- no second copy -- then integrates with cvodes
 against the python-control path.
 
 * :func:`compile_system` -- a python-control system as casadi functions;
+* :func:`compiled_system` -- a loop on a scenario as one compiled python-control system;
 * :func:`simulate_casadi` -- what ``simulate(loop, scenario, engine="casadi")`` calls;
 * :class:`Simulator` -- the compiled functions for one loop structure and time grid.
 """
 
 from .compiler import CompiledSystem, TraceError, compile_system, structure_of
+from .pcsystem import compiled_system
 from .simulator import (
     ENGINE_DEFAULTS,
     METHODS,
@@ -23,4 +25,5 @@ from .simulator import (
 )
 
 __all__ = ["CompiledSystem", "ENGINE_DEFAULTS", "METHODS", "Runner", "Simulator", "TraceError",
-           "compile_system", "get_simulator", "simulate_casadi", "structure_of"]
+           "compile_system", "compiled_system", "get_simulator", "simulate_casadi",
+           "structure_of"]

@@ -89,8 +89,10 @@ ENGINE_DEFAULTS = {
 #: still the model's, and the solver is spared a blow-up it would only fail on.
 FREEZE_MARGIN = 0.5
 
-#: casadi options that compile a function to C with the system compiler.
-_JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+#: casadi options that compile a function to C with the system compiler; the binary
+#: travels with a serialized function (worker processes and Dask do not compile again).
+_JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]},
+        "jit_serialize": "embed"}
 
 #: Scenario numbers of one cvodes segment: depth, shaping time, the environment.
 _SEGMENT_ROWS = ("depth", "ref_time", *ENVIRONMENT_SIGNALS)
@@ -406,7 +408,9 @@ class Simulator:
             y = self._yfun.call(sx_in)[0]
             fn = ca.Function("closed_loop_outputs", sx_in, [y[list(idx)]], ["t", "x", "p"],
                              ["y"], _JIT if self.jit else {})
-            self._ymaps[key] = fn.map(n)
+            # p is the same at every point: not repeated n times (a copy per sample costs
+            # more than the outputs themselves)
+            self._ymaps[key] = fn.map(n, [False, False, True], [False])
         return self._ymaps[key]
 
     def trajectory(self, x0, p, scenario: Scenario):

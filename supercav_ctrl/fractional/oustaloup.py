@@ -210,9 +210,11 @@ class OustaloupSettings:
 
 
 #: Oustaloup settings recommended for the AFOSMC's D^0.95 and D^-0.05
-#: (signals of 0.1-100 rad/s over 10 s); ``docs/fractional.md`` gives the
-#: measurements behind the choice.
-CONTROLLER_OUSTALOUP = OustaloupSettings(wb=1e-3, wh=1e3, N=5, method="oustaloup")
+#: (signals of 0.1-100 rad/s over 10 s), in modal form (A diagonal: the compiled
+#: loop's right-hand side is half as long as with the cascade); ``docs/fractional.md``
+#: gives the measurements behind the choice.
+CONTROLLER_OUSTALOUP = OustaloupSettings(wb=1e-3, wh=1e3, N=5, method="oustaloup",
+                                         form="modal")
 
 
 # ----------------------------------------------------------------------------- zpk

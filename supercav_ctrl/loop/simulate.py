@@ -92,26 +92,30 @@ def _judged(loop, scenario, t, x, message):
 
 def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None, rtol=None,
                             atol=None, max_step: float = math.inf, initial_state=None,
-                            params: dict | None = None):
+                            params: dict | None = None, system=None):
     """Simulate ``loop`` on ``scenario`` with ``ct.input_output_response``.
 
     See :func:`supercav_ctrl.simulate` for the parameters and the result.
+    ``system`` (default: the loop itself) is the python-control system to
+    integrate -- the loop compiled into one ``NonlinearIOSystem`` with the same
+    states and signals (``engine="python-control-compiled"``).
     """
     T = recording_grid(loop, scenario)
     x0 = loop.initial_state(initial_state)
     prm = run_params(loop, scenario, params)
+    system = loop if system is None else system
     bounds = loop.bounds
     ps = loop.plant_states
     z_cmd = scenario.reference.depth
     numerics = loop_numerics(loop, scenario)
     calls = [0]
-    rhs = loop._rhs
+    rhs = system._rhs
 
     def counted_rhs(t, x, u):
         calls[0] += 1
         return rhs(t, x, u)
 
-    loop._rhs = counted_rhs
+    system._rhs = counted_rhs
     t_start = _time.perf_counter()
     try:
         if loop.sample_time is None:
@@ -132,7 +136,7 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
                             max_step=max_step if math.isfinite(max_step) else None)
             try:
                 resp = ct.input_output_response(
-                    loop, T, 0.0, x0, params=prm, solve_ivp_method=opts["method"],
+                    system, T, 0.0, x0, params=prm, solve_ivp_method=opts["method"],
                     solve_ivp_kwargs=kw, evaluation_times=T)
             except RuntimeError as exc:
                 raise _judged(loop, scenario, last[0], last[1], str(exc)) from None
@@ -140,15 +144,15 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
             numerics.update(solver=f"fixed-step RK4, {numerics['substeps']} sub-steps per "
                                    f"sample", rtol=None, atol=None, max_step=None)
             try:
-                resp = ct.input_output_response(loop, T, 0.0, x0, params=prm,
+                resp = ct.input_output_response(system, T, 0.0, x0, params=prm,
                                                 evaluation_times=T)
             except Diverged as exc:
                 raise SimulationDiverged(exc.t, exc.reason) from None
     finally:
-        loop._rhs = rhs
+        system._rhs = rhs
     numerics["rhs_calls"] = calls[0]
     numerics["wall_time"] = _time.perf_counter() - t_start
-    numerics["engine"] = "python-control"
+    numerics["engine"] = "python-control" if system is loop else "python-control-compiled"
     resp.numerics = numerics
     resp.scenario = scenario
     resp.vehicle_params = effective_vehicle(loop, params)

@@ -33,12 +33,16 @@ from ..engine.simulator import get_simulator, short_error
 from .design import DesignSpace
 from .metrics import METRIC_KEYS, compute_metrics
 
-__all__ = ["STATUSES", "METRIC_ROWS", "Task", "plan_tasks", "evaluate_points", "execute",
-           "ResultsFile", "format_cell", "parse_cell", "read_table", "numerics_of",
+__all__ = ["STATUSES", "METRIC_ROWS", "JIT_POINTS", "Task", "plan_tasks", "evaluate_points",
+           "execute", "ResultsFile", "format_cell", "parse_cell", "read_table", "numerics_of",
            "have_compiler", "controller_label"]
 
 #: Status of a point: finished, left the model's domain, or the solver gave up.
 STATUSES = ("ok", "diverged", "failed")
+
+#: From how many runs a study compiles its simulator to C (about 4 s once; a run then takes
+#: 8.5 ms instead of 30 ms for the AFOSMC's 10-s step: it pays from about 190 runs).
+JIT_POINTS = 200
 
 #: Outputs a study records per point (what :func:`compute_metrics` reads).
 METRIC_ROWS = ("z", "w", "theta", "q", "planing_force", "delta_e", "delta_c", "delta_e_cmd",

@@ -14,6 +14,7 @@ import dataclasses
 import math
 import warnings
 
+from ..engine.pcsystem import compiled_system
 from ..engine.simulator import held_loop, simulate_casadi
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario
@@ -27,7 +28,7 @@ from .metrics import METRIC_KEYS, compute_metrics, signals
 __all__ = ["simulate", "run", "run_loop", "RunResult", "ENGINES"]
 
 #: The engines of :func:`simulate`.
-ENGINES = ("python-control", "casadi")
+ENGINES = ("python-control", "python-control-compiled", "casadi")
 
 
 def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-control",
@@ -42,10 +43,12 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
         From :func:`~supercav_ctrl.closed_loop`.
     scenario : Scenario, optional
         Default: the 3 m step (:func:`supercav_ctrl.scenarios.step`).
-    engine : {"python-control", "casadi"}
+    engine : {"python-control", "python-control-compiled", "casadi"}
         ``"python-control"`` (default): ``ct.input_output_response`` on the
-        interconnected loop, the reference path.  ``"casadi"``: the same
-        interconnection compiled by the engine
+        interconnected loop, the reference path.  ``"python-control-compiled"``:
+        the same call, solver and numerics on the loop compiled into one
+        ``NonlinearIOSystem`` (:func:`supercav_ctrl.engine.compiled_system`).
+        ``"casadi"``: the interconnection compiled and integrated by the engine
         (:func:`supercav_ctrl.engine.simulate_casadi`); ``engine_options`` go to it.
     params : dict, optional
         python-control parameter overrides for this run, e.g.
@@ -115,15 +118,19 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
             raise TypeError("max_step applies to the python-control engine only")
         return simulate_casadi(loop, scenario, params=params, method=method, rtol=rtol,
                                atol=atol, initial_state=initial_state, **engine_options)
-    if engine != "python-control":
+    if engine not in ENGINES:
         raise ValueError(f"engine = {engine!r} is unknown; valid: "
                          + ", ".join(map(repr, ENGINES)))
+    system = None
+    if engine == "python-control-compiled":
+        jit = engine_options.pop("jit", False)
+        system = compiled_system(loop, scenario, params, jit=jit)
     if engine_options:
         raise TypeError("simulate() got unknown keyword argument(s): "
                         + ", ".join(sorted(engine_options)))
     return simulate_python_control(loop, scenario, method=method, rtol=rtol, atol=atol,
                                    max_step=max_step, initial_state=initial_state,
-                                   params=params)
+                                   params=params, system=system)
 
 
 @dataclasses.dataclass

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..loop.scenarios import Scenario
 from .batch import (
+    JIT_POINTS,
     METRIC_ROWS,
     STATUSES,
     ResultsFile,
@@ -268,7 +269,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         Show a progress bar (points done and the rate).
     jit : bool, optional
         Compile the simulator to C (default: when a C compiler is found and
-        there are at least 500 points to run).
+        there are at least :data:`~supercav_ctrl.studies.batch.JIT_POINTS` points to run).
     chunk : int, optional
         Points per task (default: 4 per thread; 16 per process or Dask task).
     callback : callable, optional
@@ -313,7 +314,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     done = output.done(keys) if output is not None else {}
     todo = [i for i, k in enumerate(keys) if k not in done]
     if jit is None:
-        jit = len(todo) >= 500 and have_compiler()
+        jit = len(todo) >= JIT_POINTS and have_compiler()
     # Threads: one casadi map call of 4 points per thread; processes and Dask: 16 points
     # per task (fewer round trips; still small enough to balance and to keep on resume).
     chunk = int(chunk) if chunk else (min(64, 4 * jobs) if executor == "local"

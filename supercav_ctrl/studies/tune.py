@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.scenarios import Scenario, make_scenario
-from .batch import controller_label, evaluate_points, have_compiler, plan_tasks
+from .batch import JIT_POINTS, controller_label, evaluate_points, have_compiler, plan_tasks
 from .design import DesignSpace
 from .metrics import METRIC_KEYS
 from .runs import run_loop
@@ -291,7 +291,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
-        engine_options["jit"] = (method == "de" and maxiter * popsize * len(free) >= 500
+        engine_options["jit"] = (method == "de" and maxiter * popsize * len(free) >= JIT_POINTS
                                  and have_compiler())
     ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
     if method == "de":

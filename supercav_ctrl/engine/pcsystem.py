@@ -1,0 +1,111 @@
+"""The loop compiled into one python-control ``NonlinearIOSystem``: python-control's API, fast.
+
+:func:`compiled_system` turns a closed loop and a scenario into an ordinary
+``ct.nlsys`` with the loop's states, outputs and time base, whose update and
+output functions are compiled casadi functions of ``(t, x)`` -- the loop's
+interconnection as :func:`~supercav_ctrl.engine.compiler.compile_system`
+builds it, with the parameter vector and the scenario's signals (reference,
+payload, disturbance) folded in.  ``ct.input_output_response`` integrates it
+like the interconnection itself, with the same solver, and returns the same
+response; python-control's cost per right-hand side (every block's outputs
+evaluated several times in Python) and per recorded output go.
+
+``simulate(loop, scenario, engine="python-control-compiled")`` runs it with
+the python-control path's numerics; the interconnection stays the reference
+the engines are checked against.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import control as ct
+import numpy as np
+
+from ..loop.assembly import ScenarioSignals
+from ..loop.reference import reference_signals
+from ..loop.scenarios import Scenario
+from ..model.ops import casadi_ops
+from .compiler import compile_system
+from .simulator import _JIT
+
+__all__ = ["compiled_system"]
+
+
+class _Evaluator:
+    """``fn(t, x)`` of a casadi Function on numpy memory (no element-wise conversion)."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.buf, self.ev = fn.buffer()
+        self.t = np.zeros(1)
+        self.n_out = fn.size1_out(0)
+
+    def __call__(self, t, x):
+        self.t[0] = t
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty(self.n_out)
+        self.buf.set_arg(0, memoryview(self.t))
+        self.buf.set_arg(1, memoryview(x))
+        self.buf.set_res(0, memoryview(out))
+        self.ev()
+        return out
+
+
+def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
+                    jit: bool = False, name: str | None = None) -> ct.NonlinearIOSystem:
+    """``loop`` on ``scenario`` as one ``NonlinearIOSystem`` with compiled functions.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    scenario : Scenario
+        Its reference, payload schedule and disturbance are folded into the
+        system (it has no inputs, as the loop).
+    params : dict, optional
+        python-control parameter overrides, folded in as well (build another
+        system for other values).
+    jit : bool
+        Compile the functions to C (needs a C compiler; a few seconds once).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        The loop's states, outputs and ``dt``; no inputs.  Its ``params`` hold
+        the ``scenario`` it was built for.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> import supercav_ctrl as sc
+    >>> loop = sc.closed_loop(sc.stwsmc())
+    >>> scen = sc.scenarios.step(duration=1.0)
+    >>> fast = sc.engine.compiled_system(loop, scen)
+    >>> resp = ct.input_output_response(fast, scen.timepts, 0, 0, solve_ivp_method="BDF")
+    >>> resp.output_labels == loop.output_labels
+    True
+    """
+    import casadi as ca
+
+    prm = {k: v for k, v in (params or {}).items() if k != "scenario"}
+    compiled = compile_system(loop, prm)
+    p = ca.DM(compiled.pack(loop, prm))
+    sources = {blk.kind: blk for blk in loop.syslist if isinstance(blk, ScenarioSignals)}
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", compiled.nx)
+    ops = casadi_ops()
+    ref = sources["reference"]
+    spec = SimpleNamespace(depth=scenario.reference.depth, shape=scenario.reference.shape,
+                           time=scenario.reference.time, pitch=scenario.reference.pitch)
+    signals = {"reference": list(reference_signals(t, spec, ref.V, ops)),
+               "environment": list(scenario.environment_signals(t, ops))}
+    r = ca.vertcat(*[v for _path, kind, _labels in compiled.exogenous for v in signals[kind]])
+    opts = dict(_JIT) if jit else {}
+    f = _Evaluator(ca.Function("loop_update", [t, x], [compiled.update(t, x, r, p)], opts))
+    y = _Evaluator(ca.Function("loop_output", [t, x], [compiled.output(t, x, r, p)], opts))
+    sys = ct.nlsys(lambda t, x, u, _p: f(t, x), lambda t, x, u, _p: y(t, x),
+                   states=list(loop.state_labels), outputs=list(loop.output_labels), inputs=0,
+                   dt=loop.dt, name=name or f"{loop.name}_compiled",
+                   params={"scenario": scenario})
+    sys.compiled = compiled
+    return sys
