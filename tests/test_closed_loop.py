@@ -108,7 +108,8 @@ def test_diverging_loop_is_reported_with_its_time():
         simulate(loop, scenarios.step(duration=10.0), initial_state=x0)
     err = exc.value
     assert 0 < err.time < 10.0 and err.response is not None
-    assert err.response.time[-1] == pytest.approx(err.time)
+    # the event locates the crossing between the last recorded sample and the next one
+    assert err.response.time[-1] <= err.time < err.response.time[-1] + 1e-3
     assert "diverged at t =" in str(err)
 
 

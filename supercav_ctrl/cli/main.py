@@ -1,7 +1,9 @@
 """Entry point of ``supercav-ctrl``: subcommands, common flags, error handling.
 
 Exit codes: 0 success, 1 a run that failed (for example a diverged
-simulation), 2 bad usage or bad input (one line on stderr, no traceback).
+simulation, or a tuning whose constraints are not met), 2 bad usage or bad
+input (one line on stderr, no traceback, before any work).  Any other error is
+a bug in the toolbox and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -11,13 +13,14 @@ import importlib
 import sys
 
 from .._version import __version__
+from ..model.errors import InputError
 
 #: Subcommand modules, in the order ``--help`` lists them.  Each module defines
 #: ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
 SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune")
 
 
-class UsageError(Exception):
+class UsageError(InputError):
     """Bad command-line input; reported as one line with exit code 2."""
 
 
@@ -53,8 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args.func(args) or 0)
-    except (UsageError, ValueError, TypeError) as exc:
-        print(f"supercav-ctrl {args.command}: error: {exc}", file=sys.stderr)
+    except InputError as exc:  # bad input only: anything else is a bug and keeps its traceback
+        message = " ".join(str(exc).split())
+        print(f"supercav-ctrl {args.command}: error: {message}", file=sys.stderr)
         return 2
     except RunFailed as exc:
         print(f"supercav-ctrl {args.command}: failed: {exc}", file=sys.stderr)
@@ -64,5 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+if __name__ == "__main__":  # pragma: no cover -- python -m supercav_ctrl.cli.main
+    from supercav_ctrl.cli.main import main as _main  # the package's module, not a copy
+
+    sys.exit(_main())

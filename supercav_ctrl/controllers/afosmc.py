@@ -39,6 +39,7 @@ import numpy as np
 
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.discretize import discretize
+from ..model.errors import InputError
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -154,13 +155,13 @@ class AFOSMCSettings(SettingsMixin):
 
     def __post_init__(self):
         if not 0 < self.beta < 1:
-            raise ValueError(f"AFOSMC beta = {self.beta!r} is invalid: must be in (0, 1)")
+            raise InputError(f"AFOSMC beta = {self.beta!r} is invalid: must be in (0, 1)")
         self._check(positive=("lambda1", "lambda2", "phi1", "phi2"),
                     nonnegative=("eta1", "eta2", "gamma1", "gamma2", "k1", "k2"),
                     choices={"switching": SWITCHING, "adaptation": ADAPTATIONS,
                              "allocation": ALLOCATIONS, "derivative": DERIVATIVES})
         if not 0 < self.alpha_min <= 1 <= self.alpha_max:
-            raise ValueError(f"AFOSMC alpha bounds [{self.alpha_min!r}, {self.alpha_max!r}] "
+            raise InputError(f"AFOSMC alpha bounds [{self.alpha_min!r}, {self.alpha_max!r}] "
                              f"are invalid: need 0 < alpha_min <= 1 <= alpha_max")
         if not isinstance(self.oustaloup, OustaloupSettings):
             raise TypeError("AFOSMC oustaloup must be an OustaloupSettings")

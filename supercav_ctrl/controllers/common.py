@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..model.errors import InputError
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, depth_rate, vehicle_rhs
@@ -60,7 +61,7 @@ class ActuatorLimits:
         for name in ("delta_e_max", "delta_c_max"):
             v = getattr(self, name)
             if not v > 0:
-                raise ValueError(f"ActuatorLimits.{name} = {v!r} rad is invalid: must be > 0 "
+                raise InputError(f"ActuatorLimits.{name} = {v!r} rad is invalid: must be > 0 "
                                  f"(inf for no limit)")
 
     @classmethod
@@ -109,7 +110,7 @@ class NominalModel:
         self.B = np.column_stack([np.array(self.mass_accel(x0, 1.0, 0.0), dtype=float) - a0,
                                   np.array(self.mass_accel(x0, 0.0, 1.0), dtype=float) - a0])
         if not abs(np.linalg.det(self.B)) > 0:
-            raise ValueError("the nominal input matrix B_s is singular: the controllers need "
+            raise InputError("the nominal input matrix B_s is singular: the controllers need "
                              "both surfaces to act on depth and pitch independently")
         self.Binv = np.linalg.inv(self.B)
         d = vehicle_rhs(x0, (0.0, 0.0, 0.0, 0.0, 0.0), self.c, NUMPY, variant=variant,
@@ -142,17 +143,17 @@ class SettingsMixin:
         for name in positive:
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
-                raise ValueError(f"{self._label} {name} = {v!r} is invalid: must be finite "
+                raise InputError(f"{self._label} {name} = {v!r} is invalid: must be finite "
                                  f"and > 0")
         for name in nonnegative:
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
-                raise ValueError(f"{self._label} {name} = {v!r} is invalid: must be finite "
+                raise InputError(f"{self._label} {name} = {v!r} is invalid: must be finite "
                                  f"and >= 0")
         for name, valid in (choices or {}).items():
             v = getattr(self, name)
             if v not in valid:
-                raise ValueError(f"{self._label} {name} = {v!r} is unknown; valid: "
+                raise InputError(f"{self._label} {name} = {v!r} is unknown; valid: "
                                  + ", ".join(map(repr, valid)))
         if not isinstance(self.limits, ActuatorLimits):
             object.__setattr__(self, "limits", ActuatorLimits.coerce(self.limits))
@@ -187,7 +188,7 @@ def law_settings(settings, names, params):
     a bad value raises the settings' ``ValueError`` naming it)."""
     missing = [n for n in (*names, "delta_e_max", "delta_c_max") if n not in params]
     if missing:
-        raise ValueError(f"{settings._label}: parameter(s) {', '.join(missing)} missing")
+        raise InputError(f"{settings._label}: parameter(s) {', '.join(missing)} missing")
     changes = {n: params[n] for n in names}
     changes["limits"] = ActuatorLimits(params["delta_e_max"], params["delta_c_max"])
     return settings.replace(**changes)
@@ -295,10 +296,10 @@ def saturate(delta, limits, ops=NUMPY):
 def check_allocation_matrix(B, allocation: str) -> None:
     """The prioritized allocations need both surfaces to act on the priority row."""
     if allocation not in ALLOCATIONS:
-        raise ValueError(f"allocation = {allocation!r} is unknown; valid: "
+        raise InputError(f"allocation = {allocation!r} is unknown; valid: "
                          + ", ".join(map(repr, ALLOCATIONS)))
     if allocation != "clip":
         row = B[1 if allocation == "pitch-priority" else 0]
         if row[0] == 0 or row[1] == 0:
-            raise ValueError(f"allocation = {allocation!r} needs both surfaces to act on the "
+            raise InputError(f"allocation = {allocation!r} needs both surfaces to act on the "
                              f"priority channel; use allocation='clip'")

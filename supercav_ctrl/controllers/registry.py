@@ -25,6 +25,7 @@ from pathlib import Path
 
 import control as ct
 
+from ..model.errors import InputError
 from .afosmc import AFOSMCSettings, afosmc
 from .common import ActuatorLimits
 from .state_feedback import StateFeedbackSettings, state_feedback
@@ -95,7 +96,7 @@ CONTROLLERS = {
 def controller_spec(name: str) -> ControllerSpec:
     """The spec of a built-in controller (``ValueError`` listing the valid names)."""
     if name not in CONTROLLERS:
-        raise ValueError(f"controller = {name!r} is unknown; valid: "
+        raise InputError(f"controller = {name!r} is unknown; valid: "
                          + ", ".join(map(repr, CONTROLLERS)))
     return CONTROLLERS[name]
 
@@ -131,28 +132,28 @@ def load_factory(text: str) -> Callable:
         return _FACTORIES[text]
     path, sep, attr = text.rpartition(":")
     if not sep or not path or not attr.isidentifier():
-        raise ValueError(f"--controller {text!r}: a controller is a name ("
+        raise InputError(f"--controller {text!r}: a controller is a name ("
                          + ", ".join(CONTROLLERS) + "), FILE.py:FACTORY or module:FACTORY")
     if path.endswith(".py"):
         file = Path(path)
         if not file.is_file():
-            raise ValueError(f"--controller {text!r}: no file {path!r}")
+            raise InputError(f"--controller {text!r}: no file {path!r}")
         spec = importlib.util.spec_from_file_location(f"_supercav_user_{file.stem}", file)
         module = importlib.util.module_from_spec(spec)
         try:
             spec.loader.exec_module(module)
         except Exception as exc:  # the user's file: say what it raised
-            raise ValueError(f"--controller {text!r}: importing {path} raised "
+            raise InputError(f"--controller {text!r}: importing {path} raised "
                              f"{type(exc).__name__}: {exc}") from None
     else:
         try:
             module = importlib.import_module(path)
         except ImportError as exc:
-            raise ValueError(f"--controller {text!r}: cannot import module {path!r} "
+            raise InputError(f"--controller {text!r}: cannot import module {path!r} "
                              f"({exc})") from None
     factory = getattr(module, attr, None)
     if not callable(factory):
-        raise ValueError(f"--controller {text!r}: {path} has no callable {attr!r}")
+        raise InputError(f"--controller {text!r}: {path} has no callable {attr!r}")
     _FACTORIES[text] = factory
     return factory
 
@@ -171,7 +172,7 @@ def resolve_controller(controller, *, params=None, variant: str = "dk",
         try:
             system = spec.factory(params, variant=variant, sample_time=sample_time, **settings)
         except TypeError as exc:
-            raise ValueError(f"settings: {exc}") from None
+            raise InputError(f"settings: {exc}") from None
 
         def factory(params=None, _spec=spec, _s=system.settings):
             return _spec.factory(params, variant=variant, settings=_s, sample_time=sample_time)
@@ -180,7 +181,7 @@ def resolve_controller(controller, *, params=None, variant: str = "dk",
     if isinstance(controller, str):
         controller = load_factory(controller)
     if settings:
-        raise ValueError("settings apply to the built-in controllers; set a user controller's "
+        raise InputError("settings apply to the built-in controllers; set a user controller's "
                          "python-control parameters instead")
     if isinstance(controller, ct.InputOutputSystem):
         system, factory = controller, None
@@ -189,7 +190,7 @@ def resolve_controller(controller, *, params=None, variant: str = "dk",
         try:
             system = factory(params=params) if params is not None else factory()
         except TypeError as exc:
-            raise ValueError(f"controller factory {getattr(factory, '__name__', factory)!r}: "
+            raise InputError(f"controller factory {getattr(factory, '__name__', factory)!r}: "
                              f"{exc}") from None
     else:
         raise TypeError(f"controller must be a name, a factory or a python-control system, "

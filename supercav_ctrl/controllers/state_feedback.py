@@ -24,6 +24,7 @@ import control as ct
 import numpy as np
 
 from ..model.discretize import discretize
+from ..model.errors import InputError
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -141,7 +142,7 @@ def state_feedback(
     params = params or VehicleParams()
     K = lqr_gain(params, settings, variant=variant) if gain is None else np.asarray(gain, float)
     if K.shape != (2, 4) or not np.all(np.isfinite(K)):
-        raise ValueError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
+        raise InputError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
     tr = trim(params, variant=variant)
     model = NominalModel(params, variant)
     check_allocation_matrix(model.B, settings.allocation)
@@ -153,10 +154,10 @@ def state_feedback(
         K = np.asarray(p.get("gain"), dtype=float)
         trim_d = np.asarray(p.get("delta_trim"), dtype=float)
         if K.shape != (2, 4) or not np.all(np.isfinite(K)):
-            raise ValueError(f"state feedback parameter gain must be a finite 2 x 4 matrix, "
+            raise InputError(f"state feedback parameter gain must be a finite 2 x 4 matrix, "
                              f"got shape {K.shape}")
         if trim_d.shape != (2,) or not np.all(np.isfinite(trim_d)):
-            raise ValueError("state feedback parameter delta_trim must be 2 finite numbers")
+            raise InputError("state feedback parameter delta_trim must be 2 finite numbers")
         return {"gain": K, "delta_trim": trim_d, "delta_e_max": float(p["delta_e_max"]),
                 "delta_c_max": float(p["delta_c_max"])}
 

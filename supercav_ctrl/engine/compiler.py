@@ -53,6 +53,7 @@ import control as ct
 import numpy as np
 
 from ..loop.assembly import ScenarioSignals
+from ..model.errors import InputError
 from ..model.lawsys import LawSystem
 from ..model.ops import casadi_ops
 
@@ -62,8 +63,9 @@ __all__ = ["CompiledSystem", "compile_system", "structure_of", "TraceError"]
 CACHE_SIZE = 32
 
 
-class TraceError(TypeError):
-    """A block's functions cannot be evaluated on casadi symbols."""
+class TraceError(InputError, TypeError):
+    """A block's functions cannot be evaluated on casadi symbols (the message names the
+    block and why; a ``ValueError`` and a ``TypeError``)."""
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -144,7 +146,7 @@ def _law_numbers(block, eff):
     try:
         return block.numeric(eff)
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"block {block.name!r}: {exc}") from None
+        raise InputError(f"block {block.name!r}: {exc}") from None
 
 
 def _param_value(block, eff):
@@ -438,7 +440,7 @@ class _Builder:
                 return
             if state[i] == "active":
                 loop = " -> ".join(subs[j].name for j in (*trail, i))
-                raise ValueError(f"{sys.name!r}: algebraic loop through direct feedthrough: "
+                raise InputError(f"{sys.name!r}: algebraic loop through direct feedthrough: "
                                  f"{loop}")
             state[i] = "active"
             out = parts[i]["out"]

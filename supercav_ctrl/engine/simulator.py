@@ -57,6 +57,7 @@ from ..loop.simulate import (
 )
 from ..model.discretize import check_sample_time, discretize
 from ..model.domain import SimulationDiverged, SimulationFailed
+from ..model.errors import InputError
 from ..model.ops import NUMPY, casadi_ops
 from ..model.vehicle import mass_change_error
 from .compiler import compile_system
@@ -248,7 +249,7 @@ class Simulator:
             if self.held:  # recorded on the scenario grid, every `every` samples
                 m = int(round(scenario.output_dt / Ts))
                 if m < 1 or abs(m * Ts - scenario.output_dt) > 1e-9 * scenario.output_dt:
-                    raise ValueError(f"hold = {Ts!r} s must divide the scenario's output_dt = "
+                    raise InputError(f"hold = {Ts!r} s must divide the scenario's output_dt = "
                                      f"{scenario.output_dt!r} s")
                 self.time = scenario.timepts
                 self.every = m
@@ -659,7 +660,7 @@ def _options(method, rtol, atol, options) -> dict:
         if opts[name] is None:
             opts[name] = SOLVER_DEFAULTS[name]
     if method is not None and method not in METHODS:
-        raise ValueError(f"method = {method!r} is not a casadi engine method; valid: "
+        raise InputError(f"method = {method!r} is not a casadi engine method; valid: "
                          + ", ".join(map(repr, METHODS)))
     opts["method"] = "cvodes" if method in (None, "BDF") else method
     return opts

@@ -39,6 +39,8 @@ from collections.abc import Sequence
 import control as ct
 import numpy as np
 
+from ..model.errors import InputError
+
 __all__ = [
     "METHODS",
     "FORMS",
@@ -72,14 +74,14 @@ def _real(name: str, value) -> float:
         raise TypeError(f"{name} must be a real number, got {value!r}")
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} = {value!r} is not finite")
+        raise InputError(f"{name} = {value!r} is not finite")
     return value
 
 
 def _check_alpha(alpha) -> float:
     alpha = _real("alpha", alpha)
     if not -1.0 < alpha < 1.0:
-        raise ValueError(
+        raise InputError(
             f"alpha = {alpha!r} is out of range: the filters realize s^alpha for "
             f"-1 < alpha < 1; for other orders compose the fractional part with "
             f"integer powers of s (e.g. s^-1.5 = s^-1 * s^-0.5)"
@@ -91,9 +93,9 @@ def _check_band(wb, wh) -> tuple[float, float]:
     wb = _real("wb", wb)
     wh = _real("wh", wh)
     if not wb > 0:
-        raise ValueError(f"wb = {wb!r} is invalid: the lower band edge must be > 0 rad/s")
+        raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be > 0 rad/s")
     if not wh > wb:
-        raise ValueError(
+        raise InputError(
             f"wh = {wh!r} is invalid: the upper band edge must exceed wb = {wb!r} rad/s"
         )
     return wb, wh
@@ -101,22 +103,22 @@ def _check_band(wb, wh) -> tuple[float, float]:
 
 def _check_order(N) -> int:
     if isinstance(N, bool):
-        raise ValueError(f"N = {N!r} is invalid: must be an integer >= 1")
+        raise InputError(f"N = {N!r} is invalid: must be an integer >= 1")
     try:
         n = operator.index(N)
     except TypeError:
-        raise ValueError(
+        raise InputError(
             f"N = {N!r} is invalid: must be an integer >= 1 (the filter has 2N+1 "
             f"poles and zeros)"
         ) from None
     if n < 1:
-        raise ValueError(f"N = {n!r} is invalid: must be an integer >= 1")
+        raise InputError(f"N = {n!r} is invalid: must be an integer >= 1")
     return n
 
 
 def _check_method(method) -> str:
     if method not in METHODS:
-        raise ValueError(
+        raise InputError(
             f"method = {method!r} is not an approximation method; valid methods: "
             + ", ".join(repr(m) for m in METHODS)
         )
@@ -125,7 +127,7 @@ def _check_method(method) -> str:
 
 def _check_form(form) -> str:
     if form not in FORMS:
-        raise ValueError(
+        raise InputError(
             f"form = {form!r} is not a realization; valid forms: "
             + ", ".join(repr(f) for f in FORMS)
         )
@@ -136,11 +138,11 @@ def _check_bd(b, d, wb, wh) -> tuple[float, float]:
     b = _real("b", b)
     d = _real("d", d)
     if not b > 0:
-        raise ValueError(f"b = {b!r} is invalid: the refined filter needs b > 0")
+        raise InputError(f"b = {b!r} is invalid: the refined filter needs b > 0")
     if not d > 0:
-        raise ValueError(f"d = {d!r} is invalid: the refined filter needs d > 0")
+        raise InputError(f"d = {d!r} is invalid: the refined filter needs d > 0")
     if not d * wb / b < b * wh / d:
-        raise ValueError(
+        raise InputError(
             f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "
             f"refined filter needs d wb / b < b wh / d, i.e. (d/b)^2 < wh/wb"
         )
@@ -369,7 +371,7 @@ def _check_distinct(poles) -> None:
     scale = np.maximum(mags[:, None], mags[None, :])
     gaps = np.abs(poles[:, None] - poles[None, :]) + np.eye(poles.size) * scale
     if np.any(gaps < _POLE_GAP * np.maximum(scale, 1e-300)):
-        raise ValueError(
+        raise InputError(
             "the filter has (nearly) coincident poles, which this realization cannot "
             "represent; change b or d slightly"
         )
@@ -395,7 +397,7 @@ def _modal(zeros, poles, gain):
     """Balanced diagonal realization: A = diag(p), B_k = sqrt|r_k|, C_k = sign(r_k) sqrt|r_k|."""
     n = poles.size
     if zeros.size > n:
-        raise ValueError("improper model: more zeros than poles")
+        raise InputError("improper model: more zeros than poles")
     if n == 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[gain]])
     _check_distinct(poles)
@@ -419,7 +421,7 @@ def _cascade(zeros, poles, gain):
     n = poles.size
     m = zeros.size
     if m > n:
-        raise ValueError("improper model: more zeros than poles")
+        raise InputError("improper model: more zeros than poles")
     if n == 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[gain]])
     P = poles[np.argsort(-np.abs(poles))]
@@ -571,7 +573,7 @@ def oustaloup_bank(
         like an input, or invalid filter settings.
     """
     if isinstance(specs, (str, bytes)) or not isinstance(specs, Sequence) or not specs:
-        raise ValueError(
+        raise InputError(
             f"specs = {specs!r} is invalid: must be a non-empty sequence of "
             f"(input, output, alpha) tuples"
         )
@@ -579,7 +581,7 @@ def oustaloup_bank(
     for i, spec in enumerate(specs):
         if not (isinstance(spec, Sequence) and not isinstance(spec, str) and len(spec) == 3
                 and isinstance(spec[0], str) and isinstance(spec[1], str)):
-            raise ValueError(
+            raise InputError(
                 f"specs[{i}] = {spec!r} is invalid: must be an (input, output, alpha) "
                 f"tuple with string signal names"
             )
@@ -588,10 +590,10 @@ def oustaloup_bank(
     inputs = list(dict.fromkeys(s[0] for s in parsed))
     dup = sorted({o for o in outputs if outputs.count(o) > 1})
     if dup:
-        raise ValueError(f"specs: output names must be unique, repeated: {', '.join(dup)}")
+        raise InputError(f"specs: output names must be unique, repeated: {', '.join(dup)}")
     clash = sorted(set(outputs) & set(inputs))
     if clash:
-        raise ValueError(f"specs: names used both as input and output: {', '.join(clash)}")
+        raise InputError(f"specs: names used both as input and output: {', '.join(clash)}")
 
     settings = OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d, form=form)
     blocks = [_realize(*oustaloup_zpk(a, wb, wh, N, method=method, b=b, d=d), form)
@@ -635,7 +637,7 @@ def grunwald_letnikov_weights(alpha: float, n: int) -> np.ndarray:
     alpha = _real("alpha", alpha)
     n = operator.index(n)
     if n < 0:
-        raise ValueError(f"n = {n!r} is invalid: must be >= 0")
+        raise InputError(f"n = {n!r} is invalid: must be >= 0")
     if n == 0:
         return np.zeros(0)
     factors = np.ones(n)
@@ -682,13 +684,13 @@ def grunwald_letnikov(f, h: float, alpha: float, *, axis: int = -1) -> np.ndarra
     """
     h = _real("h", h)
     if not h > 0:
-        raise ValueError(f"h = {h!r} is invalid: the sample time must be > 0 s")
+        raise InputError(f"h = {h!r} is invalid: the sample time must be > 0 s")
     alpha = _real("alpha", alpha)
     f = np.asarray(f, dtype=float)
     if f.ndim == 0:
-        raise ValueError("f must have at least one dimension (samples in time)")
+        raise InputError("f must have at least one dimension (samples in time)")
     if not np.all(np.isfinite(f)):
-        raise ValueError("f contains values that are not finite")
+        raise InputError("f contains values that are not finite")
     f = np.moveaxis(f, axis, -1)
     n = f.shape[-1]
     w = grunwald_letnikov_weights(alpha, n)
@@ -707,7 +709,7 @@ def _siso_response(sys, omega) -> np.ndarray:
     if isinstance(sys, tuple):
         return zpk_frequency_response(*sys, omega)
     if sys.ninputs != 1 or sys.noutputs != 1:
-        raise ValueError(
+        raise InputError(
             f"sys has {sys.ninputs} inputs and {sys.noutputs} outputs; a SISO filter is needed"
         )
     return np.asarray(sys(1j * np.asarray(omega, dtype=float)), dtype=complex).reshape(-1)
@@ -803,7 +805,7 @@ def oustaloup_accuracy(
     if signal_band is not None:
         lo, hi = (_real("signal_band lo", signal_band[0]), _real("signal_band hi", signal_band[1]))
         if not 0 < lo < hi:
-            raise ValueError(
+            raise InputError(
                 f"signal_band = ({lo!r}, {hi!r}) rad/s is invalid: must satisfy 0 < lo < hi"
             )
         row["signal_lo"], row["signal_hi"] = lo, hi
@@ -827,7 +829,7 @@ def oustaloup_accuracy(
     t0, t1 = (0.1 / wc, 1.0 / wc) if window is None else window
     t0, t1 = _real("window t0", t0), _real("window t1", t1)
     if not 0 < t0 < t1:
-        raise ValueError(f"window = ({t0!r}, {t1!r}) s is invalid: must satisfy 0 < t0 < t1")
+        raise InputError(f"window = ({t0!r}, {t1!r}) s is invalid: must satisfy 0 < t0 < t1")
     t = _logspace(t0, t1, points_per_decade)
     step, ramp = _step_ramp(zeros, poles, gain, t)
     row["window_t0"], row["window_t1"] = t0, t1

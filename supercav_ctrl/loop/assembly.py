@@ -47,6 +47,7 @@ import numpy as np
 from ..controllers.common import ActuatorLimits, saturate
 from ..model.discretize import rk4_discretize
 from ..model.domain import DivergenceBounds
+from ..model.errors import InputError
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY, SCALAR
 from ..model.vehicle import INPUTS as PLANT_INPUTS
@@ -83,7 +84,7 @@ class ScenarioSignals(ct.NonlinearIOSystem):
 
     def __init__(self, kind: str, V: float, dt=0):
         if kind not in self.KINDS:
-            raise ValueError(f"ScenarioSignals kind = {kind!r}; valid: {self.KINDS}")
+            raise InputError(f"ScenarioSignals kind = {kind!r}; valid: {self.KINDS}")
         self.kind, self.V = kind, float(V)
         last = [None, None]
 
@@ -161,13 +162,13 @@ class ClosedLoop(ct.InterconnectedSystem):
         if isinstance(values, dict):
             for label, v in values.items():
                 if label not in self.state_index:
-                    raise ValueError(f"initial_state: {label!r} is not a state of the loop; "
+                    raise InputError(f"initial_state: {label!r} is not a state of the loop; "
                                      f"states: {', '.join(self.state_labels)}")
                 x0[self.state_index[label]] = float(v)
             return x0
         x = np.asarray(values, dtype=float).reshape(-1)
         if x.shape != (self.nstates,):
-            raise ValueError(f"initial_state must have {self.nstates} elements (the loop's "
+            raise InputError(f"initial_state must have {self.nstates} elements (the loop's "
                              f"states), got {x.size}")
         return x
 
@@ -253,21 +254,21 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
         raise TypeError("plant must be a continuous supercav_plant() (a VehiclePlant)")
     missing = [s for s in ("delta_e", "delta_c") if s not in controller.output_labels]
     if missing:
-        raise ValueError(f"closed_loop: the controller {controller.name!r} has no output "
+        raise InputError(f"closed_loop: the controller {controller.name!r} has no output "
                          f"{', '.join(missing)} [rad]; its outputs: "
                          f"{', '.join(controller.output_labels)}")
     unknown = [s for s in controller.input_labels if s not in LOOP_SIGNALS]
     if unknown:
-        raise ValueError(f"closed_loop: no block provides the controller input(s) "
+        raise InputError(f"closed_loop: no block provides the controller input(s) "
                          f"{', '.join(unknown)}; loop signals: {', '.join(LOOP_SIGNALS)}")
     clash = [s for s in controller.output_labels
              if s not in ("delta_e", "delta_c") and s in (*LOOP_SIGNALS, "delta_e_cmd",
                                                           "delta_c_cmd")]
     if clash:
-        raise ValueError(f"closed_loop: controller output(s) {', '.join(clash)} clash with "
+        raise InputError(f"closed_loop: controller output(s) {', '.join(clash)} clash with "
                          f"loop signals of the same name; rename them")
     if controller.dt is True:
-        raise ValueError("closed_loop: the controller is discrete with an unspecified "
+        raise InputError("closed_loop: the controller is discrete with an unspecified "
                          "sample time (dt=True); give it dt = Ts")
     dt = None if controller.dt in (0, None) else float(controller.dt)
     if limits is None:
@@ -276,7 +277,7 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
     limits = ActuatorLimits.coerce(limits)
     bounds = bounds or DivergenceBounds()
     if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
+        raise InputError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
     sys_dt = 0 if dt is None else dt
     loop_plant = plant
     if dt is not None:
@@ -291,7 +292,7 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
     flat = _flat_blocks(controller)
     if flat is None:
         if controller.name in (*_RESERVED, "vehicle"):
-            raise ValueError(f"closed_loop: rename the controller: {controller.name!r} is the "
+            raise InputError(f"closed_loop: rename the controller: {controller.name!r} is the "
                              f"name of one of the loop's blocks")
         ctrl_blocks = [controller]
     else:

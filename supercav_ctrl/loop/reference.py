@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from ..model.errors import InputError
 from ..model.ops import NUMPY
 
 __all__ = ["REFERENCE_SHAPES", "PITCH_MODES", "ReferenceSpec", "reference_signals",
@@ -59,16 +60,16 @@ class ReferenceSpec:
 
     def __post_init__(self):
         if self.shape not in REFERENCE_SHAPES:
-            raise ValueError(f"reference shape = {self.shape!r} is unknown; valid: "
+            raise InputError(f"reference shape = {self.shape!r} is unknown; valid: "
                              + ", ".join(map(repr, REFERENCE_SHAPES)))
         if self.pitch not in PITCH_MODES:
-            raise ValueError(f"reference pitch = {self.pitch!r} is unknown; valid: "
+            raise InputError(f"reference pitch = {self.pitch!r} is unknown; valid: "
                              + ", ".join(map(repr, PITCH_MODES)))
         if self.shape != "step" and not self.time > 0:
-            raise ValueError(f"reference time = {self.time!r} s is invalid: must be > 0 s "
+            raise InputError(f"reference time = {self.time!r} s is invalid: must be > 0 s "
                              f"for a shaped reference (use shape='step' for the raw step)")
         if not abs(self.depth) < 1e3:
-            raise ValueError(f"reference depth = {self.depth!r} m is invalid: |depth| < 1000 m")
+            raise InputError(f"reference depth = {self.depth!r} m is invalid: |depth| < 1000 m")
 
     def replace(self, **changes) -> ReferenceSpec:
         return dataclasses.replace(self, **changes)

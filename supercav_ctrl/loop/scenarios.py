@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..model.errors import InputError
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from .reference import ReferenceSpec
@@ -75,21 +76,21 @@ class Scenario:
         if not isinstance(self.reference, ReferenceSpec):
             raise TypeError("Scenario.reference must be a ReferenceSpec")
         if not (self.duration > 0 and math.isfinite(self.duration)):
-            raise ValueError(f"Scenario.duration = {self.duration!r} s is invalid: must be > 0")
+            raise InputError(f"Scenario.duration = {self.duration!r} s is invalid: must be > 0")
         if not 0 < self.output_dt <= self.duration / 10:
-            raise ValueError(f"Scenario.output_dt = {self.output_dt!r} s is invalid: must be "
+            raise InputError(f"Scenario.output_dt = {self.output_dt!r} s is invalid: must be "
                              f"in (0, duration/10]")
         times = [t for t, _ in self.mass_schedule]
         if any(not (0 <= t < self.duration) for t in times) or times != sorted(times):
-            raise ValueError("Scenario.mass_schedule times must be increasing and within "
+            raise InputError("Scenario.mass_schedule times must be increasing and within "
                              f"[0, duration); got {times}")
         if any(not math.isfinite(dm) for _, dm in self.mass_schedule):
-            raise ValueError("Scenario.mass_schedule payload changes must be finite")
+            raise InputError("Scenario.mass_schedule payload changes must be finite")
         if not self.dist_duration > 0:
-            raise ValueError(f"Scenario.dist_duration = {self.dist_duration!r} s must be > 0")
+            raise InputError(f"Scenario.dist_duration = {self.dist_duration!r} s must be > 0")
         for field in ("dist_start", "dist_force", "dist_moment"):
             if not math.isfinite(getattr(self, field)):
-                raise ValueError(f"Scenario.{field} must be finite")
+                raise InputError(f"Scenario.{field} must be finite")
 
     def replace(self, **changes) -> Scenario:
         return dataclasses.replace(self, **changes)
@@ -193,10 +194,10 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     """
     mass = (params if params is not None else VehicleParams()).mass
     if not 0 <= small < 1 or not 0 <= large < 1:
-        raise ValueError(f"mass_change: small = {small!r} and large = {large!r} must be "
+        raise InputError(f"mass_change: small = {small!r} and large = {large!r} must be "
                          f"fractions of the mass in [0, 1)")
     if not interval > 0:
-        raise ValueError(f"mass_change: interval = {interval!r} s must be > 0")
+        raise InputError(f"mass_change: interval = {interval!r} s must be > 0")
     base = step(**{k: kwargs.pop(k) for k in list(kwargs)
                    if k in ("depth", "shape", "time", "pitch", "duration")})
     rng = np.random.default_rng(seed)
@@ -231,7 +232,7 @@ def beta_sweep(betas=(0.01, 0.05, 0.1, 0.2, 0.3), **kwargs) -> BetaSweep:
     """The step scenario for several fractional orders beta (paper Fig. 5)."""
     betas = tuple(float(b) for b in betas)
     if not betas or any(not 0 < b < 1 for b in betas):
-        raise ValueError(f"beta_sweep: betas = {betas!r} must be non-empty, each in (0, 1)")
+        raise InputError(f"beta_sweep: betas = {betas!r} must be non-empty, each in (0, 1)")
     return BetaSweep(scenario=step(**kwargs), betas=betas)
 
 
@@ -250,4 +251,4 @@ def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = 
         return mass_change(seed, params=params, **kwargs)
     if name == "disturbance":
         return disturbance(200.0 if disturbance_size is None else disturbance_size, **kwargs)
-    raise ValueError(f"scenario = {name!r} is unknown; valid: " + ", ".join(map(repr, SCENARIOS)))
+    raise InputError(f"scenario = {name!r} is unknown; valid: " + ", ".join(map(repr, SCENARIOS)))

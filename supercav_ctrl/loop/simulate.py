@@ -18,6 +18,7 @@ import numpy as np
 
 from ..controllers.registry import describe
 from ..model.domain import SimulationDiverged, SimulationFailed
+from ..model.errors import InputError
 from .assembly import ClosedLoop, Diverged
 from .scenarios import Scenario
 
@@ -36,7 +37,7 @@ def run_params(loop, scenario: Scenario, params: dict | None = None) -> dict:
     out = dict(params or {})
     unknown = sorted(set(out) - set(loop.params))
     if unknown:
-        raise ValueError(f"params: {', '.join(map(repr, unknown))} is not a parameter of the "
+        raise InputError(f"params: {', '.join(map(repr, unknown))} is not a parameter of the "
                          f"loop; parameters: {', '.join(sorted(loop.params))}")
     out["scenario"] = scenario
     return out
@@ -53,7 +54,7 @@ def recording_grid(loop, scenario: Scenario) -> np.ndarray:
         return scenario.timepts
     n = int(round(scenario.duration / loop.sample_time))
     if n < 1:
-        raise ValueError(f"the sample time {loop.sample_time:g} s is longer than the "
+        raise InputError(f"the sample time {loop.sample_time:g} s is longer than the "
                          f"scenario's duration {scenario.duration:g} s")
     return np.linspace(0.0, n * loop.sample_time, n + 1)
 
@@ -158,7 +159,12 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
     resp.vehicle_params = effective_vehicle(loop, params)
     resp.variant = loop.plant.variant
     complete = resp.time[-1] >= T[-1] - 1e-9
-    bad = bounds.verdict(resp.time, resp.states[ps], z_cmd, complete=complete)
+    bad = bounds.verdict(resp.time, resp.states[ps], z_cmd)
     if bad is not None:
         raise SimulationDiverged(bad[1], bad[2], resp)
+    if not complete:  # the event stopped the run between two samples: judge it where it fired
+        t_event, x_event = (last[0], last[1]) if loop.sample_time is None else \
+            (resp.time[-1], resp.states[ps, -1])
+        reason = bounds.violation(list(x_event), z_cmd) or bounds.closest(x_event, z_cmd)
+        raise SimulationDiverged(float(t_event), reason, resp)
     return resp

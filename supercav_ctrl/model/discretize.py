@@ -28,6 +28,7 @@ import math
 import control as ct
 import numpy as np
 
+from .errors import InputError
 from .lawsys import LawSystem
 
 __all__ = ["discretize", "rk4_discretize", "rk4", "check_sample_time"]
@@ -38,9 +39,9 @@ def check_sample_time(sample_time, name: str = "sample_time") -> float:
     try:
         Ts = float(sample_time)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} = {sample_time!r} s is invalid: must be a number > 0") from None
+        raise InputError(f"{name} = {sample_time!r} s is invalid: must be a number > 0") from None
     if not (Ts > 0 and math.isfinite(Ts)):
-        raise ValueError(f"{name} = {sample_time!r} s is invalid: must be finite and > 0")
+        raise InputError(f"{name} = {sample_time!r} s is invalid: must be finite and > 0")
     return Ts
 
 
@@ -58,7 +59,7 @@ def discretize(sys, sample_time: float):
     Ts = check_sample_time(sample_time)
     if not _is_continuous(sys):
         if sys.dt is True or not math.isclose(float(sys.dt), Ts, rel_tol=1e-12):
-            raise ValueError(f"{sys.name} is discrete with dt = {sys.dt!r}, not {Ts!r} s")
+            raise InputError(f"{sys.name} is discrete with dt = {sys.dt!r}, not {Ts!r} s")
         return sys
     if isinstance(sys, ct.StateSpace):
         if sys.nstates == 0:
@@ -166,7 +167,7 @@ def rk4_discretize(sys: LawSystem, dt: float, substeps: int = 10, check=None) ->
     """
     dt = check_sample_time(dt, "dt")
     if int(substeps) != substeps or substeps < 1:
-        raise ValueError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
+        raise InputError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
     if not isinstance(sys, LawSystem):
         raise TypeError(f"rk4_discretize needs a LawSystem, got {type(sys).__name__}")
     n = int(substeps)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
 from .ops import NUMPY, SCALAR
 
 __all__ = ["DivergenceBounds", "SimulationDiverged", "SimulationFailed"]
@@ -60,7 +61,7 @@ class DivergenceBounds:
     def __init__(self, theta=0.5, w=25.0, q=20.0, depth_error=30.0):
         for name, v in (("theta", theta), ("w", w), ("q", q), ("depth_error", depth_error)):
             if not v > 0:
-                raise ValueError(f"DivergenceBounds {name} = {v!r} is invalid: must be > 0")
+                raise InputError(f"DivergenceBounds {name} = {v!r} is invalid: must be > 0")
         self.theta, self.w, self.q, self.depth_error = theta, w, q, depth_error
 
     def as_dict(self):

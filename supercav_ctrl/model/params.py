@@ -11,6 +11,8 @@ import math
 from functools import cached_property
 from typing import NamedTuple
 
+from .errors import InputError
+
 __all__ = ["VehicleParams", "Coefficients"]
 
 
@@ -89,7 +91,7 @@ class VehicleParams:
                     f"VehicleParams.{f.name} must be a real number, got {value!r}"
                 )
             if not math.isfinite(value):
-                raise ValueError(f"VehicleParams.{f.name} = {value!r} is not finite")
+                raise InputError(f"VehicleParams.{f.name} = {value!r} is not finite")
         positive = {
             "Cx0": "-", "L": "m", "m": "-", "n": "-", "Rn": "m", "R": "m",
             "V": "m/s", "sigma": "-", "rho": "kg/m^3",
@@ -97,39 +99,39 @@ class VehicleParams:
         for name, unit in positive.items():
             value = getattr(self, name)
             if not value > 0:
-                raise ValueError(
+                raise InputError(
                     f"VehicleParams.{name} = {value!r} is invalid: must be > 0 {unit}"
                 )
         if self.g < 0:
-            raise ValueError(f"VehicleParams.g = {self.g!r} is invalid: must be >= 0 m/s^2")
+            raise InputError(f"VehicleParams.g = {self.g!r} is invalid: must be >= 0 m/s^2")
         # Cavity formulas (paper A6-A10): 1 - 4.5 sigma/(1 + sigma) > 0.
         sigma_max = 1.0 / 3.5
         if not self.sigma < sigma_max:
-            raise ValueError(
+            raise InputError(
                 f"VehicleParams.sigma = {self.sigma!r} is invalid: the cavity formulas "
                 f"need 0 < sigma < {sigma_max:.6g} (1 - 4.5 sigma/(1 + sigma) > 0)"
             )
         if not self.R > self.Rn:
-            raise ValueError(
+            raise InputError(
                 f"VehicleParams.R = {self.R!r} is invalid: the body radius must exceed "
                 f"the cavitator radius Rn = {self.Rn!r} m"
             )
         # K1 > 0: the transom lies beyond the point the cavity formula is referenced to.
         l_min = self.Rn * (1.92 / self.sigma - 3.0)
         if not self.L > l_min:
-            raise ValueError(
+            raise InputError(
                 f"VehicleParams.L = {self.L!r} is invalid: the cavity formulas need "
                 f"L > Rn (1.92/sigma - 3) = {l_min:.6g} m (K1 > 0)"
             )
         arg = 1.0 - (1.0 - 4.5 * self.sigma / (1.0 + self.sigma)) * self.K1 ** (40.0 / 17.0)
         if not arg > 0:
-            raise ValueError(
+            raise InputError(
                 f"VehicleParams.L = {self.L!r} is invalid with sigma = {self.sigma!r} and "
                 f"Rn = {self.Rn!r}: the cavity has closed before the transom "
                 f"(K2^2 = {arg:.6g} must be > 0)"
             )
         if not self.Rc > self.R:
-            raise ValueError(
+            raise InputError(
                 f"VehicleParams.R = {self.R!r} is invalid: the cavity radius at the transom "
                 f"Rc = {self.Rc:.6g} m must exceed the body radius (otherwise the body "
                 f"is always planing); reduce R or sigma"

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import control as ct
 import numpy as np
 
+from .errors import InputError
 from .lawsys import LawSystem
 from .ops import NUMPY, casadi_ops
 from .params import Coefficients, VehicleParams
@@ -66,7 +67,7 @@ VARIANTS = ("dk", "appendix-a")
 def check_variant(variant: str) -> str:
     """Return ``variant`` if it is a known model variant, else raise ``ValueError``."""
     if variant not in VARIANTS:
-        raise ValueError(
+        raise InputError(
             f"variant = {variant!r} is not a model variant; valid variants: "
             + ", ".join(repr(v) for v in VARIANTS)
         )
@@ -182,9 +183,9 @@ def planing_force(w_c, params: VehicleParams | None = None):
 
 
 # ----------------------------------------------------------------------------- plant
-def mass_change_error(dm, c: Coefficients) -> ValueError:
+def mass_change_error(dm, c: Coefficients) -> InputError:
     """The error for a payload change that leaves no mass (``c.M + dm <= 0``)."""
-    return ValueError(
+    return InputError(
         f"mass_change = {dm!r} kg makes the vehicle mass {c.M + dm:.6g} kg <= 0; "
         f"it must be > {-c.M:.6g} kg (minus the nominal mass)"
     )
@@ -281,9 +282,9 @@ def supercav_plant(
 
     def guard(t, x, u, q):
         if len(x) != 4:
-            raise ValueError(f"state must have 4 elements (z, w, theta, q), got {len(x)}")
+            raise InputError(f"state must have 4 elements (z, w, theta, q), got {len(x)}")
         if len(u) != 5:
-            raise ValueError(f"input must have 5 elements ({', '.join(INPUTS)}), got {len(u)}")
+            raise InputError(f"input must have 5 elements ({', '.join(INPUTS)}), got {len(u)}")
         c = q["c"]
         if not c.M + u[4] > 0:
             raise mass_change_error(float(u[4]), c)

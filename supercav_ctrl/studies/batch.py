@@ -30,6 +30,7 @@ import numpy as np
 
 from ..engine.quiet import quiet_stderr
 from ..engine.simulator import get_simulator, short_error
+from ..model.errors import InputError
 from .design import DesignSpace
 from .metrics import METRIC_KEYS, compute_metrics
 
@@ -197,7 +198,7 @@ def plan_tasks(space: DesignSpace, assignments, *, rows=METRIC_ROWS, chunk: int 
             pvec = sim.pack(pt.loop, pt.params)
         except ValueError as exc:
             where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-            raise ValueError(f"point {where}: {exc}") from None
+            raise InputError(f"point {where}: {exc}") from None
         g["tasks"].append((index, pt.loop.initial_state(), pvec, pt.scenario, pt.limits,
                            pt.loop.bounds, pt.vehicle, pt.loop.plant.variant))
     unique = {g["id"]: g for g in groups.values()}
@@ -248,9 +249,9 @@ class ResultsFile:
         self.meta = self.out / "metadata.json"
         self.resume = resume
         if self.out.exists() and not self.out.is_dir():
-            raise ValueError(f"out = {str(self.out)!r} exists and is not a directory")
+            raise InputError(f"out = {str(self.out)!r} exists and is not a directory")
         if self.csv.exists() and not resume:
-            raise ValueError(f"{self.csv} exists: pass --resume to continue that {command}, or "
+            raise InputError(f"{self.csv} exists: pass --resume to continue that {command}, or "
                              f"choose another --out")
         self.fh = None
 
@@ -266,14 +267,14 @@ class ResultsFile:
             try:
                 old = json.loads(self.meta.read_text()).get(self.command)
             except (ValueError, AttributeError):
-                raise ValueError(f"resume: {self.meta} is not a readable metadata.json") \
+                raise InputError(f"resume: {self.meta} is not a readable metadata.json") \
                     from None
             if old is not None and old != json_safe(self.signature):
-                raise ValueError(f"resume: {self.meta} describes another {self.command} "
+                raise InputError(f"resume: {self.meta} describes another {self.command} "
                                  f"(controller, scenario, grid or settings differ)")
         header, old_rows = read_table(self.csv)
         if header != self.columns:
-            raise ValueError(f"resume: {self.csv} has other columns than this {self.command}")
+            raise InputError(f"resume: {self.csv} has other columns than this {self.command}")
         wanted = set(keys)
         return {k: r for r in old_rows if (k := tuple(r[n] for n in self.names)) in wanted}
 
@@ -360,7 +361,7 @@ def execute(tasks, runners, executor: str = "local", parallel: str = "threads",
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise ValueError("executor='dask' needs Dask: pip install \"supercav_ctrl[dask]\"") \
+        raise InputError("executor='dask' needs Dask: pip install \"supercav_ctrl[dask]\"") \
             from None
     cluster = None
     if scheduler is None:

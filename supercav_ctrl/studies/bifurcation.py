@@ -49,6 +49,7 @@ from ..controllers.state_feedback import (
 from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
 from ..model.domain import DivergenceBounds
+from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
 from .dynamics import (
@@ -109,7 +110,7 @@ def _resolve_settings(gain_set, settings):
             raise TypeError("settings must be a StateFeedbackSettings")
         return settings
     if gain_set not in BIFURCATION_GAIN_SETS:
-        raise ValueError(f"gain_set = {gain_set!r} is unknown; valid: "
+        raise InputError(f"gain_set = {gain_set!r} is unknown; valid: "
                          + ", ".join(map(repr, BIFURCATION_GAIN_SETS)))
     return BIFURCATION_GAIN_SETS[gain_set]
 
@@ -222,29 +223,29 @@ class BifurcationSettings:
 
     def __post_init__(self):
         if not (self.duration > 0 and math.isfinite(self.duration)):
-            raise ValueError(f"BifurcationSettings.duration = {self.duration!r} s must be > 0")
+            raise InputError(f"BifurcationSettings.duration = {self.duration!r} s must be > 0")
         if not 0 <= self.transient < self.duration:
-            raise ValueError(f"BifurcationSettings.transient = {self.transient!r} s must be in "
+            raise InputError(f"BifurcationSettings.transient = {self.transient!r} s must be in "
                              f"[0, duration = {self.duration!r} s)")
         if not 0 < self.output_dt <= (self.duration - self.transient) / 20:
-            raise ValueError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
+            raise InputError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
                              "(0, (duration - transient)/20]")
         if int(self.seeds) != self.seeds or self.seeds < 1:
-            raise ValueError(f"BifurcationSettings.seeds = {self.seeds!r} must be an "
+            raise InputError(f"BifurcationSettings.seeds = {self.seeds!r} must be an "
                              f"integer >= 1")
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
-            raise ValueError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
+            raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
                              "half-widths >= 0 (z, w, theta, q)")
         for f in ("rtol", "atol", "eq_tol", "rel_tol", "shooting_tol"):
             if not getattr(self, f) > 0:
-                raise ValueError(f"BifurcationSettings.{f} = {getattr(self, f)!r} must be > 0")
+                raise InputError(f"BifurcationSettings.{f} = {getattr(self, f)!r} must be > 0")
         if not (self.edge_w0_max > 0 and self.edge_horizon > 0):
-            raise ValueError("BifurcationSettings.edge_w0_max and edge_horizon must be > 0")
+            raise InputError("BifurcationSettings.edge_w0_max and edge_horizon must be > 0")
         if int(self.edge_bisections) != self.edge_bisections or self.edge_bisections < 1:
-            raise ValueError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
+            raise InputError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
                              " must be an integer >= 1")
         if self.method not in SIMULATION_METHODS:
-            raise ValueError(f"BifurcationSettings.method = {self.method!r} is unknown; "
+            raise InputError(f"BifurcationSettings.method = {self.method!r} is unknown; "
                              "valid: " + ", ".join(SIMULATION_METHODS))
 
     def replace(self, **changes) -> BifurcationSettings:
@@ -276,11 +277,11 @@ def parse_mass_range(text: str) -> np.ndarray:
         else:
             raise ValueError
     except ValueError:
-        raise ValueError(f"mass range {text!r} is invalid: expected LO:HI:N (kg, kg, count), "
+        raise InputError(f"mass range {text!r} is invalid: expected LO:HI:N (kg, kg, count), "
                          "e.g. 15:35:41") from None
     if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi < lo or n < 1 or \
             (n == 1 and hi != lo):
-        raise ValueError(f"mass range {text!r} is invalid: need 0 < LO <= HI and N >= 1 "
+        raise InputError(f"mass range {text!r} is invalid: need 0 < LO <= HI and N >= 1 "
                          "(N = 1 only with LO = HI)")
     return np.linspace(lo, hi, n)
 
@@ -646,11 +647,11 @@ def bifurcation(masses, *, gain_set: str = "default",
         masses = parse_mass_range(masses)
     masses = np.atleast_1d(np.asarray(masses, float))
     if masses.ndim != 1 or masses.size == 0 or not np.all(np.isfinite(masses)):
-        raise ValueError("bifurcation: masses must be a non-empty 1-D array of finite values")
+        raise InputError("bifurcation: masses must be a non-empty 1-D array of finite values")
     params = params or VehicleParams()
     nominal = params.mass
     if np.any(masses <= 0):
-        raise ValueError(f"bifurcation: every total mass must be > 0 kg, got {masses.min():g}")
+        raise InputError(f"bifurcation: every total mass must be > 0 kg, got {masses.min():g}")
     s = numerics or BifurcationSettings()
     if numerics_changes:
         unknown = set(numerics_changes) - {f.name for f in dataclasses.fields(s)}

@@ -43,6 +43,7 @@ from ..controllers.common import ActuatorLimits
 from ..controllers.registry import OUSTALOUP_AXES, resolve_controller
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario, make_scenario
+from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant
 
@@ -167,7 +168,7 @@ class DesignSpace:
             return "vehicle"
         if head == "nominal" and field in VEHICLE_FIELDS and (self.spec or self.factory):
             return "nominal"
-        raise ValueError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
+        raise InputError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
                          + ", ".join(self.axis_names()))
 
     def value(self, name: str) -> float:
@@ -196,7 +197,7 @@ class DesignSpace:
             return self._point(values)
         except ValueError as exc:
             where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-            raise ValueError(f"point {where}: {exc}") from None
+            raise InputError(f"point {where}: {exc}") from None
 
     def _point(self, values: dict) -> Point:
         settings, nominal, params, vehicle = {}, {}, {}, {}
@@ -229,12 +230,12 @@ class DesignSpace:
         for k, v in settings.items():
             if k in INTEGER_AXES:
                 if v != round(v):
-                    raise ValueError(f"{k} takes integer values, got {v!r}")
+                    raise InputError(f"{k} takes integer values, got {v!r}")
                 settings[k] = int(round(v))
         loop = self._loop(settings, nominal)
         if lim != self.limits:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
-                raise ValueError("deflection limits in a study must be finite")
+                raise InputError("deflection limits in a study must be finite")
             params["actuator_delta_e_max"], params["actuator_delta_c_max"] = lim.as_tuple()
             if "delta_e_max" in self._params:  # the controller allocates within its limits
                 params["delta_e_max"], params["delta_c_max"] = lim.as_tuple()
@@ -259,7 +260,7 @@ class DesignSpace:
                 try:
                     ctrl = self.factory(params=design)
                 except TypeError as exc:
-                    raise ValueError(f"nominal.*: the controller factory does not take "
+                    raise InputError(f"nominal.*: the controller factory does not take "
                                      f"params= ({exc})") from None
                 if self.sample_time is not None:
                     from ..model.discretize import discretize

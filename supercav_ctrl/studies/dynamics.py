@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..engine.quiet import quiet_stderr
+from ..model.errors import InputError
 from ..model.ops import SCALAR, casadi_ops
 
 __all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "Equilibrium", "PeriodicOrbit",
@@ -71,16 +72,16 @@ class Flow:
     def __init__(self, rhs: Callable, n_states: int, n_params: int = 0, *,
                  state_names: Sequence[str] | None = None):
         if int(n_states) != n_states or n_states < 1:
-            raise ValueError(f"Flow: n_states = {n_states!r} must be an integer >= 1")
+            raise InputError(f"Flow: n_states = {n_states!r} must be an integer >= 1")
         if int(n_params) != n_params or n_params < 0:
-            raise ValueError(f"Flow: n_params = {n_params!r} must be an integer >= 0")
+            raise InputError(f"Flow: n_params = {n_params!r} must be an integer >= 0")
         self.rhs = rhs
         self.n_states = int(n_states)
         self.n_params = int(n_params)
         self.state_names = tuple(state_names) if state_names is not None else tuple(
             f"x{i}" for i in range(self.n_states))
         if len(self.state_names) != self.n_states:
-            raise ValueError("Flow: state_names must have n_states entries")
+            raise InputError("Flow: state_names must have n_states entries")
         self._casadi = None
         self._flow_maps = {}
         self._grids = {}
@@ -110,7 +111,7 @@ class Flow:
     def _p(self, p) -> list:
         p = [] if p is None else [float(v) for v in np.atleast_1d(np.asarray(p, float))]
         if len(p) != self.n_params:
-            raise ValueError(f"Flow: p must have {self.n_params} element(s), got {len(p)}")
+            raise InputError(f"Flow: p must have {self.n_params} element(s), got {len(p)}")
         return p
 
     def __call__(self, x, p=None) -> np.ndarray:
@@ -138,7 +139,7 @@ class Flow:
             f = ca.vertcat(*self.rhs([x[i] for i in range(self.n_states)],
                                      [p[i] for i in range(self.n_params)], ops))
             if f.shape != (self.n_states, 1):
-                raise ValueError(f"Flow: rhs returned {f.shape[0]} values for "
+                raise InputError(f"Flow: rhs returned {f.shape[0]} values for "
                                  f"{self.n_states} states")
             jac = ca.Function("flow_jacobian", [x, p], [f, ca.jacobian(f, x)])
             self._casadi = (x, p, f, jac)
@@ -249,10 +250,10 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
         ``completed`` is False if ``stop`` ended the run.
     """
     if not duration > 0 or not output_dt > 0:
-        raise ValueError(f"simulate_flow: duration = {duration!r} and output_dt = "
+        raise InputError(f"simulate_flow: duration = {duration!r} and output_dt = "
                          f"{output_dt!r} s must be > 0")
     if method not in SIMULATION_METHODS:
-        raise ValueError(f"simulate_flow: method = {method!r} is unknown; valid: "
+        raise InputError(f"simulate_flow: method = {method!r} is unknown; valid: "
                          + ", ".join(SIMULATION_METHODS))
     n = int(round(duration / output_dt))
     t_eval = np.linspace(0.0, n * output_dt, n + 1)
@@ -428,9 +429,9 @@ def classify_motion(t, y, *, eq_tol: float = 1e-5, rel_tol: float = 1e-3,
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     if t.shape != y.shape or t.ndim != 1 or t.size < 5:
-        raise ValueError("classify_motion: t and y must be 1-D arrays of the same length >= 5")
+        raise InputError("classify_motion: t and y must be 1-D arrays of the same length >= 5")
     if not np.all(np.isfinite(y)):
-        raise ValueError("classify_motion: y is not finite")
+        raise InputError("classify_motion: y is not finite")
     amp = float(np.ptp(y))
     if amp <= eq_tol:
         return Motion("equilibrium", np.array([y[-1]]), math.nan, 0, amp, "steady", 0)
@@ -584,12 +585,12 @@ def periodic_orbit(flow: Flow, x0, period: float, p=None, *, tol: float = 1e-8,
     crosses the kinks transversally.
     """
     if not period > 0:
-        raise ValueError(f"periodic_orbit: period = {period!r} must be > 0")
+        raise InputError(f"periodic_orbit: period = {period!r} must be > 0")
     pl = flow._p(p)
     xg = np.asarray(x0, float).copy()
     fg = flow(xg, pl)
     if not np.any(fg):
-        raise ValueError("periodic_orbit: the guess is an equilibrium (f(x0) = 0)")
+        raise InputError("periodic_orbit: the guess is an equilibrium (f(x0) = 0)")
     n = flow.n_states
     x, T = xg.copy(), float(period)
 

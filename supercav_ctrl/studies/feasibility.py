@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from ..model.discretize import rk4
+from ..model.errors import InputError
 from ..model.ops import SCALAR, casadi_ops
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity, trim, vehicle_rhs
@@ -86,13 +87,13 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
     from scipy.integrate import solve_ivp
 
     if not (delta_max > 0 and math.isfinite(delta_max)):
-        raise ValueError(f"delta_max = {delta_max!r} rad is invalid: must be finite and > 0")
+        raise InputError(f"delta_max = {delta_max!r} rad is invalid: must be finite and > 0")
     if theta_max is not None and not theta_max > 0:
-        raise ValueError(f"theta_max = {theta_max!r} rad is invalid: must be > 0 or None")
+        raise InputError(f"theta_max = {theta_max!r} rad is invalid: must be > 0 or None")
     if not (isinstance(N, int) and N >= 4 and isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"N = {N!r} must be an integer >= 4 and substeps = {substeps!r} >= 1")
+        raise InputError(f"N = {N!r} must be an integer >= 4 and substeps = {substeps!r} >= 1")
     if not 0 < abs(depth) < 100:
-        raise ValueError(f"depth = {depth!r} m is invalid: 0 < |depth| < 100 m")
+        raise InputError(f"depth = {depth!r} m is invalid: 0 < |depth| < 100 m")
     params = params or VehicleParams()
     check_variant(variant)
     c = params.coefficients

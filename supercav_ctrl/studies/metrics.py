@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity
 
@@ -204,7 +205,7 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
     if undisturbed is not None and scenario is not None and scenario.dist_force != 0:
         und = signals(undisturbed)
         if und["time"].shape != t.shape or not np.allclose(und["time"], t):
-            raise ValueError("undisturbed response must be recorded on the same time grid")
+            raise InputError("undisturbed response must be recorded on the same time grid")
         mass = params.mass + (scenario.initial_mass_change if scenario else 0.0)
         out["disturbance_attenuation"] = disturbance_attenuation(
             t, z, und["z"], scenario.dist_force, scenario.dist_start, mass,

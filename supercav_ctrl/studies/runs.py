@@ -22,6 +22,7 @@ from ..loop.scenarios import step as step_scenario
 from ..loop.simulate import simulate_python_control
 from ..model.discretize import check_sample_time
 from ..model.domain import SimulationDiverged, SimulationFailed
+from ..model.errors import InputError
 from ..model.vehicle import supercav_plant
 from .metrics import METRIC_KEYS, compute_metrics, signals
 
@@ -119,7 +120,7 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
         return simulate_casadi(loop, scenario, params=params, method=method, rtol=rtol,
                                atol=atol, initial_state=initial_state, **engine_options)
     if engine not in ENGINES:
-        raise ValueError(f"engine = {engine!r} is unknown; valid: "
+        raise InputError(f"engine = {engine!r} is unknown; valid: "
                          + ", ".join(map(repr, ENGINES)))
     system = None
     if engine == "python-control-compiled":

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.scenarios import Scenario
+from ..model.errors import InputError
 from .batch import (
     JIT_POINTS,
     METRIC_ROWS,
@@ -82,9 +83,9 @@ def _number(text: str, spec: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"grid {spec!r}: {text.strip()!r} is not a number") from None
+        raise InputError(f"grid {spec!r}: {text.strip()!r} is not a number") from None
     if math.isnan(value):
-        raise ValueError(f"grid {spec!r}: NaN is not a grid value")
+        raise InputError(f"grid {spec!r}: NaN is not a grid value")
     return value
 
 
@@ -95,76 +96,76 @@ def parse_grid(spec: str, controller="afosmc") -> tuple[str, list]:
     problem (unknown parameter, empty range, non-numeric value).
     """
     if "=" not in spec:
-        raise ValueError(f"grid {spec!r} must be NAME=LO:HI:N or NAME=a,b,c")
+        raise InputError(f"grid {spec!r} must be NAME=LO:HI:N or NAME=a,b,c")
     name, _, body = spec.partition("=")
     name, body = name.strip(), body.strip()
     space = _space(controller)
     try:
         space.kind(name)
     except ValueError as exc:
-        raise ValueError(f"grid {spec!r}: {exc}") from None
+        raise InputError(f"grid {spec!r}: {exc}") from None
     if not body:
-        raise ValueError(f"grid {spec!r}: empty range (no values after '=')")
+        raise InputError(f"grid {spec!r}: empty range (no values after '=')")
     if ":" in body:
         parts = body.split(":")
         if len(parts) != 3:
-            raise ValueError(f"grid {spec!r}: a range is LO:HI:N (three fields)")
+            raise InputError(f"grid {spec!r}: a range is LO:HI:N (three fields)")
         lo, hi = _number(parts[0], spec), _number(parts[1], spec)
         try:
             n = int(parts[2])
         except ValueError:
-            raise ValueError(f"grid {spec!r}: N = {parts[2].strip()!r} must be an integer "
+            raise InputError(f"grid {spec!r}: N = {parts[2].strip()!r} must be an integer "
                              f"count of values") from None
         if n < 1:
-            raise ValueError(f"grid {spec!r}: empty range (N = {n} values)")
+            raise InputError(f"grid {spec!r}: empty range (N = {n} values)")
         if n == 1 and lo != hi:
-            raise ValueError(f"grid {spec!r}: one value cannot span LO to HI; use N >= 2 "
+            raise InputError(f"grid {spec!r}: one value cannot span LO to HI; use N >= 2 "
                              f"or NAME=value")
         values = np.linspace(lo, hi, n).tolist()
     else:
         items = [t for t in body.split(",")]
         if any(not t.strip() for t in items):
-            raise ValueError(f"grid {spec!r}: empty value in the list")
+            raise InputError(f"grid {spec!r}: empty value in the list")
         values = [_number(t, spec) for t in items]
     if name in INTEGER_AXES:
         if any(v != round(v) for v in values):
-            raise ValueError(f"grid {spec!r}: {name} takes integer values")
+            raise InputError(f"grid {spec!r}: {name} takes integer values")
         values = [int(round(v)) for v in values]
     return name, values
 
 
 def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
     if grid is None:
-        raise ValueError("sweep: give at least one grid axis")
+        raise InputError("sweep: give at least one grid axis")
     if isinstance(grid, str):
         grid = [grid]
     out: dict[str, list] = {}
     items = grid.items() if isinstance(grid, Mapping) else [parse_grid(g, space) for g in grid]
     for name, values in items:
         if name in out:
-            raise ValueError(f"grid: parameter {name!r} given twice")
+            raise InputError(f"grid: parameter {name!r} given twice")
         try:
             space.kind(name)
         except ValueError as exc:
-            raise ValueError(f"grid: {exc}") from None
+            raise InputError(f"grid: {exc}") from None
         values = [values] if np.ndim(values) == 0 else list(values)
         if not values:
-            raise ValueError(f"grid {name}: empty range")
+            raise InputError(f"grid {name}: empty range")
         clean = []
         for v in values:
             if isinstance(v, bool) or not isinstance(v, (int, float, np.number)):
-                raise ValueError(f"grid {name}: {v!r} is not a number")
+                raise InputError(f"grid {name}: {v!r} is not a number")
             v = float(v)
             if math.isnan(v):
-                raise ValueError(f"grid {name}: NaN is not a grid value")
+                raise InputError(f"grid {name}: NaN is not a grid value")
             if name in INTEGER_AXES:
                 if v != round(v):
-                    raise ValueError(f"grid {name}: takes integer values, got {v!r}")
+                    raise InputError(f"grid {name}: takes integer values, got {v!r}")
                 v = int(round(v))
             clean.append(v)
         out[name] = clean
     if not out:
-        raise ValueError("sweep: give at least one grid axis")
+        raise InputError("sweep: give at least one grid axis")
     return out
 
 
@@ -212,7 +213,7 @@ class SweepTable:
         """The finished row with the smallest ``metric``."""
         ok = [r for r in self.rows if r["status"] == "ok" and math.isfinite(r[metric])]
         if not ok:
-            raise ValueError("no finished point")
+            raise InputError("no finished point")
         return min(ok, key=lambda r: r[metric])
 
     def to_pandas(self):
@@ -290,14 +291,14 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     """
     t_start = _time.perf_counter()
     if executor not in ("local", "dask"):
-        raise ValueError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
+        raise InputError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
     if parallel not in ("threads", "processes"):
-        raise ValueError(f"parallel = {parallel!r} is unknown; valid: 'threads', 'processes'")
+        raise InputError(f"parallel = {parallel!r} is unknown; valid: 'threads', 'processes'")
     if scheduler is not None and executor != "dask":
-        raise ValueError("a scheduler address needs executor='dask'")
+        raise InputError("a scheduler address needs executor='dask'")
     jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
-        raise ValueError(f"jobs = {jobs} must be >= 1")
+        raise InputError(f"jobs = {jobs} must be >= 1")
     if not isinstance(scenario, (str, Scenario)):
         raise TypeError("scenario must be a scenario name or a Scenario")
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)

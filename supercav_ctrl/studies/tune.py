@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.scenarios import Scenario, make_scenario
+from ..model.errors import InputError
 from .batch import JIT_POINTS, controller_label, evaluate_points, have_compiler, plan_tasks
 from .design import DesignSpace
 from .metrics import METRIC_KEYS
@@ -81,15 +82,15 @@ def parse_constraint(text: str) -> tuple[str, str, float]:
     """``"METRIC<=VALUE"`` or ``"METRIC>=VALUE"`` -> (metric, op, value); ``ValueError`` else."""
     m = _CONSTRAINT.match(text)
     if not m:
-        raise ValueError(f"constraint {text!r} must be METRIC<=VALUE or METRIC>=VALUE")
+        raise InputError(f"constraint {text!r} must be METRIC<=VALUE or METRIC>=VALUE")
     name, op, value = m.group(1), m.group(2), m.group(3)
     if name not in METRIC_KEYS:
-        raise ValueError(f"constraint {text!r}: unknown metric {name!r}; valid: "
+        raise InputError(f"constraint {text!r}: unknown metric {name!r}; valid: "
                          + ", ".join(METRIC_KEYS))
     try:
         v = float(value)
     except ValueError:
-        raise ValueError(f"constraint {text!r}: {value!r} is not a number") from None
+        raise InputError(f"constraint {text!r}: {value!r} is not a number") from None
     return name, op, v
 
 
@@ -98,13 +99,13 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     name, sep, body = text.partition("=")
     parts = body.split(":")
     if not sep or len(parts) != 2:
-        raise ValueError(f"bounds {text!r} must be NAME=LO:HI")
+        raise InputError(f"bounds {text!r} must be NAME=LO:HI")
     try:
         lo, hi = float(parts[0]), float(parts[1])
     except ValueError:
-        raise ValueError(f"bounds {text!r}: LO and HI must be numbers") from None
+        raise InputError(f"bounds {text!r}: LO and HI must be numbers") from None
     if not lo < hi:
-        raise ValueError(f"bounds {text!r}: need LO < HI")
+        raise InputError(f"bounds {text!r}: need LO < HI")
     return name.strip(), (lo, hi)
 
 
@@ -251,29 +252,29 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
 
     t_start = _time.perf_counter()
     if objective not in OBJECTIVES:
-        raise ValueError(f"objective = {objective!r} is unknown; valid: "
+        raise InputError(f"objective = {objective!r} is unknown; valid: "
                          + ", ".join(map(repr, OBJECTIVES)))
     if method not in METHODS:
-        raise ValueError(f"method = {method!r} is unknown; valid: " + ", ".join(map(repr, METHODS)))
+        raise InputError(f"method = {method!r} is unknown; valid: " + ", ".join(map(repr, METHODS)))
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
     tunable = _tunable(space)
     free = tuple(free)
     if not free:
-        raise ValueError("free: name at least one parameter to tune")
+        raise InputError("free: name at least one parameter to tune")
     for name in free:
         if name not in tunable:
-            raise ValueError(f"free: {name!r} is not a tunable parameter of "
+            raise InputError(f"free: {name!r} is not a tunable parameter of "
                              f"{space.controller_name}; valid: " + ", ".join(tunable))
     if len(set(free)) != len(free):
-        raise ValueError("free: a parameter is named twice")
+        raise InputError("free: a parameter is named twice")
     box = {}
     for name in free:
         box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
         if not box[name][0] < box[name][1]:
-            raise ValueError(f"bounds {name}: need LO < HI, got {box[name]}")
+            raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
     for name in (bounds or {}):
         if name not in free:
-            raise ValueError(f"bounds: {name!r} is not a free parameter")
+            raise InputError(f"bounds: {name!r} is not a free parameter")
     cons = tuple(parse_constraint(c) if isinstance(c, str) else tuple(c) for c in constraints)
     scen = space.scenario
     start = {n: space.value(n) for n in free}
@@ -287,7 +288,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
 
             compile_system(pt.loop, pt.params).pack(pt.loop, pt.params)
         except ValueError as exc:
-            raise ValueError(f"bounds: {exc}") from None
+            raise InputError(f"bounds: {exc}") from None
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
@@ -388,19 +389,19 @@ def _ipopt(ev, box, x_start, cons, maxiter):
 
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
-            raise ValueError(f"method 'ipopt' takes only overshoot<=VALUE constraints, not "
+            raise InputError(f"method 'ipopt' takes only overshoot<=VALUE constraints, not "
                              f"{name}{op}; use method 'de'")
     space = ev.space
     names = ev.free
     for n in names:
         if space.kind(n) != "param":
-            raise ValueError(f"method 'ipopt' cannot differentiate with respect to {n!r} (not "
+            raise InputError(f"method 'ipopt' cannot differentiate with respect to {n!r} (not "
                              f"a python-control parameter of the controller); use method 'de'")
     pt = space.point(ev.values(x_start))
     sim = get_simulator(pt.loop, pt.scenario, pt.params,
                         **{k: v for k, v in ev.engine_options.items() if k != "jit"})
     if sim.method != "cvodes":
-        raise ValueError("method 'ipopt' needs a continuous loop with a boundary layer "
+        raise InputError("method 'ipopt' needs a continuous loop with a boundary layer "
                          "(cvodes); use method 'de'")
     u = ca.MX.sym("u", len(names))  # scaled to [0, 1]
     lo = np.array([box[n][0] for n in names])
