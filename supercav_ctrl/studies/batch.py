@@ -10,7 +10,10 @@ The machinery sweeps, tuning and robustness studies share:
   status and the error of a point that diverged or that the solver gave up on;
   never raises;
 * :func:`execute` -- the chunks on threads, worker processes or a Dask cluster,
-  yielded as they finish;
+  yielded as they finish; :func:`run_tasks` -- the same with a progress bar,
+  each chunk's rows appended to the study's file as it finishes;
+* :func:`evaluate` -- plan and run a handful of points in this process, results
+  in order (the inner loop of a search: tuning, a worst case);
 * :class:`ResultsFile` -- a table written row by row as chunks finish, with its
   ``metadata.json``, so an interrupted study keeps every finished point and
   ``resume`` skips them.
@@ -33,9 +36,9 @@ from ..engine.simulator import get_simulator, short_error
 from .design import DesignSpace
 from .metrics import METRIC_KEYS, compute_metrics
 
-__all__ = ["STATUSES", "METRIC_ROWS", "Task", "plan_tasks", "evaluate_points", "execute",
-           "ResultsFile", "format_cell", "parse_cell", "read_table", "numerics_of",
-           "have_compiler", "controller_label"]
+__all__ = ["STATUSES", "METRIC_ROWS", "Task", "plan_tasks", "evaluate_points", "evaluate",
+           "execute", "run_tasks", "ResultsFile", "format_cell", "parse_cell", "read_table",
+           "numerics_of", "have_compiler", "controller_label"]
 
 #: Status of a point: finished, left the model's domain, or the solver gave up.
 STATUSES = ("ok", "diverged", "failed")
@@ -203,6 +206,24 @@ def plan_tasks(space: DesignSpace, assignments, *, rows=METRIC_ROWS, chunk: int 
         for i in range(0, len(g["tasks"]), chunk):
             tasks.append((k, g["tasks"][i:i + chunk]))
     return tasks, runners, [g["sim"] for g in unique.values()]
+
+
+def evaluate(space: DesignSpace, points, *, jobs: int = 1,
+             engine_options: Mapping | None = None) -> list[dict]:
+    """Every metric, ``status`` and ``error`` of each of ``points`` (``{name: value}``
+    dicts), in order: planned by :func:`plan_tasks` and run here, one mapped call over
+    ``jobs`` threads per compiled structure.  For searches, whose next points depend on
+    these; a bad value raises ``ValueError`` naming it before anything runs.
+    """
+    points = list(points)
+    if not points:
+        return []
+    tasks, runners, _ = plan_tasks(space, list(enumerate(points)), chunk=len(points),
+                                   engine_options=engine_options)
+    results = {}
+    for key, pts in tasks:
+        results.update(dict(evaluate_points(runners[key], pts, threads=jobs)))
+    return [results[i] for i in range(len(points))]
 
 
 def numerics_of(sims) -> list[dict]:
@@ -383,3 +404,48 @@ def execute(tasks, runners, executor: str = "local", parallel: str = "threads",
             cluster.close()
 
 
+
+
+def run_tasks(tasks, runners, *, executor: str = "local", parallel: str = "threads",
+              scheduler: str | None = None, jobs: int = 1, row=None, output=None,
+              meta: Mapping | None = None, finished: int = 0, total: int | None = None,
+              progress: str | None = None, callback=None) -> dict:
+    """Run planned chunks (:func:`plan_tasks`) with :func:`execute`; ``{index: row}``.
+
+    ``row(index, result)`` makes a point's table row from its result (default:
+    the result itself); each chunk's rows are appended to ``output`` (a
+    :class:`ResultsFile`) as the chunk finishes, and if the run stops (an error,
+    Ctrl-C, a ``callback`` that raises) its ``metadata.json`` says
+    ``interrupted`` with ``meta``.  ``finished`` points were done before (a
+    resumed study) out of ``total``; ``progress`` is the description of a
+    progress bar (None: no bar); ``callback(done, total)`` runs after every chunk.
+    """
+    n_todo = sum(len(pts) for _key, pts in tasks)
+    total = total if total is not None else finished + n_todo
+    results: dict = {}
+    bar = None
+    if progress and n_todo:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, initial=finished, unit="sim", desc=progress, smoothing=0.1)
+    n_done = finished
+    try:
+        for chunk_results in execute(tasks, runners, executor, parallel, scheduler, jobs):
+            for index, res in chunk_results:
+                results[index] = row(index, res) if row is not None else res
+            if output is not None:
+                output.append([results[index] for index, _ in chunk_results])
+            n_done += len(chunk_results)
+            if bar is not None:
+                bar.update(len(chunk_results))
+            if callback is not None:
+                callback(n_done, total)
+    except BaseException:
+        if output is not None:
+            output.close()
+            output.metadata(status="interrupted", finished=n_done, **dict(meta or {}))
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    return results

@@ -4,7 +4,12 @@
 :func:`run_jobs` executes them (in parallel processes, with a progress bar;
 each is :func:`~supercav_ctrl.studies.runs.run`); :func:`table1` and
 :func:`spec_table` turn the results into the paper's Table 1 and its five
-design requirements, measured on our model.
+design requirements, measured on our model.  :func:`authority_table` flies the
+controllers on the same step against the deflection limit (the compiled engine),
+:func:`authority_reach` and :func:`authority_crossover` read where the paper's
+numbers and its ranking would be reached, and :func:`beta_authority` repeats the
+beta trend of Fig. 5 at several limits, with and without planing, on the raw
+and the designed reference.
 """
 
 from __future__ import annotations
@@ -19,8 +24,10 @@ import numpy as np
 from ..loop import scenarios as scen
 from .runs import RunResult, run
 
-__all__ = ["PAPER_TABLE1", "REQUIREMENTS", "Job", "paper_jobs", "run_jobs", "table1",
-           "spec_table"]
+__all__ = ["PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "requirement_met", "Job",
+           "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
+           "AUTHORITY_CONTROLLERS", "AUTHORITY_VERIFY", "authority_table", "authority_jobs",
+           "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS"]
 
 #: The paper's Table 1 (IAE, ISE) by (scenario, controller).
 PAPER_TABLE1 = {
@@ -117,6 +124,8 @@ def table1(results, *, suffix: str = "") -> list[dict]:
 
 
 #: The paper's five design requirements: (key, text, scenario, metric, test, threshold).
+#: ``scenario`` is the experiment of the paper the requirement is judged on
+#: (:func:`spec_table`); a robustness study judges each on its own scenario.
 REQUIREMENTS = (
     ("settling", "settling time < 0.4 s for a 3 m step", "step", "settling_time", "<", 0.4),
     ("overshoot", "no overshoot (<= 0.1 %, numerical tolerance)", "step", "overshoot", "<=", 0.1),
@@ -127,6 +136,26 @@ REQUIREMENTS = (
     ("attenuation", "disturbance attenuation >= 70 %", "disturbance", "disturbance_attenuation",
      ">=", 0.7),
 )
+
+
+#: Comparisons a requirement may make.
+REQUIREMENT_TESTS = ("<", "<=", ">", ">=")
+
+
+def requirement_met(test: str, threshold: float, value: float) -> bool | None:
+    """Whether ``value`` passes ``test threshold`` (``"<"``, ``"<="``, ``">"``, ``">="``).
+
+    ``inf`` is a value (a settling time that never came fails ``< 0.4``); NaN --
+    a metric undefined on the run (no disturbance to attenuate, no steady-state
+    window) -- gives None.
+    """
+    if test not in REQUIREMENT_TESTS:
+        raise ValueError(f"requirement test {test!r} is unknown; valid: "
+                         + ", ".join(REQUIREMENT_TESTS))
+    if math.isnan(value):
+        return None
+    return bool(value < threshold if test == "<" else value <= threshold if test == "<="
+                else value > threshold if test == ">" else value >= threshold)
 
 
 def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -> list[dict]:
@@ -140,9 +169,155 @@ def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -
         for c in controllers:
             r = by.get((c, scenario))
             v = r.metrics[metric] if r is not None and r.status == "ok" else math.nan
-            ok = (v < thr if op == "<" else v <= thr if op == "<=" else v >= thr) \
-                if np.isfinite(v) else False
             row[f"{c}_value"] = v
-            row[f"{c}_pass"] = bool(ok)
+            row[f"{c}_pass"] = bool(requirement_met(op, thr, v))
         rows.append(row)
+    return rows
+
+
+# ----------------------------------------------------------------------------- authority
+#: Deflection limits of the authority study [rad]: from the default 0.35 to 6.
+AUTHORITY_LIMITS = (0.35, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0)
+#: The controllers of the authority study (paper gains; the baseline's LQR).
+AUTHORITY_CONTROLLERS = ("afosmc", "stwsmc", "state-feedback")
+#: Limits at which the authority rows are re-simulated with python-control [rad].
+AUTHORITY_VERIFY = (1.0, 5.0)
+#: Limits of the beta trend against authority [rad].
+BETA_AUTHORITY_LIMITS = (0.35, 1.0, 2.0, 5.0)
+
+_AUTHORITY_METRICS = ("iae", "ise", "settling_time", "overshoot", "rise_time",
+                      "time_saturated", "max_deflection", "peak_planing_force")
+
+
+def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, *,
+                    scenario=None, jobs: int | None = None, progress: bool = False) -> list[dict]:
+    """Each controller on the raw 3 m step (planing on) against the deflection limit.
+
+    ``delta_max`` sets both surfaces' limit, in the actuator and in the
+    controller's allocation (:class:`~supercav_ctrl.studies.design.DesignSpace`);
+    the gains are the paper's.  One sweep per controller on the compiled engine.
+    Rows: ``controller``, ``delta_max`` [rad], ``status``, the metrics of the
+    paper's comparison and a few that explain them, the paper's Table 1 IAE and
+    ISE of the step, and the error of a point that did not finish.
+    """
+    from .sweep import sweep
+
+    scenario = scenario if scenario is not None else scen.step()
+    rows = []
+    for c in controllers:
+        table = sweep(c, scenario, {"delta_max": [float(d) for d in limits]}, jobs=jobs,
+                      progress=progress)
+        paper = PAPER_TABLE1.get((scenario.name, c), (math.nan, math.nan))
+        for r in table:
+            rows.append({"controller": c, "delta_max": r["delta_max"], "status": r["status"],
+                         **{m: r[m] for m in _AUTHORITY_METRICS},
+                         "paper_iae": paper[0], "paper_ise": paper[1], "error": r["error"]})
+    return rows
+
+
+def authority_jobs(limits=AUTHORITY_VERIFY, controllers=("afosmc", "stwsmc"), *,
+                   engine: str = "python-control") -> list[Job]:
+    """python-control runs of a few rows of :func:`authority_table` (labels
+    ``CONTROLLER/authority/delta_max=D``), to check the engine there."""
+    return [Job(f"{c}/authority/delta_max={d:g}", c, scen.step(), (("limits", float(d)),),
+                engine) for c in controllers for d in limits]
+
+
+def _curve(rows, controller, metric):
+    pts = sorted((r["delta_max"], r[metric]) for r in rows
+                 if r["controller"] == controller and r["status"] == "ok"
+                 and math.isfinite(r[metric]))
+    return [p[0] for p in pts], [p[1] for p in pts]
+
+
+def authority_reach(rows, metrics=("iae", "ise")) -> list[dict]:
+    """Where the paper's Table 1 values would be reached: for each controller with a
+    paper value and each metric, the smallest deflection limit at which the metric
+    comes down to it (linear interpolation between finished grid points; None if not
+    within the grid)."""
+    out = []
+    for c in dict.fromkeys(r["controller"] for r in rows):
+        for metric in metrics:
+            paper = next((r[f"paper_{metric}"] for r in rows if r["controller"] == c), math.nan)
+            if not math.isfinite(paper):
+                continue
+            x, y = _curve(rows, c, metric)
+            reached = None
+            for i in range(len(x)):
+                if y[i] <= paper:
+                    if i == 0:
+                        reached = x[0]
+                    else:  # between x[i-1] (above) and x[i] (at or below)
+                        f = (y[i - 1] - paper) / (y[i - 1] - y[i])
+                        reached = x[i - 1] + f * (x[i] - x[i - 1])
+                    break
+            out.append({"controller": c, "metric": metric, "paper": paper,
+                        "smallest_limit": x[0] if x else math.nan,
+                        "at_smallest_limit": y[0] if x else math.nan, "reached_at": reached,
+                        "largest_limit": x[-1] if x else math.nan})
+    return out
+
+
+def authority_crossover(rows, first="afosmc", second="stwsmc", metric="iae") -> list[float]:
+    """Deflection limits at which ``first`` and ``second`` exchange places on ``metric``
+    (linear interpolation of the difference between the limits both finished)."""
+    xa, ya = _curve(rows, first, metric)
+    xb, yb = _curve(rows, second, metric)
+    common = sorted(set(xa) & set(xb))
+    d = [ya[xa.index(x)] - yb[xb.index(x)] for x in common]
+    out = []
+    for i in range(1, len(common)):
+        if d[i - 1] == 0.0:
+            out.append(common[i - 1])
+        elif d[i - 1] * d[i] < 0:
+            f = d[i - 1] / (d[i - 1] - d[i])
+            out.append(common[i - 1] + f * (common[i] - common[i - 1]))
+    return out
+
+
+def _trend(values, tol: float) -> str:
+    v = [x for x in values if math.isfinite(x)]
+    if len(v) < len(values) or len(v) < 2:
+        return "incomplete"
+    if max(v) - min(v) <= tol:
+        return "flat"
+    diffs = np.diff(v)
+    if np.all(diffs > 0):
+        return "grows"
+    if np.all(diffs < 0):
+        return "falls"
+    return "mixed"
+
+
+def beta_authority(limits=BETA_AUTHORITY_LIMITS, betas=(0.01, 0.05, 0.1, 0.2, 0.3), *,
+                   jobs: int | None = None) -> list[dict]:
+    """The beta trend of Fig. 5 (AFOSMC, paper gains) at several deflection limits,
+    with planing on and off, on the raw step and on the designed reference (septic
+    1 s, flight-path pitch): one row per configuration with the overshoot [%], rise
+    time [s], settling time [s] and IAE at each beta, and the trend of overshoot and
+    rise time with beta (``grows``, ``falls``, ``flat`` within 0.01 % / 1 ms,
+    ``mixed``).  The paper's claim is that overshoot falls and rise time grows with
+    the order."""
+    from .sweep import sweep
+
+    betas = [float(b) for b in betas]
+    references = {"raw step": scen.step(),
+                  "designed": scen.step(shape="septic", time=1.0, pitch="flight-path")}
+    rows = []
+    for planing in (True, False):
+        for ref, scenario in references.items():
+            table = sweep("afosmc", scenario, {"delta_max": [float(d) for d in limits],
+                                               "beta": betas}, planing=planing, jobs=jobs,
+                          progress=False)
+            for d in limits:
+                sel = [r for r in table if r["delta_max"] == float(d)]
+                row = {"planing": planing, "reference": ref, "delta_max": float(d)}
+                for m in ("overshoot", "rise_time", "settling_time", "iae"):
+                    for b, r in zip(betas, sel, strict=True):
+                        row[f"{m}_beta={b:g}"] = r[m] if r["status"] == "ok" else math.nan
+                row["overshoot_trend"] = _trend([r["overshoot"] if r["status"] == "ok"
+                                                 else math.nan for r in sel], 0.01)
+                row["rise_trend"] = _trend([r["rise_time"] if r["status"] == "ok"
+                                            else math.nan for r in sel], 1e-3)
+                rows.append(row)
     return rows

@@ -43,12 +43,12 @@ from .batch import (
     STATUSES,
     ResultsFile,
     controller_label,
-    execute,
     format_cell,
     have_compiler,
     numerics_of,
     parse_cell,
     plan_tasks,
+    run_tasks,
 )
 from .design import INTEGER_AXES, DesignSpace
 from .metrics import METRIC_KEYS
@@ -228,11 +228,11 @@ class SweepTable:
 
 # ----------------------------------------------------------------------------- sweep
 def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
-          settings: Mapping | None = None, vehicle=None, out=None, jobs: int | None = None,
-          executor: str = "local", parallel: str = "threads", scheduler: str | None = None,
-          resume: bool = False, progress: bool = True, jit: bool | None = None,
-          chunk: int | None = None, callback=None, metadata: Mapping | None = None,
-          **engine_options) -> SweepTable:
+          settings: Mapping | None = None, vehicle=None, planing: bool = True, out=None,
+          jobs: int | None = None, executor: str = "local", parallel: str = "threads",
+          scheduler: str | None = None, resume: bool = False, progress: bool = True,
+          jit: bool | None = None, chunk: int | None = None, callback=None,
+          metadata: Mapping | None = None, **engine_options) -> SweepTable:
     """Evaluate ``controller`` on ``scenario`` over the Cartesian product of ``grid``.
 
     Parameters
@@ -251,6 +251,8 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         ``{"switching": "tanh"}``, ``{"limits": 0.5}``) and ``sample_time``.
     vehicle : VehicleParams, optional
         The vehicle flown and designed for (default: the paper's).
+    planing : bool
+        Planing force on (default, every experiment of the paper) or off.
     out : path, optional
         Directory for ``sweep.csv``, ``metadata.json`` and figures.
     jobs : int, optional
@@ -299,7 +301,8 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         raise ValueError(f"jobs = {jobs} must be >= 1")
     if not isinstance(scenario, (str, Scenario)):
         raise TypeError("scenario must be a scenario name or a Scenario")
-    space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
+    space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle,
+                        planing=planing)
     grid = _normalize_grid(grid, space)
     names = tuple(grid)
     values = grid_points(grid)
@@ -309,6 +312,8 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
                  "scenario": space.scenario.as_dict(), "grid": grid,
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
                  "vehicle": space.vehicle}
+    if not planing:  # recorded only when off, so that earlier sweeps still resume
+        signature["planing"] = False
     output = ResultsFile(out, signature, columns, names, resume) if out is not None else None
     done = output.done(keys) if output is not None else {}
     todo = [i for i, k in enumerate(keys) if k not in done]
@@ -328,33 +333,12 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
                                              "status": list(STATUSES)}, **dict(metadata or {}))
     if output is not None:
         output.start(keys, done, **meta)
-    results: dict[int, dict] = {}
-    bar = None
-    if progress and todo:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(values), initial=len(values) - len(todo), unit="sim",
-                   desc=f"sweep {space.controller_name}/{space.scenario.name}", smoothing=0.1)
-    n_done = len(values) - len(todo)
-    try:
-        for chunk_results in execute(tasks, runners, executor, parallel, scheduler, jobs):
-            for index, res in chunk_results:
-                results[index] = {**dict(zip(names, values[index], strict=True)), **res}
-            if output is not None:
-                output.append([results[index] for index, _ in chunk_results])
-            n_done += len(chunk_results)
-            if bar is not None:
-                bar.update(len(chunk_results))
-            if callback is not None:
-                callback(n_done, len(values))
-    except BaseException:
-        if output is not None:
-            output.close()
-            output.metadata(status="interrupted", finished=n_done, **meta)
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
+    results = run_tasks(
+        tasks, runners, executor=executor, parallel=parallel, scheduler=scheduler, jobs=jobs,
+        row=lambda index, res: {**dict(zip(names, values[index], strict=True)), **res},
+        output=output, meta=meta, finished=len(values) - len(todo), total=len(values),
+        progress=f"sweep {space.controller_name}/{space.scenario.name}" if progress else None,
+        callback=callback)
     rows = []
     for i, k in enumerate(keys):
         if i in results:

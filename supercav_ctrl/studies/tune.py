@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.scenarios import Scenario, make_scenario
-from .batch import controller_label, evaluate_points, have_compiler, plan_tasks
+from .batch import controller_label, evaluate, have_compiler
 from .design import DesignSpace
 from .metrics import METRIC_KEYS
 from .runs import run_loop
@@ -163,13 +163,8 @@ class _Evaluator:
         return dict(zip(self.free, map(float, x), strict=True))
 
     def metrics(self, X) -> list[dict]:
-        tasks, runners, _ = plan_tasks(self.space, [(i, self.values(x)) for i, x in
-                                                    enumerate(X)], chunk=max(1, len(X)),
-                                       engine_options=self.engine_options)
-        results = {}
-        for key, pts in tasks:
-            results.update(dict(evaluate_points(runners[key], pts, threads=self.jobs)))
-        return [results[i] for i in range(len(X))]
+        return evaluate(self.space, [self.values(x) for x in X], jobs=self.jobs,
+                        engine_options=self.engine_options)
 
     def cost(self, res) -> float:
         if res["status"] != "ok" or not math.isfinite(res[self.objective]):
