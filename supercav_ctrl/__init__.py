@@ -9,7 +9,7 @@ The layout follows the architecture, imports flowing one way (``docs/architectur
   python-control simulation;
 * :mod:`.engine` -- the loop's python-control interconnection compiled by casadi;
 * :mod:`.studies` -- runs and metrics, the paper's experiments, sweeps, tuning,
-  bifurcation, feasibility;
+  robustness, bifurcation, feasibility;
 * :mod:`.report` -- files and figures; :mod:`.cli` -- the ``supercav-ctrl`` command.
 """
 
@@ -66,6 +66,7 @@ from .studies.bifurcation import (
     bifurcation,
 )
 from .studies.design import DesignSpace
+from .studies.robust import RobustResult, robust
 from .studies.runs import RunResult, run, simulate
 from .studies.sweep import SweepTable, sweep
 from .studies.tune import TuneResult, tune
@@ -88,6 +89,7 @@ __all__ = [
     "OUTPUTS",
     "OustaloupSettings",
     "ReferenceSpec",
+    "RobustResult",
     "RunResult",
     "STATES",
     "STWSMCSettings",
@@ -118,6 +120,7 @@ __all__ = [
     "oustaloup_zpk",
     "planing_force",
     "plotting",
+    "robust",
     "run",
     "scenarios",
     "simulate",

@@ -14,7 +14,8 @@ from .._version import __version__
 
 #: Subcommand modules, in the order ``--help`` lists them.  Each module defines
 #: ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
-SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune")
+SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune",
+               "robust")
 
 
 class UsageError(Exception):
@@ -65,4 +66,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # ``python -m supercav_ctrl.cli.main``: run the package's module, whose UsageError the
+    # subcommands raise (this file runs as ``__main__``, a second copy of the classes).
+    from supercav_ctrl.cli.main import main as _main
+
+    sys.exit(_main())

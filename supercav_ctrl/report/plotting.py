@@ -13,7 +13,8 @@ import math
 import numpy as np
 
 __all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "figure_paper", "sweep_figures",
-           "FIGURE_METRICS"]
+           "FIGURE_METRICS", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
+           "robust_figures", "authority_figure"]
 
 #: name -> (axis label, scale from SI to the plotted unit)
 SIGNAL_AXES = {
@@ -235,5 +236,193 @@ def tune_figure(result, path):
     ax_z.set_title(f"{result.controller} tuned for {result.objective} on {result.scenario.name}: "
                    + ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items()),
                    fontsize="medium")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+# ----------------------------------------------------------------------------- robustness
+def robust_metrics(result) -> list[str]:
+    """Metrics a robustness study's figures show: each applicable requirement's, the
+    worst-case metric, and IAE."""
+    out = [r["metric"] for r in result.requirements if r["applicable"]]
+    if result.worst is not None:
+        out.append(result.worst["metric"])
+    out.append("iae")
+    return list(dict.fromkeys(out))
+
+
+def _requirement_of(result, metric):
+    return next((r for r in result.requirements if r["metric"] == metric), None)
+
+
+def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
+    """Histogram of ``metric`` over the finished samples of one or several robustness
+    studies (``{label: RobustResult}`` or one result), with the requirement's threshold
+    and the probability of meeting it.  Samples that did not finish, and infinite
+    values (a settling that never came), are counted in the legend, not drawn.
+    Returns the axes."""
+    from matplotlib.figure import Figure
+
+    if not isinstance(results, dict):
+        results = {results.controller: results}
+    if ax is None:
+        ax = Figure(figsize=(5, 3.4), layout="constrained").subplots()
+    data = {}
+    for label, res in results.items():
+        v = np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
+        data[label] = (v, len(res.rows) - v.size)
+    finite = np.concatenate([v[np.isfinite(v)] for v, _ in data.values()] or [np.zeros(0)])
+    edges = np.histogram_bin_edges(finite, bins=bins) if finite.size else bins
+    for k, (label, (v, unfinished)) in enumerate(data.items()):
+        req = _requirement_of(results[label], metric)
+        text = label
+        if req is not None and req["probability"] is not None:
+            lo, hi = req["interval"]
+            text += f": P({req['threshold']}) = {req['probability']:.2f} [{lo:.2f}, {hi:.2f}]"
+        extra = [f"{unfinished} not finished"] if unfinished else []
+        if np.isinf(v).any():
+            extra.append(f"{int(np.isinf(v).sum())} infinite")
+        if extra:
+            text += " (" + ", ".join(extra) + ")"
+        fv = v[np.isfinite(v)]
+        if fv.size:
+            ax.hist(fv, bins=edges, alpha=0.55, label=text, color=f"C{k}")
+        else:
+            ax.plot([], [], label=text, color=f"C{k}")
+    req = _requirement_of(next(iter(results.values())), metric)
+    if req is not None:
+        ax.axvline(req["limit"], color="k", ls="--", lw=1, label=f"requirement {req['threshold']}")
+    from ..studies.metrics import METRIC_UNITS
+
+    ax.set_xlabel(f"{metric} [{METRIC_UNITS.get(metric, '-')}]")
+    ax.set_ylabel("samples")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
+    """``metric`` of every sample against the uncertain ``name``: passes and fails of the
+    metric's requirement in two colours, samples that did not finish as red crosses on
+    the top edge, the worst case as a star.  Returns the axes."""
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        ax = Figure(figsize=(4, 3), layout="constrained").subplots()
+    req = _requirement_of(result, metric)
+    x = np.array([r[name] for r in result.rows], float)
+    y = np.array([r[metric] for r in result.rows], float)
+    ok = np.array([r["status"] == "ok" for r in result.rows])
+    col = np.array([r.get(f"pass_{req['requirement']}") if req else "n/a"
+                    for r in result.rows], object)
+    finite = ok & np.isfinite(y)
+    for cell, color, label in (("pass", "C2", "pass"), ("fail", "C3", "fail"),
+                               ("n/a", "C0", None)):
+        m = finite & (col == cell)
+        if m.any():
+            ax.plot(x[m], y[m], ".", ms=3, color=color, label=label if req else None)
+    top = np.nanmax(y[finite]) if finite.any() else 1.0
+    if (~ok).any() or (ok & np.isinf(y)).any():
+        m = ~ok | (ok & np.isinf(y))
+        ax.plot(x[m], np.full(m.sum(), top), "x", color="red", ms=5,
+                label="not finished / infinite")
+    if req is not None:
+        ax.axhline(req["limit"], color="k", ls="--", lw=0.8)
+    w = result.worst
+    if w is not None and w["metric"] == metric and math.isfinite(w[metric]):
+        ax.plot([w[name]], [w[metric]], "*", color="k", ms=10, label="worst case")
+    ax.set_xlabel(name)
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def robust_figures(result, out) -> list:
+    """``distributions.png`` (each metric's histogram with its requirement) and
+    ``scatter.png`` (each metric against each uncertain name) of a robustness study.
+    Returns the files written."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    metrics = robust_metrics(result)
+    if not result.rows:
+        return []
+    paths = []
+    ncol = min(3, len(metrics))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig = Figure(figsize=(5.2 * ncol, 3.4 * nrow), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False).ravel())
+    for ax, m in zip(axes, metrics, strict=False):
+        plot_robust_distribution(result, m, ax=ax)
+    for ax in axes[len(metrics):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{result.controller} on {result.scenario.name}: {len(result.rows)} samples "
+                 f"over " + ", ".join(result.names))
+    paths.append(out / "distributions.png")
+    fig.savefig(paths[-1], dpi=100)
+    names = result.names
+    fig = Figure(figsize=(3.3 * len(names) + 0.5, 2.4 * len(metrics) + 0.5),
+                 layout="constrained")
+    grid = fig.subplots(len(metrics), len(names), squeeze=False)
+    for i, m in enumerate(metrics):
+        for j, n in enumerate(names):
+            plot_robust_scatter(result, m, n, ax=grid[i, j])
+            if j:
+                grid[i, j].set_ylabel("")
+            if i < len(metrics) - 1:
+                grid[i, j].set_xlabel("")
+    handles, labels = grid[0, 0].get_legend_handles_labels()
+    if handles:
+        grid[0, 0].legend(fontsize=6)
+    fig.suptitle(f"{result.controller} on {result.scenario.name} (dashed: requirement)",
+                 fontsize="medium")
+    paths.append(out / "scatter.png")
+    fig.savefig(paths[-1], dpi=90)
+    return paths
+
+
+# ----------------------------------------------------------------------------- authority
+def authority_figure(rows, path, *, verified=None, reach=None):
+    """IAE, ISE, settling time and overshoot of each controller against the deflection
+    limit (rows of :func:`~supercav_ctrl.studies.experiments.authority_table`), with the
+    paper's Table 1 IAE and ISE as dashed lines; ``verified`` ``{(controller, delta_max):
+    metrics}`` from python-control as open circles.  Returns the path."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    panels = fig.subplots(2, 2, sharex=True).ravel()
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    spec = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"),
+            ("settling_time", "settling time (2 %) [s]"), ("overshoot", "overshoot [%]"))
+    for ax, (m, label) in zip(panels, spec, strict=True):
+        for k, c in enumerate(controllers):
+            sel = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["delta_max"])
+            x = np.array([r["delta_max"] for r in sel])
+            y = np.array([r[m] if r["status"] == "ok" else math.nan for r in sel], float)
+            ax.plot(x, y, "o-", ms=3, color=f"C{k}", label=c)
+            bad = np.array([r["status"] != "ok" for r in sel])
+            if bad.any():
+                ax.plot(x[bad], np.zeros(bad.sum()), "x", color=f"C{k}", ms=7,
+                        label=f"{c}: solver failed")
+            paper = sel[0].get(f"paper_{m}", math.nan) if sel else math.nan
+            if isinstance(paper, float) and math.isfinite(paper):
+                ax.axhline(paper, color=f"C{k}", ls="--", lw=0.9, label=f"{c}: paper Table 1")
+            for (vc, vd), vm in (verified or {}).items():
+                if vc == c and math.isfinite(vm.get(m, math.nan)):
+                    ax.plot([vd], [vm[m]], "o", mfc="none", mec="k", ms=8)
+        ax.axvspan(0.5, max(r["delta_max"] for r in rows), color="0.9", zorder=0)
+        ax.set_ylabel(label)
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in panels[2:]:
+        ax.set_xlabel("deflection limit of both surfaces ±δmax [rad] (shaded: beyond 0.5 rad, "
+                      "where linear lift is not credible)", fontsize=8)
+    panels[0].legend(fontsize=7)
+    if any(verified or {}):
+        panels[1].plot([], [], "o", mfc="none", mec="k", label="python-control")
+        panels[1].legend(fontsize=7)
+    fig.suptitle("Actuator authority: raw 3 m step, planing on, the paper's gains")
     fig.savefig(path, dpi=110)
     return path

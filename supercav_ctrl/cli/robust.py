@@ -1,0 +1,163 @@
+"""``supercav-ctrl robust``: a controller over an uncertain vehicle -- probabilities, worst case.
+
+Draws ``--samples`` points of the ``--uncertain`` box (seeded scrambled Sobol or
+Latin hypercube), flies the controller at each on the compiled casadi engine,
+and writes ``DIR/samples.csv`` (the drawn values, every metric, pass/fail per
+requirement, status), ``DIR/summary.json`` (per requirement of the paper: the
+probability of meeting it with a 95 % interval and n; the worst case of
+``--worst``, re-verified with python-control), ``DIR/metadata.json`` and
+figures.  See :func:`supercav_ctrl.robust`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shlex
+
+from .common import (
+    add_controller_option,
+    add_scenario_options,
+    command_words,
+    controller_from,
+    scenario_from,
+    settings_from,
+)
+from .main import UsageError, add_common
+
+
+def register(sub) -> None:
+    from ..studies.metrics import METRIC_KEYS
+    from ..studies.robust import INTERVALS, MAX_SAMPLES, NORMAL_TRUNCATION, SAMPLERS
+
+    p = sub.add_parser(
+        "robust",
+        help="probability of meeting each requirement and the worst case over an uncertain "
+        "vehicle (Monte Carlo on the compiled engine)",
+        description="Fly CONTROLLER on SCENARIO at --samples points of the --uncertain box "
+        "(seeded quasi-Monte Carlo) with the compiled casadi engine: the probability of "
+        "meeting each of the paper's five requirements, with a 95 %% interval, judged on "
+        "SCENARIO, and with --worst METRIC the worst case found by optimization over the box "
+        "and re-verified with python-control.  Uncertain names are those of sweep --grid: "
+        "vehicle.FIELD (the vehicle flown: vehicle.V [m/s], vehicle.sigma, vehicle.m, ...; "
+        "the controller keeps its design model), mass_change [kg], disturbance [N], depth "
+        "[m], delta_max [rad], a controller's gains and numeric settings.  A sample that "
+        "diverged or that the solver gave up on fails every requirement.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_controller_option(p)
+    add_scenario_options(p)
+    p.add_argument("--uncertain", action="append", required=True, metavar="NAME=LO:HI",
+                   help="an uncertain name: NAME=LO:HI (uniform) or NAME=normal:MEAN:SD "
+                   f"(normal truncated at +-{NORMAL_TRUNCATION:g} SD); repeat for more")
+    p.add_argument("--samples", type=int, default=256, metavar="N",
+                   help=f"number of samples, 1 to {MAX_SAMPLES:,} (a power of 2 keeps Sobol "
+                   "balanced)")
+    p.add_argument("--method", default="sobol", choices=SAMPLERS,
+                   help="scrambled Sobol sequence or Latin hypercube (scipy.stats.qmc)")
+    p.add_argument("--interval", default="clopper-pearson", choices=INTERVALS,
+                   help="95 %% interval of each probability")
+    p.add_argument("--worst", default=None, metavar="METRIC", choices=METRIC_KEYS,
+                   help="find the worst case of this metric over the box (iae, ise, "
+                   "settling_time, overshoot, ...; the lowest for disturbance_attenuation)")
+    p.add_argument("--worst-maxiter", type=int, default=15, metavar="G",
+                   help="generations of the worst-case differential evolution")
+    p.add_argument("--no-verify", action="store_true",
+                   help="do not fly the worst case again with python-control")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
+                   help="a fixed built-in controller setting (e.g. switching=tanh, "
+                   "sample_time=0.001)")
+    p.add_argument("--jobs", type=int, default=None, metavar="J",
+                   help="threads, processes or local Dask workers (default: all cores)")
+    p.add_argument("--executor", default="local", choices=("local", "dask"),
+                   help="run on this machine, or on a Dask cluster")
+    p.add_argument("--parallel", default="threads", choices=("threads", "processes"),
+                   help="how --executor local uses the cores")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler (tcp://host:port); default with "
+                   "--executor dask: a local cluster on 127.0.0.1")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the study in DIR, skipping the samples already in "
+                   "samples.csv")
+    p.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
+                   help="compile the simulator to C (default: if a C compiler is found and "
+                   "there are >= 500 samples)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_common(p)
+    p.set_defaults(func=run)
+
+
+def command_line(args) -> str:
+    parts = ["supercav-ctrl", "robust", "--controller", args.controller,
+             *command_words(args, "scenario", "reference_shape", "reference_time", "pitch",
+                            "duration", "seed", "disturbance")]
+    for u in args.uncertain:
+        parts += ["--uncertain", u]
+    parts += ["--samples", str(args.samples), "--method", args.method]
+    if args.worst:
+        parts += ["--worst", args.worst]
+    for s in args.fixed:
+        parts += ["--set", s]
+    parts += ["--executor", args.executor]
+    if args.jobs is not None:
+        parts += ["--jobs", str(args.jobs)]
+    if args.scheduler:
+        parts += ["--scheduler", args.scheduler]
+    return shlex.join([*parts, "--out", str(args.out)])
+
+
+def _fmt(v, nd=3) -> str:
+    return "n/a" if v is None or not (isinstance(v, float) and math.isfinite(v)) \
+        else f"{v:.{nd}g}"
+
+
+def run(args) -> int:
+    from ..studies.design import DesignSpace
+    from ..studies.robust import MAX_SAMPLES, parse_uncertain, robust
+
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs} must be >= 1")
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise UsageError(f"--samples {args.samples} must be from 1 to {MAX_SAMPLES:,}")
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed} must be >= 0")
+    if args.worst_maxiter < 1:
+        raise UsageError(f"--worst-maxiter {args.worst_maxiter} must be >= 1")
+    controller = controller_from(args)
+    fixed = settings_from(args)
+    scenario = scenario_from(args)
+    space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
+    uncertain = [parse_uncertain(u, space) for u in args.uncertain]
+    names = [u.name for u in uncertain]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise UsageError(f"--uncertain: {', '.join(dup)} given twice")
+    result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,
+                    worst=args.worst, method=args.method, interval=args.interval,
+                    settings=fixed, out=args.out, jobs=args.jobs, executor=args.executor,
+                    parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
+                    progress=not args.quiet, jit=args.jit, verify=not args.no_verify,
+                    worst_maxiter=args.worst_maxiter,
+                    metadata={"command_line": command_line(args)})
+    if not args.quiet:
+        s = result.summary
+        print(f"{len(result)} samples of {result.controller} on {s['scenario']}: "
+              + ", ".join(f"{v} {k}" for k, v in s["counts"].items())
+              + f"; {s['simulated']} simulated in {s['sample_time']:.1f} s")
+        print(f"| requirement (judged on {s['scenario']}) | P(pass) | 95 % interval | n |")
+        print("|---|---|---|---|")
+        for r in [*result.requirements, s["all"]]:
+            ci = r["interval"]
+            print(f"| {r['description']} | {_fmt(r['probability'])} | "
+                  + (f"[{ci[0]:.3g}, {ci[1]:.3g}]" if ci else "n/a") + f" | {r['n']} |")
+        w = result.worst
+        if w is not None:
+            where = ", ".join(f"{n} = {w[n]:.5g}" for n in result.names)
+            ver = w.get("verified") or {}
+            print(f"worst {w['metric']} ({w['direction']}): {_fmt(w[w['metric']], 5)} "
+                  f"({w['status']}) at {where}; found by {w['found_by']}, "
+                  f"{w['evaluations']} evaluations"
+                  + (f"; python-control: {_fmt(ver.get(w['metric']), 5)} ({ver['status']})"
+                     if ver else ""))
+        print(f"wrote {args.out}/samples.csv, summary.json, metadata.json and figures")
+    return 0

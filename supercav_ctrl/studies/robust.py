@@ -1,0 +1,735 @@
+"""Robust design: a controller over an uncertain vehicle -- probabilities and the worst case.
+
+A controller is designed on a nominal model and flown on a vehicle whose speed,
+cavitation number, mass and disturbances are not known exactly.  :func:`robust`
+draws ``samples`` points of an uncertainty box (seeded quasi-Monte Carlo:
+scrambled Sobol or Latin hypercube, :mod:`scipy.stats.qmc`), flies the
+controller at each on the compiled engine, and answers two questions:
+
+* **With what probability does the design meet each requirement?**  Every
+  requirement of the paper (:data:`~supercav_ctrl.studies.experiments.REQUIREMENTS`,
+  the five of ``spec.csv``) is judged on every sample, on the study's scenario;
+  the proportion that passes is given with a 95 % interval (Clopper--Pearson by
+  default, or Wilson) and its ``n``.  A sample that diverged or that the solver
+  gave up on fails every requirement: it is counted, never dropped.
+* **What is the worst case in the box?**  With ``worst=METRIC`` the metric is
+  maximized over the box (minimized for a metric whose requirement is a lower
+  bound, ``disturbance_attenuation``): differential evolution whose first
+  population is the worst samples, then a bounded Nelder--Mead polish, on the
+  compiled engine; the worst point is then flown again with python-control.
+  A divergence anywhere is the worst case (no search is needed); a point the
+  solver gave up on is listed, not ranked -- it is a stiff spot of the
+  integration, not evidence about the loop (fly it with python-control, or as a
+  digital controller, ``settings={"sample_time": 1e-3}``).
+
+The uncertain names are those of sweeps
+(:class:`~supercav_ctrl.studies.design.DesignSpace`): ``vehicle.FIELD`` (the
+vehicle flown; the controller keeps its design model), ``mass_change`` [kg],
+``disturbance`` [N], ``depth`` [m], the deflection limits, a controller's gains
+and numeric settings.  Each is uniform on ``[LO, HI]`` (``"NAME=LO:HI"``) or
+normal (``"NAME=normal:MEAN:SD"``) truncated at ``MEAN +- 3 SD``
+(:data:`NORMAL_TRUNCATION`), which is also its side of the box the worst case is
+searched in.
+
+With ``out=DIR`` the study writes ``samples.csv`` (one row per sample: its
+index, the drawn values, every metric, ``pass``/``fail``/``n/a`` per
+requirement and for all of them, status, error; floats with ``repr``
+precision; the same seed gives the same file, byte for byte, resumed or not),
+``summary.json``, ``metadata.json`` and figures (each metric's distribution
+with the requirement's threshold; each metric against each uncertain name).
+Execution, resume and Dask are those of sweeps (:mod:`.batch`).
+
+Notes
+-----
+The interval treats the samples as independent draws.  Scrambled Sobol points
+are more even than independent ones (the error of a proportion falls faster
+than ``1/sqrt(n)`` when the pass region is regular), so the interval is
+conservative for them.  Drawn values depend on the seed and on scipy's
+generators: the same seed gives the same samples with the same scipy version.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import re
+import time as _time
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..loop.scenarios import Scenario
+from .batch import (
+    STATUSES,
+    ResultsFile,
+    controller_label,
+    evaluate,
+    format_cell,
+    have_compiler,
+    numerics_of,
+    parse_cell,
+    plan_tasks,
+    run_tasks,
+)
+from .design import INTEGER_AXES, DesignSpace
+from .experiments import REQUIREMENTS, requirement_met
+from .metrics import METRIC_KEYS, METRIC_UNITS
+
+__all__ = ["robust", "RobustResult", "Uncertain", "parse_uncertain", "draw",
+           "proportion_interval", "judge", "DISTRIBUTIONS", "SAMPLERS", "INTERVALS",
+           "MAX_SAMPLES", "NORMAL_TRUNCATION"]
+
+#: Distributions of an uncertain name.
+DISTRIBUTIONS = ("uniform", "normal")
+#: Quasi-Monte Carlo designs of :func:`draw` (``scipy.stats.qmc``, scrambled, seeded).
+SAMPLERS = ("sobol", "lhs")
+#: 95 % intervals of a proportion (``scipy.stats.binomtest(...).proportion_ci``).
+INTERVALS = ("clopper-pearson", "wilson")
+#: Largest number of samples a study takes.
+MAX_SAMPLES = 1_000_000
+#: A normal uncertain name is truncated at its mean +- this many standard deviations.
+NORMAL_TRUNCATION = 3.0
+
+#: Metrics whose worst case is their *smallest* value: those a requirement bounds from below.
+LOWER_IS_WORSE = frozenset(m for _k, _t, _s, m, op, _v in REQUIREMENTS if op in (">", ">="))
+
+_DIVERGED = 2e9  # badness of a sample that diverged: worse than any metric
+_UNBOUNDED = 1e9  # badness of an infinite metric (a settling that never came)
+
+
+# ----------------------------------------------------------------------------- uncertainty
+@dataclasses.dataclass(frozen=True)
+class Uncertain:
+    """One uncertain name and its distribution.
+
+    ``uniform``: ``a`` = LO, ``b`` = HI (LO < HI).  ``normal``: ``a`` = mean,
+    ``b`` = standard deviation (> 0), truncated at ``a +- 3 b``.
+    """
+
+    name: str
+    """A :class:`~supercav_ctrl.studies.design.DesignSpace` name (``vehicle.V``, ...)."""
+    distribution: str = "uniform"
+    """``"uniform"`` or ``"normal"`` (truncated at +-3 SD)."""
+    a: float = 0.0
+    """LO (uniform) or the mean (normal), in the name's unit."""
+    b: float = 1.0
+    """HI (uniform) or the standard deviation (normal), in the name's unit."""
+
+    def __post_init__(self):
+        if self.distribution not in DISTRIBUTIONS:
+            raise ValueError(f"uncertain {self.name}: distribution {self.distribution!r} is "
+                             f"unknown; valid: " + ", ".join(DISTRIBUTIONS))
+        for field in ("a", "b"):
+            v = getattr(self, field)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) \
+                    or not math.isfinite(v):
+                raise ValueError(f"uncertain {self.name}: {v!r} is not a finite number")
+            object.__setattr__(self, field, float(v))
+        if self.distribution == "uniform" and not self.a < self.b:
+            raise ValueError(f"uncertain {self.spec}: need LO < HI (got {self.a!r} >= "
+                             f"{self.b!r})")
+        if self.distribution == "normal" and not self.b > 0:
+            raise ValueError(f"uncertain {self.spec}: the standard deviation must be > 0 "
+                             f"(got {self.b!r})")
+
+    @property
+    def box(self) -> tuple[float, float]:
+        """The interval the samples lie in and the worst case is searched in."""
+        if self.distribution == "uniform":
+            return (self.a, self.b)
+        return (self.a - NORMAL_TRUNCATION * self.b, self.a + NORMAL_TRUNCATION * self.b)
+
+    @property
+    def spec(self) -> str:
+        """The command-line form, ``NAME=LO:HI`` or ``NAME=normal:MEAN:SD``."""
+        if self.distribution == "uniform":
+            return f"{self.name}={self.a!r}:{self.b!r}"
+        return f"{self.name}=normal:{self.a!r}:{self.b!r}"
+
+    def ppf(self, u) -> np.ndarray:
+        """Values at probabilities ``u`` in [0, 1) (the inverse distribution function)."""
+        u = np.asarray(u, dtype=float)
+        if self.distribution == "uniform":
+            return self.a + u * (self.b - self.a)
+        from scipy.stats import truncnorm
+
+        t = NORMAL_TRUNCATION
+        return truncnorm.ppf(u, -t, t, loc=self.a, scale=self.b)
+
+    def as_dict(self) -> dict:
+        lo, hi = self.box
+        if self.distribution == "uniform":
+            return {"distribution": "uniform", "low": self.a, "high": self.b}
+        return {"distribution": "normal", "mean": self.a, "sd": self.b,
+                "truncated_to": [lo, hi]}
+
+
+def _number(text: str, spec: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"uncertain {spec!r}: {text.strip()!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"uncertain {spec!r}: {text.strip()!r} is not a finite number")
+    return value
+
+
+def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
+    """``"NAME=LO:HI"`` (uniform), ``"NAME=uniform:LO:HI"`` or ``"NAME=normal:MEAN:SD"``.
+
+    With ``space`` the name is checked against its names.  Raises ``ValueError``
+    (one line) for a malformed spec, an unknown name, LO >= HI or SD <= 0.
+    """
+    if "=" not in spec:
+        raise ValueError(f"uncertain {spec!r} must be NAME=LO:HI or NAME=normal:MEAN:SD")
+    name, _, body = (t.strip() for t in spec.partition("="))
+    parts = [t.strip() for t in body.split(":")]
+    if parts and parts[0].lower() in DISTRIBUTIONS:
+        dist, parts = parts[0].lower(), parts[1:]
+    else:
+        dist = "uniform"
+    if len(parts) != 2 or not all(parts):
+        raise ValueError(f"uncertain {spec!r} must be NAME=LO:HI or NAME=normal:MEAN:SD")
+    a, b = _number(parts[0], spec), _number(parts[1], spec)
+    if dist == "uniform" and not a < b:
+        raise ValueError(f"uncertain {spec!r}: need LO < HI (got {a!r} >= {b!r})")
+    if dist == "normal" and not b > 0:
+        raise ValueError(f"uncertain {spec!r}: the standard deviation must be > 0 (got {b!r})")
+    unc = Uncertain(name, dist, a, b)
+    if space is not None:
+        _check_name(unc.name, space, spec)
+    return unc
+
+
+def _check_name(name: str, space: DesignSpace, spec: str) -> None:
+    try:
+        space.kind(name)
+    except ValueError as exc:
+        raise ValueError(f"uncertain {spec!r}: {exc}") from None
+    if name in INTEGER_AXES:
+        raise ValueError(f"uncertain {spec!r}: {name} takes integer values and cannot be an "
+                         f"uncertain range; sweep it instead")
+
+
+def _normalize_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]:
+    if uncertain is None or (not isinstance(uncertain, str) and len(uncertain) == 0):
+        raise ValueError("robust: give at least one uncertain name (NAME=LO:HI)")
+    if isinstance(uncertain, (str, Uncertain)):
+        uncertain = [uncertain]
+    items = []
+    if isinstance(uncertain, Mapping):
+        for name, dist in uncertain.items():
+            if isinstance(dist, Uncertain):
+                items.append(dist)
+            elif isinstance(dist, str):
+                items.append(parse_uncertain(f"{name}={dist}"))
+            elif len(dist) == 3 and isinstance(dist[0], str):
+                items.append(Uncertain(name, dist[0], dist[1], dist[2]))
+            elif len(dist) == 2:
+                items.append(Uncertain(name, "uniform", dist[0], dist[1]))
+            else:
+                raise ValueError(f"uncertain {name}: give (LO, HI) or ('normal', MEAN, SD)")
+    else:
+        for u in uncertain:
+            items.append(u if isinstance(u, Uncertain) else parse_uncertain(u))
+    names = [u.name for u in items]
+    for u in items:
+        _check_name(u.name, space, u.spec)
+        if names.count(u.name) > 1:
+            raise ValueError(f"uncertain: {u.name!r} given twice")
+    return tuple(items)
+
+
+def draw(uncertain: Sequence[Uncertain], samples: int, seed: int,
+         method: str = "sobol") -> np.ndarray:
+    """``(samples, len(uncertain))`` values: a scrambled, seeded QMC design mapped through
+    each name's distribution.
+
+    ``"sobol"``: the first ``samples`` points of a scrambled Sobol sequence
+    (its balance properties hold when ``samples`` is a power of 2); ``"lhs"``: a
+    scrambled Latin hypercube.  The same seed gives the same values.
+    """
+    from scipy.stats import qmc
+
+    if method not in SAMPLERS:
+        raise ValueError(f"method = {method!r} is unknown; valid: " + ", ".join(SAMPLERS))
+    cls = qmc.Sobol if method == "sobol" else qmc.LatinHypercube
+    try:
+        sampler = cls(len(uncertain), scramble=True, rng=seed)
+    except TypeError:  # scipy < 1.15 calls it seed
+        sampler = cls(len(uncertain), scramble=True, seed=seed)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*balance properties.*")
+        u = sampler.random(samples)
+    return np.column_stack([unc.ppf(u[:, j]) for j, unc in enumerate(uncertain)])
+
+
+def proportion_interval(passed: int, n: int, confidence: float = 0.95,
+                        method: str = "clopper-pearson") -> tuple[float, float]:
+    """Interval of a proportion ``passed / n`` at ``confidence`` (scipy's ``binomtest``):
+    ``"clopper-pearson"`` (exact, conservative) or ``"wilson"`` (score)."""
+    from scipy.stats import binomtest
+
+    if method not in INTERVALS:
+        raise ValueError(f"interval = {method!r} is unknown; valid: " + ", ".join(INTERVALS))
+    ci = binomtest(int(passed), int(n)).proportion_ci(
+        confidence_level=confidence, method="exact" if method == "clopper-pearson" else "wilson")
+    return float(ci.low), float(ci.high)
+
+
+def judge(result: Mapping, requirements=REQUIREMENTS) -> dict:
+    """``pass``/``fail``/``n/a`` of each requirement (by key) on one sample's result, and
+    ``all`` (``fail`` if any fails, else ``pass`` if any passes, else ``n/a``).
+
+    A sample that did not finish fails every requirement; ``n/a`` is a finished
+    sample on which the requirement's metric is undefined (NaN).
+    """
+    cells = {}
+    for key, _text, _scen, metric, test, threshold in requirements:
+        if result["status"] != "ok":
+            cells[key] = "fail"
+        else:
+            met = requirement_met(test, threshold, float(result[metric]))
+            cells[key] = "n/a" if met is None else "pass" if met else "fail"
+    vals = list(cells.values())
+    cells["all"] = "fail" if "fail" in vals else "pass" if "pass" in vals else "n/a"
+    return cells
+
+
+# ----------------------------------------------------------------------------- result
+@dataclasses.dataclass
+class RobustResult:
+    """What :func:`robust` measured: the samples, the probabilities, the worst case."""
+
+    controller: str
+    scenario: Scenario
+    uncertain: tuple  #: the :class:`Uncertain` names
+    seed: int
+    method: str  #: ``"sobol"`` or ``"lhs"``
+    columns: tuple  #: columns of ``samples.csv``
+    rows: list  #: one dict per sample, in sample order (floats; text for pass/status/error)
+    requirements: list  #: per requirement: probability, interval, n, counts (summary.json)
+    worst: dict | None  #: the worst case (summary.json ``worst``), or None
+    summary: dict  #: everything of ``summary.json``
+    path: Path | None = None  #: the output directory
+    metadata: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The uncertain names."""
+        return tuple(u.name for u in self.uncertain)
+
+    def __len__(self):
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        """A column of ``samples.csv`` as an array (floats, or strings for the text columns)."""
+        if column not in self.columns:
+            raise KeyError(f"{column!r} is not a column; columns: {', '.join(self.columns)}")
+        values = [r[column] for r in self.rows]
+        text = column in ("status", "error") or column.startswith("pass_")
+        return np.array(values, dtype=object if text else float)
+
+    def probability(self, requirement: str) -> tuple[float, float, float]:
+        """``(p, low, high)`` of a requirement key (``"settling"``, ..., ``"all"``)."""
+        for r in [*self.requirements, self.summary.get("all", {})]:
+            if r.get("requirement") == requirement:
+                if r["probability"] is None:
+                    return (math.nan, math.nan, math.nan)
+                return (r["probability"], *r["interval"])
+        raise KeyError(f"no requirement {requirement!r}")
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` of the samples (pandas is imported only here)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=list(self.columns))
+
+    def __repr__(self):
+        counts = self.summary.get("counts", {})
+        probs = ", ".join(f"{r['requirement']} "
+                          + ("n/a" if r["probability"] is None else f"{r['probability']:.3g}")
+                          for r in self.requirements)
+        return (f"RobustResult({self.controller} on {self.scenario.name}, {len(self.rows)} "
+                f"samples over {', '.join(self.names)}; "
+                + ", ".join(f"{v} {k}" for k, v in counts.items()) + f"; P(pass): {probs})")
+
+
+# ----------------------------------------------------------------------------- summary
+def _summarize_requirements(rows, requirements, scenario, confidence, interval):
+    out = []
+    for key, text, paper_scenario, metric, test, threshold in (*requirements,
+                                                              ("all", None, None, None, None,
+                                                               None)):
+        cells = [r[f"pass_{key}"] for r in rows]
+        passed, failed, na = cells.count("pass"), cells.count("fail"), cells.count("n/a")
+        finished = sum(r["status"] == "ok" for r in rows)
+        unfinished = len(rows) - finished
+        entry = {"requirement": key}
+        if key != "all":
+            entry.update(description=text, metric=metric, threshold=f"{test} {threshold:g}",
+                         test=test, limit=float(threshold), measured_on=scenario.name,
+                         paper_scenario=paper_scenario)
+        else:
+            entry.update(description="every requirement that applies")
+        applicable = not (finished > 0 and na == finished)
+        if not applicable:
+            passed = failed = 0
+        n = passed + failed
+        entry.update(applicable=applicable, n=n, passed=passed, failed=failed,
+                     not_finished=unfinished, undefined=na if applicable else 0)
+        if n > 0:
+            entry["probability"] = passed / n
+            entry["interval"] = list(proportion_interval(passed, n, confidence, interval))
+        else:
+            entry["probability"] = None
+            entry["interval"] = None
+        if not applicable:
+            entry["note"] = (f"{metric} is undefined on every finished sample of this "
+                             f"scenario ({scenario.name}); not counted")
+        out.append(entry)
+    return out[:-1], out[-1]
+
+
+def _metric_summary(rows) -> dict:
+    ok = [r for r in rows if r["status"] == "ok"]
+    out = {}
+    for m in METRIC_KEYS:
+        v = np.array([r[m] for r in ok], float)
+        finite = v[np.isfinite(v)]
+        entry = {"unit": METRIC_UNITS[m], "finite": int(finite.size),
+                 "infinite": int(np.isinf(v).sum()), "undefined": int(np.isnan(v).sum())}
+        if finite.size:
+            entry.update(min=float(finite.min()), p05=float(np.percentile(finite, 5)),
+                         median=float(np.median(finite)), mean=float(finite.mean()),
+                         p95=float(np.percentile(finite, 95)), max=float(finite.max()))
+        out[m] = entry
+    return out
+
+
+def _badness(result: Mapping, metric: str) -> float:
+    """How bad a result is for ``metric``: larger is worse.  A run that diverged is worse
+    than any value, an infinite value worse than any finite one; a run the solver gave
+    up on is not ranked (the least bad: it says nothing about the loop)."""
+    if result["status"] == "diverged":
+        return _DIVERGED
+    if result["status"] != "ok":
+        return -_DIVERGED
+    v = float(result[metric])
+    if math.isnan(v):
+        return -_UNBOUNDED  # undefined here: no evidence of anything bad
+    v = -v if metric in LOWER_IS_WORSE else v
+    return max(-_UNBOUNDED, min(_UNBOUNDED, v))
+
+
+# ----------------------------------------------------------------------------- worst case
+def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter, popsize,
+                polish, seed, verify, progress):
+    """Search the box for the worst ``metric``, starting from the worst samples."""
+    names = [u.name for u in uncertain]
+    lo = np.array([u.box[0] for u in uncertain])
+    hi = np.array([u.box[1] for u in uncertain])
+    scale = hi - lo
+    direction = "lowest" if metric in LOWER_IS_WORSE else "highest"
+    order = sorted(range(len(rows)), key=lambda i: -_badness(rows[i], metric))
+    worst_sample = order[0]
+    history = []  # (values, result)
+
+    def values_of(u):
+        return dict(zip(names, map(float, lo + np.clip(u, 0.0, 1.0) * scale), strict=True))
+
+    def costs(U):
+        pts = [values_of(u) for u in U]
+        res = evaluate(space, pts, jobs=jobs, engine_options=engine_options)
+        history.extend(zip(pts, res, strict=True))
+        return np.array([-_badness(r, metric) for r in res])
+
+    t0 = _time.perf_counter()
+    search = ""
+    if rows[worst_sample]["status"] == "diverged":
+        search = (f"skipped: sample {worst_sample} diverged, the worst outcome there is")
+    else:
+        from scipy.optimize import differential_evolution, minimize
+
+        d = len(names)
+        size = max(5, popsize * d)
+        init = [(np.array([rows[i][n] for n in names]) - lo) / scale for i in order[:size]]
+        if len(init) < size:  # fewer samples than a population: fill with a Latin hypercube
+            from scipy.stats import qmc
+
+            try:
+                extra = qmc.LatinHypercube(d, rng=seed).random(size - len(init))
+            except TypeError:
+                extra = qmc.LatinHypercube(d, seed=seed).random(size - len(init))
+            init += list(extra)
+        init = np.clip(np.array(init), 0.0, 1.0)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=maxiter, unit="gen", desc=f"worst {metric}")
+
+        def step(*_args, **_kw):  # returns None: a true value would stop the search
+            bar.update(1)
+        try:
+            de = differential_evolution(
+                lambda U: costs(np.asarray(U).T), [(0.0, 1.0)] * d, init=init,
+                maxiter=maxiter, seed=seed, vectorized=True, updating="deferred",
+                polish=False, tol=1e-6, callback=step if bar else None)
+        finally:
+            if bar is not None:
+                bar.close()
+        search = f"differential evolution: {de.nit} generations of {size} from the worst samples"
+        if polish:
+            local = minimize(lambda u: float(costs(u[None, :])[0]), de.x, method="Nelder-Mead",
+                             bounds=[(0.0, 1.0)] * d,
+                             options={"maxfev": 20 * d + 20, "xatol": 1e-4, "fatol": 1e-9})
+            search += f"; Nelder-Mead polish: {local.nfev} evaluations"
+    # the worst sample first: the worst case is at least as bad as every sample
+    candidates = [({n: rows[worst_sample][n] for n in names}, rows[worst_sample], worst_sample)]
+    candidates += [(v, r, None) for v, r in history]
+    values, res, sample = max(candidates, key=lambda c: _badness(c[1], metric))
+    worst = {**values, metric: float(res[metric]), "metric": metric, "direction": direction,
+             "status": res["status"], "error": res["error"], "engine": "casadi",
+             "found_by": f"sample {sample}" if sample is not None else "search",
+             "sample": sample, "worst_sample": {"sample": worst_sample,
+                                                **{n: rows[worst_sample][n] for n in names},
+                                                metric: float(rows[worst_sample][metric]),
+                                                "status": rows[worst_sample]["status"]},
+             "evaluations": len(history), "search": search,
+             "solver_failures": {"samples": [i for i, r in enumerate(rows)
+                                             if r["status"] == "failed"],
+                                 "search": sum(r["status"] == "failed" for _v, r in history),
+                                 "note": "points the solver gave up on are not ranked"},
+             "box": {n: [float(a), float(b)] for n, a, b in zip(names, lo, hi, strict=True)},
+             "metrics": {m: float(res[m]) for m in METRIC_KEYS},
+             "search_time": _time.perf_counter() - t0, "verified": None}
+    if verify:
+        from .runs import run_loop
+
+        pt = space.point(values)
+        t1 = _time.perf_counter()
+        r = run_loop(pt.loop, pt.scenario, params=pt.params)
+        v = float(r.metrics[metric])
+        worst["verified"] = {"engine": "python-control", "status": r.status, metric: v,
+                             "error": r.message, "wall_time": _time.perf_counter() - t1,
+                             "relative_difference": abs(v - worst[metric]) / abs(v)
+                             if math.isfinite(v) and v != 0 and math.isfinite(worst[metric])
+                             else None,
+                             "metrics": dict(r.metrics)}
+    return worst
+
+
+# ----------------------------------------------------------------------------- the study
+def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int = 256,
+           seed: int = 0, worst: str | None = None, method: str = "sobol",
+           interval: str = "clopper-pearson", confidence: float = 0.95, requirements=None,
+           settings: Mapping | None = None, vehicle=None, out=None, jobs: int | None = None,
+           executor: str = "local", parallel: str = "threads", scheduler: str | None = None,
+           resume: bool = False, progress: bool = True, jit: bool | None = None,
+           chunk: int | None = None, callback=None, verify: bool = True,
+           worst_maxiter: int = 15, worst_popsize: int = 5, polish: bool = True,
+           metadata: Mapping | None = None, **engine_options) -> RobustResult:
+    """Fly ``controller`` on ``scenario`` over an uncertainty box: probabilities, worst case.
+
+    Parameters
+    ----------
+    controller : str, callable or python-control system
+        A built-in name, ``"FILE.py:FACTORY"`` / ``"module:FACTORY"``, a factory or a
+        system (as :func:`~supercav_ctrl.sweep`).
+    scenario : str or Scenario
+        The study's scenario (``"mass_change"`` is drawn with ``seed``); every
+        requirement is judged on it.
+    uncertain : mapping or sequence
+        ``{"vehicle.V": (70, 80), "mass_change": ("normal", 0, 1)}``, or
+        ``["vehicle.V=70:80", "mass_change=normal:0:1"]``, or :class:`Uncertain`.
+    samples : int
+        Number of samples, 1 to :data:`MAX_SAMPLES` (a power of 2 keeps Sobol's
+        balance).
+    seed : int
+        Seed (>= 0) of the design and of the worst-case search.
+    worst : str, optional
+        A metric (:data:`~supercav_ctrl.studies.metrics.METRIC_KEYS`) to find the
+        worst case of over the box.
+    method : {"sobol", "lhs"}
+    interval : {"clopper-pearson", "wilson"}
+    confidence : float
+        Level of the intervals (default 0.95).
+    requirements : sequence, optional
+        ``(key, text, scenario, metric, test, threshold)`` tuples (default: the
+        paper's five, :data:`~supercav_ctrl.studies.experiments.REQUIREMENTS`).
+    settings, vehicle
+        Fixed built-in controller settings; the vehicle flown and designed for.
+    out : path, optional
+        Directory for ``samples.csv``, ``summary.json``, ``metadata.json`` and figures.
+    jobs, executor, parallel, scheduler, resume, progress, jit, chunk, callback
+        As :func:`~supercav_ctrl.sweep` (the worst-case search runs in this process,
+        on ``jobs`` threads).
+    verify : bool
+        Fly the worst case again with python-control.
+    worst_maxiter, worst_popsize, polish
+        Generations and population (per uncertain name) of the differential
+        evolution, and its Nelder--Mead polish.
+    metadata : mapping, optional
+        Extra fields for ``metadata.json``.
+    **engine_options
+        Engine settings (``rtol``, ``atol``, ...).
+
+    Returns
+    -------
+    RobustResult
+
+    Raises
+    ------
+    ValueError
+        For a bad name, range, sample count, seed, metric or option -- before any
+        simulation and before anything is written.
+    """
+    t_start = _time.perf_counter()
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
+            or not 1 <= samples <= MAX_SAMPLES:
+        raise ValueError(f"samples = {samples!r} must be an integer from 1 to {MAX_SAMPLES:,}")
+    samples = int(samples)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed = {seed!r} must be an integer >= 0")
+    seed = int(seed)
+    if method not in SAMPLERS:
+        raise ValueError(f"method = {method!r} is unknown; valid: " + ", ".join(SAMPLERS))
+    if interval not in INTERVALS:
+        raise ValueError(f"interval = {interval!r} is unknown; valid: " + ", ".join(INTERVALS))
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence = {confidence!r} must be in (0, 1)")
+    if worst is not None and worst not in METRIC_KEYS:
+        raise ValueError(f"worst = {worst!r} is not a metric; valid: " + ", ".join(METRIC_KEYS))
+    if executor not in ("local", "dask"):
+        raise ValueError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
+    if parallel not in ("threads", "processes"):
+        raise ValueError(f"parallel = {parallel!r} is unknown; valid: 'threads', 'processes'")
+    if scheduler is not None and executor != "dask":
+        raise ValueError("a scheduler address needs executor='dask'")
+    if worst_maxiter < 1 or worst_popsize < 1:
+        raise ValueError("worst_maxiter and worst_popsize must be >= 1")
+    jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
+    if jobs < 1:
+        raise ValueError(f"jobs = {jobs} must be >= 1")
+    if not isinstance(scenario, (str, Scenario)):
+        raise TypeError("scenario must be a scenario name or a Scenario")
+    requirements = tuple(tuple(r) for r in (REQUIREMENTS if requirements is None
+                                             else requirements))
+    keys_seen = set()
+    for req in requirements:
+        if len(req) != 6 or req[3] not in METRIC_KEYS or req[0] in keys_seen | {"all"} \
+                or not re.fullmatch(r"[A-Za-z0-9_]+", str(req[0])):
+            raise ValueError(f"requirement {req!r} must be (key, text, scenario, metric, test, "
+                             f"threshold) with a metric of METRIC_KEYS and a new word as key")
+        requirement_met(req[4], float(req[5]), 0.0)  # a bad test raises here
+        keys_seen.add(req[0])
+    space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
+    unc = _normalize_uncertain(uncertain, space)
+    names = tuple(u.name for u in unc)
+    for corner in ({u.name: u.box[0] for u in unc}, {u.name: u.box[1] for u in unc}):
+        space.point(corner)  # a box outside a field's or setting's range: one line, no work
+    drawn = draw(unc, samples, seed, method)
+    values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
+    pass_cols = [f"pass_{r[0]}" for r in requirements] + ["pass_all"]
+    columns = ["sample", *names, *METRIC_KEYS, *pass_cols, "status", "error"]
+    keys = [(str(i), *(format_cell(v[n]) for n in names)) for i, v in enumerate(values)]
+    signature = {"controller": controller_label(controller),
+                 "scenario": space.scenario.as_dict(),
+                 "uncertain": [u.spec for u in unc], "samples": samples, "seed": seed,
+                 "method": method, "requirements": [list(r) for r in requirements],
+                 "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
+                 "vehicle": space.vehicle}
+    output = ResultsFile(out, signature, columns, ("sample", *names), resume,
+                         table="samples.csv", command="robust") if out is not None else None
+    done = output.done(keys) if output is not None else {}
+    todo = [i for i, k in enumerate(keys) if k not in done]
+    if jit is None:
+        jit = len(todo) >= 500 and have_compiler()
+    chunk = int(chunk) if chunk else (min(64, 4 * jobs) if executor == "local"
+                                      and parallel == "threads" else 16)
+    engine_options = {**engine_options, "jit": bool(jit)}
+    tasks, runners, sims = plan_tasks(space, [(i, values[i]) for i in todo], chunk=chunk,
+                                      engine_options=engine_options)
+    meta = dict(space=space.describe(), controller=space.controller_name,
+                uncertain={u.name: u.as_dict() for u in unc}, samples=samples, seed=seed,
+                method=method, numerics=numerics_of(sims), engine="casadi",
+                executor=executor, parallel=parallel if executor == "local" else None,
+                jobs=jobs, jit=jit, columns={"metrics": list(METRIC_KEYS),
+                                             "status": list(STATUSES)}, **dict(metadata or {}))
+    if output is not None:
+        output.start(keys, done, **meta)
+
+    def row(index, res):
+        return {"sample": index, **values[index], **{m: res[m] for m in METRIC_KEYS},
+                **{f"pass_{k}": v for k, v in judge(res, requirements).items()},
+                "status": res["status"], "error": res["error"]}
+
+    results = run_tasks(tasks, runners, executor=executor, parallel=parallel,
+                        scheduler=scheduler, jobs=jobs, row=row, output=output, meta=meta,
+                        finished=samples - len(todo), total=samples,
+                        progress=f"robust {space.controller_name}/{space.scenario.name}"
+                        if progress else None, callback=callback)
+    text = {"status", "error", *pass_cols}
+    rows = []
+    for i, k in enumerate(keys):
+        if i in results:
+            rows.append({c: (results[i][c] if c in text else float(results[i][c]))
+                         for c in columns})
+        else:
+            rows.append({c: (done[k][c] if c in text else parse_cell(c, done[k][c]))
+                         for c in columns})
+        rows[-1]["sample"] = i
+    sample_time = _time.perf_counter() - t_start
+    reqs, every = _summarize_requirements(rows, requirements, space.scenario, confidence,
+                                          interval)
+    worst_case = None
+    if worst is not None:
+        worst_case = _worst_case(space, unc, rows, worst, jobs=jobs,
+                                 engine_options=engine_options, maxiter=worst_maxiter,
+                                 popsize=worst_popsize, polish=polish, seed=seed, verify=verify,
+                                 progress=progress)
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    worst_samples = {}
+    for m in dict.fromkeys([r[3] for r in requirements] + ([worst] if worst else [])):
+        i = max(range(len(rows)), key=lambda j, m=m: _badness(rows[j], m))
+        worst_samples[m] = {"sample": i, **{n: rows[i][n] for n in names},
+                            m: rows[i][m], "status": rows[i]["status"]}
+    summary = {
+        "controller": space.controller_name, "scenario": space.scenario.name,
+        "scenario_definition": space.scenario.as_dict(),
+        "uncertain": {u.name: u.as_dict() for u in unc}, "samples": samples, "seed": seed,
+        "method": method, "interval": interval, "confidence": confidence, "counts": counts,
+        "requirements": reqs, "all": every, "metrics": _metric_summary(rows),
+        "worst_samples": worst_samples, "worst": worst_case,
+        "sample_time": sample_time, "simulated": len(todo),
+        "note": "each requirement is judged on this study's scenario ('measured_on'); "
+                "'paper_scenario' is the experiment of the paper it comes from; a sample that "
+                "did not finish fails every requirement",
+    }
+    result = RobustResult(controller_label(controller), space.scenario, unc, seed, method,
+                          tuple(columns), rows, reqs, worst_case, summary)
+    if output is not None:
+        from ..report.files import write_json
+        from ..report.plotting import robust_figures
+
+        output.finish([[format_cell(results[i][c]) for c in columns] if i in results
+                       else [done[k][c] for c in columns] for i, k in enumerate(keys)])
+        wall = _time.perf_counter() - t_start
+        summary["wall_time"] = wall
+        write_json(output.out / "summary.json", summary)
+        result.path = output.out
+        result.metadata = output.metadata(
+            status="complete", counts=counts, wall_time=wall, sample_time=sample_time,
+            simulated=len(todo), rate=len(todo) / sample_time if sample_time > 0 else None,
+            **meta)
+        robust_figures(result, output.out)
+    else:
+        summary["wall_time"] = _time.perf_counter() - t_start
+    return result
