@@ -9,8 +9,19 @@ import time
 from pathlib import Path
 
 from ..report.files import metadata, write_json, write_rows
-from ..report.plotting import figure_paper
-from ..studies.experiments import PAPER_TABLE1, paper_jobs, run_jobs, spec_table, table1
+from ..report.plotting import authority_figure, figure_paper
+from ..studies.experiments import (
+    PAPER_TABLE1,
+    authority_crossover,
+    authority_jobs,
+    authority_reach,
+    authority_table,
+    beta_authority,
+    paper_jobs,
+    run_jobs,
+    spec_table,
+    table1,
+)
 from ..studies.metrics import METRIC_KEYS
 from .main import RunFailed, add_common
 
@@ -24,9 +35,11 @@ def register(sub) -> None:
         help="run the paper's experiments and write Table 1, the requirements and figures",
         description="Run AFOSMC and STWSMC (and the state-feedback baseline) on the paper's "
         "three scenarios, the beta sweep of Fig. 5, and the same experiments with the "
-        "designed reference; write DIR/table1.csv, DIR/spec.csv, DIR/fig3.png ... "
-        "DIR/fig11.png, DIR/report.md and DIR/metadata.json, and print our Table 1 beside "
-        "the paper's.",
+        "designed reference; the same step against the deflection limit (0.35 to 6 rad, "
+        "compiled engine, a few points re-run with python-control) and the beta trend "
+        "against it; write DIR/table1.csv, DIR/spec.csv, DIR/authority.csv, "
+        "DIR/authority_beta.csv, DIR/fig3.png ... DIR/fig11.png, DIR/authority.png, "
+        "DIR/report.md and DIR/metadata.json, and print our Table 1 beside the paper's.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
@@ -81,7 +94,63 @@ def spec_markdown(rows) -> str:
     return markdown_table(header, body)
 
 
-def report_markdown(results, args, numerics_line: str, wall: float) -> str:
+def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
+    """The authority section of the report: the table, where the paper's numbers would be
+    reached, where the ranking flips, the python-control check and the beta trend."""
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    limits = sorted({r["delta_max"] for r in rows})
+    by = {(r["controller"], r["delta_max"]): r for r in rows}
+    short = {"afosmc": "AFOSMC", "stwsmc": "STWSMC", "state-feedback": "SF"}
+    spec = (("iae", "IAE"), ("ise", "ISE"), ("settling_time", "settling [s]"),
+            ("overshoot", "overshoot [%]"))
+    header = ["±δmax [rad]"] + [f"{short.get(c, c)} {label}" for m, label in spec
+                                for c in controllers]
+    body = []
+    for d in limits:
+        line = [d]
+        for m, _label in spec:
+            for c in controllers:
+                r = by.get((c, d))
+                line.append(r[m] if r is not None and r["status"] == "ok"
+                            else (r["status"] if r is not None else "—"))
+        body.append(line)
+    out = ["### Actuator authority — the raw 3 m step against the deflection limit",
+           "",
+           "Paper gains, planing on, both surfaces limited to ±δmax in the actuator and in the "
+           "controllers' allocation; compiled engine (`authority.csv`, `authority.png`).",
+           "", markdown_table(header, body), ""]
+    for r in reach:
+        where = (f"±{r['reached_at']:.3g} rad" if r["reached_at"] is not None
+                 else f"not within ±{r['largest_limit']:g} rad")
+        out.append(f"- {short.get(r['controller'], r['controller'])} reaches the paper's "
+                   f"{r['metric'].upper()} {r['paper']:g} (ours {r['at_smallest_limit']:.4g} at "
+                   f"±{r['smallest_limit']:g} rad) at {where}.")
+    if crossover:
+        out.append("- AFOSMC and STWSMC exchange places on IAE at ±"
+                   + ", ±".join(f"{x:.3g}" for x in crossover) + " rad "
+                   "(the AFOSMC has the lower IAE below, the STWSMC above).")
+    checked = [r for r in rows if math.isfinite(r.get("iae_python_control", math.nan))]
+    if checked:
+        worst = max(abs(r["iae_python_control"] - r["iae"]) / r["iae"] for r in checked)
+        out.append(f"- python-control re-runs {len(checked)} of these points ("
+                   + ", ".join(f"{short.get(r['controller'])} ±{r['delta_max']:g}"
+                               for r in checked)
+                   + f"): IAE within {worst:.1e} relative of the engine.")
+    if beta_rows:
+        betas = sorted(float(k.split("=")[1]) for k in beta_rows[0]
+                       if k.startswith("overshoot_beta="))
+        out += ["", "Fig. 5's trend against authority (AFOSMC overshoot [%] for each β; the "
+                "paper: lower β overshoots more, higher β is slower):", "",
+                markdown_table(["planing", "reference", "±δmax [rad]",
+                                *(f"β = {b:g}" for b in betas), "overshoot with β",
+                                "rise time with β"],
+                               [[("on" if r["planing"] else "off"), r["reference"],
+                                 r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
+                                 r["overshoot_trend"], r["rise_trend"]] for r in beta_rows])]
+    return out
+
+
+def report_markdown(results, args, numerics_line: str, wall: float, authority=None) -> str:
     t1, t1d = table1(results), table1(results, suffix="designed")
     sp, spd = spec_table(results), spec_table(results, suffix="designed")
     beta_rows = [[r.label.split("=")[1], r.status, r.metrics["iae"], r.metrics["ise"],
@@ -118,6 +187,8 @@ def report_markdown(results, args, numerics_line: str, wall: float) -> str:
         parts += ["", "### Adaptation — AFOSMC on the payload scenario with and without it", "",
                   markdown_table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]",
                                   "final error [m]"], adapt)]
+    if authority is not None:
+        parts += ["", *authority_markdown(*authority)]
     if t1d:
         parts += ["", "### The same experiments with the designed reference "
                       "(septic 1 s, flight-path pitch)", "", table1_markdown(t1d), "",
@@ -172,11 +243,32 @@ def write_figures(out: Path, results) -> list[str]:
     return written
 
 
+def authority_study(results, jobs=None):
+    """The authority rows (engine) with the python-control re-runs of ``results`` merged
+    in (``iae_python_control``, ...), where the paper's values are reached, where the
+    ranking flips, and the beta trend."""
+    rows = authority_table(jobs=jobs)
+    for r in results:
+        parts = r.label.split("/")
+        if len(parts) == 3 and parts[1] == "authority":
+            d = float(parts[2].split("=")[1])
+            for row in rows:
+                if row["controller"] == parts[0] and row["delta_max"] == d:
+                    for m in ("iae", "ise", "settling_time", "overshoot"):
+                        row[f"{m}_python_control"] = r.metrics[m] if r.status == "ok" \
+                            else math.nan
+    for row in rows:
+        for m in ("iae", "ise", "settling_time", "overshoot"):
+            row.setdefault(f"{m}_python_control", math.nan)
+    return rows, authority_reach(rows), authority_crossover(rows), beta_authority(jobs=jobs)
+
+
 def run_command(args) -> int:
     jobs = paper_jobs(seed=args.seed, disturbance=args.disturbance, engine=args.engine,
-                      designed=not args.no_designed)
+                      designed=not args.no_designed) + authority_jobs()
     t0 = time.perf_counter()
     results = run_jobs(jobs, n_jobs=args.jobs, progress=not args.quiet, desc="reproduce")
+    authority = authority_study(results, jobs=args.jobs)
     wall = time.perf_counter() - t0
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -187,18 +279,29 @@ def run_command(args) -> int:
     if not args.no_designed:
         write_rows(out / "table1_designed.csv", table1(results, suffix="designed"), cols)
         write_rows(out / "spec_designed.csv", spec_table(results, suffix="designed"))
+    auth_rows = authority[0]
+    write_rows(out / "authority.csv", auth_rows)
+    write_rows(out / "authority_beta.csv", authority[3])
     figures = write_figures(out, results)
+    verified = {(r["controller"], r["delta_max"]): {m: r[f"{m}_python_control"] for m in
+                                                     ("iae", "ise", "settling_time",
+                                                      "overshoot")}
+                for r in auth_rows if math.isfinite(r["iae_python_control"])}
+    authority_figure(auth_rows, out / "authority.png", verified=verified)
+    figures.append("authority.png")
     from ..report.plotting import numerics_caption
 
     ref = next((r for r in results if r.label == "afosmc/step"), results[0])
     numerics_line = numerics_caption(ref.numerics)
-    report = report_markdown(results, args, numerics_line, wall)
+    report = report_markdown(results, args, numerics_line, wall, authority)
     (out / "report.md").write_text(report + "\n")
     write_json(out / "metadata.json", metadata(
         command={"seed": args.seed, "disturbance": args.disturbance, "engine": args.engine,
                  "designed": not args.no_designed},
         runs=[{"label": r.label, "status": r.status, "message": r.message,
                "scenario": r.scenario.as_dict(), "numerics": r.numerics} for r in results],
+        authority={"reach": authority[1], "crossover_iae": authority[2],
+                   "engine": "casadi", "verified_with": "python-control"},
         figures=figures, wall_time=wall))
     if args.update_doc is not None:
         update_doc(args.update_doc, report)
@@ -214,9 +317,14 @@ def run_command(args) -> int:
             print(f"  {r['description']:<66} AFOSMC {_fmt(r['afosmc_value']):>10} "
                   f"{_fmt(r['afosmc_pass'])}   STWSMC {_fmt(r['stwsmc_value']):>10} "
                   f"{_fmt(r['stwsmc_pass'])}")
-        print(f"wrote {out}/table1.csv, spec.csv, {len(figures)} figures, report.md, "
-              f"metadata.json ({wall:.0f} s)")
-    failed = [r.label for r in results if r.status != "ok" and r.controller != "state-feedback"]
+        for r in authority[1]:
+            where = f"+-{r['reached_at']:.3g} rad" if r["reached_at"] is not None else "never"
+            print(f"  {r['controller']} reaches the paper's {r['metric'].upper()} "
+                  f"{r['paper']:g} at {where}")
+        print(f"wrote {out}/table1.csv, spec.csv, authority.csv, {len(figures)} figures, "
+              f"report.md, metadata.json ({wall:.0f} s)")
+    failed = [r.label for r in results if r.status != "ok" and r.controller != "state-feedback"
+              and "/authority/" not in r.label]  # the authority check reports its own
     if failed:
         raise RunFailed("runs that did not finish: " + ", ".join(failed))
     return 0

@@ -403,22 +403,26 @@ def authority_figure(rows, path, *, verified=None, reach=None):
             y = np.array([r[m] if r["status"] == "ok" else math.nan for r in sel], float)
             ax.plot(x, y, "o-", ms=3, color=f"C{k}", label=c)
             bad = np.array([r["status"] != "ok" for r in sel])
-            if bad.any():
-                ax.plot(x[bad], np.zeros(bad.sum()), "x", color=f"C{k}", ms=7,
-                        label=f"{c}: solver failed")
+            if bad.any():  # on the bottom edge: no value to draw
+                ax.plot(x[bad], np.full(bad.sum(), 0.03), "x", color=f"C{k}", ms=7,
+                        transform=ax.get_xaxis_transform(),
+                        label=f"{c}: did not finish")
             paper = sel[0].get(f"paper_{m}", math.nan) if sel else math.nan
             if isinstance(paper, float) and math.isfinite(paper):
                 ax.axhline(paper, color=f"C{k}", ls="--", lw=0.9, label=f"{c}: paper Table 1")
             for (vc, vd), vm in (verified or {}).items():
                 if vc == c and math.isfinite(vm.get(m, math.nan)):
                     ax.plot([vd], [vm[m]], "o", mfc="none", mec="k", ms=8)
-        ax.axvspan(0.5, max(r["delta_max"] for r in rows), color="0.9", zorder=0)
+        ax.axvspan(0.5, max(r["delta_max"] for r in rows), color="0.95", zorder=0)
         ax.set_ylabel(label)
         ax.set_xscale("log")
-        ax.grid(True, which="both", alpha=0.3)
-    for ax in panels[2:]:
-        ax.set_xlabel("deflection limit of both surfaces ±δmax [rad] (shaded: beyond 0.5 rad, "
-                      "where linear lift is not credible)", fontsize=8)
+        ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= max(r["delta_max"]
+                                                                     for r in rows)]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.minorticks_off()
+        ax.grid(True, alpha=0.3)
+    fig.supxlabel("deflection limit of both surfaces ±δmax [rad], log scale (shaded: beyond "
+                  "0.5 rad, where linear lift is not credible)", fontsize=9)
     panels[0].legend(fontsize=7)
     if any(verified or {}):
         panels[1].plot([], [], "o", mfc="none", mec="k", label="python-control")
