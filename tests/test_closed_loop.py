@@ -101,6 +101,40 @@ def test_adaptation_reduces_the_steady_state_error_under_a_payload_change():
     assert np.all(runs["off"][1]["alpha1"] == 1.0)
 
 
+def test_the_adaptation_satisfies_its_lyapunov_function():
+    """Along the code's adaptation law (regressor alpha (u_w - psi)), the function
+
+        V = sum_i s_i^2/2 + (alpha_i/a* - 1 - ln(alpha_i/a*)) / gamma_i
+
+    has dV/dt = sum_i s_i u_w,i exactly -- with eta = 0, -k s sat(s/phi) <= 0 --
+    under the assumptions of docs/controllers.md (payload a common factor a* = M'/M,
+    no planing or disturbance, actuators within their limits, consistent fractional
+    filters, projection inactive).  The quadratic (alpha - a*)^2/(2 gamma alpha a*)
+    the docstring used to state misses the cross term by 12 % of dV/dt here."""
+    dm = 0.3 * M
+    a_star = (M + dm) / M
+    gam, k, phi = (0.5, 0.5), (100.0, 400.0), (0.2, 0.8)
+    ctrl = sc.afosmc(eta1=0.0, eta2=0.0, gamma1=gam[0], gamma2=gam[1],
+                     derivative="consistent", limits=None)
+    loop = closed_loop(ctrl, sc.supercav_plant(planing=False))
+    scen = scenarios.step(shape="septic", time=1.0, pitch="flight-path",
+                          duration=4.0).replace(mass_schedule=((0.0, dm),))
+    sig = signals(simulate(loop, scen, engine="casadi", rtol=1e-10, atol=1e-10))
+    t = sig["time"]
+    V = quad = predicted = 0.0
+    for i in range(2):
+        s, a = sig[f"s{i + 1}"], sig[f"alpha{i + 1}"]
+        V = V + 0.5 * s**2 + (a / a_star - 1.0 - np.log(a / a_star)) / gam[i]
+        quad = quad + 0.5 * s**2 + (a - a_star) ** 2 / (2.0 * gam[i] * a * a_star)
+        predicted = predicted - k[i] * s * np.clip(s / phi[i], -1.0, 1.0)
+    assert sig["alpha1"][-1] > 1.1  # the adaptation moved toward a* = 1.3
+    late = t > 0.01
+    scale = np.abs(predicted[late]).max()
+    assert np.abs(np.gradient(V, t) - predicted)[late].max() < 1e-3 * scale
+    assert np.all(np.diff(V) <= 1e-12)  # non-increasing
+    assert np.abs(np.gradient(quad, t) - predicted)[late].max() > 0.05 * scale
+
+
 def test_diverging_loop_is_reported_with_its_time():
     loop = closed_loop(sc.state_feedback(gain=np.zeros((2, 4))))  # trim held: open loop
     x0 = loop.initial_state({"vehicle_q": 0.05})  # excite the unstable mode

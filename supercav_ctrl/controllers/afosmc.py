@@ -19,8 +19,11 @@ of the correction factors are offered (``adaptation``):
   s' = u_w + (M/M') (alpha - alpha*) (u_w - psi), and the update
   alpha_i' = -gamma_i s_i (phi + B_s delta)_i of Eq. 24 -- whose regressor is
   the nominal mass-dependent acceleration, (phi + B_s delta) = alpha (u_w - psi)
-  -- makes V = s^2/2 + (M/M') (alpha - alpha*)^2 / (2 gamma alpha) decrease
-  along the reaching law.  alpha estimates M'/M.
+  -- gives V = s^2/2 + (alpha/alpha* - 1 - ln(alpha/alpha*)) / gamma the
+  derivative V' = s u_w along the reaching law (the quadratic
+  (M/M') (alpha - alpha*)^2 / (2 gamma alpha) stated here before leaves a cross
+  term; docs/controllers.md derives both and states the assumptions).  alpha
+  estimates M'/M.
 * ``"paper"``: Eq. 19 as printed, delta = diag(alpha) B_s^-1 (-A_s + u_w),
   which multiplies each *surface* deflection by the correction of one
   *channel*; kept for comparison (docs/controllers.md shows what it does).
