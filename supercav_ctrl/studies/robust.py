@@ -453,7 +453,7 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
     t0 = _time.perf_counter()
     search = ""
     if rows[worst_sample]["status"] == "diverged":
-        search = (f"skipped: sample {worst_sample} diverged, the worst outcome there is")
+        search = f"skipped: sample {worst_sample} diverged, the worst outcome there is"
     else:
         from scipy.optimize import differential_evolution, minimize
 
@@ -477,6 +477,7 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
 
         def step(*_args, **_kw):  # returns None: a true value would stop the search
             bar.update(1)
+
         try:
             de = differential_evolution(
                 lambda U: costs(np.asarray(U).T), [(0.0, 1.0)] * d, init=init,
