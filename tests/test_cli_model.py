@@ -3,8 +3,6 @@
 import subprocess
 import sys
 
-import pytest
-
 from supercav_ctrl import __version__
 from supercav_ctrl.cli.main import main
 
@@ -29,13 +27,11 @@ def test_model_with_mass_change_and_variant(capsys):
 def test_model_bad_mass_change_is_one_line_exit_2(capsys):
     assert main(["model", "--mass-change", "-30"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "mass_change" in err
+    assert len(err.splitlines()) == 1 and "--mass-change" in err and "-22.7005" in err
 
 
 def test_unknown_variant_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["model", "--variant", "paper"])
-    assert exc.value.code == 2
+    assert main(["model", "--variant", "paper"]) == 2
     assert "invalid choice" in capsys.readouterr().err
 
 

@@ -60,7 +60,8 @@ def test_simulate_reports_divergence_with_exit_1(tmp_path, capsys):
     (["simulate", "--controller", "stwsmc", "--beta", "0.1"], "--beta applies"),
     (["simulate", "--beta", "1.5"], r"beta = 1\.5"),
     (["simulate", "--delta-max", "-1"], "delta_e_max"),
-    (["simulate", "--reference-shape", "septic", "--reference-time", "0"], "reference time"),
+    (["simulate", "--reference-shape", "septic", "--reference-time", "0"],
+     "--reference-time: 0 is invalid"),
 ])
 def test_simulate_bad_input_is_one_line_exit_2(argv, match, capsys):
     assert main(argv) == 2

@@ -210,9 +210,10 @@ def test_cli_writes_samples_summary_and_figures(tmp_path, capsys):
     (["--uncertain", "vehicle.V=70:inf"], "not a finite number"),
     (["--uncertain", "vehicle.V=-80:80"], "VehicleParams.V"),
     (["--uncertain", "vehicle.V=70:80", "--uncertain", "vehicle.V=71:72"], "given twice"),
-    (["--uncertain", "vehicle.V=70:80", "--samples", "0"], "--samples 0"),
-    (["--uncertain", "vehicle.V=70:80", "--samples", "2000000"], "--samples 2000000"),
-    (["--uncertain", "vehicle.V=70:80", "--seed", "-1"], "--seed -1"),
+    (["--uncertain", "vehicle.V=70:80", "--samples", "0"], "--samples: 0 is invalid"),
+    (["--uncertain", "vehicle.V=70:80", "--samples", "2000000"],
+     "--samples: 2,000,000 is invalid"),
+    (["--uncertain", "vehicle.V=70:80", "--seed", "-1"], "--seed: -1 is invalid"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, args, message):
     rc = main(["robust", "--controller", "stwsmc", *args, "--out", str(tmp_path / "out")])

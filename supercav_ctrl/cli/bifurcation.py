@@ -22,24 +22,26 @@ Columns are documented in ``docs/bifurcation.md``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
 import math
 import shlex
 from pathlib import Path
 
+from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.files import metadata, write_json, write_rows
 from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
+    MAX_SEEDS,
     BifurcationSettings,
     bifurcation,
     parse_mass_range,
 )
 from ..studies.dynamics import SIMULATION_METHODS
-from .main import UsageError, add_common
+from .common import integer, prepare_out
+from .main import HelpFormatter, UsageError, add_common
 
 _DEFAULTS = BifurcationSettings()
 
@@ -57,7 +59,7 @@ def register(sub) -> None:
         "periodic orbit on it.  Writes DIR/bifurcation.csv, DIR/extrema.csv, "
         "DIR/eigenvalues.csv, DIR/orbits.csv, DIR/bifurcation.png and DIR/metadata.json "
         "(docs/bifurcation.md).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--mass", required=True, metavar="LO:HI:N",
                    help="total vehicle masses [kg]: N values from LO to HI inclusive "
@@ -79,9 +81,9 @@ def register(sub) -> None:
                    help="simulated time per run [s]")
     p.add_argument("--transient", type=float, default=_DEFAULTS.transient, metavar="S",
                    help="time discarded before classifying [s]")
-    p.add_argument("--seeds", type=int, default=_DEFAULTS.seeds, metavar="N",
+    p.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=_DEFAULTS.seeds, metavar="N",
                    help="initial conditions per mass (level flight, then N-1 random draws)")
-    p.add_argument("--seed", type=int, default=_DEFAULTS.seed,
+    p.add_argument("--seed", type=integer(0), default=_DEFAULTS.seed,
                    help="seed of the random initial conditions")
     p.add_argument("--ic-box", type=float, nargs=4, default=list(_DEFAULTS.ic_box),
                    metavar=("Z", "W", "THETA", "Q"),
@@ -199,24 +201,23 @@ def summary_table(results: dict) -> str:
 
 
 def run(args) -> int:
-    masses = parse_mass_range(args.mass)
+    try:
+        masses = parse_mass_range(args.mass)
+    except InputError as exc:
+        raise UsageError(f"--mass: {exc}") from None
     limits = _limits(args.limits)
     params = _params(args.param)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} exists and is not a directory")
     numerics = BifurcationSettings(
         duration=args.duration, transient=args.transient, seeds=args.seeds, seed=args.seed,
         ic_box=tuple(args.ic_box), output_dt=args.output_dt, method=args.method,
         rtol=args.rtol, atol=args.atol, shooting=not args.no_shooting,
         edge_tracking=not args.no_edge_tracking, edge_w0_max=args.edge_w0_max)
     gain_sets = list(dict.fromkeys(args.gain_set))
-    # Compute everything before writing anything (a bad input leaves no partial output).
+    out = prepare_out(args.out)
     results = {name: bifurcation(masses, gain_set=name, limits=limits, params=params,
                                  variant=args.variant, numerics=numerics,
                                  progress=not args.quiet)
                for name in gain_sets}
-    out.mkdir(parents=True, exist_ok=True)
     write_rows(out / "bifurcation.csv",
                [{"gain_set": n, **row} for n, r in results.items() for row in r.runs])
     write_rows(out / "extrema.csv",

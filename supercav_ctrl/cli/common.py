@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import math
+import tempfile
+from pathlib import Path
 
 from ..controllers.registry import CONTROLLERS
 from ..loop.reference import PITCH_MODES, REFERENCE_SHAPES
@@ -10,7 +13,94 @@ from ..loop.scenarios import SCENARIOS, make_scenario
 from .main import UsageError
 
 __all__ = ["add_controller_option", "add_scenario_options", "scenario_from", "parse_setting",
-           "settings_from", "controller_from", "command_words"]
+           "settings_from", "controller_from", "command_words", "integer", "number",
+           "prepare_out", "check_dask", "check_scheduler", "MAX_DURATION", "MAX_SAMPLE_TIME"]
+
+#: Longest scenario the command line simulates [s] (a 10-s run records 10,001 samples).
+MAX_DURATION = 600.0
+#: Longest sample time of a digital controller on the command line [s].
+MAX_SAMPLE_TIME = 0.1
+
+
+def integer(lo: int | None = None, hi: int | None = None, what: str = ""):
+    """An argparse type: an integer in [lo, hi] (the message states the range)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            rng = (f">= {lo}" if hi is None else f"<= {hi}" if lo is None
+                   else f"in {lo} ... {hi:,}")
+            raise argparse.ArgumentTypeError(f"{v:,} is invalid: must be {rng}{what}")
+        return v
+    return parse
+
+
+def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = False,
+           what: str = ""):
+    """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo)."""
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        bad = not math.isfinite(v) or (lo is not None and (v <= lo if open_lo else v < lo)) \
+            or (hi is not None and v > hi)
+        if bad:
+            if lo is None and hi is None:
+                rng = "finite"
+            elif hi is None:
+                rng = f"{'>' if open_lo else '>='} {lo:g}"
+            elif lo is None:
+                rng = f"finite and <= {hi:g}"
+            else:
+                rng = f"in {'(' if open_lo else '['}{lo:g}, {hi:g}]"
+            raise argparse.ArgumentTypeError(f"{text} is invalid: must be {rng}{what}")
+        return v
+    return parse
+
+
+def prepare_out(path, flag: str = "--out") -> Path:
+    """The output directory, created (with its parents) and checked writable -- before any
+    work; a path that is a file, or where no directory can be made or written, is a one-line
+    error naming the flag."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {path}: exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-check-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{flag} {path}: cannot create or write the directory "
+                         f"({exc.strerror or exc})") from None
+    return path
+
+
+def check_dask() -> None:
+    """Dask is installed (``--executor dask``), else the exact command that installs it."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise UsageError('--executor dask needs Dask: python3 -m pip install '
+                         '"supercav_ctrl[dask]"') from None
+
+
+def check_scheduler(address: str, timeout: float = 3.0) -> None:
+    """A Dask scheduler address that answers (a one-line error before any work if not)."""
+    import socket
+    from urllib.parse import urlparse
+
+    url = urlparse(address if "://" in address else f"tcp://{address}")
+    if not url.hostname or not url.port:
+        raise UsageError(f"--scheduler {address!r}: give tcp://HOST:PORT")
+    try:
+        with socket.create_connection((url.hostname, url.port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise UsageError(f"--scheduler {address}: no Dask scheduler answers there "
+                         f"({exc.strerror or exc})") from None
 
 
 def add_controller_option(p: argparse.ArgumentParser, default: str = "afosmc") -> None:
@@ -44,15 +134,16 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
                    "from t = 3 s (planing on)")
     g.add_argument("--reference-shape", choices=REFERENCE_SHAPES, default="step",
                    help="raw step (the paper's) or a shaped reference")
-    g.add_argument("--reference-time", type=float, default=1.0, metavar="S",
-                   help="duration of a shaped reference [s]")
+    g.add_argument("--reference-time", type=number(0.0, MAX_DURATION, open_lo=True), default=1.0,
+                   metavar="S", help="duration of a shaped reference [s]")
     g.add_argument("--pitch", choices=PITCH_MODES, default="level",
                    help="pitch reference: level (the paper's theta_d = 0) or along the flight "
                    "path")
-    g.add_argument("--duration", type=float, default=10.0, metavar="S", help="simulated time [s]")
-    g.add_argument("--seed", type=int, default=0,
+    g.add_argument("--duration", type=number(0.0, MAX_DURATION, open_lo=True), default=10.0,
+                   metavar="S", help="simulated time [s]")
+    g.add_argument("--seed", type=integer(0), default=0,
                    help="seed of the payload changes (mass_change) and of random searches")
-    g.add_argument("--disturbance", type=float, default=200.0, metavar="N",
+    g.add_argument("--disturbance", type=number(), default=200.0, metavar="N",
                    help="disturbance force from t = 3 s of the disturbance scenario [N]")
 
 

@@ -8,7 +8,6 @@ columns documented in :func:`supercav_ctrl.fractional.oustaloup_accuracy`) and
 
 from __future__ import annotations
 
-import argparse
 import csv
 import datetime
 import json
@@ -18,9 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fractional import FORMS, METHODS, oustaloup, oustaloup_accuracy, plot_bode_vs_ideal
+from ..fractional import (
+    FORMS,
+    METHODS,
+    OustaloupSettings,
+    oustaloup,
+    oustaloup_accuracy,
+    plot_bode_vs_ideal,
+)
+from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
+from ..model.errors import InputError
 from ..report.files import git_revision, versions
-from .main import UsageError, add_common
+from .common import integer, number, prepare_out
+from .main import HelpFormatter, UsageError, add_common
 
 #: Columns of the summary printed on stdout (a Markdown table).
 SUMMARY = (
@@ -54,14 +63,15 @@ def register(sub) -> None:
         "on [WB, WH] rad/s, compare them with the ideal (j omega)^alpha and with the exact "
         "zero-pole-gain product, and write DIR/bode.png, DIR/accuracy.csv and "
         "DIR/metadata.json.  Several orders, methods and alphas give one row each.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--alpha", type=float, nargs="+", required=True, metavar="A",
                    help="fractional order(s), -1 < A < 1 (negative: fractional integral)")
-    p.add_argument("--band", type=float, nargs=2, default=[1e-3, 1e3], metavar=("WB", "WH"),
-                   help="approximation band [rad/s]")
-    p.add_argument("--order", type=int, nargs="+", default=[5], metavar="N",
-                   help="order(s) N: 2N+1 zeros and poles")
+    p.add_argument("--band", type=number(), nargs=2, default=[1e-3, 1e3], metavar=("WB", "WH"),
+                   help=f"approximation band [rad/s], {BAND_LIMITS[0]:g} <= WB < WH <= "
+                   f"{BAND_LIMITS[1]:g}, at most {MAX_BAND_RATIO:.0e} wide")
+    p.add_argument("--order", type=integer(1, MAX_ORDER), nargs="+", default=[5], metavar="N",
+                   help=f"order(s) N, 1 ... {MAX_ORDER}: 2N+1 zeros and poles")
     p.add_argument("--method", nargs="+", default=["oustaloup"], choices=METHODS, metavar="M",
                    help=f"approximation method(s): {', '.join(METHODS)}")
     p.add_argument("--form", default="cascade", choices=FORMS,
@@ -73,7 +83,7 @@ def register(sub) -> None:
     p.add_argument("--window", type=float, nargs=2, default=None, metavar=("T0", "T1"),
                    help="time window [s] of the step/ramp checks; if omitted, "
                    "[0.1, 1]/sqrt(WB WH)")
-    p.add_argument("--points-per-decade", type=int, default=200, metavar="P",
+    p.add_argument("--points-per-decade", type=integer(10, 10_000), default=200, metavar="P",
                    help="density of the frequency and time grids")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     add_common(p)
@@ -136,14 +146,19 @@ def write_figure(path: Path, args, filters) -> None:
 
 
 def run(args) -> int:
-    if not args.points_per_decade >= 10:
-        raise UsageError(
-            f"--points-per-decade = {args.points_per_decade} is invalid: must be >= 10"
-        )
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} exists and is not a directory")
     wb, wh = args.band
+    try:
+        OustaloupSettings(wb=wb, wh=wh)
+    except InputError as exc:
+        raise UsageError(f"--band {wb:g} {wh:g}: {exc}") from None
+    for method in args.method:  # every filter's settings, before any work
+        for N in args.order:
+            OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=args.b, d=args.d,
+                              form=args.form)
+    for a in args.alpha:
+        if not -1 < a < 1:
+            raise UsageError(f"--alpha {a:g} is invalid: the order alpha must be in (-1, 1)")
+    out = prepare_out(args.out)
     # Build and measure everything before writing anything (bad input: no partial output).
     rows, filters = [], {}
     for alpha in args.alpha:
@@ -157,7 +172,6 @@ def run(args) -> int:
                 filters[alpha].append((method, N, oustaloup(
                     alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form)))
 
-    out.mkdir(parents=True, exist_ok=True)
     with open(out / "accuracy.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 
 import numpy as np
 
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS, linearize
-from .main import add_common
+from .common import number
+from .main import HelpFormatter, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -18,12 +18,12 @@ def register(sub) -> None:
         help="print the vehicle parameters, trim and open-loop eigenvalues",
         description="Print the parameter and derived-quantity table (with units), the "
         "level-flight trim inputs and the open-loop eigenvalues at the trim.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("--variant", choices=VARIANTS, default="dk",
                    help="model variant ('appendix-a' is the paper's appendix as printed)")
-    p.add_argument("--mass-change", type=float, default=0.0, metavar="KG",
-                   help="payload change added to the nominal mass [kg]")
+    p.add_argument("--mass-change", type=number(), default=0.0, metavar="KG",
+                   help="payload change added to the nominal mass [kg] (the mass must stay > 0)")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -53,7 +53,11 @@ def format_report(params: VehicleParams, variant: str, mass_change: float) -> st
 
 
 def run(args) -> int:
-    text = format_report(VehicleParams(), args.variant, args.mass_change)
+    params = VehicleParams()
+    if not params.mass + args.mass_change > 0:
+        raise UsageError(f"--mass-change {args.mass_change:g} kg is invalid: the mass must stay "
+                         f"> 0, i.e. --mass-change > {-params.mass:.6g} kg")
+    text = format_report(params, args.variant, args.mass_change)
     if not args.quiet:
         print(text)
     return 0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 import re
 import time
@@ -12,6 +11,7 @@ from ..report.files import metadata, write_json, write_rows
 from ..report.plotting import authority_figure, figure_paper
 from ..studies.experiments import (
     PAPER_TABLE1,
+    RunStore,
     authority_crossover,
     authority_jobs,
     authority_reach,
@@ -23,7 +23,9 @@ from ..studies.experiments import (
     table1,
 )
 from ..studies.metrics import METRIC_KEYS
-from .main import RunFailed, add_common
+from ..studies.runs import ENGINES
+from .common import integer, number, prepare_out
+from .main import HelpFormatter, RunFailed, UsageError, add_common
 
 BEGIN = "<!-- BEGIN GENERATED: supercav-ctrl reproduce -->"
 END = "<!-- END GENERATED -->"
@@ -40,15 +42,21 @@ def register(sub) -> None:
         "against it; write DIR/table1.csv, DIR/spec.csv, DIR/authority.csv, "
         "DIR/authority_beta.csv, DIR/fig3.png ... DIR/fig11.png, DIR/authority.png, "
         "DIR/report.md and DIR/metadata.json, and print our Table 1 beside the paper's.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR")
-    p.add_argument("--seed", type=int, default=0, help="seed of the payload changes")
-    p.add_argument("--disturbance", type=float, default=200.0, metavar="SIZE",
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output directory (created): tables, figures, report.md, metadata.json, "
+                   "and runs/ (each finished run, for --resume)")
+    p.add_argument("--seed", type=integer(0), default=0, help="seed of the payload changes")
+    p.add_argument("--disturbance", type=number(), default=200.0, metavar="SIZE",
                    help="disturbance force from t = 3 s [N]")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
+    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
                    help="parallel processes (default: all cores)")
-    p.add_argument("--engine", choices=["python-control", "casadi"], default="python-control")
+    p.add_argument("--engine", choices=ENGINES, default="python-control",
+                   help="python-control's input_output_response (the reference), the loop "
+                   "compiled into one python-control system, or the casadi engine")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run in DIR: the runs it finished are kept")
     p.add_argument("--no-designed", action="store_true",
                    help="skip the experiments with the designed (shaped, flight-path) reference")
     p.add_argument("--update-doc", type=Path, default=None, metavar="MD",
@@ -235,10 +243,10 @@ def write_figures(out: Path, results) -> list[str]:
     betas = {f"β = {r.label.split('=')[1]}": r.signals for r in results
              if "/beta=" in r.label and r.signals}
     plan.insert(2, (5, betas, "afosmc/step", None))
-    for number, runs, nlabel, window in plan:
+    for fig_no, runs, nlabel, window in plan:
         if runs:
-            path = out / f"fig{number}.png"
-            figure_paper(number, runs, numerics(nlabel), path, window=window)
+            path = out / f"fig{fig_no}.png"
+            figure_paper(fig_no, runs, numerics(nlabel), path, window=window)
             written.append(path.name)
     return written
 
@@ -266,22 +274,30 @@ def authority_study(results, jobs=None):
 def run_command(args) -> int:
     jobs = paper_jobs(seed=args.seed, disturbance=args.disturbance, engine=args.engine,
                       designed=not args.no_designed) + authority_jobs()
+    if args.update_doc is not None and not args.update_doc.is_file():
+        raise UsageError(f"--update-doc {args.update_doc}: no such Markdown file")
+    out = prepare_out(args.out)
+    if (out / "runs").exists() and any((out / "runs").glob("*.pkl")) and not args.resume:
+        raise UsageError(f"--out {out} holds the runs of an earlier reproduce: pass --resume "
+                         f"to continue it, or choose another --out")
     t0 = time.perf_counter()
-    results = run_jobs(jobs, n_jobs=args.jobs, progress=not args.quiet, desc="reproduce")
+    results = run_jobs(jobs, n_jobs=args.jobs, progress=not args.quiet, desc="reproduce",
+                       store=RunStore(out / "runs"))
     authority = authority_study(results, jobs=args.jobs)
     wall = time.perf_counter() - t0
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     cols = ["scenario", "controller", "status", *METRIC_KEYS, "paper_iae", "paper_ise",
             "message"]
+    tables = ["table1.csv", "spec.csv"]
     write_rows(out / "table1.csv", table1(results), cols)
     write_rows(out / "spec.csv", spec_table(results))
     if not args.no_designed:
         write_rows(out / "table1_designed.csv", table1(results, suffix="designed"), cols)
         write_rows(out / "spec_designed.csv", spec_table(results, suffix="designed"))
+        tables += ["table1_designed.csv", "spec_designed.csv"]
     auth_rows = authority[0]
     write_rows(out / "authority.csv", auth_rows)
     write_rows(out / "authority_beta.csv", authority[3])
+    tables += ["authority.csv", "authority_beta.csv"]
     figures = write_figures(out, results)
     verified = {(r["controller"], r["delta_max"]): {m: r[f"{m}_python_control"] for m in
                                                      ("iae", "ise", "settling_time",
@@ -321,8 +337,8 @@ def run_command(args) -> int:
             where = f"+-{r['reached_at']:.3g} rad" if r["reached_at"] is not None else "never"
             print(f"  {r['controller']} reaches the paper's {r['metric'].upper()} "
                   f"{r['paper']:g} at {where}")
-        print(f"wrote {out}/table1.csv, spec.csv, authority.csv, {len(figures)} figures, "
-              f"report.md, metadata.json ({wall:.0f} s)")
+        print(f"wrote in {out}: " + ", ".join([*tables, *figures, "report.md", "metadata.json",
+                                                "runs/"]) + f" ({wall:.0f} s)")
     failed = [r.label for r in results if r.status != "ok" and r.controller != "state-feedback"
               and "/authority/" not in r.label]  # the authority check reports its own
     if failed:

@@ -18,12 +18,16 @@ import shlex
 from .common import (
     add_controller_option,
     add_scenario_options,
+    check_dask,
+    check_scheduler,
     command_words,
     controller_from,
+    integer,
+    prepare_out,
     scenario_from,
     settings_from,
 )
-from .main import UsageError, add_common
+from .main import HelpFormatter, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -43,14 +47,14 @@ def register(sub) -> None:
         "the controller keeps its design model), mass_change [kg], disturbance [N], depth "
         "[m], delta_max [rad], a controller's gains and numeric settings.  A sample that "
         "diverged or that the solver gave up on fails every requirement.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
     p.add_argument("--uncertain", action="append", required=True, metavar="NAME=LO:HI",
                    help="an uncertain name: NAME=LO:HI (uniform) or NAME=normal:MEAN:SD "
                    f"(normal truncated at +-{NORMAL_TRUNCATION:g} SD); repeat for more")
-    p.add_argument("--samples", type=int, default=256, metavar="N",
+    p.add_argument("--samples", type=integer(1, MAX_SAMPLES), default=256, metavar="N",
                    help=f"number of samples, 1 to {MAX_SAMPLES:,} (a power of 2 keeps Sobol "
                    "balanced)")
     p.add_argument("--method", default="sobol", choices=SAMPLERS,
@@ -60,14 +64,14 @@ def register(sub) -> None:
     p.add_argument("--worst", default=None, metavar="METRIC", choices=METRIC_KEYS,
                    help="find the worst case of this metric over the box (iae, ise, "
                    "settling_time, overshoot, ...; the lowest for disturbance_attenuation)")
-    p.add_argument("--worst-maxiter", type=int, default=15, metavar="G",
+    p.add_argument("--worst-maxiter", type=integer(1, 10_000), default=15, metavar="G",
                    help="generations of the worst-case differential evolution")
     p.add_argument("--no-verify", action="store_true",
                    help="do not fly the worst case again with python-control")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a fixed built-in controller setting (e.g. switching=tanh, "
                    "sample_time=0.001)")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
+    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
                    help="threads, processes or local Dask workers (default: all cores)")
     p.add_argument("--executor", default="local", choices=("local", "dask"),
                    help="run on this machine, or on a Dask cluster")
@@ -113,16 +117,8 @@ def _fmt(v, nd=3) -> str:
 
 def run(args) -> int:
     from ..studies.design import DesignSpace
-    from ..studies.robust import MAX_SAMPLES, parse_uncertain, robust
+    from ..studies.robust import parse_uncertain, robust
 
-    if args.jobs is not None and args.jobs < 1:
-        raise UsageError(f"--jobs {args.jobs} must be >= 1")
-    if not 1 <= args.samples <= MAX_SAMPLES:
-        raise UsageError(f"--samples {args.samples} must be from 1 to {MAX_SAMPLES:,}")
-    if args.seed < 0:
-        raise UsageError(f"--seed {args.seed} must be >= 0")
-    if args.worst_maxiter < 1:
-        raise UsageError(f"--worst-maxiter {args.worst_maxiter} must be >= 1")
     controller = controller_from(args)
     fixed = settings_from(args)
     scenario = scenario_from(args)
@@ -132,6 +128,13 @@ def run(args) -> int:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise UsageError(f"--uncertain: {', '.join(dup)} given twice")
+    for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):
+        space.point(corner)  # a box outside a field's or setting's range, before any output
+    if args.executor == "dask":
+        check_dask()
+        if args.scheduler:
+            check_scheduler(args.scheduler)
+    prepare_out(args.out)
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,
                     worst=args.worst, method=args.method, interval=args.interval,
                     settings=fixed, out=args.out, jobs=args.jobs, executor=args.executor,

@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
+from ..controllers.registry import CONTROLLERS
 from ..report.files import metadata, write_json, write_rows
 from ..studies.metrics import METRIC_UNITS
 from ..studies.runs import ENGINES
 from .common import (
+    MAX_SAMPLE_TIME,
     add_controller_option,
     add_scenario_options,
     controller_from,
+    number,
+    prepare_out,
     scenario_from,
     settings_from,
 )
-from .main import RunFailed, UsageError, add_common
+from .main import HelpFormatter, RunFailed, UsageError, add_common
 
 #: Columns of response.csv, in order (those a run has).
 RESPONSE_COLUMNS = ("time", "z", "w", "theta", "q", "delta_e", "delta_c", "delta_e_cmd",
@@ -32,29 +35,33 @@ def register(sub) -> None:
         "(--controller FILE.py:FACTORY) -- on one of the paper's scenarios (planing on, "
         "actuator limits on) and write DIR/response.csv, DIR/metrics.json and "
         "DIR/response.png; print the metrics. A diverged run exits with code 1.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     p.add_argument("--beta", type=float, default=None,
-                   help="AFOSMC fractional order beta (default: the paper's 0.05)")
+                   help="AFOSMC fractional order beta, 0 < beta < 1 (default: the paper's 0.05)")
     p.add_argument("--engine", choices=ENGINES, default="python-control",
                    help="python-control's input_output_response (the reference) or the "
                    "compiled casadi engine")
-    p.add_argument("--sample-time", type=float, default=None, metavar="TS",
-                   help="digital controller with this sample time [s] (default: continuous)")
+    p.add_argument("--sample-time", type=number(0.0, MAX_SAMPLE_TIME, open_lo=True), default=None,
+                   metavar="TS", help="digital controller with this sample time [s], at most "
+                   f"{MAX_SAMPLE_TIME:g} s (default: continuous)")
     p.add_argument("--switching", choices=["sign", "sat", "tanh"], default=None,
                    help="switching function of a sliding-mode controller (default 'sat')")
     p.add_argument("--delta-max", type=float, default=None, metavar="RAD",
-                   help="deflection limit of both surfaces [rad] (default 0.35)")
+                   help="deflection limit of both surfaces [rad] (default: the controller's, "
+                   "0.35)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a built-in controller setting (e.g. lambda1=20, allocation=clip)")
-    p.add_argument("--fallback", type=float, default=None, metavar="TS",
+    p.add_argument("--fallback", type=number(0.0, MAX_SAMPLE_TIME, open_lo=True), default=None,
+                   metavar="TS",
                    help="if the variable-step solver gives up with the state inside the "
                    "model's domain, simulate the sampled-data loop at TS [s] instead "
                    "(recorded in metadata.json); default: report the failure")
     add_scenario_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="write response.csv, metrics.json and response.png here")
+                   help="write response.csv, metrics.json, metadata.json and response.png "
+                   "here (created; default: print the metrics only)")
     add_common(p)
     p.set_defaults(func=run_command)
 
@@ -82,19 +89,22 @@ def run_command(args) -> int:
     from ..studies.runs import run_loop
 
     scenario = scenario_from(args)
+    for flag, ts in (("--sample-time", args.sample_time), ("--fallback", args.fallback)):
+        if ts is not None and ts > scenario.duration / 10:
+            raise UsageError(f"{flag} {ts:g} s is invalid: at most a tenth of --duration "
+                             f"{scenario.duration:g} s")
     opts = controller_options(args)
     controller = controller_from(args)
     sample_time = opts.pop("sample_time", None)
-    limits = opts.get("limits") if not isinstance(controller, str) else None
-    if limits is not None:
-        opts.pop("limits")
+    limits = opts.pop("limits", None) if controller not in CONTROLLERS else None
     ctrl, spec, _ = resolve_controller(controller, sample_time=sample_time, settings=opts)
     loop = closed_loop(ctrl, limits=limits)
     name = spec.name if spec is not None else ctrl.name
+    if args.out is not None:
+        prepare_out(args.out)
     result = run_loop(loop, scenario, engine=args.engine, controller=name,
                       fallback=args.fallback)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
         write_outputs(args.out, result, args, {**opts, "sample_time": sample_time})
     if result.status != "ok":
         raise RunFailed(f"{name} on {args.scenario}: {result.message}")

@@ -11,15 +11,20 @@ from __future__ import annotations
 import argparse
 import shlex
 
+from ..studies.sweep import MAX_POINTS
 from .common import (
     add_controller_option,
     add_scenario_options,
+    check_dask,
+    check_scheduler,
     command_words,
     controller_from,
+    integer,
+    prepare_out,
     scenario_from,
     settings_from,
 )
-from .main import UsageError, add_common
+from .main import HelpFormatter, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -37,7 +42,7 @@ def register(sub) -> None:
         "[rad], or delta_e_max, delta_c_max), a constant payload change (mass_change [kg]), "
         "a disturbance force (disturbance [N], from t = 3 s) and the depth command "
         "(depth [m]).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
@@ -47,8 +52,10 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a fixed built-in controller setting for every point (e.g. "
                    "switching=tanh, limits=0.5, sample_time=0.001)")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
+    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
                    help="threads, processes or local Dask workers (default: all cores)")
+    p.add_argument("--max-points", type=integer(1, 100_000_000), default=MAX_POINTS,
+                   metavar="N", help="largest grid accepted (a guard against a typo)")
     p.add_argument("--executor", default="local", choices=("local", "dask"),
                    help="run on this machine, or on a Dask cluster")
     p.add_argument("--parallel", default="threads", choices=("threads", "processes"),
@@ -85,23 +92,30 @@ def command_line(args) -> str:
 
 def run(args) -> int:
     from ..studies.design import DesignSpace
-    from ..studies.sweep import parse_grid, sweep
+    from ..studies.sweep import grid_points, parse_grid, sweep
 
-    if args.jobs is not None and args.jobs < 1:
-        raise UsageError(f"--jobs {args.jobs} must be >= 1")
     controller = controller_from(args)
     fixed = settings_from(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
-    grid = dict(parse_grid(g, space) for g in args.grid)
+    grid = dict(parse_grid(g, space, args.max_points) for g in args.grid)
     if len(grid) != len(args.grid):
         names = [g.partition("=")[0].strip() for g in args.grid]
         dup = sorted({n for n in names if names.count(n) > 1})
         raise UsageError(f"--grid: parameter {', '.join(dup)} given twice")
+    grid_points(grid, args.max_points)
+    for name, values in grid.items():  # every value where it lands, before any work
+        for v in dict.fromkeys(values):
+            space.check({name: v})
+    if args.executor == "dask":
+        check_dask()
+        if args.scheduler:
+            check_scheduler(args.scheduler)
+    prepare_out(args.out)
     table = sweep(controller, scenario, grid, seed=args.seed, settings=fixed,
                   out=args.out, jobs=args.jobs, executor=args.executor,
                   parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
-                  progress=not args.quiet, jit=args.jit,
+                  progress=not args.quiet, jit=args.jit, max_points=args.max_points,
                   metadata={"command_line": command_line(args)})
     if not args.quiet:
         meta = table.metadata

@@ -20,10 +20,12 @@ from .common import (
     add_scenario_options,
     command_words,
     controller_from,
+    integer,
+    prepare_out,
     scenario_from,
     settings_from,
 )
-from .main import UsageError, add_common
+from .main import HelpFormatter, RunFailed, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -35,7 +37,7 @@ def register(sub) -> None:
         "or METRIC>=VALUE (any metric: overshoot [%], settling_time [s], "
         "disturbance_attenuation [-], ...), then re-verify the optimum and the starting "
         "(paper) gains with the python-control path on the report scenarios.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
@@ -52,12 +54,13 @@ def register(sub) -> None:
     p.add_argument("--method", default="de", choices=("de", "ipopt"),
                    help="differential evolution + Nelder-Mead, or Ipopt through cvodes "
                    "sensitivities (smooth loops only)")
-    p.add_argument("--maxiter", type=int, default=30, help="differential evolution generations")
-    p.add_argument("--popsize", type=int, default=10,
+    p.add_argument("--maxiter", type=integer(1, 10_000), default=30,
+                   help="differential evolution generations (Ipopt: iterations)")
+    p.add_argument("--popsize", type=integer(2, 1000), default=10,
                    help="population per free parameter (evaluated in parallel)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a fixed controller setting (e.g. switching=tanh)")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
+    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
                    help="threads (default: all cores)")
     p.add_argument("--report", default="step,mass_change,disturbance", metavar="S,S,...",
                    help="scenarios the start and the optimum are reported on")
@@ -91,7 +94,7 @@ def _command_line(args) -> str:
 
 
 def run(args) -> int:
-    from ..studies.tune import parse_bounds, tune, write_result
+    from ..studies.tune import parse_bounds, tune, tuning_problem, write_result
 
     free = [n.strip() for n in args.free.split(",") if n.strip()]
     if not free:
@@ -103,10 +106,13 @@ def run(args) -> int:
             raise UsageError(f"--report: unknown scenario {s!r}")
     # The report scenarios share the shaping and duration flags of the tuning scenario.
     report = [scenario_from(argparse.Namespace(**{**vars(args), "scenario": s})) for s in report]
-    if args.maxiter < 1 or args.popsize < 2:
-        raise UsageError("--maxiter must be >= 1 and --popsize >= 2")
     fixed = settings_from(args)
     controller = controller_from(args)
+    # Every name, bound and constraint is checked before the output directory is made.
+    tuning_problem(controller, scenario_from(args), objective=args.objective, free=free,
+                   bounds=bounds, constraints=args.constraint, method=args.method,
+                   seed=args.seed, maxiter=args.maxiter, popsize=args.popsize, settings=fixed)
+    prepare_out(args.out, "--out")
     result = tune(controller, scenario_from(args), objective=args.objective, free=free,
                   bounds=bounds, constraints=args.constraint, method=args.method,
                   seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
@@ -130,4 +136,7 @@ def run(args) -> int:
             print(f"| {r['scenario']} | {r['gains']} | {r['engine']} | {_fmt(r['iae'])} | "
                   f"{_fmt(r['ise'])} | {_fmt(r['overshoot'])} | {_fmt(r['settling_time'])} |")
         print(f"wrote {args.out}/tune.json, report.csv, history.csv, metadata.json, response.png")
+    if not result.feasible:
+        raise RunFailed(f"the constraints are not met at the best point found "
+                        f"({', '.join(args.constraint)}); results written to {args.out}")
     return 0

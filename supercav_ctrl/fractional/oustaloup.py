@@ -89,15 +89,29 @@ def _check_alpha(alpha) -> float:
     return alpha
 
 
+#: Bounds of an approximation band [rad/s] and of its width (wh/wb): beyond them the
+#: realizations lose every digit to cancellation (the error grows like (wh/wb)^alpha eps).
+BAND_LIMITS = (1e-8, 1e8)
+MAX_BAND_RATIO = 1e10
+#: Largest Oustaloup order N (2N+1 zeros and poles per filter).
+MAX_ORDER = 40
+
+
 def _check_band(wb, wh) -> tuple[float, float]:
     wb = _real("wb", wb)
     wh = _real("wh", wh)
-    if not wb > 0:
-        raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be > 0 rad/s")
+    lo, hi = BAND_LIMITS
+    if not lo <= wb:
+        raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be >= {lo:g} rad/s")
     if not wh > wb:
         raise InputError(
             f"wh = {wh!r} is invalid: the upper band edge must exceed wb = {wb!r} rad/s"
         )
+    if not wh <= hi:
+        raise InputError(f"wh = {wh!r} is invalid: the upper band edge must be <= {hi:g} rad/s")
+    if not wh / wb <= MAX_BAND_RATIO:
+        raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans {math.log10(wh / wb):.1f} "
+                         f"decades: at most {math.log10(MAX_BAND_RATIO):g}")
     return wb, wh
 
 
@@ -111,8 +125,8 @@ def _check_order(N) -> int:
             f"N = {N!r} is invalid: must be an integer >= 1 (the filter has 2N+1 "
             f"poles and zeros)"
         ) from None
-    if n < 1:
-        raise InputError(f"N = {n!r} is invalid: must be an integer >= 1")
+    if not 1 <= n <= MAX_ORDER:
+        raise InputError(f"N = {n!r} is invalid: must be an integer in 1 ... {MAX_ORDER}")
     return n
 
 

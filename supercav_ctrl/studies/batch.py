@@ -74,21 +74,38 @@ def parse_cell(column: str, text: str):
     return float(text)
 
 
-def read_table(path: Path) -> tuple[list[str], list[dict]]:
-    """Header and rows of a study's CSV table; a last line cut by a kill is dropped."""
+def read_table(path: Path, *, check: bool = False,
+               text=("status", "error")) -> tuple[list[str], list[dict]]:
+    """Header and rows of a study's CSV table; a last line cut by a kill is dropped.
+
+    With ``check``, a finished row whose cell cannot be read back (a number
+    column -- any but the ``text`` columns -- that holds no number) raises
+    ``InputError`` naming the file, the row and the column -- so a damaged
+    file is refused before any work.
+    """
     import io
 
-    text = path.read_text()
-    if text and not text.endswith("\n"):
-        text = text[:text.rfind("\n") + 1]
-    reader = csv.reader(io.StringIO(text, newline=""))
+    body = path.read_text()
+    if body and not body.endswith("\n"):
+        body = body[:body.rfind("\n") + 1]
+    reader = csv.reader(io.StringIO(body, newline=""))
     header = next(reader, None)
     if header is None:
         return [], []
     rows = []
-    for rec in reader:
+    for number, rec in enumerate(reader, start=1):
         row = dict(zip(header, rec, strict=False))
         if len(rec) == len(header) and row.get("status") in STATUSES:
+            if check:
+                for column, cell in row.items():
+                    if column in text:
+                        continue
+                    try:
+                        parse_cell(column, cell)
+                    except ValueError:
+                        raise InputError(f"resume: {path}, row {number}, column {column!r}: "
+                                         f"{cell!r} is not a number; repair or delete the "
+                                         f"row (it is then simulated again)") from None
             rows.append(row)
     return header, rows
 
@@ -258,12 +275,15 @@ class ResultsFile:
 
     ``signature`` describes the study (``metadata.json`` records it under
     ``command``; ``resume`` refuses a file of another study); ``names`` are
-    the columns that identify a point.
+    the columns that identify a point; ``text`` the columns that hold words
+    (the others must hold numbers for a resume to accept the file).
     """
 
     def __init__(self, out, signature: dict, columns: list, names: tuple, resume: bool, *,
-                 table: str = "sweep.csv", command: str = "sweep"):
+                 table: str = "sweep.csv", command: str = "sweep",
+                 text=("status", "error")):
         self.out = Path(out)
+        self.text = tuple(text)
         self.signature, self.columns, self.names = signature, columns, names
         self.command = command
         self.csv = self.out / table
@@ -293,7 +313,7 @@ class ResultsFile:
             if old is not None and old != json_safe(self.signature):
                 raise InputError(f"resume: {self.meta} describes another {self.command} "
                                  f"(controller, scenario, grid or settings differ)")
-        header, old_rows = read_table(self.csv)
+        header, old_rows = read_table(self.csv, check=True, text=self.text)
         if header != self.columns:
             raise InputError(f"resume: {self.csv} has other columns than this {self.command}")
         wanted = set(keys)

@@ -175,6 +175,12 @@ def closed_loop_flow(params: VehicleParams | None = None, *, gain_set: str = "de
     return flow
 
 
+#: Most initial conditions per mass.
+MAX_SEEDS = 1000
+#: Most masses one study takes (each is ``seeds`` runs, an equilibrium and an edge search).
+MAX_MASSES = 2000
+
+
 @dataclasses.dataclass(frozen=True)
 class BifurcationSettings:
     """Numerics and initial conditions of :func:`bifurcation` (recorded with the result)."""
@@ -230,9 +236,9 @@ class BifurcationSettings:
         if not 0 < self.output_dt <= (self.duration - self.transient) / 20:
             raise InputError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
                              "(0, (duration - transient)/20]")
-        if int(self.seeds) != self.seeds or self.seeds < 1:
+        if int(self.seeds) != self.seeds or not 1 <= self.seeds <= MAX_SEEDS:
             raise InputError(f"BifurcationSettings.seeds = {self.seeds!r} must be an "
-                             f"integer >= 1")
+                             f"integer in 1 ... {MAX_SEEDS}")
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
             raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
                              "half-widths >= 0 (z, w, theta, q)")
@@ -266,7 +272,8 @@ class BifurcationSettings:
 
 
 def parse_mass_range(text: str) -> np.ndarray:
-    """``"LO:HI:N"`` -> N masses from LO to HI kg inclusive (``"M"`` alone: one mass)."""
+    """``"LO:HI:N"`` -> N masses from LO to HI kg inclusive (``"M"`` alone: one mass);
+    at most :data:`MAX_MASSES`."""
     parts = str(text).split(":")
     try:
         if len(parts) == 1:
@@ -283,6 +290,8 @@ def parse_mass_range(text: str) -> np.ndarray:
             (n == 1 and hi != lo):
         raise InputError(f"mass range {text!r} is invalid: need 0 < LO <= HI and N >= 1 "
                          "(N = 1 only with LO = HI)")
+    if n > MAX_MASSES:
+        raise InputError(f"mass range {text!r}: {n:,} masses, at most {MAX_MASSES:,}")
     return np.linspace(lo, hi, n)
 
 

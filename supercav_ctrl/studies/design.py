@@ -272,6 +272,18 @@ class DesignSpace:
             self._loops[key] = loop
         return loop
 
+    def check(self, values: dict) -> None:
+        """Raise ``InputError`` naming the value if ``values`` is not a valid point (every
+        value checked where it lands: settings, vehicle fields, block parameters)."""
+        from ..engine.compiler import structure_of
+
+        pt = self.point(values)
+        try:
+            structure_of(pt.loop, pt.params)
+        except InputError as exc:
+            where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+            raise InputError(f"point {where}: {exc}") from None
+
     def settings_of(self, values: dict):
         """The built-in controller settings at ``values`` (gains and settings applied), or
         None for a user's controller."""

@@ -17,7 +17,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import pickle
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 
 import numpy as np
 
@@ -25,8 +27,8 @@ from ..loop import scenarios as scen
 from ..model.errors import InputError
 from .runs import RunResult, run
 
-__all__ = ["PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "requirement_met", "Job",
-           "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
+__all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "requirement_met",
+           "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
            "AUTHORITY_CONTROLLERS", "AUTHORITY_VERIFY", "authority_table", "authority_jobs",
            "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS"]
 
@@ -55,29 +57,75 @@ def _run_job(job: Job) -> RunResult:
                label=job.label, **dict(job.options))
 
 
-def run_jobs(jobs, *, n_jobs: int | None = None, progress: bool = True, desc: str = "runs"):
-    """Run jobs in ``n_jobs`` processes (default: all cores); results in job order."""
+class RunStore:
+    """Finished runs kept on disk as they finish (``DIR/NNN.pkl``), so an interrupted batch
+    loses nothing: a run is taken back only if its file describes the same job."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+
+    def _file(self, i: int) -> Path:
+        return self.path / f"{i:03d}.pkl"
+
+    def load(self, i: int, job: Job) -> RunResult | None:
+        f = self._file(i)
+        if not f.exists():
+            return None
+        try:
+            with open(f, "rb") as fh:
+                key, result = pickle.load(fh)
+        except Exception:  # noqa: BLE001 -- a file cut by a kill: run that job again
+            return None
+        return result if key == repr(job) else None
+
+    def save(self, i: int, job: Job, result: RunResult) -> None:
+        tmp = self._file(i).with_suffix(".tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump((repr(job), result), fh)
+        os.replace(tmp, self._file(i))  # whole or not at all
+
+    def count(self) -> int:
+        return len(list(self.path.glob("*.pkl")))
+
+
+def run_jobs(jobs, *, n_jobs: int | None = None, progress: bool = True, desc: str = "runs",
+             store: RunStore | None = None):
+    """Run jobs in ``n_jobs`` processes (default: all cores); results in job order.
+
+    With ``store``, each finished run is kept on disk as it finishes, and the runs
+    the store already holds for the same jobs are not run again (resume).
+    """
     jobs = list(jobs)
     n_jobs = n_jobs or os.cpu_count() or 1
-    results = [None] * len(jobs)
+    results = [store.load(i, job) if store is not None else None for i, job in enumerate(jobs)]
+    todo = [i for i, r in enumerate(results) if r is None]
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(jobs), desc=desc, unit="run")
+        bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=desc, unit="run")
+
+    def done(i, result):
+        results[i] = result
+        if store is not None:
+            store.save(i, jobs[i], result)
+        if bar:
+            bar.update()
+
     try:
-        if n_jobs == 1:
-            for i, job in enumerate(jobs):
-                results[i] = _run_job(job)
-                if bar:
-                    bar.update()
+        if n_jobs == 1 or len(todo) <= 1:
+            for i in todo:
+                done(i, _run_job(jobs[i]))
         else:
             with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-                futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
-                for fut in as_completed(futures):
-                    results[futures[fut]] = fut.result()
-                    if bar:
-                        bar.update()
+                futures = {pool.submit(_run_job, jobs[i]): i for i in todo}
+                try:
+                    for fut in as_completed(futures):
+                        done(futures[fut], fut.result())
+                finally:
+                    for fut in futures:
+                        fut.cancel()
     finally:
         if bar:
             bar.close()

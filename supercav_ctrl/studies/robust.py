@@ -650,7 +650,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
                  "vehicle": space.vehicle}
     output = ResultsFile(out, signature, columns, ("sample", *names), resume,
-                         table="samples.csv", command="robust") if out is not None else None
+                         table="samples.csv", command="robust",
+                         text=("status", "error", *pass_cols)) if out is not None else None
     done = output.done(keys) if output is not None else {}
     todo = [i for i, k in enumerate(keys) if k not in done]
     if jit is None:

@@ -56,7 +56,7 @@ from .design import INTEGER_AXES, DesignSpace
 from .metrics import METRIC_KEYS
 
 __all__ = ["sweep", "SweepTable", "parse_grid", "axis_names", "grid_points", "STATUSES",
-           "METRIC_ROWS"]
+           "METRIC_ROWS", "MAX_POINTS", "MAX_VALUE"]
 
 
 # ----------------------------------------------------------------------------- axes
@@ -79,21 +79,31 @@ def axis_names(controller="afosmc") -> tuple[str, ...]:
     return _space(controller).axis_names()
 
 
+#: Largest magnitude of a grid value (a gain of 1e308 overflows every equation).
+MAX_VALUE = 1e12
+#: Default bound on the number of points of a sweep (``max_points``).
+MAX_POINTS = 100_000
+
+
 def _number(text: str, spec: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise InputError(f"grid {spec!r}: {text.strip()!r} is not a number") from None
-    if math.isnan(value):
-        raise InputError(f"grid {spec!r}: NaN is not a grid value")
+    if not abs(value) <= MAX_VALUE:
+        raise InputError(f"grid {spec!r}: {text.strip()} is out of range: a grid value must be "
+                         f"finite with |value| <= {MAX_VALUE:g}")
     return value
 
 
-def parse_grid(spec: str, controller="afosmc") -> tuple[str, list]:
+def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
+               ) -> tuple[str, list]:
     """``"NAME=LO:HI:N"`` (N values from LO to HI inclusive) or ``"NAME=a,b,c"``.
 
-    Returns ``(name, values)``; raises ``ValueError`` with one line naming the
-    problem (unknown parameter, empty range, non-numeric value).
+    Values are rounded to 12 significant digits (``0.3``, not
+    ``0.30000000000000004``).  Returns ``(name, values)``; raises ``InputError``
+    with one line naming the problem (unknown parameter, empty range, a count above
+    ``max_points``, a non-numeric or out-of-range value).
     """
     if "=" not in spec:
         raise InputError(f"grid {spec!r} must be NAME=LO:HI:N or NAME=a,b,c")
@@ -118,10 +128,13 @@ def parse_grid(spec: str, controller="afosmc") -> tuple[str, list]:
                              f"count of values") from None
         if n < 1:
             raise InputError(f"grid {spec!r}: empty range (N = {n} values)")
+        if n > max_points:
+            raise InputError(f"grid {spec!r}: {n} values, more than the {max_points} points a "
+                             f"sweep takes (--max-points)")
         if n == 1 and lo != hi:
             raise InputError(f"grid {spec!r}: one value cannot span LO to HI; use N >= 2 "
                              f"or NAME=value")
-        values = np.linspace(lo, hi, n).tolist()
+        values = [float(f"{v:.12g}") for v in np.linspace(lo, hi, n)]
     else:
         items = [t for t in body.split(",")]
         if any(not t.strip() for t in items):
@@ -156,8 +169,9 @@ def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
             if isinstance(v, bool) or not isinstance(v, (int, float, np.number)):
                 raise InputError(f"grid {name}: {v!r} is not a number")
             v = float(v)
-            if math.isnan(v):
-                raise InputError(f"grid {name}: NaN is not a grid value")
+            if not abs(v) <= MAX_VALUE:
+                raise InputError(f"grid {name}: {v!r} is out of range: a grid value must be "
+                                 f"finite with |value| <= {MAX_VALUE:g}")
             if name in INTEGER_AXES:
                 if v != round(v):
                     raise InputError(f"grid {name}: takes integer values, got {v!r}")
@@ -169,8 +183,14 @@ def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
     return out
 
 
-def grid_points(grid: Mapping[str, Sequence]) -> list[tuple]:
-    """The Cartesian product of the axes, in order (the last axis varies fastest)."""
+def grid_points(grid: Mapping[str, Sequence], max_points: int = MAX_POINTS) -> list[tuple]:
+    """The Cartesian product of the axes, in order (the last axis varies fastest); more than
+    ``max_points`` points is an ``InputError`` stating the count."""
+    n = math.prod(len(v) for v in grid.values())
+    if n > max_points:
+        sizes = " x ".join(f"{len(v)}" for v in grid.values())
+        raise InputError(f"the grid has {sizes} = {n} points, more than --max-points "
+                         f"{max_points}")
     return list(itertools.product(*grid.values()))
 
 
@@ -234,7 +254,8 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
           jobs: int | None = None, executor: str = "local", parallel: str = "threads",
           scheduler: str | None = None, resume: bool = False, progress: bool = True,
           jit: bool | None = None, chunk: int | None = None, callback=None,
-          metadata: Mapping | None = None, **engine_options) -> SweepTable:
+          metadata: Mapping | None = None, max_points: int = MAX_POINTS,
+          **engine_options) -> SweepTable:
     """Evaluate ``controller`` on ``scenario`` over the Cartesian product of ``grid``.
 
     Parameters
@@ -279,6 +300,9 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         ``callback(done, total)`` after every chunk (raise to stop).
     metadata : mapping, optional
         Extra fields for ``metadata.json`` (e.g. the command line).
+    max_points : int
+        Largest grid accepted (default :data:`MAX_POINTS`; a larger one is an error
+        stating its size before any work).
     **engine_options
         Engine settings: ``rtol``, ``atol``, ``hold``, ``substeps``, ...
 
@@ -307,7 +331,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
                         planing=planing)
     grid = _normalize_grid(grid, space)
     names = tuple(grid)
-    values = grid_points(grid)
+    values = grid_points(grid, max_points)
     keys = [tuple(format_cell(x) for x in v) for v in values]
     columns = [*names, *METRIC_KEYS, "status", "error"]
     signature = {"controller": controller_label(controller),

@@ -47,7 +47,7 @@ from .metrics import METRIC_KEYS
 from .runs import run_loop
 
 __all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "METHODS",
-           "default_bounds"]
+           "default_bounds", "tuning_problem", "TuningProblem", "MAX_EVALUATIONS"]
 
 #: Costs :func:`tune` minimizes.
 OBJECTIVES = ("iae", "ise", "itae")
@@ -104,6 +104,8 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
         lo, hi = float(parts[0]), float(parts[1])
     except ValueError:
         raise InputError(f"bounds {text!r}: LO and HI must be numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InputError(f"bounds {text!r}: LO and HI must be finite")
     if not lo < hi:
         raise InputError(f"bounds {text!r}: need LO < HI")
     return name.strip(), (lo, hi)
@@ -196,6 +198,77 @@ class _Evaluator:
         return np.array(out)
 
 
+#: Most evaluations a differential-evolution tuning takes (maxiter x popsize x free).
+MAX_EVALUATIONS = 1_000_000
+
+
+@dataclasses.dataclass
+class TuningProblem:
+    """A validated tuning problem (what :func:`tune` searches)."""
+
+    space: DesignSpace
+    free: tuple
+    box: dict
+    constraints: tuple
+    start: dict
+    x_start: np.ndarray
+
+
+def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "iae",
+                   free: Sequence[str] = ("beta", "lambda1", "lambda2"),
+                   bounds: Mapping | None = None, constraints: Sequence[str] = (),
+                   method: str = "de", seed: int = 0, maxiter: int = 30, popsize: int = 10,
+                   settings: Mapping | None = None, vehicle=None) -> TuningProblem:
+    """Check a tuning problem before any work (names, box, constraints, sizes): the
+    arguments of :func:`tune`; ``InputError`` naming what is wrong."""
+    if int(maxiter) != maxiter or int(popsize) != popsize or maxiter < 1 or popsize < 2:
+        raise InputError(f"maxiter = {maxiter!r} must be an integer >= 1 and popsize = "
+                         f"{popsize!r} an integer >= 2")
+    n_eval = int(maxiter) * int(popsize) * max(1, len(tuple(free)))
+    if method == "de" and n_eval > MAX_EVALUATIONS:
+        raise InputError(f"maxiter x popsize x free = {maxiter} x {popsize} x {len(tuple(free))}"
+                         f" = {n_eval} evaluations, more than {MAX_EVALUATIONS}: lower "
+                         f"--maxiter or --popsize")
+    if objective not in OBJECTIVES:
+        raise InputError(f"objective = {objective!r} is unknown; valid: "
+                         + ", ".join(map(repr, OBJECTIVES)))
+    if method not in METHODS:
+        raise InputError(f"method = {method!r} is unknown; valid: " + ", ".join(map(repr, METHODS)))
+    space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
+    tunable = _tunable(space)
+    free = tuple(free)
+    if not free:
+        raise InputError("free: name at least one parameter to tune")
+    for name in free:
+        if name not in tunable:
+            raise InputError(f"free: {name!r} is not a tunable parameter of "
+                             f"{space.controller_name}; valid: " + ", ".join(tunable))
+    if len(set(free)) != len(free):
+        raise InputError("free: a parameter is named twice")
+    box = {}
+    for name in free:
+        box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
+        if not box[name][0] < box[name][1]:
+            raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
+    for name in (bounds or {}):
+        if name not in free:
+            raise InputError(f"bounds: {name!r} is not a free parameter")
+    cons = tuple(parse_constraint(c) if isinstance(c, str) else tuple(c) for c in constraints)
+    start = {n: space.value(n) for n in free}
+    x_start = np.array([np.clip(start[n], *box[n]) for n in free])
+    # Validate the box corners once (a bound outside a setting's range is a usage error).
+    for corner in (np.array([box[n][0] for n in free]), np.array([box[n][1] for n in free])):
+        try:
+            pt = space.point(dict(zip(free, map(float, corner), strict=True)))
+            space.settings_of(dict(zip(free, map(float, corner), strict=True)))
+            from ..engine.compiler import compile_system
+
+            compile_system(pt.loop, pt.params).pack(pt.loop, pt.params)
+        except ValueError as exc:
+            raise InputError(f"bounds: {exc}") from None
+    return TuningProblem(space, free, box, cons, start, x_start)
+
+
 def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
          free: Sequence[str] = ("beta", "lambda1", "lambda2"), bounds: Mapping | None = None,
          constraints: Sequence[str] = (), method: str = "de", seed: int = 0,
@@ -246,44 +319,12 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     import os
 
     t_start = _time.perf_counter()
-    if objective not in OBJECTIVES:
-        raise InputError(f"objective = {objective!r} is unknown; valid: "
-                         + ", ".join(map(repr, OBJECTIVES)))
-    if method not in METHODS:
-        raise InputError(f"method = {method!r} is unknown; valid: " + ", ".join(map(repr, METHODS)))
-    space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
-    tunable = _tunable(space)
-    free = tuple(free)
-    if not free:
-        raise InputError("free: name at least one parameter to tune")
-    for name in free:
-        if name not in tunable:
-            raise InputError(f"free: {name!r} is not a tunable parameter of "
-                             f"{space.controller_name}; valid: " + ", ".join(tunable))
-    if len(set(free)) != len(free):
-        raise InputError("free: a parameter is named twice")
-    box = {}
-    for name in free:
-        box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
-        if not box[name][0] < box[name][1]:
-            raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
-    for name in (bounds or {}):
-        if name not in free:
-            raise InputError(f"bounds: {name!r} is not a free parameter")
-    cons = tuple(parse_constraint(c) if isinstance(c, str) else tuple(c) for c in constraints)
-    scen = space.scenario
-    start = {n: space.value(n) for n in free}
-    x_start = np.array([np.clip(start[n], *box[n]) for n in free])
-    # Validate the box corners once (a bound outside a setting's range is a usage error).
-    for corner in (np.array([box[n][0] for n in free]), np.array([box[n][1] for n in free])):
-        try:
-            pt = space.point(dict(zip(free, map(float, corner), strict=True)))
-            space.settings_of(dict(zip(free, map(float, corner), strict=True)))
-            from ..engine.compiler import compile_system
-
-            compile_system(pt.loop, pt.params).pack(pt.loop, pt.params)
-        except ValueError as exc:
-            raise InputError(f"bounds: {exc}") from None
+    problem = tuning_problem(controller, scenario, objective=objective, free=free,
+                             bounds=bounds, constraints=constraints, method=method, seed=seed,
+                             maxiter=maxiter, popsize=popsize, settings=settings,
+                             vehicle=vehicle)
+    space, free, box, cons = problem.space, problem.free, problem.box, problem.constraints
+    scen, start, x_start = space.scenario, problem.start, problem.x_start
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
@@ -349,7 +390,12 @@ def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, pr
     def callback(*_args, **_kw):
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(best=f"{min(h[2] for h in ev.history):.4g}")
+            # The search minimizes the penalized cost; the objective shown is that of the
+            # best point meeting every constraint (its cost carries no penalty).
+            met = [h[1] for h in ev.history if h[3] == "ok" and h[2] == h[1]]
+            bar.set_postfix({f"best {ev.objective} (constraints met)":
+                             f"{min(met):.4g}" if met else "none yet",
+                             "penalized cost": f"{min(h[2] for h in ev.history):.4g}"})
 
     try:
         result = differential_evolution(
