@@ -69,14 +69,17 @@ def register(sub) -> None:
     p.add_argument("--gain-set", nargs="+", default=["default"],
                    choices=list(BIFURCATION_GAIN_SETS), metavar="NAME",
                    help="gain set(s) of the state feedback: "
-                   + ", ".join(BIFURCATION_GAIN_SETS) + " (LQR weights, docs/bifurcation.md)")
+                   + ", ".join(map(repr, BIFURCATION_GAIN_SETS))
+                   + " (LQR weights, docs/bifurcation.md); default: 'default'")
     p.add_argument("--limits", default="default", metavar="default|none|RAD",
-                   help="deflection limits: 'default' (+-0.35 rad, pitch-priority "
-                   "allocation), 'none' (unlimited) or a limit in rad for both surfaces")
+                   help="deflection limits: 'default' (the default: +-0.35 rad, "
+                   "pitch-priority allocation), 'none' (unlimited) or RAD, one limit for both "
+                   "surfaces [rad]")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="vehicle parameter override (VehicleParams field), repeatable; "
                    "the gains are designed at the changed nominal trim")
-    p.add_argument("--variant", choices=VARIANTS, default="dk", help="model variant")
+    p.add_argument("--variant", choices=VARIANTS, default="dk",
+                   help="model variant ('appendix-a' is the paper's appendix as printed)")
     p.add_argument("--duration", type=float, default=_DEFAULTS.duration, metavar="S",
                    help="simulated time per run [s]")
     p.add_argument("--transient", type=float, default=_DEFAULTS.transient, metavar="S",
@@ -90,8 +93,11 @@ def register(sub) -> None:
                    help="half-widths of the initial-condition draws [m, m/s, rad, rad/s]")
     p.add_argument("--method", default=_DEFAULTS.method, choices=SIMULATION_METHODS,
                    help="integrator: casadi's cvodes, or a scipy solve_ivp method")
-    p.add_argument("--rtol", type=float, default=_DEFAULTS.rtol, help="relative tolerance")
-    p.add_argument("--atol", type=float, default=_DEFAULTS.atol, help="absolute tolerance")
+    p.add_argument("--rtol", type=float, default=_DEFAULTS.rtol,
+                   help="relative tolerance of the integrator [-]")
+    p.add_argument("--atol", type=float, default=_DEFAULTS.atol,
+                   help="absolute tolerance of the integrator, in each state's unit (m, m/s, "
+                   "rad, rad/s)")
     p.add_argument("--output-dt", type=float, default=_DEFAULTS.output_dt, metavar="S",
                    help="sampling of the response [s]")
     p.add_argument("--no-shooting", action="store_true",

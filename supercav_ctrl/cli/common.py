@@ -133,7 +133,7 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
                    help="the paper's experiment: 3 m step, payload changes, or a disturbance "
                    "from t = 3 s (planing on)")
     g.add_argument("--reference-shape", choices=REFERENCE_SHAPES, default="step",
-                   help="raw step (the paper's) or a shaped reference")
+                   help="raw step (the paper's) or a reference shaped over --reference-time")
     g.add_argument("--reference-time", type=number(0.0, MAX_DURATION, open_lo=True), default=1.0,
                    metavar="S", help="duration of a shaped reference [s]")
     g.add_argument("--pitch", choices=PITCH_MODES, default="level",
@@ -142,7 +142,8 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
     g.add_argument("--duration", type=number(0.0, MAX_DURATION, open_lo=True), default=10.0,
                    metavar="S", help="simulated time [s]")
     g.add_argument("--seed", type=integer(0), default=0,
-                   help="seed of the payload changes (mass_change) and of random searches")
+                   help="seed of the payload changes (mass_change), and of tune's and robust's "
+                   "random draws")
     g.add_argument("--disturbance", type=number(), default=200.0, metavar="N",
                    help="disturbance force from t = 3 s of the disturbance scenario [N]")
 

@@ -30,13 +30,26 @@ class RunFailed(Exception):
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Defaults shown once: not for flags without one (None, False) or that state their own."""
+    """Defaults shown once, as they would be typed (``0.001 1000.0``, not a Python list).
+
+    Not shown for a flag without one (None, False, an empty list) or whose help states
+    its own (the word "default" in it).  The checks are by identity, so that a default of
+    0 or 0.0 (which equal False) is shown.
+    """
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+        default = action.default
+        if (default is None or default is False or default is argparse.SUPPRESS
+                or (isinstance(default, (list, tuple)) and not default)
+                or "default" in text):
             return text
-        return super()._get_help_string(action)
+        if not action.option_strings and action.nargs not in (argparse.OPTIONAL,
+                                                              argparse.ZERO_OR_MORE):
+            return text
+        shown = (" ".join(map(str, default)) if isinstance(default, (list, tuple))
+                 else str(default))
+        return f"{text} (default: {shown.replace('%', '%%')})"
 
 
 class Parser(argparse.ArgumentParser):

@@ -40,7 +40,7 @@ def register(sub) -> None:
         "vehicle (Monte Carlo on the compiled engine)",
         description="Fly CONTROLLER on SCENARIO at --samples points of the --uncertain box "
         "(seeded quasi-Monte Carlo) with the compiled casadi engine: the probability of "
-        "meeting each of the paper's five requirements, with a 95 %% interval, judged on "
+        "meeting each of the paper's five requirements, with a 95 % interval, judged on "
         "SCENARIO, and with --worst METRIC the worst case found by optimization over the box "
         "and re-verified with python-control.  Uncertain names are those of sweep --grid: "
         "vehicle.FIELD (the vehicle flown: vehicle.V [m/s], vehicle.sigma, vehicle.m, ...; "

@@ -47,10 +47,11 @@ def register(sub) -> None:
                    help="names to tune, e.g. beta,lambda1,lambda2: a controller's python-control "
                    "parameters or numeric settings, nominal.FIELD (the names of sweep --grid)")
     p.add_argument("--bounds", action="append", default=[], metavar="NAME=LO:HI",
-                   help="search interval of a free parameter (default: a table, else a "
-                   "factor 4 around the default)")
+                   help="search interval of a free parameter, in its unit (default: a table, "
+                   "else a factor 4 around the default)")
     p.add_argument("--constraint", action="append", default=[], metavar="METRIC<=VALUE",
-                   help="a constraint on a metric; repeat for more")
+                   help="a constraint on a metric, METRIC<=VALUE or METRIC>=VALUE, VALUE in the "
+                   "metric's unit (overshoot<=1: 1 %%, settling_time<=2: 2 s); repeat for more")
     p.add_argument("--method", default="de", choices=("de", "ipopt"),
                    help="differential evolution + Nelder-Mead, or Ipopt through cvodes "
                    "sensitivities (smooth loops only)")
