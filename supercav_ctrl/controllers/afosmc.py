@@ -43,6 +43,7 @@ import numpy as np
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.discretize import discretize
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -109,46 +110,67 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
     return bank, direct
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class AFOSMCSettings(SettingsMixin):
-    """Gains and numerics of the AFOSMC (defaults: the paper's gains; docs/controllers.md)."""
+    """Gains and numerics of the AFOSMC (defaults: the paper's gains; docs/controllers.md).
+
+    Every field is validated at construction (the error names it, its value and the
+    allowed range); :meth:`replace` gives a variant, and :func:`afosmc` takes the fields
+    as keyword arguments too.  The surfaces and the reaching law are
+
+        s_i = e_i' + lambda_i D^-beta e_i,      u_w,i = -eta_i D^-beta s_i - k_i sw(s_i),
+
+    with e_1 = z - z_ref [m] and e_2 = theta - theta_ref [rad], so that s_1 is in m/s and
+    s_2 in rad/s; the correction factors alpha_i [-] follow alpha_i' = -gamma_i s_i a_i,
+    a_i the design model's mass-dependent acceleration of channel i [m/s^2, rad/s^2].
+
+    Examples
+    --------
+    >>> s = AFOSMCSettings(beta=0.1)
+    >>> s.replace(lambda1=20.0).lambda1
+    20.0
+    """
 
     beta: float = 0.05
-    """Fractional order beta, 0 < beta < 1 (paper: 0.05)."""
+    """Fractional order beta [-], 0 < beta < 1 (paper: 0.05)."""
     lambda1: float = 16.0
-    """Depth sliding-surface gain lambda_1 [1/s^(1-beta)] (paper: 16)."""
+    """Depth sliding-surface gain lambda_1 [1/s^(1+beta)] (paper: 16)."""
     lambda2: float = 20.0
-    """Pitch sliding-surface gain lambda_2 (paper: 20)."""
+    """Pitch sliding-surface gain lambda_2 [1/s^(1+beta)] (paper: 20)."""
     eta1: float = 12.0
-    """Depth reaching-law gain eta_1 (paper: 12)."""
+    """Depth reaching-law gain eta_1 [1/s^(1+beta)] (paper: 12)."""
     eta2: float = 10.0
-    """Pitch reaching-law gain eta_2 (paper: 10)."""
+    """Pitch reaching-law gain eta_2 [1/s^(1+beta)] (paper: 10)."""
     gamma1: float = 0.01
-    """Depth adaptation gain gamma_1 (paper: 0.01; 0 switches adaptation off)."""
+    """Depth adaptation gain gamma_1 [s^2/m^2] (paper: 0.01; 0 holds alpha_1 at 1)."""
     gamma2: float = 0.005
-    """Pitch adaptation gain gamma_2 (paper: 0.005)."""
+    """Pitch adaptation gain gamma_2 [s^2/rad^2] (paper: 0.005; 0 holds alpha_2 at 1)."""
     k1: float = 100.0
     """Depth switching gain k_1 [m/s^2] (not in the paper; bounds the planing acceleration)."""
     k2: float = 400.0
     """Pitch switching gain k_2 [rad/s^2] (not in the paper)."""
     switching: str = "sat"
-    """Switching function: ``"sign"`` (ideal), ``"sat"`` or ``"tanh"`` (boundary layer)."""
+    """Switching function sw: ``"sign"`` (ideal), ``"sat"`` or ``"tanh"`` (boundary layer)."""
     phi1: float = 0.2
     """Boundary-layer width of the depth surface s1 for ``"sat"``/``"tanh"`` [m/s]."""
     phi2: float = 0.8
-    """Boundary-layer width of the pitch surface s2 [rad/s]."""
+    """Boundary-layer width of the pitch surface s2 for ``"sat"``/``"tanh"`` [rad/s]."""
     adaptation: str = "lyapunov"
     """Placement of the correction factors: ``"lyapunov"`` or ``"paper"`` (Eq. 19 as printed)."""
     alpha_min: float = 0.5
-    """Lower projection bound of the correction factors [-]."""
+    """Lower projection bound of the correction factors alpha_i [-] (0 < alpha_min <= 1)."""
     alpha_max: float = 2.0
-    """Upper projection bound of the correction factors [-]."""
+    """Upper projection bound of the correction factors alpha_i [-] (>= 1)."""
     limits: ActuatorLimits = ActuatorLimits()
-    """Deflection limits the allocation respects [rad]."""
+    """Deflection limits the allocation respects [rad] (+-0.35 rad on both surfaces); a
+    number (both surfaces), a pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
-    """What to give up when a limit is reached (:func:`~.common.allocate`)."""
+    """What to give up when a limit is reached: ``"pitch-priority"``, ``"depth-priority"``
+    or ``"clip"`` (:func:`~supercav_ctrl.controllers.common.allocate`)."""
     oustaloup: OustaloupSettings = CONTROLLER_OUSTALOUP
-    """Band, order and method of the Oustaloup filters."""
+    """Band [rad/s], order and method of the Oustaloup filters (default: [1e-3, 1e3] rad/s,
+    N = 5, modal form; docs/fractional.md)."""
     derivative: str = "oustaloup"
     """D^(1-beta) e by its own Oustaloup filter (``"oustaloup"``, the paper's) or as the
     exact derivative of the D^-beta e filter (``"consistent"``: s' obeys the reaching law

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, depth_rate, vehicle_rhs
@@ -48,6 +49,7 @@ CONTROLLER_INPUTS = ("z", "w", "theta", "q", "z_ref", "z_ref_dot", "z_ref_ddot",
                      "theta_ref", "theta_ref_dot", "theta_ref_ddot")
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class ActuatorLimits:
     """Deflection limits of the fin and the cavitator [rad] (``inf``: unlimited)."""

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..model.discretize import discretize
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -47,9 +48,15 @@ __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr
            "STATE_FEEDBACK_GAIN_SETS"]
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class StateFeedbackSettings(SettingsMixin):
-    """Bryson's-rule LQR weights (acceptable excursions) and the deflection limits."""
+    """Bryson's-rule LQR weights (acceptable excursions) and the deflection limits.
+
+    The LQR weights are Q = diag(1/z_scale^2, 1/w_scale^2, 1/theta_scale^2, 1/q_scale^2)
+    and R = I/delta_scale^2, on the vehicle linearized at the level-flight trim without
+    planing (:func:`lqr_gain`).
+    """
 
     z_scale: float = 0.1
     """Acceptable depth excursion [m]."""
@@ -62,9 +69,11 @@ class StateFeedbackSettings(SettingsMixin):
     delta_scale: float = 0.1
     """Acceptable deflection from trim, both surfaces [rad]."""
     limits: ActuatorLimits = ActuatorLimits()
-    """Deflection limits [rad]."""
+    """Deflection limits [rad] (+-0.35 rad on both surfaces); a number (both surfaces), a
+    pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
-    """How a command beyond the limits is brought inside them (:func:`~.common.allocate`)."""
+    """How a command beyond the limits is brought inside them: ``"pitch-priority"``,
+    ``"depth-priority"`` or ``"clip"`` (:func:`~supercav_ctrl.controllers.common.allocate`)."""
 
     _label = "state feedback"
 

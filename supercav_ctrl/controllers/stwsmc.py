@@ -19,6 +19,7 @@ import dataclasses
 import control as ct
 
 from ..model.discretize import discretize
+from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -46,32 +47,51 @@ __all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS", "ANTI_WINDU
 ANTI_WINDUP = ("back-calculation", "conditional", "off")
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class STWSMCSettings(SettingsMixin):
-    """Gains and numerics of the STWSMC (the paper gives none; docs/controllers.md)."""
+    """Gains and numerics of the STWSMC (the paper gives none; docs/controllers.md).
+
+    Every field is validated at construction (the error names it, its value and the
+    allowed range); :meth:`replace` gives a variant, and :func:`stwsmc` takes the fields
+    as keyword arguments too.  On each channel i (1: depth, e_1 = z - z_ref [m]; 2: pitch,
+    e_2 = theta - theta_ref [rad])
+
+        s_i = e_i' + lambda_i e_i,   v_i = -k_i |s_i|^(1/2) sw(s_i) + nu_i,
+        nu_i' = -ki_i sw(s_i)  (minus the anti-windup term),
+
+    so that s_1 is in m/s and v_1 in m/s^2 (s_2 in rad/s, v_2 in rad/s^2).
+
+    Examples
+    --------
+    >>> STWSMCSettings(k1=150.0).replace(ki1=2000.0).k1
+    150.0
+    """
 
     lambda1: float = 16.0
     """Depth sliding-surface gain lambda_1 [1/s] (the AFOSMC's)."""
     lambda2: float = 20.0
     """Pitch sliding-surface gain lambda_2 [1/s] (the AFOSMC's)."""
     k1: float = 100.0
-    """Depth super-twisting gain on |s|^(1/2) [m^(1/2)/s^(3/2)]."""
+    """Depth super-twisting gain on |s_1|^(1/2) [m^(1/2)/s^(3/2)]."""
     k2: float = 400.0
-    """Pitch super-twisting gain on |s|^(1/2)."""
+    """Pitch super-twisting gain on |s_2|^(1/2) [rad^(1/2)/s^(3/2)]."""
     ki1: float = 1000.0
     """Depth integral (twisting) gain [m/s^3]."""
     ki2: float = 4000.0
     """Pitch integral (twisting) gain [rad/s^3]."""
     switching: str = "sat"
-    """Switching function: ``"sign"``, ``"sat"`` or ``"tanh"``."""
+    """Switching function sw: ``"sign"``, ``"sat"`` or ``"tanh"``."""
     phi1: float = 0.2
     """Boundary-layer width of the depth surface s1 for ``"sat"``/``"tanh"`` [m/s]."""
     phi2: float = 0.8
-    """Boundary-layer width of the pitch surface s2 [rad/s]."""
+    """Boundary-layer width of the pitch surface s2 for ``"sat"``/``"tanh"`` [rad/s]."""
     limits: ActuatorLimits = ActuatorLimits()
-    """Deflection limits the allocation respects [rad]."""
+    """Deflection limits the allocation respects [rad] (+-0.35 rad on both surfaces); a
+    number (both surfaces), a pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
-    """What to give up when a limit is reached."""
+    """What to give up when a limit is reached: ``"pitch-priority"``, ``"depth-priority"``
+    or ``"clip"`` (:func:`~supercav_ctrl.controllers.common.allocate`)."""
     anti_windup: str = "back-calculation"
     """What keeps nu_i from winding up while channel i's demand is not met (actuators at
     their limits): ``"back-calculation"`` (default: nu_i' gains -kaw times the unmet

@@ -40,6 +40,7 @@ import control as ct
 import numpy as np
 
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 
 __all__ = [
     "METHODS",
@@ -164,6 +165,7 @@ def _check_bd(b, d, wb, wh) -> tuple[float, float]:
 
 
 # ----------------------------------------------------------------------------- settings
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class OustaloupSettings:
     """Band, order and method of the Oustaloup filters of a design (validated).

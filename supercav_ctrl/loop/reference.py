@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 
 __all__ = ["REFERENCE_SHAPES", "PITCH_MODES", "ReferenceSpec", "reference_signals",
@@ -45,6 +46,7 @@ _POLY = {
 }
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class ReferenceSpec:
     """How a depth command becomes the trajectory the controllers track."""

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from .reference import ReferenceSpec
@@ -43,6 +44,7 @@ ENVIRONMENT_SIGNALS = ("mass_change", "dist_force", "dist_moment")
 SCENARIOS = ("step", "mass_change", "disturbance")
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class Scenario:
     """One closed-loop experiment.
@@ -156,12 +158,15 @@ class Scenario:
         return d
 
 
+@document_fields(section="Attributes")
 @dataclasses.dataclass(frozen=True)
 class BetaSweep:
     """The step scenario for several fractional orders beta (paper Fig. 5)."""
 
     scenario: Scenario
+    """The step scenario flown at every beta."""
     betas: tuple[float, ...]
+    """The fractional orders beta [-], each in (0, 1)."""
 
 
 # ----------------------------------------------------------------------------- factories

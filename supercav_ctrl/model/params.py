@@ -12,10 +12,12 @@ from functools import cached_property
 from typing import NamedTuple
 
 from .errors import InputError
+from .fielddoc import document_fields
 
 __all__ = ["VehicleParams", "Coefficients"]
 
 
+@document_fields(section="Attributes")
 class Coefficients(NamedTuple):
     """Plain floats used by the equations of motion (built once per parameter set).
 
@@ -40,6 +42,7 @@ class Coefficients(NamedTuple):
     Rc_dot: float  #: cavity contraction rate at the transom [m/s]
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class VehicleParams:
     """Parameters of the dive-plane supercavitating vehicle.

@@ -30,6 +30,7 @@ import control as ct
 import numpy as np
 
 from .errors import InputError
+from .fielddoc import document_fields
 from .lawsys import LawSystem
 from .ops import NUMPY, casadi_ops
 from .params import Coefficients, VehicleParams
@@ -296,6 +297,7 @@ def supercav_plant(
 
 
 # ----------------------------------------------------------------------------- trim
+@document_fields(section="Attributes")
 class Trim(NamedTuple):
     """Level-flight trim: state and inputs that make the state derivative zero."""
 

@@ -50,6 +50,7 @@ from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
 from ..model.domain import DivergenceBounds
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
 from .dynamics import (
@@ -181,6 +182,7 @@ MAX_SEEDS = 1000
 MAX_MASSES = 2000
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class BifurcationSettings:
     """Numerics and initial conditions of :func:`bifurcation` (recorded with the result)."""
@@ -202,17 +204,18 @@ class BifurcationSettings:
     method: str = "cvodes"
     """Integrator (:data:`SIMULATION_METHODS`): casadi's cvodes, or a ``solve_ivp`` method."""
     rtol: float = 1e-8
-    """Relative tolerance of the integrator."""
+    """Relative tolerance of the integrator [-]."""
     atol: float = 1e-10
-    """Absolute tolerance of the integrator."""
+    """Absolute tolerance of the integrator [each state's unit: m, m/s, rad, rad/s]."""
     eq_tol: float = 1e-5
     """Peak-to-peak of w [m/s] below which the motion is an equilibrium."""
     rel_tol: float = 1e-3
-    """Relative repetition tolerance of the periodicity test."""
+    """Relative repetition tolerance of the periodicity test [-]."""
     shooting: bool = True
     """Locate periodic motions by shooting and report their Floquet multipliers."""
     shooting_tol: float = 1e-8
-    """Convergence tolerance of the shooting (relative to the state; see :func:`periodic_orbit`)."""
+    """Convergence tolerance of the shooting [-] (relative to the state; see
+    :func:`periodic_orbit`)."""
     bounds: DivergenceBounds = dataclasses.field(default_factory=DivergenceBounds)
     """Domain of validity; leaving it ends a run as ``"diverged"``."""
     edge_tracking: bool = True
@@ -303,6 +306,7 @@ def _fmt_complex(values) -> str:
     return ";".join(f"{v.real:.6g}{v.imag:+.6g}j" for v in values)
 
 
+@document_fields(section="Attributes")
 @dataclasses.dataclass
 class BifurcationResult:
     """Outcome of :func:`bifurcation`: tidy tables plus the inputs that produced them.
@@ -314,17 +318,33 @@ class BifurcationResult:
     """
 
     gain_set: str
+    """The gain set of :data:`BIFURCATION_GAIN_SETS` flown, or ``"custom"`` (settings or a
+    gain given)."""
     masses: np.ndarray
+    """Total vehicle masses studied [kg]."""
     runs: list
+    """One dict per (mass, initial condition)."""
     equilibria: list
+    """One dict per mass: the equilibrium and its eigenvalues."""
     extrema: list
+    """One dict per extremum of w after the transient: ``mass_kg`` [kg], ``seed`` (the
+    initial condition's index), ``classification`` and ``w`` [m/s]."""
     orbits: list
+    """One dict per mass: the periodic orbit on the edge of the basin of attraction (empty
+    without edge tracking)."""
     gain: np.ndarray
+    """The state-feedback gain K, 2 x 4: (delta_e, delta_c) [rad] from (z [m], w [m/s],
+    theta [rad], q [rad/s])."""
     settings: StateFeedbackSettings
+    """The LQR weights and limits the gain was designed with."""
     limits: ActuatorLimits
+    """The deflection limits flown [rad]."""
     numerics: BifurcationSettings
+    """The numerics and initial conditions used."""
     nominal_mass: float
+    """Nominal mass of the vehicle [kg]."""
     wall_time: float
+    """Time the study took [s]."""
 
     def summary(self) -> list[dict]:
         """Per mass: counts of each outcome, the w range after the transient, max Re(eig)."""

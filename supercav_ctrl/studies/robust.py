@@ -63,6 +63,7 @@ import numpy as np
 
 from ..loop.scenarios import Scenario
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from .batch import (
     JIT_POINTS,
     STATUSES,
@@ -302,14 +303,18 @@ def judge(result: Mapping, requirements=REQUIREMENTS) -> dict:
 
 
 # ----------------------------------------------------------------------------- result
+@document_fields(section="Attributes")
 @dataclasses.dataclass
 class RobustResult:
     """What :func:`robust` measured: the samples, the probabilities, the worst case."""
 
     controller: str
+    """The controller's label: its name, ``FILE.py:FACTORY`` or the system's name."""
     scenario: Scenario
+    """The scenario every sample flies, on which the requirements are judged."""
     uncertain: tuple  #: the :class:`Uncertain` names
     seed: int
+    """Seed of the samples' draw."""
     method: str  #: ``"sobol"`` or ``"lhs"``
     columns: tuple  #: columns of ``samples.csv``
     rows: list  #: one dict per sample, in sample order (floats; text for pass/status/error)
@@ -318,6 +323,7 @@ class RobustResult:
     summary: dict  #: everything of ``summary.json``
     path: Path | None = None  #: the output directory
     metadata: dict = dataclasses.field(default_factory=dict)
+    """What ``metadata.json`` holds, when the study wrote to a directory (else empty)."""
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -23,6 +23,7 @@ from ..loop.simulate import simulate_python_control
 from ..model.discretize import check_sample_time
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.vehicle import supercav_plant
 from .metrics import METRIC_KEYS, compute_metrics, signals
 
@@ -134,19 +135,33 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
                                    params=params, system=system)
 
 
+@document_fields(section="Attributes")
 @dataclasses.dataclass
 class RunResult:
     """One run: its label, status, metrics, numerics and recorded signals."""
 
     label: str
+    """The run's label (default ``"CONTROLLER/SCENARIO"``)."""
     controller: str
+    """The controller's name."""
     scenario: Scenario
-    status: str  #: "ok", "diverged" or "failed"
+    """The scenario flown."""
+    status: str
+    """``"ok"``, ``"diverged"`` (the state left the model's domain) or ``"failed"`` (the
+    solver stopped with the state inside it)."""
     metrics: dict
+    """Every criterion of :data:`~supercav_ctrl.metrics.METRIC_UNITS` by name, in the unit
+    given there (NaN for a run that did not finish)."""
     numerics: dict
-    signals: dict  #: arrays by name ("time", "z", ...); partial for a diverged run
+    """Solver, tolerances, switching, boundary layer, sample time and Oustaloup settings of
+    the run (the response's ``numerics``; empty for a failed run)."""
+    signals: dict
+    """Recorded arrays by name (``"time"`` [s], ``"z"`` [m], ``"delta_e"`` [rad], ...);
+    partial for a diverged run, empty for a failed one."""
     message: str = ""
+    """Why the run did not finish (empty if it did)."""
     time_reached: float = math.nan
+    """Last time of the run [s]: the end of the scenario, or where it stopped."""
 
 
 def run_loop(loop, scenario: Scenario, *, engine: str = "python-control", params=None,

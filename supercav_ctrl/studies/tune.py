@@ -41,6 +41,7 @@ import numpy as np
 
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from .batch import JIT_POINTS, controller_label, evaluate, have_compiler
 from .design import DesignSpace
 from .metrics import METRIC_KEYS
@@ -111,31 +112,44 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     return name.strip(), (lo, hi)
 
 
+@document_fields(section="Attributes")
 @dataclasses.dataclass
 class TuneResult:
     """What :func:`tune` found and how it was verified."""
 
     controller: str
+    """The controller's label: its name, ``FILE.py:FACTORY`` or the system's name."""
     scenario: Scenario
+    """The tuning scenario."""
     objective: str
+    """The criterion minimized: ``"iae"`` [m s], ``"ise"`` [m^2 s] or ``"itae"`` [m s^2]."""
     free: tuple
+    """The names tuned."""
     bounds: dict
+    """The search box, name -> (lo, hi), in each name's unit."""
     constraints: tuple
+    """The constraints, as ``"METRIC<=VALUE"`` / ``"METRIC>=VALUE"`` in the metric's unit."""
     method: str
+    """``"de"`` (differential evolution, then Nelder-Mead) or ``"ipopt"``."""
     start: dict  #: the free names' starting values
     best: dict  #: the tuned values
     settings: object  #: the tuned settings dataclass (built-in controllers; else None)
     start_settings: object  #: the settings the search started from (or None)
     params: dict  #: the python-control parameter overrides at the optimum
-    cost: float  #: penalized objective at the optimum (casadi engine)
+    cost: float
+    """Penalized objective at the optimum (casadi engine): the objective, plus 1e3 per unit
+    of relative constraint violation; 1e6 for a point that diverged or failed."""
     feasible: bool  #: all constraints hold at the optimum (casadi engine)
     metrics: dict  #: tuned, casadi engine, tuning scenario
     verified: dict | None  #: tuned, python-control path, tuning scenario (None: not run)
     report: list  #: rows: scenario, gains ("start"/"tuned"), engine, status, metrics
     evaluations: int
+    """Number of points the search evaluated."""
     history: list  #: (values, objective, cost, status) of every evaluation
     wall_time: float
+    """Time the tuning took [s]."""
     message: str = ""
+    """What the optimizer reported (why it stopped, generations or iterations)."""
     traces: dict = dataclasses.field(default_factory=dict)
     """Signals of the start and the optimum on the tuning scenario (casadi engine), by label."""
 
