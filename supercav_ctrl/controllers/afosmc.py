@@ -274,14 +274,17 @@ def afosmc(
     variant : {"dk", "appendix-a"}
         Model variant of the nominal model (use the plant's).
     settings : AFOSMCSettings, optional
-        All gains and numerics; keyword arguments (``beta``, ``lambda1``, ``k2``,
-        ``switching``, ``limits``, ...) override its fields.
+        All gains and numerics (default: ``AFOSMCSettings()``, the paper's gains);
+        keyword arguments override its fields.
     sample_time : float, optional
         If given, a digital controller: the core and the filters are discrete
         time with this period [s] (filters by zero-order hold, adaptation by
         forward Euler; :func:`~supercav_ctrl.model.discretize.discretize`).
     name : str
         System name; the blocks are ``{name}_core`` and ``{name}_fractional``.
+    **gains
+        Override fields of ``settings`` (:class:`AFOSMCSettings`: ``beta``,
+        ``lambda1``, ``k2``, ``switching``, ``limits``, ...).
 
     Returns
     -------
@@ -302,6 +305,12 @@ def afosmc(
         For an unknown keyword argument.
     ValueError
         For an invalid gain or setting (the message names it and its range).
+
+    Examples
+    --------
+    >>> ctrl = afosmc(beta=0.1)
+    >>> ctrl.settings.beta, ctrl.output_labels[:2]
+    (0.1, ['delta_e', 'delta_c'])
     """
     settings = with_overrides(settings, AFOSMCSettings, gains, "afosmc")
     model = NominalModel(params, variant)

@@ -98,6 +98,31 @@ class NominalModel:
     where ``phi(x) + B delta`` are the accelerations that scale with 1/mass
     (forces and moments over mass and inertia) and ``gravity`` those that do
     not; z'' = depth_rate(w', q) because z' = depth_rate(w, theta) is linear.
+
+    Parameters
+    ----------
+    params : VehicleParams, optional
+        The design vehicle (default: ``VehicleParams()``).
+    variant : {"dk", "appendix-a"}
+        Model variant (:func:`~supercav_ctrl.supercav_plant`).
+
+    Attributes
+    ----------
+    params, variant
+        As given.
+    c : Coefficients
+        ``params.coefficients``.
+    B : numpy.ndarray
+        B_s, 2 x 2: (z'' [m/s^2], theta'' [rad/s^2]) per rad of (delta_e, delta_c).
+    Binv : numpy.ndarray
+        Its inverse.
+    gravity : numpy.ndarray
+        (z'', theta'') that do not scale with 1/mass [m/s^2, rad/s^2].
+
+    Raises
+    ------
+    ValueError
+        If B_s is singular (both surfaces must act on depth and pitch independently).
     """
 
     def __init__(self, params: VehicleParams | None = None, variant: str = "dk"):

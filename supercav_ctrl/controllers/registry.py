@@ -112,7 +112,40 @@ def spec_of(controller) -> ControllerSpec | None:
 
 def make_controller(kind: str, params=None, *, variant: str = "dk",
                     sample_time: float | None = None, **options):
-    """Controller IO system by name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``)."""
+    """Controller IO system by name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``).
+
+    Parameters
+    ----------
+    kind : str
+        A name of :data:`CONTROLLERS`.
+    params : VehicleParams, optional
+        Vehicle the controller is designed for (default parameters).
+    variant : {"dk", "appendix-a"}
+        Model variant of the design model.
+    sample_time : float, optional
+        A digital controller at this sample time [s].
+    **options
+        Settings of that controller (fields of its settings dataclass, e.g.
+        ``lambda1=20.0``, ``switching="tanh"``), or ``settings=`` the dataclass itself.
+
+    Returns
+    -------
+    control.InputOutputSystem
+        What :func:`~supercav_ctrl.afosmc`, :func:`~supercav_ctrl.stwsmc` or
+        :func:`~supercav_ctrl.state_feedback` returns.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (the message lists the valid ones) or a bad setting.
+    TypeError
+        For an option the controller does not have.
+
+    Examples
+    --------
+    >>> make_controller("stwsmc", k1=150.0).settings.k1
+    150.0
+    """
     return controller_spec(kind).factory(params, variant=variant, sample_time=sample_time,
                                          **options)
 

@@ -131,10 +131,17 @@ def state_feedback(
     ----------
     params : VehicleParams, optional
         Vehicle the gain and the trim are designed for (default parameters).
+    variant : {"dk", "appendix-a"}
+        Model variant the gain and the trim are designed on (use the plant's).
+    settings : StateFeedbackSettings, optional
+        LQR weights, limits and allocation (default: ``StateFeedbackSettings()``).
     gain : array_like (2, 4), optional
-        Use this K instead of the LQR gain of ``settings``.
+        Use this K instead of the LQR gain of ``settings``: (delta_e, delta_c) [rad] from
+        (z [m], w [m/s], theta [rad], q [rad/s]).
     sample_time : float, optional
         A digital controller at this sample time [s] (static: the same law, held).
+    name : str
+        System name.
     **weights
         Override :class:`StateFeedbackSettings` fields (``z_scale``, ``limits``, ...).
 
@@ -146,6 +153,13 @@ def state_feedback(
         ``delta_trim`` (2) [rad] and the allocation limits ``delta_e_max``,
         ``delta_c_max``.  Attributes, for the record: ``gain``, ``trim``,
         ``settings``, ``nominal``.
+
+    Raises
+    ------
+    TypeError
+        For an unknown keyword argument.
+    ValueError
+        For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
     settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
     params = params or VehicleParams()

@@ -166,13 +166,52 @@ def stwsmc(
 ) -> ct.NonlinearIOSystem:
     """STWSMC as a python-control IO system.
 
-    Inputs as :func:`~supercav_ctrl.controllers.afosmc.afosmc`; outputs
-    ``delta_e, delta_c, s1, s2, e1, e2``; states ``nu1, nu2`` (the
-    super-twisting integrals, at rest at zero); python-control parameters the
-    gains (:data:`STWSMC_GAINS`) and the allocation limits ``delta_e_max``,
-    ``delta_c_max``.  Keyword arguments override ``settings`` fields;
-    ``sample_time`` makes it a digital controller (forward Euler).
-    Attributes, for the record: ``settings``, ``nominal``.
+    The super-twisting controller on the integer-order surfaces s_i = e_i' +
+    lambda_i e_i, with the AFOSMC's equivalent control from the nominal model and
+    no adaptation (module docstring, ``docs/controllers.md``).
+
+    Parameters
+    ----------
+    params : VehicleParams, optional
+        Vehicle the nominal (design) model is built from (default parameters).
+    variant : {"dk", "appendix-a"}
+        Model variant of the nominal model (use the plant's).
+    settings : STWSMCSettings, optional
+        All gains and numerics (default: ``STWSMCSettings()``).
+    sample_time : float, optional
+        If given, a digital controller at this period [s] (forward Euler of the law;
+        :func:`~supercav_ctrl.model.discretize.discretize`).
+    name : str
+        System name.
+    **gains
+        Override fields of ``settings`` (``lambda1``, ``k1``, ``ki2``, ``switching``,
+        ``limits``, ``anti_windup``, ...).
+
+    Returns
+    -------
+    LawSystem
+        A ``NonlinearIOSystem`` with inputs ``z, w, theta, q, z_ref, z_ref_dot,
+        z_ref_ddot, theta_ref, theta_ref_dot, theta_ref_ddot`` (as
+        :func:`~supercav_ctrl.controllers.afosmc.afosmc`); outputs ``delta_e,
+        delta_c`` [rad], ``s1`` [m/s], ``s2`` [rad/s], ``e1`` [m], ``e2`` [rad];
+        states ``nu1`` [m/s^2], ``nu2`` [rad/s^2] (the super-twisting integrals, at
+        rest at zero).  Its python-control parameters are the gains
+        (:data:`STWSMC_GAINS`) and the allocation limits ``delta_e_max``,
+        ``delta_c_max`` [rad].  Attributes, for the record: ``settings``,
+        ``nominal`` (the design model).
+
+    Raises
+    ------
+    TypeError
+        For an unknown keyword argument.
+    ValueError
+        For an invalid gain or setting (the message names it and its range).
+
+    Examples
+    --------
+    >>> ctrl = stwsmc(k1=150.0)
+    >>> ctrl.state_labels, ctrl.params["k1"]
+    (['nu1', 'nu2'], 150.0)
     """
     settings = with_overrides(settings, STWSMCSettings, gains, "stwsmc")
     model = NominalModel(params, variant)

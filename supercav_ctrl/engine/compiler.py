@@ -615,8 +615,36 @@ _CACHE: collections.OrderedDict = collections.OrderedDict()
 def compile_system(sys, params: dict | None = None, *, verify: bool = True) -> CompiledSystem:
     """The :class:`CompiledSystem` of ``sys`` (compiled once per structure, then cached).
 
-    ``params`` are python-control parameter overrides the compiled structure
-    must admit (their shapes; their values go to :meth:`CompiledSystem.pack`).
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        A python-control system: a closed loop (:func:`~supercav_ctrl.closed_loop`),
+        an interconnection or one block.
+    params : dict, optional
+        python-control parameter overrides the compiled structure must admit (their
+        shapes; their values go to :meth:`CompiledSystem.pack`).
+    verify : bool
+        Check every traced block against its own functions at seeded points (default
+        True).
+
+    Returns
+    -------
+    CompiledSystem
+        casadi functions ``update(t, x, r, p)`` and ``output(t, x, r, p)``; the same
+        object for a system of the same structure (:func:`structure_of`).
+
+    Raises
+    ------
+    TraceError
+        If a block cannot be evaluated on casadi symbols, or its trace disagrees with
+        it (the message names the block and why; a ``ValueError`` and a ``TypeError``).
+
+    Examples
+    --------
+    >>> import supercav_ctrl as sc
+    >>> cs = sc.compile_system(sc.closed_loop(sc.state_feedback()))
+    >>> cs.nx
+    4
     """
     key = structure_of(sys, params)
     hit = _CACHE.get(key)

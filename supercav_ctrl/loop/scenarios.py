@@ -177,8 +177,39 @@ def step(*, depth: float = 3.0, shape: str = "step", time: float = 1.0,
     By default the raw step with a level pitch reference, as in the paper;
     ``shape``, ``time`` and ``pitch`` shape the reference instead
     (:class:`~supercav_ctrl.reference.ReferenceSpec`: e.g. ``shape="septic",
-    time=1.0, pitch="flight-path"``).  Extra keyword arguments are
-    :class:`Scenario` fields.
+    time=1.0, pitch="flight-path"``).
+
+    Parameters
+    ----------
+    depth : float
+        Commanded depth change [m] (down positive; default 3).
+    shape : {"step", "septic", "min-jerk"}
+        The raw step (default, the paper's) or a reference shaped over ``time``.
+    time : float
+        Duration of a shaped reference [s] (default 1; ignored by ``"step"``).
+    pitch : {"level", "flight-path"}
+        theta_ref = 0 (default, the paper's) or along the reference flight path.
+    duration : float
+        Simulated time [s] (default 10).
+    **kwargs
+        Other :class:`Scenario` fields (``name``, ``output_dt``, ``mass_schedule``,
+        ``dist_force``, ...).
+
+    Returns
+    -------
+    Scenario
+        Named ``"step"`` unless ``name`` is given.
+
+    Raises
+    ------
+    ValueError
+        For a bad reference or scenario field (the message names it).
+
+    Examples
+    --------
+    >>> s = step(shape="septic", time=1.0, pitch="flight-path")
+    >>> s.reference.depth, s.duration
+    (3.0, 10.0)
     """
     ref = ReferenceSpec(depth=depth, shape=shape, time=time, pitch=pitch)
     return Scenario(name=kwargs.pop("name", "step"), reference=ref, duration=duration, **kwargs)
@@ -196,6 +227,40 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     random common sign).  ``seed`` selects the draw (numpy ``default_rng``).
     The fractions are of ``params.mass``, the nominal mass of the vehicle
     flown (``params`` default: the paper's vehicle, ``VehicleParams()``).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the draw (default 0); recorded as ``Scenario.seed``.
+    small : float
+        Half-width of the redrawn payload, a fraction of the nominal mass [-] in [0, 1)
+        (default 0.05).
+    large : float
+        Size of the level from t = 5 s and of the opposite one from t = 7 s, a fraction
+        of the nominal mass [-] in [0, 1) (default 0.25).
+    interval : float
+        Time between redraws [s] (default 0.5).
+    params : VehicleParams, optional
+        The vehicle flown, whose nominal mass the fractions are of.
+    **kwargs
+        ``depth``, ``shape``, ``time``, ``pitch``, ``duration`` as in :func:`step`, and
+        other :class:`Scenario` fields.
+
+    Returns
+    -------
+    Scenario
+        Named ``"mass_change"``; ``mass_schedule`` holds ``(t [s], payload [kg])``.
+
+    Raises
+    ------
+    ValueError
+        For ``small`` or ``large`` outside [0, 1), or ``interval`` <= 0.
+
+    Examples
+    --------
+    >>> s = mass_change(seed=1)
+    >>> s.mass_schedule[0][0], len(s.mass_schedule)
+    (0.5, 19)
     """
     mass = (params if params is not None else VehicleParams()).mass
     if not 0 <= small < 1 or not 0 <= large < 1:
@@ -226,6 +291,34 @@ def disturbance(force: float = 200.0, *, moment: float = 0.0, start: float = 3.0
     A vertical force ``force`` [N] (default 200 N, about the vehicle's weight)
     and a pitch moment ``moment`` [N m] switched on at ``start`` and held for
     ``duration`` s (default: to the end).
+
+    Parameters
+    ----------
+    force : float
+        Vertical disturbance force [N] (down positive; default 200).
+    moment : float
+        Pitch disturbance moment [N m] (nose up positive; default 0).
+    start : float
+        Time the disturbance is switched on [s] (default 3).
+    duration : float
+        How long it is held [s] (default ``inf``: to the end of the scenario).  This is
+        the disturbance's duration, not the scenario's: the scenario lasts 10 s (use
+        ``.replace(duration=...)`` on the result for another length).
+    **kwargs
+        ``depth``, ``shape``, ``time``, ``pitch`` as in :func:`step`, and other
+        :class:`Scenario` fields.
+
+    Returns
+    -------
+    Scenario
+        Named ``"disturbance"``; :meth:`Scenario.undisturbed` is its twin without the
+        force (for the disturbance attenuation).
+
+    Examples
+    --------
+    >>> s = disturbance(100.0)
+    >>> s.dist_force, s.dist_start
+    (100.0, 3.0)
     """
     base = step(**{k: kwargs.pop(k) for k in list(kwargs)
                    if k in ("depth", "shape", "time", "pitch", "duration")})
@@ -234,7 +327,26 @@ def disturbance(force: float = 200.0, *, moment: float = 0.0, start: float = 3.0
 
 
 def beta_sweep(betas=(0.01, 0.05, 0.1, 0.2, 0.3), **kwargs) -> BetaSweep:
-    """The step scenario for several fractional orders beta (paper Fig. 5)."""
+    """The step scenario for several fractional orders beta (paper Fig. 5).
+
+    Parameters
+    ----------
+    betas : sequence of float
+        Fractional orders beta of the AFOSMC [-], each in (0, 1) (default: the paper's
+        0.01, 0.05, 0.1, 0.2, 0.3).
+    **kwargs
+        Arguments of :func:`step` (``depth``, ``shape``, ``duration``, ...).
+
+    Returns
+    -------
+    BetaSweep
+        ``scenario`` (the step) and ``betas``.
+
+    Raises
+    ------
+    ValueError
+        For no beta, or one outside (0, 1).
+    """
     betas = tuple(float(b) for b in betas)
     if not betas or any(not 0 < b < 1 for b in betas):
         raise InputError(f"beta_sweep: betas = {betas!r} must be non-empty, each in (0, 1)")
@@ -245,10 +357,30 @@ def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = 
                   params: VehicleParams | None = None, **kwargs) -> Scenario:
     """Scenario by name (``"step"``, ``"mass_change"``, ``"disturbance"``).
 
-    ``seed`` draws the payload changes of ``"mass_change"`` (as fractions of
-    ``params.mass``), ``disturbance_size`` is the force of ``"disturbance"``
-    [N]; ``kwargs`` go to the factory (``shape``, ``time``, ``pitch``,
-    ``duration``, ...).
+    Parameters
+    ----------
+    name : {"step", "mass_change", "disturbance"}
+        The factory: :func:`step`, :func:`mass_change` or :func:`disturbance`.
+    seed : int
+        Seed of the payload changes of ``"mass_change"`` (default 0).
+    disturbance_size : float, optional
+        Force of ``"disturbance"`` [N] (default 200).
+    params : VehicleParams, optional
+        The vehicle flown: the payload changes of ``"mass_change"`` are fractions of
+        ``params.mass``.
+    **kwargs
+        Arguments of the factory (``shape``, ``time``, ``pitch``, ``duration``, ...).
+        For ``"disturbance"``, ``duration`` is that of the force, not of the scenario
+        (:func:`disturbance`).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ValueError
+        For an unknown name or a bad argument (the message names it).
     """
     if name == "step":
         return step(**kwargs)

@@ -55,6 +55,31 @@ def discretize(sys, sample_time: float):
     Signal names, parameters and the system name are kept.  A system that is
     already discrete at ``sample_time`` is returned as it is; another sample
     time is an error.
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+        A ``StateSpace``, a :class:`LawSystem`, another ``nlsys`` or an
+        interconnection of them.
+    sample_time : float
+        Sample time Ts [s], finite and > 0.
+
+    Returns
+    -------
+    control.InputOutputSystem
+        The same kind of system with ``dt = sample_time``.
+
+    Raises
+    ------
+    ValueError
+        For a sample time that is not finite and > 0, or a system already discrete at
+        another one.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> discretize(ct.ss(-1.0, 1.0, 1.0, 0.0), 0.01).dt
+    0.01
     """
     Ts = check_sample_time(sample_time)
     if not _is_continuous(sys):

@@ -23,8 +23,20 @@ __all__ = ["DivergenceBounds", "SimulationDiverged", "SimulationFailed"]
 class SimulationDiverged(RuntimeError):
     """The closed loop left the model's domain of validity.
 
-    Attributes ``time`` [s], ``reason`` and ``response`` (the trajectory up to
-    ``time``, a ``TimeResponseData``, or None).
+    Parameters
+    ----------
+    time : float
+        When the state left the domain [s].
+    reason : str
+        Which bound it crossed, in physical terms (e.g. ``"|q| = 21.3 rad/s > 20.0
+        rad/s"``).
+    response : control.TimeResponseData, optional
+        The trajectory up to ``time``, where there is one.
+
+    Attributes
+    ----------
+    time, reason, response
+        As given.
     """
 
     def __init__(self, time: float, reason: str, response=None):
@@ -35,7 +47,20 @@ class SimulationDiverged(RuntimeError):
 
 
 class SimulationFailed(RuntimeError):
-    """The integrator stopped before the end (message, time reached)."""
+    """The integrator stopped before the end (message, time reached).
+
+    Parameters
+    ----------
+    time : float
+        Time the integrator reached [s].
+    message : str
+        What the solver reported, and where.
+
+    Attributes
+    ----------
+    time, message
+        As given.
+    """
 
     def __init__(self, time: float, message: str):
         super().__init__(f"the solver stopped at t = {time:.4f} s: {message}")

@@ -111,6 +111,30 @@ def lawsys(law, *, inputs, outputs, states=(), params=None, numeric=None, struct
            dt=0, name=None) -> LawSystem:
     """Build a :class:`LawSystem` (see there), python-control style.
 
+    Parameters
+    ----------
+    law : callable ``law(t, x, u, q, ops) -> (update, output)``
+        The system's one law, written over the math namespace ``ops`` (``ops.if_else``,
+        ``ops.fmax``, ...) so that python-control evaluates it with floats and the
+        casadi engine with symbols; ``q`` is ``numeric(params)``.
+    inputs, outputs, states : list of str
+        Signal names (``states`` may be empty: a static system).
+    params : dict, optional
+        python-control parameters (defaults; ``simulate(..., params=...)`` overrides
+        them, and the engine makes every number in them a run-time parameter).
+    numeric : callable ``numeric(params) -> dict``, optional
+        The numbers the law reads, from the parameters (default: the parameters).
+    structure : hashable, optional
+        Everything the law depends on besides ``q`` (default: the law itself).
+    dt : 0 or float
+        0 (default) for continuous time, the sample time [s] for discrete time.
+    name : str, optional
+        System name.
+
+    Returns
+    -------
+    LawSystem
+
     Examples
     --------
     A saturating gain, traced by the engine with the gain as a run-time

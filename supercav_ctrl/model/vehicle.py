@@ -170,12 +170,31 @@ def vehicle_outputs(x, c: Coefficients, ops=NUMPY, *, variant: str = "dk", plani
 def planing_force(w_c, params: VehicleParams | None = None):
     """Planing force F_p = Cp F'p(w_c) [N] at immersion velocity ``w_c`` [m/s].
 
-    Vectorized over numpy arrays; returns a float for a scalar input.
+    The force on the transom where it touches the cavity wall (paper A5, A7, A8;
+    ``docs/model.md``): zero while the transom is inside the cavity, |w_c| <= V (Rc - R)/L
+    (1.64 m/s for the default vehicle, ``VehicleParams.planing_onset_speed``), continuous
+    at the onset, odd in ``w_c`` and opposing it past the onset.
+
+    Parameters
+    ----------
+    w_c : float or array_like
+        Velocity that immerses the transom [m/s] (:func:`planing_velocity`: w - Lc q
+        in the default model, w in ``"appendix-a"``).
+    params : VehicleParams, optional
+        Vehicle parameters (default: ``VehicleParams()``).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        F_p [N] (down positive, as the plant's ``planing_force`` output): a float for a
+        scalar ``w_c``, else an array of its shape.
 
     Examples
     --------
     >>> round(float(planing_force(2.0)), 2)
     -919.85
+    >>> planing_force(1.0) == 0.0  # inside the cavity
+    True
     """
     c = (params or VehicleParams()).coefficients
     v = np.asarray(w_c, dtype=float)
@@ -257,6 +276,13 @@ def supercav_plant(
         ``z, w, theta, q, planing_force`` (see the module docstring for units);
         parameter ``"vehicle"``.
 
+    Raises
+    ------
+    TypeError
+        If ``params`` is not a :class:`VehicleParams`.
+    ValueError
+        For an unknown variant.
+
     Notes
     -----
     The planing force is continuous but its slope jumps at onset (about
@@ -329,6 +355,35 @@ def trim(
     zero at w = q = 0, so the trim solves a 2x2 linear system whose matrix
     and right-hand side are evaluated with :func:`vehicle_rhs` itself (no
     re-typed coefficients).
+
+    Parameters
+    ----------
+    params : VehicleParams, optional
+        Vehicle parameters (default: ``VehicleParams()``).
+    variant : {"dk", "appendix-a"}
+        Model variant (:func:`supercav_plant`).
+    mass_change : float
+        Payload added to the nominal mass [kg] (default 0); the mass must stay > 0.
+    depth : float
+        Depth of the trim state [m] (default 0; the dynamics do not depend on it).
+
+    Returns
+    -------
+    Trim
+        ``state`` = [depth, 0, 0, 0], ``inputs`` = [delta_e, delta_c, 0, 0,
+        mass_change] (deflections in rad), ``mass`` [kg]; ``delta_e`` and
+        ``delta_c`` [rad] as properties.
+
+    Raises
+    ------
+    ValueError
+        For an unknown variant, or a ``mass_change`` that leaves no mass.
+
+    Examples
+    --------
+    >>> tr = trim()
+    >>> round(tr.delta_e, 6), round(tr.delta_c, 6)
+    (0.099326, -0.032135)
     """
     params = params or VehicleParams()
     check_variant(variant)
@@ -363,11 +418,38 @@ def linearize(
     rounding, with no finite-difference step to choose.  At the trim the
     transom is inside the cavity, so the planing force contributes nothing.
 
+    Parameters
+    ----------
+    params : VehicleParams, optional
+        Vehicle parameters (default: ``VehicleParams()``).
+    variant : {"dk", "appendix-a"}
+        Model variant (:func:`supercav_plant`).
+    mass_change : float
+        Payload added to the nominal mass [kg] (default 0): the trim and the
+        linearization are at that mass.
+    planing : bool
+        Include the planing force in the equations differentiated (default True; its
+        Jacobian is zero at the trim).
+    name : str
+        System name.
+
     Returns
     -------
     control.StateSpace
-        States ``z, w, theta, q``; all five plant inputs; outputs as the plant.
+        States ``z, w, theta, q``; all five plant inputs; outputs as the plant
+        (units of the module table: m, m/s, rad, rad/s; rad, N, N m, kg).
         The trim is stored as ``sys.trim``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown variant, or a ``mass_change`` that leaves no mass.
+
+    Examples
+    --------
+    >>> lin = linearize()
+    >>> lin.A.shape, lin.B.shape
+    ((4, 4), (4, 5))
     """
     import casadi as ca
 

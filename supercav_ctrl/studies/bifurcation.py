@@ -649,15 +649,27 @@ def bifurcation(masses, *, gain_set: str = "default",
         Deflection limits: ``"default"`` the settings' (+-0.35 rad,
         pitch-priority allocation); None: unlimited.
     params : VehicleParams, optional
+        The nominal vehicle (default ``VehicleParams()``): the gain is designed at its
+        trim, and its mass is the nominal mass.
+    variant : {"dk", "appendix-a"}
+        Model variant of the plant and of the design.
     numerics : BifurcationSettings, optional
-        Durations, initial conditions, tolerances; ``**numerics_changes``
-        override its fields (``seeds=4``, ``duration=20.0``, ...).
+        Durations, initial conditions, tolerances (default ``BifurcationSettings()``).
     progress : bool
         Show a tqdm progress bar.
+    **numerics_changes
+        Override fields of ``numerics`` (``seeds=4``, ``duration=20.0``, ...).
 
     Returns
     -------
     BifurcationResult
+
+    Raises
+    ------
+    ValueError
+        For masses that are not finite and > 0 kg, or a bad setting.
+    TypeError
+        For a keyword argument that is not a :class:`BifurcationSettings` field.
 
     Notes
     -----
@@ -665,11 +677,12 @@ def bifurcation(masses, *, gain_set: str = "default",
     previous mass (from level flight for the first) and its eigenvalues taken
     from the casadi Jacobian (one-sided at the planing onset or at a
     deflection limit: ``kink_margin`` and ``at_limit`` say how close it is).
-    Every initial condition is simulated for ``duration`` s by ``solve_ivp``
-    (runs leaving ``numerics.bounds`` are ``"diverged"``, with the time); the
-    w signal after ``transient`` s is classified by :func:`classify_motion`,
-    and a periodic one is refined by :func:`periodic_orbit` from the last
-    sampled maximum of w.
+    Every initial condition is simulated for ``duration`` s by
+    ``numerics.method`` (casadi's cvodes by default, or a ``solve_ivp``
+    method; runs leaving ``numerics.bounds`` are ``"diverged"``, with the
+    time); the w signal after ``transient`` s is classified by
+    :func:`classify_motion`, and a periodic one is refined by
+    :func:`periodic_orbit` from the last sampled maximum of w.
     """
     t_start = _time.perf_counter()
     if isinstance(masses, str):

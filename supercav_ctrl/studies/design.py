@@ -104,6 +104,9 @@ class DesignSpace:
     seed : int
         Seed of a named ``mass_change`` scenario.
     bounds : DivergenceBounds, optional
+        Domain of validity of the loop (default ``DivergenceBounds()``).
+    disturbance : float, optional
+        Force of a named ``disturbance`` scenario [N] (default 200).
     """
 
     def __init__(self, controller="afosmc", scenario="step", *, settings=None, vehicle=None,

@@ -68,6 +68,11 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
         simulate the sampled-data loop instead -- the controller discretized at
         ``fallback`` s, the plant by RK4 -- and record it in
         ``numerics["fallback"]`` (with a warning).  Never silent; off by default.
+    **engine_options
+        Options of the casadi engine (``engine="casadi"``:
+        :func:`supercav_ctrl.engine.simulate_casadi`, e.g. ``hold`` [s], ``substeps``,
+        ``jit``), or ``jit`` for ``"python-control-compiled"``; any other is a
+        ``TypeError``.
 
     Returns
     -------
@@ -199,12 +204,50 @@ def run_loop(loop, scenario: Scenario, *, engine: str = "python-control", params
 
 def run(kind, scenario: Scenario, *, engine: str = "python-control", planing: bool = True,
         label: str | None = None, params=None, plant=None, **options) -> RunResult:
-    """Simulate one controller (a name of :data:`~supercav_ctrl.controllers.CONTROLLERS`,
-    a factory or a python-control system) on one scenario; see :func:`run_loop`.
+    """Simulate one controller on one scenario, with every metric; see :func:`run_loop`.
 
-    ``options`` are the controller's settings (built-in controllers) and
-    ``sample_time``; ``plant`` (default: :func:`~supercav_ctrl.supercav_plant`
-    with ``planing``) the vehicle flown.
+    Never raises for a run that diverged or that the solver gave up on: the
+    result's ``status`` says so.
+
+    Parameters
+    ----------
+    kind : str, callable or python-control system
+        A name of :data:`~supercav_ctrl.controllers.CONTROLLERS`, ``"FILE.py:FACTORY"``
+        / ``"module:FACTORY"``, a factory or the controller system.
+    scenario : Scenario
+        The scenario flown (:mod:`supercav_ctrl.scenarios`).
+    engine : {"python-control", "python-control-compiled", "casadi"}
+        As in :func:`simulate`.
+    planing : bool
+        Planing force on (default) or off in the default plant.
+    label : str, optional
+        The result's label (default ``"CONTROLLER/SCENARIO"``).
+    params : dict, optional
+        python-control parameter overrides for the run (as in :func:`simulate`).
+    plant : VehiclePlant, optional
+        The vehicle flown (default: :func:`~supercav_ctrl.supercav_plant` with
+        ``planing``).
+    **options
+        Settings of a built-in controller (``lambda1=20.0``, ``switching="tanh"``, ...)
+        and ``sample_time`` [s] (a digital controller).
+
+    Returns
+    -------
+    RunResult
+        Status ``"ok"``, ``"diverged"`` or ``"failed"``, every metric (NaN for a run
+        that did not finish), the numerics and the recorded signals.
+
+    Raises
+    ------
+    ValueError
+        For an unknown controller or a bad setting (before anything is simulated).
+
+    Examples
+    --------
+    >>> import supercav_ctrl as sc
+    >>> r = sc.run("state-feedback", sc.scenarios.step(duration=2.0), engine="casadi")
+    >>> r.status
+    'ok'
     """
     from ..controllers.registry import resolve_controller
 

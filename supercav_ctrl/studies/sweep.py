@@ -201,6 +201,20 @@ class SweepTable:
     ``columns``: the axis names, then :data:`~supercav_ctrl.metrics.METRIC_KEYS`,
     ``status`` and ``error``.  ``rows``: dicts by column (parameters and metrics
     as floats, NaN where a metric is undefined or the point did not finish).
+    ``table["iae"]`` is one column as an array.
+
+    Parameters
+    ----------
+    axes : sequence of str
+        The grid's axis names, in order (each in its own unit: ``vehicle.V`` [m/s],
+        ``mass_change`` [kg], ...).
+    rows : list of dict
+        One dict per point, keyed by :attr:`columns`; metrics in the units of
+        :data:`~supercav_ctrl.metrics.METRIC_UNITS`.
+    path : pathlib.Path, optional
+        The ``sweep.csv`` the sweep wrote (None: not written).
+    metadata : dict, optional
+        What the sweep wrote to ``metadata.json`` (empty if it wrote nothing).
     """
 
     def __init__(self, axes: Sequence[str], rows: list[dict], path: Path | None = None,
@@ -269,6 +283,8 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         or a :class:`~supercav_ctrl.scenarios.Scenario`.
     grid : mapping name -> values, or sequence of ``"NAME=LO:HI:N"`` / ``"NAME=a,b,c"``
         The axes (:func:`axis_names`); the last varies fastest.
+    seed : int
+        Seed of the payload changes of a scenario given as ``"mass_change"`` (default 0).
     settings : mapping, optional
         Fixed built-in controller settings for every point (e.g.
         ``{"switching": "tanh"}``, ``{"limits": 0.5}``) and ``sample_time``.

@@ -299,6 +299,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     scenario : str or Scenario
         Tuning scenario (``"mass_change"`` is drawn with ``seed``).
     objective : {"iae", "ise", "itae"}
+        Criterion to minimize [m s, m^2 s, m s^2] (:mod:`supercav_ctrl.metrics`).
     free : sequence of str
         Names to tune (:class:`~supercav_ctrl.studies.design.DesignSpace`:
         ``beta``, ``lambda1``, ``k2``, ``phi1``, ``wb``, a user's ``gain``,
@@ -308,6 +309,8 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     constraints : sequence of str
         ``"METRIC<=VALUE"`` / ``"METRIC>=VALUE"`` on any metric.
     method : {"de", "ipopt"}
+        Differential evolution (then Nelder-Mead, ``polish``), or Ipopt through cvodes
+        sensitivities (smooth loops only).
     seed : int
         Seed of differential evolution and of the mass-change scenario.
     maxiter, popsize : int
@@ -325,10 +328,26 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         Re-simulate the start and the optimum with the python-control path.
     report_scenarios : sequence of str or Scenario
         Where the start and the optimum are reported (both engines).
+    progress : bool
+        Show a progress bar (generations, the best objective meeting the constraints and
+        the penalized cost; differential evolution only).
+    **engine_options
+        Options of the compiled casadi engine for every evaluation (``jit``, ``hold``
+        [s], ``substeps``, ...; ``jit`` defaults to compiling to C for a search of at
+        least :data:`~supercav_ctrl.studies.batch.JIT_POINTS` points when a C compiler
+        is found).
 
     Returns
     -------
     TuneResult
+        The tuned values and settings, the penalized cost, whether the constraints hold,
+        the metrics on both engines and every evaluation.
+
+    Raises
+    ------
+    ValueError
+        For a bad objective, method, free name, bound, constraint or setting, or a
+        search too large (the message names it), before any simulation.
     """
     import os
 
