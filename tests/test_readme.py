@@ -47,3 +47,20 @@ def test_readme_own_controller_example_runs(tmp_path, monkeypatch):
     table = namespace["table"]
     assert len(table) == 6 and set(table["status"]) == {"ok"}
     assert len(set(table["iae"].round(9))) == 6
+
+
+def test_readme_lists_every_doc_once():
+    """"Where to read more" names each page of docs/ once, and only pages that exist."""
+    text = README.read_text()
+    section = text.split("## Where to read more", 1)[1].split("\n## ", 1)[0]
+    listed = re.findall(r"^- `(docs/[^`]+\.md)`", section, flags=re.M)
+    pages = sorted(f"docs/{p.name}" for p in (README.parent / "docs").glob("*.md"))
+    assert sorted(listed) == pages, f"listed {listed}, docs/ has {pages}"
+
+
+def test_readme_table_has_every_subcommand():
+    from supercav_ctrl.cli.main import SUBCOMMANDS
+
+    text = README.read_text()
+    missing = [c for c in SUBCOMMANDS if f"`supercav-ctrl {c}" not in text]
+    assert not missing, f"README's command table lacks {missing}"
