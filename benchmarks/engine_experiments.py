@@ -131,12 +131,12 @@ def markdown(data: dict) -> str:
         lo, hi = t["bounds"][k]
         lines.append(f"| {k} | {t['start'][k]:.4g} | {v:.4g} | [{lo:.4g}, {hi:.4g}] |")
     lines += ["", "| scenario | gains | engine | IAE | ISE | overshoot [%] | settling [s] | "
-              "attenuation |", "|---|---|---|---|---|---|---|---|"]
+              "attenuation [%] |", "|---|---|---|---|---|---|---|---|"]
     for r in t["report"]:
         att = r["disturbance_attenuation"]
         lines.append(f"| {r['scenario']} | {r['gains']} | {r['engine']} | {r['iae']:.4f} | "
                      f"{r['ise']:.4f} | {r['overshoot']:.2f} | {r['settling_time']:.3f} | "
-                     + (f"{att:.3f}" if att == att else "-") + " |")
+                     + (f"{att:.2f}" if att == att else "-") + " |")
     return "\n".join(lines) + "\n"
 
 

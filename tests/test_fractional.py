@@ -455,7 +455,8 @@ def test_cli_writes_figure_table_and_metadata(tmp_path, capsys):
 
 @pytest.mark.parametrize("args, text", [
     (["--alpha", "1.5"], "alpha"), (["--alpha", "nan"], "alpha"),
-    (["--alpha", "0.5", "--band", "10", "1"], "wh"), (["--alpha", "0.5", "--order", "0"], "N"),
+    (["--alpha", "0.5", "--band", "10", "1"], "wh"),
+    (["--alpha", "0.5", "--order", "0"], "--order"),
     (["--alpha", "0.5", "--signal-band", "10", "1"], "signal_band"),
     (["--alpha", "0.5", "--window", "1", "0.5"], "window"),
 ])

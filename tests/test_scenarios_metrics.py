@@ -148,7 +148,7 @@ def test_disturbance_attenuation_definition():
     drift = 200.0 * 1.0**2 / (2 * M)
     z = z0 + np.where(t >= 3, 0.25 * drift * np.sin(np.pi * np.clip(t - 3, 0, 1) / 2), 0.0)
     att = metrics.disturbance_attenuation(t, z, z0, 200.0, 3.0, M, window=1.0)
-    assert att == pytest.approx(0.75, rel=1e-9)
+    assert att == pytest.approx(75.0, rel=1e-9)  # percent, like overshoot
     assert math.isnan(metrics.disturbance_attenuation(t, z, z0, 0.0, 3.0, M))
 
 

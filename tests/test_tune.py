@@ -14,8 +14,8 @@ SHORT = scenarios.step(duration=2.0)
 
 def test_constraint_and_bounds_syntax():
     assert parse_constraint("overshoot<=0") == ("overshoot", "<=", 0.0)
-    assert parse_constraint(" disturbance_attenuation >= 0.7") == (
-        "disturbance_attenuation", ">=", 0.7)
+    assert parse_constraint(" disturbance_attenuation >= 70") == (
+        "disturbance_attenuation", ">=", 70.0)
     assert parse_bounds("beta=0.01:0.4") == ("beta", (0.01, 0.4))
     for bad in ("overshoot<0", "overshot<=1", "iae<=x"):
         with pytest.raises(ValueError):

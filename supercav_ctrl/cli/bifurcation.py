@@ -31,6 +31,7 @@ from pathlib import Path
 from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
+from ..report.columns import file_entry
 from ..report.files import metadata, write_json, write_rows
 from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
@@ -218,18 +219,20 @@ def run(args) -> int:
                                  variant=args.variant, numerics=numerics,
                                  progress=not args.quiet)
                for name in gain_sets}
-    write_rows(out / "bifurcation.csv",
-               [{"gain_set": n, **row} for n, r in results.items() for row in r.runs])
-    write_rows(out / "extrema.csv",
-               [{"gain_set": n, **row} for n, r in results.items() for row in r.extrema],
-               fieldnames=["gain_set", "mass_kg", "seed", "classification", "w"])
-    write_rows(out / "eigenvalues.csv",
-               [{"gain_set": n, **row} for n, r in results.items() for row in r.equilibria])
+    files = {
+        "bifurcation.csv": write_rows(out / "bifurcation.csv", [
+            {"gain_set": n, **row} for n, r in results.items() for row in r.runs]),
+        "extrema.csv": write_rows(out / "extrema.csv", [
+            {"gain_set": n, **row} for n, r in results.items() for row in r.extrema],
+            fieldnames=["gain_set", "mass_kg", "seed", "classification", "w"]),
+        "eigenvalues.csv": write_rows(out / "eigenvalues.csv", [
+            {"gain_set": n, **row} for n, r in results.items() for row in r.equilibria]),
+    }
     outputs = ["bifurcation.csv", "extrema.csv", "eigenvalues.csv", "bifurcation.png",
                "metadata.json"]
     orbits = [{"gain_set": n, **row} for n, r in results.items() for row in r.orbits]
     if orbits:
-        write_rows(out / "orbits.csv", orbits)
+        files["orbits.csv"] = write_rows(out / "orbits.csv", orbits)
         outputs.insert(3, "orbits.csv")
     write_figure(out / "bifurcation.png", results)
     meta = metadata(
@@ -258,6 +261,8 @@ def run(args) -> int:
                           "3 repeats, decay_tol 0.05)",
         },
         outputs=outputs,
+        files={name: file_entry("bifurcation", name, columns)
+               for name, columns in files.items()},
         created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     )
     write_json(out / "metadata.json", meta)

@@ -8,9 +8,7 @@ columns documented in :func:`supercav_ctrl.fractional.oustaloup_accuracy`) and
 
 from __future__ import annotations
 
-import csv
 import datetime
-import json
 import math
 import shlex
 from pathlib import Path
@@ -27,7 +25,8 @@ from ..fractional import (
 )
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
 from ..model.errors import InputError
-from ..report.files import git_revision, versions
+from ..report.columns import file_entry
+from ..report.files import OPTIONAL_COLUMNS, metadata, write_json, write_rows
 from .common import integer, number, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 
@@ -158,6 +157,13 @@ def run(args) -> int:
     for a in args.alpha:
         if not -1 < a < 1:
             raise UsageError(f"--alpha {a:g} is invalid: the order alpha must be in (-1, 1)")
+    for flag, pair, unit in (("--signal-band", args.signal_band, "rad/s"),
+                             ("--window", args.window, "s")):
+        if pair is not None and not (math.isfinite(pair[0]) and math.isfinite(pair[1])
+                                     and 0 < pair[0] < pair[1]):
+            name = flag[2:].replace("-", "_")
+            raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {name} is invalid: need "
+                             f"0 < LO < HI [{unit}]")
     out = prepare_out(args.out)
     # Build and measure everything before writing anything (bad input: no partial output).
     rows, filters = [], {}
@@ -172,31 +178,27 @@ def run(args) -> int:
                 filters[alpha].append((method, N, oustaloup(
                     alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form)))
 
-    with open(out / "accuracy.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    # b and d belong to the refined method: nan on the classical rows, left out if none
+    rows = [{**r, **{k: math.nan for k in ("b", "d") if r.get(k) is None}} for r in rows]
+    columns = write_rows(out / "accuracy.csv", rows, list(rows[0]),
+                         optional=("b", "d", *OPTIONAL_COLUMNS))
     write_figure(out / "bode.png", args, filters)
-    meta = {
-        "command": "fractional",
-        "command_line": command_line(args),
-        "inputs": {
+    write_json(out / "metadata.json", metadata(
+        command="fractional", command_line=command_line(args),
+        inputs={
             "alpha": args.alpha, "band": [wb, wh], "order": args.order, "method": args.method,
             "form": args.form, "b": args.b, "d": args.d, "signal_band": args.signal_band,
             "window": args.window, "points_per_decade": args.points_per_decade,
         },
-        "numerics": {
+        numerics={
             "inner_band": "[10 wb, wh/10]",
             "centre_band": "[wc/10, 10 wc], wc = sqrt(wb wh)",
             "default_window": "[0.1/wc, 1/wc] s",
             "frequency_response": "exact zpk product vs. control.StateSpace evaluated at j w",
         },
-        "outputs": ["accuracy.csv", "bode.png", "metadata.json"],
-        "versions": versions(),
-        "git": git_revision(),
-        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-    }
-    (out / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
+        outputs=["accuracy.csv", "bode.png", "metadata.json"],
+        created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        files={"accuracy.csv": file_entry("fractional", "accuracy.csv", columns)}))
     if not args.quiet:
         print(summary_table(rows))
         print(f"\nwrote {out / 'bode.png'}, {out / 'accuracy.csv'}, {out / 'metadata.json'}")

@@ -7,6 +7,7 @@ import re
 import time
 from pathlib import Path
 
+from ..report.columns import file_entry
 from ..report.files import metadata, write_json, write_rows
 from ..report.plotting import authority_figure, figure_paper
 from ..studies.experiments import (
@@ -86,7 +87,7 @@ def markdown_table(header, rows) -> str:
 def table1_markdown(rows) -> str:
     header = ["scenario", "controller", "IAE (ours)", "IAE (paper)", "ISE (ours)",
               "ISE (paper)", "settling [s]", "overshoot [%]", "SSE [%]", "chattering [rad/s]",
-              "saturated [s]", "peak Fp [N]", "attenuation", "status"]
+              "saturated [s]", "peak Fp [N]", "attenuation [%]", "status"]
     body = [[r["scenario"], r["controller"], r["iae"], r["paper_iae"], r["ise"], r["paper_ise"],
              r["settling_time"], r["overshoot"], r["steady_state_error"], r["chattering"],
              r["time_saturated"], r["peak_planing_force"], r["disturbance_attenuation"],
@@ -96,7 +97,8 @@ def table1_markdown(rows) -> str:
 
 def spec_markdown(rows) -> str:
     header = ["requirement", "metric (scenario)", "threshold", "AFOSMC", "", "STWSMC", ""]
-    body = [[r["description"], f"{r['metric']} ({r['scenario']})", r["threshold"],
+    body = [[r["description"], f"{r['metric']} ({r['scenario']})",
+             f"{r['test']} {r['threshold']:g} {r['unit']}",
              r["afosmc_value"], r["afosmc_pass"], r["stwsmc_value"], r["stwsmc_pass"]]
             for r in rows]
     return markdown_table(header, body)
@@ -287,17 +289,17 @@ def run_command(args) -> int:
     wall = time.perf_counter() - t0
     cols = ["scenario", "controller", "status", *METRIC_KEYS, "paper_iae", "paper_ise",
             "message"]
-    tables = ["table1.csv", "spec.csv"]
-    write_rows(out / "table1.csv", table1(results), cols)
-    write_rows(out / "spec.csv", spec_table(results))
+    files = {"table1.csv": write_rows(out / "table1.csv", table1(results), cols),
+             "spec.csv": write_rows(out / "spec.csv", spec_table(results))}
     if not args.no_designed:
-        write_rows(out / "table1_designed.csv", table1(results, suffix="designed"), cols)
-        write_rows(out / "spec_designed.csv", spec_table(results, suffix="designed"))
-        tables += ["table1_designed.csv", "spec_designed.csv"]
+        files["table1_designed.csv"] = write_rows(out / "table1_designed.csv",
+                                                  table1(results, suffix="designed"), cols)
+        files["spec_designed.csv"] = write_rows(out / "spec_designed.csv",
+                                                spec_table(results, suffix="designed"))
     auth_rows = authority[0]
-    write_rows(out / "authority.csv", auth_rows)
-    write_rows(out / "authority_beta.csv", authority[3])
-    tables += ["authority.csv", "authority_beta.csv"]
+    files["authority.csv"] = write_rows(out / "authority.csv", auth_rows)
+    files["authority_beta.csv"] = write_rows(out / "authority_beta.csv", authority[3])
+    tables = list(files)
     figures = write_figures(out, results)
     verified = {(r["controller"], r["delta_max"]): {m: r[f"{m}_python_control"] for m in
                                                      ("iae", "ise", "settling_time",
@@ -318,7 +320,8 @@ def run_command(args) -> int:
                "scenario": r.scenario.as_dict(), "numerics": r.numerics} for r in results],
         authority={"reach": authority[1], "crossover_iae": authority[2],
                    "engine": "casadi", "verified_with": "python-control"},
-        figures=figures, wall_time=wall))
+        figures=figures, wall_time=wall,
+        files={name: file_entry("reproduce", name, columns) for name, columns in files.items()}))
     if args.update_doc is not None:
         update_doc(args.update_doc, report)
     if not args.quiet:

@@ -118,20 +118,24 @@ def run_command(args) -> int:
 
 
 def write_outputs(out: Path, result, args, opts) -> None:
+    from ..report.columns import file_entry
+
     sig = result.signals
+    files = {}
     if sig:
         cols = [c for c in RESPONSE_COLUMNS if c in sig] + [c for c in sig
                                                             if c not in RESPONSE_COLUMNS]
         rows = [dict(zip(cols, vals, strict=True)) for vals in zip(*(sig[c] for c in cols),
                                                                     strict=True)]
-        write_rows(out / "response.csv", rows, cols)
+        cols = write_rows(out / "response.csv", rows, cols)
+        files["response.csv"] = file_entry("simulate", "response.csv", cols)
     write_json(out / "metrics.json", {
         "status": result.status, "message": result.message, "time_reached": result.time_reached,
         **result.metrics, "units": METRIC_UNITS,
     })
     write_json(out / "metadata.json", metadata(
         command=vars_for_json(args), controller=result.controller, controller_options=opts,
-        scenario=result.scenario.as_dict(), numerics=result.numerics))
+        scenario=result.scenario.as_dict(), numerics=result.numerics, files=files))
     if sig:
         import matplotlib.pyplot as plt
 

@@ -35,7 +35,7 @@ def register(sub) -> None:
         description="Tune the --free settings of CONTROLLER to minimize --objective on "
         "SCENARIO with the compiled casadi engine, subject to --constraint METRIC<=VALUE "
         "or METRIC>=VALUE (any metric: overshoot [%], settling_time [s], "
-        "disturbance_attenuation [-], ...), then re-verify the optimum and the starting "
+        "disturbance_attenuation [%], ...), then re-verify the optimum and the starting "
         "(paper) gains with the python-control path on the report scenarios.",
         formatter_class=HelpFormatter,
     )

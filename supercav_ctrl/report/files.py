@@ -18,22 +18,48 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["git_revision", "versions", "metadata", "write_json", "write_rows",
+__all__ = ["require_pandas", "git_revision", "versions", "metadata", "write_json", "write_rows",
            "response_table", "write_response_csv", "json_safe"]
 
 
-def git_revision() -> dict:
-    """``{"revision": sha or None, "dirty": bool or None}`` of the package's checkout."""
-    here = Path(__file__).resolve().parent
+def require_pandas():
+    """pandas, or an ``ImportError`` that gives the command installing it (the
+    ``analysis`` extra: ``to_pandas`` of the study results is its only use)."""
     try:
+        import pandas
+    except ImportError:
+        raise ImportError('to_pandas() needs pandas: python3 -m pip install '
+                          '"supercav_ctrl[analysis]" (or pip install pandas)') from None
+    return pandas
+
+
+def git_revision() -> dict:
+    """``{"revision": sha or None, "dirty": bool or None, "source": ...}`` of the toolbox.
+
+    A checkout or an editable install asks git (``source: "git"``); an installed
+    wheel reports the revision it was built from (``source: "build"``, written by
+    ``setup.py``); else (an sdist, or no git) both are None.
+    """
+    here = Path(__file__).resolve().parent.parent
+    try:
+        from .. import _build_info  # present only in a built (non-editable) install
+    except ImportError:
+        _build_info = None
+    if _build_info is not None:
+        return {"revision": _build_info.REVISION, "dirty": _build_info.DIRTY, "source": "build"}
+    try:
+        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"],
+                             capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+        if Path(top).resolve() != here.parent:  # a repository around, but not the toolbox's
+            raise subprocess.SubprocessError
         rev = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
                              text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain"],
-                               capture_output=True, text=True, timeout=5,
-                               check=True).stdout.strip() != ""
-        return {"revision": rev, "dirty": dirty}
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain",
+                                "--untracked-files=no"], capture_output=True, text=True,
+                               timeout=5, check=True).stdout.strip() != ""
+        return {"revision": rev, "dirty": dirty, "source": "git"}
     except (OSError, subprocess.SubprocessError):
-        return {"revision": None, "dirty": None}
+        return {"revision": None, "dirty": None, "source": None}
 
 
 def versions() -> dict:
@@ -58,7 +84,11 @@ def versions() -> dict:
 
 
 def json_safe(value):
-    """Convert numpy scalars/arrays, dataclasses and non-finite floats for ``json.dump``."""
+    """Convert numpy scalars/arrays, dataclasses and non-finite floats for ``json.dump``.
+
+    NaN and infinities become the strings ``"nan"``, ``"inf"``, ``"-inf"`` -- the
+    words the CSV tables use -- so that every file writes them the same way.
+    """
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         value = value.as_dict() if hasattr(value, "as_dict") else dataclasses.asdict(value)
     if isinstance(value, dict):
@@ -69,7 +99,7 @@ def json_safe(value):
         return json_safe(value.tolist())
     if isinstance(value, (np.floating, float)):
         v = float(value)
-        return v if math.isfinite(v) else (None if math.isnan(v) else ("inf" if v > 0 else "-inf"))
+        return v if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
     if isinstance(value, (np.integer,)):
         return int(value)
     if isinstance(value, (np.bool_,)):
@@ -86,21 +116,37 @@ def write_json(path, data) -> None:
     Path(path).write_text(json.dumps(json_safe(data), indent=2) + "\n")
 
 
-def write_rows(path, rows: list[dict], fieldnames=None) -> None:
-    """A tidy CSV: one dict per row (floats written with repr precision)."""
-    fieldnames = fieldnames or list(dict.fromkeys(k for r in rows for k in r))
+#: Free-text columns a table leaves out when no row has anything to say in them.
+OPTIONAL_COLUMNS = ("message", "error")
+
+
+def write_rows(path, rows: list[dict], fieldnames=None, *,
+               optional=OPTIONAL_COLUMNS) -> list[str]:
+    """A tidy CSV: one dict per row; returns the columns written.
+
+    Floats are written in their shortest round-trip form (``repr``), NaN as
+    ``nan``, infinities as ``inf``/``-inf``; an ``optional`` column that is
+    empty (or NaN) in every row is left out.
+    """
+    fieldnames = list(fieldnames or dict.fromkeys(k for r in rows for k in r))
+    fieldnames = [k for k in fieldnames
+                  if k not in optional or any(_cell(r.get(k)) not in ("", "nan") for r in rows)]
     with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fieldnames)
+        w = csv.DictWriter(fh, fieldnames=fieldnames, extrasaction="ignore")
         w.writeheader()
         for r in rows:
             w.writerow({k: _cell(r.get(k)) for k in fieldnames})
+    return fieldnames
 
 
 def _cell(v):
+    """A CSV cell: shortest round-trip floats, ``nan``/``inf`` for non-finite ones."""
     if v is None:
         return ""
     if isinstance(v, (float, np.floating)):
         return repr(float(v))
+    if isinstance(v, (np.integer,)):
+        return str(int(v))
     return v
 
 
@@ -111,8 +157,9 @@ def response_table(resp) -> tuple[list[str], np.ndarray]:
     return names, data
 
 
-def write_response_csv(path, resp, every: int = 1) -> None:
-    """Write a response as CSV (every ``every``-th sample; units in ``docs/``)."""
+def write_response_csv(path, resp, every: int = 1) -> list[str]:
+    """Write a response as CSV (every ``every``-th sample; the columns in
+    ``docs/outputs.md``); returns the columns written."""
     names, data = response_table(resp)
-    np.savetxt(path, data[::every], delimiter=",", header=",".join(names), comments="",
-               fmt="%.10g")
+    write_rows(path, [dict(zip(names, row, strict=True)) for row in data[::every]], names)
+    return names

@@ -278,7 +278,8 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
         text = label
         if req is not None and req["probability"] is not None:
             lo, hi = req["interval"]
-            text += f": P({req['threshold']}) = {req['probability']:.2f} [{lo:.2f}, {hi:.2f}]"
+            text += (f": P({req['test']} {req['threshold']:g}) = {req['probability']:.2f} "
+                     f"[{lo:.2f}, {hi:.2f}]")
         extra = [f"{unfinished} not finished"] if unfinished else []
         if np.isinf(v).any():
             extra.append(f"{int(np.isinf(v).sum())} infinite")
@@ -291,7 +292,8 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
             ax.plot([], [], label=text, color=f"C{k}")
     req = _requirement_of(next(iter(results.values())), metric)
     if req is not None:
-        ax.axvline(req["limit"], color="k", ls="--", lw=1, label=f"requirement {req['threshold']}")
+        ax.axvline(req["threshold"], color="k", ls="--", lw=1,
+                   label=f"requirement {req['test']} {req['threshold']:g}")
     from ..studies.metrics import METRIC_UNITS
 
     ax.set_xlabel(f"{metric} [{METRIC_UNITS.get(metric, '-')}]")
@@ -327,7 +329,7 @@ def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
         ax.plot(x[m], np.full(m.sum(), top), "x", color="red", ms=5,
                 label="not finished / infinite")
     if req is not None:
-        ax.axhline(req["limit"], color="k", ls="--", lw=0.8)
+        ax.axhline(req["threshold"], color="k", ls="--", lw=0.8)
     w = result.worst
     if w is not None and w["metric"] == metric and math.isfinite(w[metric]):
         ax.plot([w[name]], [w[metric]], "*", color="k", ms=10, label="worst case")

@@ -314,10 +314,15 @@ class ResultsFile:
                 raise InputError(f"resume: {self.meta} describes another {self.command} "
                                  f"(controller, scenario, grid or settings differ)")
         header, old_rows = read_table(self.csv, check=True, text=self.text)
-        if header != self.columns:
+        if header != self.columns and header != self._without_error():
             raise InputError(f"resume: {self.csv} has other columns than this {self.command}")
         wanted = set(keys)
+        for r in old_rows:  # a finished table leaves out an error column nobody wrote in
+            r.setdefault("error", "")
         return {k: r for r in old_rows if (k := tuple(r[n] for n in self.names)) in wanted}
+
+    def _without_error(self) -> list:
+        return [c for c in self.columns if c != "error"]
 
     def start(self, keys, done: dict, **meta) -> None:
         self.out.mkdir(parents=True, exist_ok=True)
@@ -342,18 +347,33 @@ class ResultsFile:
             self.fh = None
 
     def finish(self, rows_in_order) -> None:
-        """Rewrite the table in grid order (the file an uninterrupted run writes)."""
+        """Rewrite the table in grid order (the file an uninterrupted run writes), without
+        the ``error`` column if every point finished."""
         self.close()
+        rows_in_order = [list(r) for r in rows_in_order]
+        keep = list(range(len(self.columns)))
+        if "error" in self.columns:
+            j = self.columns.index("error")
+            if all(r[j] == "" for r in rows_in_order):
+                keep.remove(j)
+        self.written = [self.columns[j] for j in keep]
         with open(self.csv, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(self.columns)
+            w.writerow(self.written)
             for row in rows_in_order:
-                w.writerow(row)
+                w.writerow([row[j] for j in keep])
 
     def metadata(self, **fields) -> dict:
+        """Write ``metadata.json``: the study's signature, ``fields`` and the table's
+        columns with their units and meanings."""
+        from ..report.columns import file_entry
         from ..report.files import metadata, write_json
 
-        meta = metadata(command=self.command, **{self.command: self.signature}, **fields)
+        files = {self.csv.name: file_entry(self.command, self.csv.name,
+                                           getattr(self, "written", self.columns),
+                                           controller=self.signature.get("controller"))}
+        meta = metadata(command=self.command, **{self.command: self.signature}, **fields,
+                        files=files)
         write_json(self.meta, meta)
         return meta
 

@@ -183,7 +183,7 @@ REQUIREMENTS = (
     ("chattering", "low or no chattering in steady state (< 0.1 rad/s total variation)", "step",
      "chattering", "<", 0.1),
     ("attenuation", "disturbance attenuation >= 70 %", "disturbance", "disturbance_attenuation",
-     ">=", 0.7),
+     ">=", 70.0),
 )
 
 
@@ -208,18 +208,24 @@ def requirement_met(test: str, threshold: float, value: float) -> bool | None:
 
 
 def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -> list[dict]:
-    """Each requirement with the measured value and pass/fail per controller."""
+    """Each requirement -- its test and threshold, the metric's unit -- with the measured
+    value and ``pass``/``fail``/``n/a`` per controller (a run that did not finish fails;
+    ``n/a``: the metric is undefined on the run)."""
+    from .metrics import METRIC_UNITS
+
     by = {tuple(r.label.split("/")[:2]): r for r in results
           if "/".join(r.label.split("/")[2:]) == suffix}
     rows = []
     for key, text, scenario, metric, op, thr in REQUIREMENTS:
         row = {"requirement": key, "description": text, "scenario": scenario, "metric": metric,
-               "threshold": f"{op} {thr:g}"}
+               "test": op, "threshold": float(thr), "unit": METRIC_UNITS[metric]}
         for c in controllers:
             r = by.get((c, scenario))
-            v = r.metrics[metric] if r is not None and r.status == "ok" else math.nan
+            ok = r is not None and r.status == "ok"
+            v = r.metrics[metric] if ok else math.nan
+            met = requirement_met(op, thr, v) if ok else False
             row[f"{c}_value"] = v
-            row[f"{c}_pass"] = bool(requirement_met(op, thr, v))
+            row[f"{c}_pass"] = "n/a" if met is None else "pass" if met else "fail"
         rows.append(row)
     return rows
 

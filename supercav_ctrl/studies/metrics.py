@@ -8,37 +8,16 @@ the shaped reference: reference shaping is part of the design and its lag is
 paid for in the criteria, as in the paper.  ``tracking_iae`` measures against
 the reference instead.
 
-=========================  ======  ============================================
-key                        unit    definition
-=========================  ======  ============================================
-``iae``                    m s     integral of |z - z_cmd| over the run
-``ise``                    m^2 s   integral of (z - z_cmd)^2
-``itae``                   m s^2   integral of t |z - z_cmd|
-``tracking_iae``           m s     integral of |z - z_ref|
-``rise_time``              s       from 10 % to 90 % of the depth change
-``settling_time``          s       last time |z - z_cmd| > 2 % of |depth|
-``overshoot``              %       max(z - z_cmd)/depth, 0 if never beyond
-``steady_state_error``     %       max |z - z_cmd| over [t_ss, end], % of |depth|
-``final_error``            m       |z - z_cmd| at the end
-``chattering``             rad/s   total variation of delta_e and delta_c over
-                                   [t_ss, end] divided by its length
-``time_saturated``         s       time with a commanded deflection at or beyond
-                                   its limit
-``peak_planing_force``     N       max |F_p|
-``peak_immersion_speed``   m/s     max |w_c|, the transom's immersion speed
-                                   (:func:`~supercav_ctrl.model.vehicle.planing_velocity`)
-``max_deflection``         rad     max |delta_e|, |delta_c| applied
-``disturbance_attenuation``  -     1 - max |z - z_undisturbed| over
-                                   [t_d, t_d + T_w] / (F_d T_w^2 / (2 M)), see below
-=========================  ======  ============================================
+{METRIC_TABLE}
 
 Disturbance attenuation (the paper asks for at least 70 % without defining
 it): the reference is the *uncompensated* effect of the disturbance force F_d
 on the vehicle, the depth a free body of mass M would drift in the window
 T_w (default 1 s) after the force starts, F_d T_w^2 / (2 M); the controlled
 effect is the largest depth deviation between the disturbed run and the same
-loop without the disturbance over that window.  An attenuation of 1 means the
-depth does not move; 0 means the vehicle drifts as if uncontrolled.  The
+loop without the disturbance over that window.  An attenuation of 100 % means the
+depth does not move; 0 % means the vehicle drifts as if uncontrolled.  Like
+``overshoot`` and ``steady_state_error`` it is a percentage.  The
 measure needs the undisturbed run (``undisturbed=``) and a force disturbance.
 """
 
@@ -50,18 +29,47 @@ from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity
 
-__all__ = ["METRIC_KEYS", "METRIC_UNITS", "compute_metrics", "signals", "iae", "ise", "itae",
-           "settling_time", "rise_time", "overshoot", "chattering_index",
+__all__ = ["METRIC_KEYS", "METRIC_UNITS", "METRIC_DEFINITIONS", "compute_metrics", "signals",
+           "iae", "ise", "itae", "settling_time", "rise_time", "overshoot", "chattering_index",
            "disturbance_attenuation"]
 
-METRIC_UNITS = {
-    "iae": "m s", "ise": "m^2 s", "itae": "m s^2", "tracking_iae": "m s",
-    "rise_time": "s", "settling_time": "s", "overshoot": "%", "steady_state_error": "%",
-    "final_error": "m", "chattering": "rad/s", "time_saturated": "s",
-    "peak_planing_force": "N", "peak_immersion_speed": "m/s", "max_deflection": "rad",
-    "disturbance_attenuation": "-",
+#: Every criterion: key -> (unit, definition); the one list the tables, the CSV column
+#: descriptions and ``docs/outputs.md`` are made from.
+METRIC_DEFINITIONS = {
+    "iae": ("m s", "integral of |z - z_cmd| over the run"),
+    "ise": ("m^2 s", "integral of (z - z_cmd)^2"),
+    "itae": ("m s^2", "integral of t |z - z_cmd|"),
+    "tracking_iae": ("m s", "integral of |z - z_ref|"),
+    "rise_time": ("s", "from 10 % to 90 % of the depth change (inf if never reached)"),
+    "settling_time": ("s", "last time |z - z_cmd| > 2 % of |depth| (inf if still outside "
+                           "at the end)"),
+    "overshoot": ("%", "max(z - z_cmd)/depth, 0 if never beyond"),
+    "steady_state_error": ("%", "max |z - z_cmd| over [t_ss, end], % of |depth| (t_ss = 4 s; "
+                                "nan for a shorter run)"),
+    "final_error": ("m", "|z - z_cmd| at the end"),
+    "chattering": ("rad/s", "total variation of delta_e and delta_c over [t_ss, end] divided "
+                            "by its length (nan for a shorter run)"),
+    "time_saturated": ("s", "time with a commanded deflection at or beyond its limit"),
+    "peak_planing_force": ("N", "max |F_p|"),
+    "peak_immersion_speed": ("m/s", "max |w_c|, the transom's immersion speed"),
+    "max_deflection": ("rad", "max |delta_e|, |delta_c| applied"),
+    "disturbance_attenuation": ("%", "100 (1 - max |z - z_undisturbed| over [t_d, t_d + T_w] "
+                                     "/ (F_d T_w^2 / (2 M))), nan without a disturbance force"),
 }
+METRIC_UNITS = {k: unit for k, (unit, _) in METRIC_DEFINITIONS.items()}
 METRIC_KEYS = tuple(METRIC_UNITS)
+
+
+def _metric_table() -> str:
+    w = max(len(k) for k in METRIC_KEYS) + 4
+    rule = f"{'=' * w}  {'=' * 7}  {'=' * max(len(d) for _, d in METRIC_DEFINITIONS.values())}"
+    rows = [rule, f"{'key':<{w}}  {'unit':<7}  definition", rule]
+    rows += [f"{'``' + k + '``':<{w}}  {u:<7}  {d}" for k, (u, d) in METRIC_DEFINITIONS.items()]
+    return "\n".join([*rows, rule])
+
+
+if __doc__:
+    __doc__ = __doc__.replace("{METRIC_TABLE}", _metric_table())
 
 
 def signals(resp) -> dict:
@@ -76,6 +84,13 @@ def signals(resp) -> dict:
 
 def _trapz(y, t):
     return float(np.trapezoid(y, t))
+
+
+def _grid_time(value: float) -> float:
+    """A time read off the recorded grid, without the residue of the grid's arithmetic
+    (``1.279``, not ``1.2790000000000001``): 12 significant digits, far finer than any
+    grid step."""
+    return float(f"{value:.12g}") if np.isfinite(value) else float(value)
 
 
 def iae(t, e) -> float:
@@ -101,7 +116,7 @@ def settling_time(t, z, z_cmd, depth, band=0.02) -> float:
     i = int(np.nonzero(outside)[0][-1])
     if i + 1 >= t.size:
         return float("inf")  # still outside at the end: not settled
-    return float(t[i + 1])
+    return _grid_time(t[i + 1])
 
 
 def rise_time(t, z, depth, lo=0.1, hi=0.9) -> float:
@@ -111,7 +126,7 @@ def rise_time(t, z, depth, lo=0.1, hi=0.9) -> float:
     above_hi = np.nonzero(frac >= hi)[0]
     if above_lo.size == 0 or above_hi.size == 0:
         return float("inf")
-    return float(t[above_hi[0]] - t[above_lo[0]])
+    return _grid_time(t[above_hi[0]] - t[above_lo[0]])
 
 
 def overshoot(z, z_cmd_final, depth) -> float:
@@ -129,13 +144,14 @@ def chattering_index(t, *deltas, start=0.0) -> float:
 
 
 def disturbance_attenuation(t, z, z_undisturbed, force, start, mass, window=1.0) -> float:
-    """1 - (largest depth deviation in the window) / (free-body drift F T_w^2/(2M))."""
+    """Disturbance attenuation in percent: 100 (1 - largest depth deviation in the window
+    / free-body drift F T_w^2/(2M)); NaN without a force."""
     if force == 0:
         return float("nan")
     m = (t >= start) & (t <= start + window)
     deviation = float(np.max(np.abs(z[m] - z_undisturbed[m])))
     drift = abs(force) * window**2 / (2.0 * mass)
-    return 1.0 - deviation / drift
+    return 100.0 * (1.0 - deviation / drift)
 
 
 def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehicleParams | None = None,
@@ -194,7 +210,7 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
         at_limit = (np.abs(sig["delta_e_cmd"]) >= lim[0] * (1 - 1e-9)) | \
                    (np.abs(sig["delta_c_cmd"]) >= lim[1] * (1 - 1e-9))
         dt = np.diff(t, append=t[-1])
-        out["time_saturated"] = float(np.sum(dt[at_limit]))
+        out["time_saturated"] = _grid_time(np.sum(dt[at_limit]))
     else:
         out["time_saturated"] = float("nan")
     out["peak_planing_force"] = float(np.max(np.abs(sig["planing_force"])))

@@ -348,10 +348,11 @@ class RobustResult:
         raise KeyError(f"no requirement {requirement!r}")
 
     def to_pandas(self):
-        """A ``pandas.DataFrame`` of the samples (pandas is imported only here)."""
-        import pandas as pd
+        """A ``pandas.DataFrame`` of the samples; needs pandas (the ``analysis`` extra:
+        ``pip install "supercav_ctrl[analysis]"``)."""
+        from ..report.files import require_pandas
 
-        return pd.DataFrame(self.rows, columns=list(self.columns))
+        return require_pandas().DataFrame(self.rows, columns=list(self.columns))
 
     def __repr__(self):
         counts = self.summary.get("counts", {})
@@ -375,8 +376,9 @@ def _summarize_requirements(rows, requirements, scenario, confidence, interval):
         unfinished = len(rows) - finished
         entry = {"requirement": key}
         if key != "all":
-            entry.update(description=text, metric=metric, threshold=f"{test} {threshold:g}",
-                         test=test, limit=float(threshold), measured_on=scenario.name,
+            entry.update(description=text, metric=metric, test=test,
+                         threshold=float(threshold), unit=METRIC_UNITS[metric],
+                         measured_on=scenario.name,
                          paper_scenario=paper_scenario)
         else:
             entry.update(description="every requirement that applies")

@@ -237,10 +237,11 @@ class SweepTable:
         return min(ok, key=lambda r: r[metric])
 
     def to_pandas(self):
-        """A ``pandas.DataFrame`` of the table (pandas is imported only here)."""
-        import pandas as pd
+        """A ``pandas.DataFrame`` of the table; needs pandas (the ``analysis`` extra:
+        ``pip install "supercav_ctrl[analysis]"``)."""
+        from ..report.files import require_pandas
 
-        return pd.DataFrame(self.rows, columns=list(self.columns))
+        return require_pandas().DataFrame(self.rows, columns=list(self.columns))
 
     def __repr__(self):
         counts = {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}

@@ -7,7 +7,7 @@ user's controller, the design model's ``nominal.FIELD`` (the names of
 of :mod:`supercav_ctrl.studies.metrics`
 (``iae``, ``ise``, ``itae``) on a scenario, subject to constraints on any
 metric (``"overshoot<=0"``, ``"settling_time<=2"``,
-``"disturbance_attenuation>=0.7"``), then simulates the optimum -- and the
+``"disturbance_attenuation>=70"``), then simulates the optimum -- and the
 starting (paper) gains -- with both engines on every report scenario.
 
 Two methods:
@@ -148,6 +148,21 @@ class TuneResult:
         d["settings"] = self.settings.as_dict() if self.settings is not None else None
         d["params"] = {k: v for k, v in self.params.items() if k != "vehicle"}
         return d
+
+    def to_pandas(self, table: str = "history"):
+        """A ``pandas.DataFrame`` of ``"history"`` (every evaluation, the columns of
+        ``history.csv``) or ``"report"`` (the rows of ``report.csv``); needs pandas
+        (the ``analysis`` extra: ``pip install "supercav_ctrl[analysis]"``)."""
+        from ..report.files import require_pandas
+
+        pd = require_pandas()
+        if table == "history":
+            columns = [*self.free, self.objective, "cost", "status"]
+            return pd.DataFrame([[*h[0], h[1], h[2], h[3]] for h in self.history],
+                                columns=columns)
+        if table == "report":
+            return pd.DataFrame(self.report)
+        raise InputError(f"table = {table!r} is unknown; valid: 'history', 'report'")
 
 
 class _Evaluator:
@@ -483,6 +498,7 @@ def _ipopt(ev, box, x_start, cons, maxiter):
 
 def write_result(result: TuneResult, out, *, command_line: str | None = None) -> list[Path]:
     """``tune.json``, ``report.csv``, ``history.csv``, ``metadata.json`` and ``response.png``."""
+    from ..report.columns import file_entry
     from ..report.files import metadata, write_json, write_rows
     from ..report.plotting import tune_figure
 
@@ -490,17 +506,20 @@ def write_result(result: TuneResult, out, *, command_line: str | None = None) ->
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "tune.json", result.as_dict())
     cols = ["scenario", "gains", "engine", "status", *METRIC_KEYS, "wall_time", "error"]
-    write_rows(out / "report.csv", result.report, cols)
+    files = {"report.csv": write_rows(out / "report.csv", result.report, cols)}
     hist = [{**dict(zip(result.free, h[0], strict=True)), result.objective: h[1], "cost": h[2],
              "status": h[3]} for h in result.history]
-    write_rows(out / "history.csv", hist, [*result.free, result.objective, "cost", "status"])
+    files["history.csv"] = write_rows(out / "history.csv", hist,
+                                      [*result.free, result.objective, "cost", "status"])
     write_json(out / "metadata.json", metadata(
         command="tune", controller=result.controller, scenario=result.scenario,
         objective=result.objective, free=list(result.free), bounds=result.bounds,
         constraints=list(result.constraints), method=result.method,
         evaluations=result.evaluations, wall_time=result.wall_time, message=result.message,
         tuned_settings=result.settings, tuned_params=result.as_dict()["params"],
-        command_line=command_line))
+        command_line=command_line,
+        files={name: file_entry("tune", name, columns, controller=result.controller)
+               for name, columns in files.items()}))
     paths = [out / n for n in ("tune.json", "report.csv", "history.csv", "metadata.json")]
     if tune_figure(result, out / "response.png") is not None:
         paths.append(out / "response.png")

@@ -1,0 +1,182 @@
+"""Output files people read: described (units, meanings), tidy, and the docs generated from
+the same description."""
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from supercav_ctrl.cli.main import main
+from supercav_ctrl.report import columns
+from supercav_ctrl.report.files import json_safe, write_rows
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def test_docs_outputs_md_is_generated_from_the_column_tables():
+    assert (DOCS / "outputs.md").read_text() == columns.outputs_markdown(), \
+        "regenerate: python -m supercav_ctrl.report.columns"
+
+
+def test_every_documented_column_is_known():
+    for command, files in columns.OUTPUT_FILES.items():
+        for name, (_row, cols) in files.items():
+            for c in cols:
+                if "<" not in c:
+                    entry = columns.describe(c)
+                    assert entry["unit"] and entry["meaning"], (command, name, c)
+
+
+def test_every_built_in_gain_states_its_unit():
+    from supercav_ctrl.controllers.registry import CONTROLLERS
+
+    for name, spec in CONTROLLERS.items():
+        for f in spec.numeric():
+            unit = columns.describe(f, settings=spec.settings)["unit"]
+            assert unit != columns.UNSTATED, f"{name}: the documentation of {f} has no [unit]"
+
+
+def test_the_same_gain_name_is_described_per_controller():
+    from supercav_ctrl import AFOSMCSettings, STWSMCSettings
+
+    assert columns.describe("k1", settings=AFOSMCSettings)["unit"] == "m/s^2"
+    assert columns.describe("k1", settings=STWSMCSettings)["unit"] != "m/s^2"
+    assert columns.describe("vehicle.V")["unit"] == "m/s"
+    assert columns.describe("iae_python_control")["unit"] == "m s"
+    assert columns.describe("overshoot_beta=0.05")["unit"] == "%"
+    with pytest.raises(KeyError):
+        columns.describe("no_such_column")
+
+
+def test_cells_nan_inf_and_optional_columns(tmp_path):
+    rows = [{"a": 0.1 + 0.2, "b": math.nan, "c": math.inf, "message": ""},
+            {"a": 1.0, "b": -math.inf, "c": 2, "message": ""}]
+    written = write_rows(tmp_path / "t.csv", rows)
+    assert written == ["a", "b", "c"]  # an always-empty message column is left out
+    body = list(csv.reader(open(tmp_path / "t.csv")))
+    assert body == [["a", "b", "c"], ["0.30000000000000004", "nan", "inf"],
+                    ["1.0", "-inf", "2"]]
+    assert json_safe({"x": math.nan, "y": -math.inf}) == {"x": "nan", "y": "-inf"}
+    rows[1]["message"] = "stopped"
+    assert write_rows(tmp_path / "t.csv", rows)[-1] == "message"
+
+
+def test_simulate_outputs_are_tidy(tmp_path, tidy_outputs):
+    out = tmp_path / "sim"
+    assert main(["simulate", "--engine", "casadi", "--duration", "2", "--quiet",
+                 "--out", str(out)]) == 0
+    header, body = tidy_outputs(out)["response.csv"]
+    assert header[0] == "time" and {"z", "delta_e", "alpha1"} <= set(header)
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["files"]["response.csv"]["columns"]["z"] == {
+        "unit": "m", "meaning": columns.SIGNALS["z"][1]}
+
+
+def test_sweep_outputs_are_tidy_and_attenuation_is_a_percentage(tmp_path, tidy_outputs):
+    out = tmp_path / "sw"
+    assert main(["sweep", "--controller", "stwsmc", "--scenario", "disturbance",
+                 "--duration", "5", "--grid", "k1=50,100", "--quiet", "--out", str(out)]) == 0
+    header, body = tidy_outputs(out)["sweep.csv"]
+    assert "error" not in header  # every point finished
+    att = [float(r[header.index("disturbance_attenuation")]) for r in body]
+    assert all(70 < a <= 100 for a in att), att
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["files"]["sweep.csv"]["columns"]["k1"]["unit"] == "m^(1/2)/s^(3/2)"
+    # a finished table without its error column still resumes
+    assert main(["sweep", "--controller", "stwsmc", "--scenario", "disturbance",
+                 "--duration", "5", "--grid", "k1=50,100,150", "--quiet", "--resume",
+                 "--out", str(out)]) == 2  # another grid: refused, named
+    assert main(["sweep", "--controller", "stwsmc", "--scenario", "disturbance",
+                 "--duration", "5", "--grid", "k1=50,100", "--quiet", "--resume",
+                 "--out", str(out)]) == 0
+    assert tidy_outputs(out)["sweep.csv"] == (header, body)
+
+
+def test_tune_and_fractional_outputs_are_tidy(tmp_path, tidy_outputs):
+    out = tmp_path / "tu"
+    assert main(["tune", "--controller", "stwsmc", "--duration", "2", "--free", "k1",
+                 "--maxiter", "2", "--popsize", "3", "--no-verify", "--report", "step",
+                 "--quiet", "--out", str(out)]) == 0
+    tables = tidy_outputs(out)
+    assert set(tables) == {"report.csv", "history.csv"}
+    frac = tmp_path / "frac"
+    assert main(["fractional", "--alpha", "0.5", "--quiet", "--out", str(frac)]) == 0
+    tidy_outputs(frac)
+
+
+def test_spec_threshold_is_a_number_with_its_test_beside_it():
+    from supercav_ctrl.studies.experiments import REQUIREMENTS, spec_table
+
+    rows = spec_table([])  # no runs: every controller fails every requirement
+    assert [(r["test"], r["threshold"]) for r in rows] == [(q[4], q[5]) for q in REQUIREMENTS]
+    assert all(isinstance(r["threshold"], float) and r["unit"] for r in rows)
+    assert {r["afosmc_pass"] for r in rows} == {"fail"}
+
+
+def test_robust_and_bifurcation_outputs_are_tidy(tmp_path, tidy_outputs):
+    rob = tmp_path / "rob"
+    assert main(["robust", "--controller", "stwsmc", "--duration", "2", "--uncertain",
+                 "vehicle.V=70:80", "--samples", "4", "--no-verify", "--quiet",
+                 "--out", str(rob)]) == 0
+    header, _ = tidy_outputs(rob)["samples.csv"]
+    assert header[:2] == ["sample", "vehicle.V"] and "pass_all" in header
+    summary = json.loads((rob / "summary.json").read_text())
+    req = summary["requirements"][0]
+    assert req["test"] == "<" and req["threshold"] == 0.4 and req["unit"] == "s"
+    bif = tmp_path / "bif"
+    assert main(["bifurcation", "--mass", "23", "--seeds", "1", "--duration", "4",
+                 "--transient", "2", "--no-edge-tracking", "--quiet", "--out", str(bif)]) == 0
+    assert {"bifurcation.csv", "extrema.csv", "eigenvalues.csv"} <= set(tidy_outputs(bif))
+
+
+def test_a_built_package_records_the_revision_it_was_built_from(tmp_path, monkeypatch):
+    """metadata.json's git entry for a non-editable install: setup.py writes the revision
+    into the built package, and git_revision() prefers it to asking git."""
+    import subprocess
+    import sys
+    import types
+
+    from supercav_ctrl.report.files import git_revision
+
+    root = Path(__file__).resolve().parent.parent
+    subprocess.run([sys.executable, "setup.py", "-q", "build_py", "--build-lib",
+                    str(tmp_path)], cwd=root, check=True, capture_output=True)
+    info = (tmp_path / "supercav_ctrl" / "_build_info.py").read_text()
+    here = git_revision()
+    built = types.ModuleType("supercav_ctrl._build_info")
+    exec(info, built.__dict__)
+    if here["source"] == "git":  # tested from a checkout: the build saw the same revision
+        assert built.REVISION == here["revision"] and len(built.REVISION) == 40
+    monkeypatch.setitem(sys.modules, "supercav_ctrl._build_info", built)
+    assert git_revision() == {"revision": built.REVISION, "dirty": built.DIRTY,
+                              "source": "build"}
+
+
+def test_to_pandas_names_the_extra_that_installs_pandas(monkeypatch):
+    import sys
+
+    from supercav_ctrl.loop import scenarios
+    from supercav_ctrl.studies.sweep import sweep
+
+    table = sweep("stwsmc", scenarios.step(duration=1.0), {"k1": [50.0, 100.0]},
+                  progress=False)
+    frame = table.to_pandas()
+    assert list(frame["k1"]) == [50.0, 100.0]
+    assert frame["iae"].tolist() == [r["iae"] for r in table.rows]
+    monkeypatch.setitem(sys.modules, "pandas", None)  # as if not installed
+    with pytest.raises(ImportError, match=r"supercav_ctrl\[analysis\]"):
+        table.to_pandas()
+
+
+def test_tune_result_to_pandas():
+    from supercav_ctrl.loop import scenarios
+    from supercav_ctrl.studies.tune import tune
+
+    result = tune("stwsmc", scenarios.step(duration=1.0), free=["k1"], maxiter=1, popsize=2,
+                  polish=False, verify=False, report_scenarios=(), progress=False)
+    history = result.to_pandas()
+    assert list(history.columns) == ["k1", "iae", "cost", "status"]
+    assert len(history) == result.evaluations
+    assert history["cost"].min() == pytest.approx(result.cost)
