@@ -6,9 +6,9 @@
 * :mod:`.simulate` -- ``input_output_response`` on the loop (the reference path).
 """
 
-from .assembly import LOOP_SIGNALS, ClosedLoop, ScenarioSignals, closed_loop
+from .assembly import LOOP_SIGNALS, SIGNAL_UNITS, ClosedLoop, ScenarioSignals, closed_loop
 from .reference import ReferenceSpec
 from .scenarios import Scenario
 
-__all__ = ["ClosedLoop", "LOOP_SIGNALS", "ReferenceSpec", "Scenario", "ScenarioSignals",
-           "closed_loop"]
+__all__ = ["ClosedLoop", "LOOP_SIGNALS", "ReferenceSpec", "SIGNAL_UNITS", "Scenario",
+           "ScenarioSignals", "closed_loop"]

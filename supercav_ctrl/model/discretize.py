@@ -30,7 +30,16 @@ import numpy as np
 
 from .lawsys import LawSystem
 
-__all__ = ["discretize", "rk4_discretize", "rk4", "check_sample_time"]
+__all__ = ["discretize", "discretization_of", "rk4_discretize", "rk4", "check_sample_time",
+           "METHODS"]
+
+#: What :func:`discretize` does to a block, by :func:`_rule` (the record of a result).
+METHODS = {
+    "zoh": "zero-order hold of its matrices (ct.sample_system, method 'zoh')",
+    "euler": "forward Euler of its update function, x+ = x + Ts f(t, x, u)",
+    "static": "no states: the same outputs, evaluated at the samples",
+    "discrete": "already discrete at this sample time: as it is",
+}
 
 
 def check_sample_time(sample_time, name: str = "sample_time") -> float:
@@ -48,6 +57,23 @@ def _is_continuous(sys) -> bool:
     return sys.dt == 0 or sys.dt is None
 
 
+def _rule(sys) -> str:
+    """The key of :data:`METHODS` for a block that is not an interconnection."""
+    if not _is_continuous(sys):
+        return "discrete"
+    if isinstance(sys, ct.StateSpace):
+        return "zoh" if sys.nstates else "static"
+    return "euler" if sys.nstates else "static"
+
+
+def discretization_of(sys) -> list[tuple[str, str]]:
+    """``[(block name, key of METHODS)]``: how :func:`discretize` treats each block of
+    ``sys`` (an interconnection block by block, its blocks in order)."""
+    if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
+        return [row for s in sys.syslist for row in discretization_of(s)]
+    return [(sys.name, _rule(sys))]
+
+
 def discretize(sys, sample_time: float):
     """The discrete-time version of ``sys`` at ``sample_time`` [s] (see the module table).
 
@@ -61,7 +87,7 @@ def discretize(sys, sample_time: float):
             raise ValueError(f"{sys.name} is discrete with dt = {sys.dt!r}, not {Ts!r} s")
         return sys
     if isinstance(sys, ct.StateSpace):
-        if sys.nstates == 0:
+        if _rule(sys) == "static":
             out = copy.copy(sys)
             out.dt = Ts
             return out
