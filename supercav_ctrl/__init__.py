@@ -10,7 +10,9 @@ The layout follows the architecture, imports flowing one way (``docs/architectur
 * :mod:`.engine` -- the loop's python-control interconnection compiled by casadi;
 * :mod:`.studies` -- runs and metrics, the paper's experiments, sweeps, tuning,
   bifurcation, feasibility;
-* :mod:`.report` -- files and figures; :mod:`.cli` -- the ``supercav-ctrl`` command.
+* :mod:`.report` -- files and figures;
+* :mod:`.export` -- the digital controller as dependency-free C, and its harness;
+* :mod:`.cli` -- the ``supercav-ctrl`` command.
 """
 
 from . import engine
@@ -28,6 +30,7 @@ from .controllers import (
     stwsmc,
 )
 from .engine import compile_system
+from .export import export_c
 from .fractional import (
     CONTROLLER_OUSTALOUP,
     OustaloupSettings,
@@ -108,6 +111,7 @@ __all__ = [
     "discretize",
     "engine",
     "experiments",
+    "export_c",
     "grunwald_letnikov",
     "lawsys",
     "linearize",

@@ -14,7 +14,8 @@ from .._version import __version__
 
 #: Subcommand modules, in the order ``--help`` lists them.  Each module defines
 #: ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
-SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune")
+SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune",
+               "export")
 
 
 class UsageError(Exception):

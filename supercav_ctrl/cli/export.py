@@ -1,0 +1,112 @@
+"""``supercav-ctrl export``: a controller as a digital C99 controller, optionally verified."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import (
+    add_controller_option,
+    add_scenario_options,
+    controller_from,
+    scenario_from,
+    settings_from,
+)
+from .main import RunFailed, UsageError, add_common
+
+#: Agreement the verification asks for: outputs (open-loop replay) and closed-loop metrics.
+OUTPUT_TOLERANCE = 1e-12
+METRIC_RTOL, METRIC_ATOL = 1e-9, 1e-12
+
+
+def register(sub) -> None:
+    from ..export.codegen import MAX_SAMPLE_TIME
+
+    p = sub.add_parser(
+        "export",
+        help="write a controller as a digital C99 controller (source, header, README)",
+        description="Discretize a controller at the sample time TS (the toolbox's digital "
+        "controller, the one a sampled-data loop simulates) and write it as C99 source and "
+        "header -- casadi code generation of the compiled controller, a state struct, "
+        "NAME_init and NAME_step(state, in, out), the parameters as a run-time struct; no "
+        "heap, libm only -- with DIR/README.md naming every input and output with its unit, "
+        "and DIR/metadata.json. With --verify, compile it (cc -std=c99 -Wall -Wextra -Werror) "
+        "and check it against the Python digital controller on a scenario: outputs sample by "
+        "sample and the closed-loop metrics (exit 1 if they disagree).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_controller_option(p)
+    p.add_argument("--sample-time", default=None, metavar="TS",
+                   help=f"sample time [s], 0 < TS <= {MAX_SAMPLE_TIME:g} (required)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="directory to write NAME.c, NAME.h, README.md, metadata.json into "
+                   "(created; the export's files in it are replaced) (required)")
+    p.add_argument("--name", default=None, metavar="NAME",
+                   help="prefix of the C symbols (default: the controller's name)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
+                   help="a built-in controller setting (e.g. lambda1=20, switching=tanh)")
+    p.add_argument("--verify", action="store_true",
+                   help="compile the export and compare it with the Python digital controller "
+                   "on the scenario below (needs a C compiler; the Python loop takes 10-15 s)")
+    add_scenario_options(p)
+    add_common(p)
+    p.set_defaults(func=run_command)
+
+
+def run_command(args) -> int:
+    from ..export.codegen import check_c_name, check_export_sample_time, check_out_dir, export_c
+
+    if args.sample_time is None:
+        raise UsageError("--sample-time TS [s] is required")
+    if args.out is None:
+        raise UsageError("--out DIR is required")
+    sample_time = check_export_sample_time(args.sample_time)
+    out = check_out_dir(args.out)
+    if args.name is not None:
+        check_c_name(args.name)
+    controller = controller_from(args)
+    settings = settings_from(args)
+    scenario = scenario_from(args)
+    cc = None
+    if args.verify:
+        from ..export.harness import find_compiler
+
+        cc = find_compiler()
+        if cc is None:
+            raise UsageError("--verify needs a C compiler: install gcc or clang, or set CC")
+    command = {k: (str(v) if k == "out" else v) for k, v in vars(args).items() if k != "func"}
+    exported = export_c(controller, sample_time, out, name=args.name, settings=settings,
+                        command=command)
+    if not args.quiet:
+        e = exported
+        print(f"wrote {e.source}, {e.header.name}, {e.readme.name}, {e.metadata.name}: "
+              f"{e.system.name!r} at TS = {e.sample_time:g} s, {e.nin} inputs, {e.nout} "
+              f"outputs, {e.nx} states, {e.nparams} parameters")
+    if not args.verify:
+        return 0
+    return _verify(exported, scenario, cc, args.quiet)
+
+
+def _verify(exported, scenario, cc, quiet: bool) -> int:
+    from ..export.harness import CController, CompileError, compile_library, verify
+
+    try:
+        lib = compile_library(exported, cc=cc)
+    except CompileError as exc:
+        raise RunFailed(str(exc).splitlines()[0]) from None
+    try:
+        agreement = verify(CController(exported, lib), scenario)
+    except ValueError as exc:  # the Python digital loop itself did not complete
+        raise RunFailed(str(exc)) from None
+    outputs_ok = agreement.max_output_error <= OUTPUT_TOLERANCE
+    metrics_ok = agreement.metrics_agree(METRIC_RTOL, METRIC_ATOL)
+    if not quiet:
+        print(f"verified on {scenario.name} ({agreement.samples} samples): outputs within "
+              f"{agreement.max_output_error:.1e} of the Python digital controller (relative to "
+              f"max(1, |output|)); closed-loop metrics within {agreement.max_metric_error:.1e} "
+              f"(relative); IAE {agreement.c.metrics['iae']:.9g} m s (C), "
+              f"{agreement.python.metrics['iae']:.9g} m s (Python)")
+    if not (outputs_ok and metrics_ok):
+        raise RunFailed(f"the C controller disagrees with the Python digital controller on "
+                        f"{scenario.name}: outputs {agreement.max_output_error:.2e} (tolerance "
+                        f"{OUTPUT_TOLERANCE:g}), metrics {agreement.max_metric_error:.2e}")
+    return 0
