@@ -134,6 +134,10 @@ _FUNCTION_HEAD = re.compile(
     r"^(?!\s)(?:static\s+)?[A-Za-z_][\w \t\*]*?\b([A-Za-z_]\w*)\s*\(([^()]*)\)\s*\{", re.M)
 
 
+_COMMENTS_AND_LITERALS = re.compile(r"/\*.*?\*/|//[^\n]*|\"(?:\\.|[^\"\\])*\"|'(?:\\.|[^'\\])*'",
+                                    re.S)
+
+
 def _body_end(src: str, start: int) -> int:
     """Index just past the ``}`` that closes the block opened before ``start``."""
     depth, i = 1, start
@@ -161,7 +165,7 @@ def void_unused_parameters(src: str) -> str:
         if m.start() < pos:
             continue
         end = _body_end(src, m.end())
-        body = src[m.end():end - 1]
+        body = _COMMENTS_AND_LITERALS.sub(" ", src[m.end():end - 1])
         unused = []
         for decl in m.group(2).split(","):
             decl = decl.strip()

@@ -1,0 +1,314 @@
+"""The digital controller exported as C: it compiles strictly, and it is the Python one.
+
+Each controller -- AFOSMC, STWSMC, state feedback and a user's python-control
+controller (``lqr_controller`` of ``test_user_controller.py``, a plain numpy
+``ct.nlsys``) -- is exported at TS = 1 ms, compiled with ``cc -std=c99 -Wall
+-Wextra -Werror`` and loaded with ctypes.  Against the Python digital
+controller (``closed_loop(discretize(ctrl, Ts))`` through python-control, one
+10-s run per controller): the outputs of the C controller fed the Python
+loop's recorded inputs agree to 1e-12 at every one of the 10,001 samples, and
+the C controller flying the plant gives the same metrics to 1e-9.
+"""
+
+import re
+import shutil
+import subprocess
+import time
+
+import control as ct
+import numpy as np
+import pytest
+from test_user_controller import DESIGNED, lqr_controller
+
+import supercav_ctrl as sc
+from supercav_ctrl import scenarios
+from supercav_ctrl.cli.main import main
+from supercav_ctrl.controllers.registry import CONTROLLERS
+from supercav_ctrl.export import (
+    MAX_SAMPLE_TIME,
+    STRICT_FLAGS,
+    CController,
+    compile_library,
+    export_c,
+    find_compiler,
+    replay,
+    run_c,
+    timing_program,
+    verify,
+)
+from supercav_ctrl.export.codegen import c_identifier, void_unused_parameters
+from supercav_ctrl.export.harness import controller_inputs, controller_outputs
+from supercav_ctrl.loop.assembly import LOOP_SIGNALS, SIGNAL_UNITS
+from supercav_ctrl.model.discretize import discretization_of
+from supercav_ctrl.studies.runs import run_loop
+
+TS = 1e-3
+CC = find_compiler()
+needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler on the PATH (cc, gcc or clang; "
+                              "or set CC): the exported code cannot be compiled")
+#: The controllers, with the scenario each flies (the user's LQR has no integral action and
+#: is designed for a shaped reference: the raw step makes it lose the vehicle).
+CASES = {"afosmc": ("afosmc", scenarios.step()), "stwsmc": ("stwsmc", scenarios.step()),
+         "state-feedback": ("state-feedback", scenarios.step()),
+         "lqr": (lqr_controller, DESIGNED)}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """``get(case) -> (exported, CController, python RunResult)``, built once per case."""
+    cache = {}
+
+    def get(case):
+        if case not in cache:
+            controller, scenario = CASES[case]
+            e = export_c(controller, TS, tmp_path_factory.mktemp(f"export_{case}"))
+            ctrl = CController(e, compile_library(e))
+            python = run_loop(sc.closed_loop(e.system), scenario)
+            assert python.status == "ok", python.message
+            cache[case] = (e, ctrl, python)
+        return cache[case]
+
+    return get
+
+
+# ----------------------------------------------------------------------------- agreement
+@needs_cc
+@pytest.mark.parametrize("case", list(CASES))
+def test_c_equals_the_python_digital_controller_on_a_10s_scenario(built, case):
+    e, ctrl, python = built(case)
+    agreement = verify(ctrl, CASES[case][1], python=python)
+    assert agreement.samples == 10_001  # 10 s at 1 ms, every sample recorded
+    assert agreement.max_output_error <= 1e-12, agreement.output_error
+    assert agreement.c.status == "ok"
+    assert agreement.metrics_agree(rtol=1e-9, atol=1e-12), agreement.metric_error
+    assert agreement.c.metrics["iae"] == pytest.approx(python.metrics["iae"], rel=1e-12)
+    # the controller moved: its outputs span a real range, so the agreement means something
+    assert agreement.output_scale["delta_e"] > 0.05
+
+
+@needs_cc
+def test_replay_is_the_recorded_controller_of_the_loop(built):
+    e, ctrl, python = built("stwsmc")
+    U, Y = controller_inputs(e, python.signals), controller_outputs(e, python.signals)
+    assert U.shape == (10_001, 10) and Y.shape == (10_001, 6)
+    Yc = replay(ctrl, python.signals)
+    np.testing.assert_allclose(Yc, Y, rtol=0, atol=1e-13)
+    assert ctrl.k == 10_001 and np.all(ctrl.x != 0)  # the super-twisting integrators moved
+    ctrl.init()
+    assert ctrl.k == 0 and np.all(ctrl.x == 0)
+    np.testing.assert_array_equal(ctrl.params, e.defaults)
+
+
+@needs_cc
+@pytest.mark.parametrize("case, key, value", [("afosmc", "lambda1", 20.0),
+                                              ("lqr", "gain", 1.5)])
+def test_a_parameter_changed_at_run_time_is_the_python_controller_with_it(built, case, key,
+                                                                          value):
+    """Change a gain in the struct after 2 s; the Python controller with that gain from the
+    same state gives the same outputs (controller alone, on the loop's recorded inputs)."""
+    e, ctrl, python = built(case)
+    m, n = 2000, 3001
+    U = controller_inputs(e, python.signals)[:n]
+    T = python.signals["time"][:n]
+    ctrl.init()
+    first = ctrl.run(U[:m])
+    ctrl.params[ctrl.index(key)] = value
+    second = ctrl.run(U[m:])
+    c_out = np.vstack([first, second])
+    sys = e.system
+    part1 = ct.input_output_response(sys, T[:m + 1], U[:m + 1].T, X0=0)
+    x_m = part1.states[:, m] if sys.nstates else 0
+    part2 = ct.input_output_response(sys, T[m:], U[m:].T, X0=x_m, params={key: value})
+    py_out = np.hstack([part1.outputs[:, :m], part2.outputs]).T
+    scale = np.maximum(1.0, np.abs(py_out).max(axis=0))
+    assert np.max(np.abs(c_out - py_out) / scale) <= 1e-12
+    unchanged = ct.input_output_response(sys, T[m:], U[m:].T, X0=x_m).outputs.T
+    assert np.max(np.abs(second - unchanged)) > 1e-4  # the gain matters
+
+
+@needs_cc
+def test_the_c_loop_flies_every_scenario(built):
+    """The harness closes the loop on the three scenarios (the undisturbed twin included)."""
+    e, ctrl, _ = built("afosmc")
+    for scenario in (scenarios.step(), scenarios.mass_change(seed=3), scenarios.disturbance()):
+        res = run_c(ctrl, scenario)
+        assert res.status == "ok", res.message
+        assert abs(res.signals["z"][-1] - 3.0) < 0.05
+        assert res.metrics["max_deflection"] <= 0.35 + 1e-12
+        if scenario.dist_force:
+            assert 0.5 < res.metrics["disturbance_attenuation"] <= 1.0
+
+
+@needs_cc
+@pytest.mark.slow
+def test_c_equals_python_on_the_disturbance_scenario(built):
+    """Metrics with a disturbance and its undisturbed twin, both loops (slow: two Python runs)."""
+    e, ctrl, _ = built("afosmc")
+    agreement = verify(ctrl, scenarios.disturbance())
+    assert agreement.max_output_error <= 1e-12
+    assert agreement.metrics_agree(rtol=1e-9, atol=1e-12), agreement.metric_error
+    assert np.isfinite(agreement.c.metrics["disturbance_attenuation"])
+
+
+# ----------------------------------------------------------------------------- the code
+@needs_cc
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_code_compiles_strictly_and_needs_only_libm(built, case, tmp_path):
+    e, _, _ = built(case)
+    obj = tmp_path / f"{e.name}.o"
+    proc = subprocess.run([CC, *STRICT_FLAGS, "-pedantic", "-O2", "-c", str(e.source), "-o",
+                           str(obj)], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    includes = re.findall(r"#include\s*([<\"][^>\"]+[>\"])", e.source.read_text())
+    assert sorted(set(includes)) == sorted({"<math.h>", f'"{e.name}.h"'})
+    assert "#include" not in e.header.read_text()
+    if shutil.which("nm"):
+        undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True,
+                                   text=True).stdout.split()
+        undefined = {s for s in undefined if s != "U"}
+        libm = {"sqrt", "fabs", "tanh", "fmin", "fmax", "exp", "log", "pow", "sin", "cos",
+                "tan", "atan", "atan2", "sinh", "cosh", "floor", "ceil", "fmod", "copysign",
+                "erf", "log1p", "expm1", "asin", "acos", "hypot"}
+        assert undefined <= libm, undefined - libm  # no malloc, no printf: libm only
+
+
+def test_unused_parameters_are_voided_and_nothing_else_changes():
+    src = ("static int f(const double** arg, double** res, long long* iw, double* w, int mem) {\n"
+           "  res[0][0] = arg[0][0];\n  return 0;\n}\n"
+           "void g(int mem) {\n}\nint h(void) { return 1; }\n"
+           "int k(int a, int b) { /* b { */ return a + \"}\"[0]; }\n")
+    out = void_unused_parameters(src)
+    assert "{ (void)iw; (void)w; (void)mem;\n  res[0][0]" in out
+    assert "void g(int mem) { (void)mem;\n}" in out
+    assert "int h(void) { return 1; }" in out
+    assert "int k(int a, int b) { (void)b; /* b { */" in out
+    assert void_unused_parameters(out) == out  # idempotent
+
+
+def test_identifiers_are_c_identifiers():
+    assert c_identifier("afosmc_fractional.A[3,4]") == "AFOSMC_FRACTIONAL_A_3_4"
+    assert c_identifier("afosmc_core.lambda1") == "AFOSMC_CORE_LAMBDA1"
+    assert c_identifier("lqr.gain") == "LQR_GAIN"
+    assert c_identifier("x[0]") == "X_0"
+
+
+@needs_cc
+def test_header_constants_and_defaults(built):
+    e, ctrl, _ = built("afosmc")
+    h = e.header.read_text()
+    assert "#define AFOSMC_SAMPLE_TIME 0.001" in h and "#define AFOSMC_NX 68" in h
+    i = e.param_index("lambda1")
+    assert f"AFOSMC_P_AFOSMC_CORE_LAMBDA1 = {i}," in h and e.defaults[i] == 16.0
+    assert "AFOSMC_P_AFOSMC_FRACTIONAL_A_3_2 = " in h
+    assert ctrl.params[i] == 16.0 and e.struct_bytes()["state"] == ctypes_size(ctrl)
+    assert len(set(e.param_constants)) == e.nparams
+    with pytest.raises(ValueError, match="parameter 'A'"):
+        e.param_index("A")
+
+
+def ctypes_size(ctrl):
+    import ctypes
+
+    return ctypes.sizeof(ctrl.state)
+
+
+@needs_cc
+def test_generated_readme_names_every_signal_with_its_unit(built):
+    for case in CASES:
+        e, _, _ = built(case)
+        text = e.readme.read_text()
+        for signal in (*e.inputs, *e.outputs):
+            unit = SIGNAL_UNITS[signal][0]
+            assert re.search(rf"\| `{signal}` \| {re.escape(unit)} \|", text), (case, signal)
+        assert f"{e.name}_step(&ctrl, in, out)" in text
+        assert "no library but `libm`" in text
+        for block, _ in discretization_of(e.continuous):
+            assert f"`{block}`" in text
+    assert "zero-order hold" in built("afosmc")[0].readme.read_text()
+
+
+def test_every_loop_signal_and_builtin_output_has_a_unit():
+    assert set(LOOP_SIGNALS) <= set(SIGNAL_UNITS)
+    for spec in CONTROLLERS.values():
+        assert set(spec.factory().output_labels) <= set(SIGNAL_UNITS), spec.name
+
+
+@needs_cc
+def test_timing_program_runs_the_step_as_the_library_does(built, tmp_path):
+    e, ctrl, python = built("state-feedback")
+    prog = timing_program(e, tmp_path / "timing.c")
+    exe = tmp_path / "timing"
+    proc = subprocess.run([CC, *STRICT_FLAGS, "-O2", "-I", str(e.directory), "-o", str(exe),
+                           str(prog), str(e.source), "-lm"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    U = controller_inputs(e, python.signals)
+    U.tofile(tmp_path / "in.bin")
+    run = subprocess.run([str(exe), str(tmp_path / "in.bin"), str(tmp_path / "out.bin"),
+                          str(tmp_path / "dt.bin")], capture_output=True, text=True, check=True)
+    stats = dict(line.split() for line in run.stdout.splitlines())
+    assert int(stats["samples"]) == 10_001
+    assert int(stats["sizeof_state"]) == ctypes_size(ctrl)
+    out = np.fromfile(tmp_path / "out.bin").reshape(-1, e.nout)
+    np.testing.assert_array_equal(out, replay(ctrl, python.signals))
+    dt = np.fromfile(tmp_path / "dt.bin")
+    assert dt.size == 10_001 and np.median(dt) > 0
+
+
+# ----------------------------------------------------------------------------- the command
+@needs_cc
+def test_command_exports_with_settings_and_verifies(tmp_path, capsys):
+    out = tmp_path / "stw"
+    rc = main(["export", "--controller", "stwsmc", "--sample-time", "0.002", "--set",
+               "lambda1=18", "--name", "stw", "--out", str(out), "--verify", "--duration", "1"])
+    assert rc == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert "verified on step (501 samples)" in text
+    assert {p.name for p in out.iterdir()} >= {"stw.c", "stw.h", "README.md", "metadata.json"}
+    h = (out / "stw.h").read_text()
+    assert "#define STW_SAMPLE_TIME 0.002" in h and "stwsmc.lambda1 = 18.0" in h
+
+
+def test_api_bad_input_raises_before_writing(tmp_path):
+    out = tmp_path / "never"
+    for kwargs, match in (({"controller": "nosuch"}, "unknown|FILE.py"),
+                          ({"sample_time": 0.0}, "must be finite and > 0"),
+                          ({"sample_time": 0.02}, "too large"),
+                          ({"name": "1bad"}, "C identifier"),
+                          ({"settings": {"lambda1": -1.0}}, "lambda1")):
+        args = {"controller": "stwsmc", "sample_time": TS, **kwargs}
+        with pytest.raises(ValueError, match=match):
+            export_c(args.pop("controller"), args.pop("sample_time"), out, **args)
+        assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--controller", "nosuch"], "--controller 'nosuch' is unknown"),
+    (["--controller", "missing_file.py:make"], "no file"),
+    (["--sample-time", "0"], "must be finite and > 0"),
+    (["--sample-time", "-0.001"], "must be finite and > 0"),
+    (["--sample-time", "1"], f"too large: at most {MAX_SAMPLE_TIME:g} s"),
+    (["--sample-time", "1ms"], "is invalid"),
+    (["--sample-time", "nan"], "must be finite"),
+    (["--sample-time", None], "--sample-time TS"),
+    (["--out", None], "--out DIR is required"),
+    (["--out", "FILE"], "is an existing file"),
+    (["--out", "FILE/sub"], "cannot be created"),
+    (["--name", "int"], "C identifier"),
+    (["--set", "lambda1"], "NAME=VALUE"),
+])
+def test_command_bad_input_is_one_line_exit_2_and_writes_nothing(argv, match, tmp_path, capsys,
+                                                                 monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("not a directory")
+    opts = {"--controller": "afosmc", "--sample-time": "0.001", "--out": "out"}
+    for flag, value in zip(argv[::2], argv[1::2], strict=True):
+        opts[flag] = value
+    words = [w for flag, value in opts.items() if value is not None for w in (flag, value)]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    t0 = time.perf_counter()
+    assert main(["export", *words]) == 2
+    assert time.perf_counter() - t0 < 2.0  # refused before any work
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("supercav-ctrl export: error:"), err
+    assert re.search(match, err), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
