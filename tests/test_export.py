@@ -156,7 +156,10 @@ def test_c_equals_python_on_the_disturbance_scenario(built):
 def test_the_code_compiles_strictly_and_needs_only_libm(built, case, tmp_path):
     e, _, _ = built(case)
     obj = tmp_path / f"{e.name}.o"
-    proc = subprocess.run([CC, *STRICT_FLAGS, "-pedantic", "-O2", "-c", str(e.source), "-o",
+    # the issue's flags, and what flight-software rules often add to them
+    extra = ["-pedantic", "-Wmissing-prototypes", "-Wstrict-prototypes", "-Wshadow",
+             "-Wconversion", "-Wdouble-promotion", "-Wcast-qual", "-Wundef"]
+    proc = subprocess.run([CC, *STRICT_FLAGS, *extra, "-O2", "-c", str(e.source), "-o",
                            str(obj)], capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     includes = re.findall(r"#include\s*([<\"][^>\"]+[>\"])", e.source.read_text())

@@ -34,10 +34,11 @@ the code needs ``libm`` only and compiles with ``-std=c99 -Wall -Wextra
 -Werror``.
 
 casadi 3.8 writes functions whose work-array and memory arguments are unused
-for the scalar (SX) functions the engine compiles; ``-Wextra`` reports them.
+for the scalar (SX) functions the engine compiles (``-Wextra`` reports 4-8 of
+them) and no prototypes for its external functions (``-Wmissing-prototypes``).
 :func:`void_unused_parameters` adds the usual ``(void)name;`` to those
-functions -- no change to what they compute -- and the tests compile the
-result with ``-Werror``.
+functions and :func:`declare_functions` their prototypes -- no change to what
+they compute -- and the tests compile the result with ``-Werror``.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ from ..report.files import git_revision, metadata, write_json
 
 __all__ = ["export_c", "ExportedController", "MAX_SAMPLE_TIME", "check_export_sample_time",
            "check_out_dir", "check_c_name", "c_identifier", "void_unused_parameters",
-           "generate_c"]
+           "declare_functions", "generate_c"]
 
 #: The largest sample time :func:`export_c` accepts [s].  Every controller of the
 #: toolbox loses the vehicle at 10 ms on the default step (measured,
@@ -182,6 +183,19 @@ def void_unused_parameters(src: str) -> str:
     return "".join(out)
 
 
+def declare_functions(src: str) -> str:
+    """C source with a prototype of each of its external top-level functions placed before
+    the first function (casadi's code has none: ``-Wmissing-prototypes`` reports them)."""
+    heads = [m for m in _FUNCTION_HEAD.finditer(src)]
+    if not heads:
+        return src
+    protos = [re.sub(r"\s*\{$", ";", m.group(0)) for m in heads
+              if not m.group(0).startswith("static")]
+    at = heads[0].start()
+    return src[:at] + "/* Prototypes of the functions below. */\n" + "\n".join(protos) \
+        + "\n\n" + src[at:]
+
+
 def _casadi_source(functions, prefix: str) -> str:
     """casadi's C code of ``functions`` (one translation unit, internal symbols prefixed)."""
     import casadi as ca
@@ -192,7 +206,7 @@ def _casadi_source(functions, prefix: str) -> str:
                                           "mex": False, "verbose": False})
     for f in functions:
         cg.add(f)
-    return void_unused_parameters(cg.dump())
+    return declare_functions(void_unused_parameters(cg.dump()))
 
 
 def _work_size(code: str, f, key: str) -> int:
