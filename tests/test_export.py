@@ -188,6 +188,31 @@ def test_unused_parameters_are_voided_and_nothing_else_changes():
     assert void_unused_parameters(out) == out  # idempotent
 
 
+def _response(sys, z):
+    A, B, C, D = (np.asarray(M) for M in (sys.A, sys.B, sys.C, sys.D))
+    return np.array([(C @ np.linalg.solve(zi * np.eye(A.shape[0]) - A, B) + D)[0, 0]
+                     for zi in z])
+
+
+def test_zero_order_hold_filters_against_the_continuous_ones_in_band():
+    """What docs/export.md states: at 1 ms the held D^0.95 is 36-46 % off in [0.1, 10] rad/s
+    (its direct term sees the current sample, its dynamics the held one), D^-0.05 0.1 %;
+    Tustin's D^0.95 1e-5."""
+    o = sc.CONTROLLER_OUSTALOUP
+    w = np.logspace(-1, 1, 41)
+    z = np.exp(1j * w * TS)
+    errors = {}
+    for alpha in (0.95, -0.05):
+        exact = sc.zpk_frequency_response(*sc.oustaloup_zpk(alpha, o.wb, o.wh, o.N), w)
+        for method in ("zoh", "bilinear"):
+            d = ct.sample_system(o.filter(alpha), TS, method=method)
+            errors[alpha, method] = np.abs(_response(d, z) / exact - 1)
+    assert 0.36 < errors[0.95, "zoh"].min() and errors[0.95, "zoh"].max() < 0.46
+    assert np.all(np.diff(errors[0.95, "zoh"]) > 0)  # grows like w^0.05
+    assert errors[-0.05, "zoh"].max() < 1.2e-3
+    assert errors[0.95, "bilinear"].max() < 1e-5 and errors[-0.05, "bilinear"].max() < 1e-6
+
+
 def test_identifiers_are_c_identifiers():
     assert c_identifier("afosmc_fractional.A[3,4]") == "AFOSMC_FRACTIONAL_A_3_4"
     assert c_identifier("afosmc_core.lambda1") == "AFOSMC_CORE_LAMBDA1"

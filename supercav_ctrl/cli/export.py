@@ -35,12 +35,12 @@ def register(sub) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     add_controller_option(p)
-    p.add_argument("--sample-time", default=None, metavar="TS",
+    p.add_argument("--sample-time", default=argparse.SUPPRESS, metavar="TS",
                    help=f"sample time [s], 0 < TS <= {MAX_SAMPLE_TIME:g} (required)")
-    p.add_argument("--out", default=None, metavar="DIR",
+    p.add_argument("--out", default=argparse.SUPPRESS, metavar="DIR",
                    help="directory to write NAME.c, NAME.h, README.md, metadata.json into "
                    "(created; the export's files in it are replaced) (required)")
-    p.add_argument("--name", default=None, metavar="NAME",
+    p.add_argument("--name", default=argparse.SUPPRESS, metavar="NAME",
                    help="prefix of the C symbols (default: the controller's name)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a built-in controller setting (e.g. lambda1=20, switching=tanh)")
@@ -55,6 +55,8 @@ def register(sub) -> None:
 def run_command(args) -> int:
     from ..export.codegen import check_c_name, check_export_sample_time, check_out_dir, export_c
 
+    for flag in ("sample_time", "out", "name"):
+        setattr(args, flag, getattr(args, flag, None))
     if args.sample_time is None:
         raise UsageError("--sample-time TS [s] is required")
     if args.out is None:

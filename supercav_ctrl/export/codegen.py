@@ -367,7 +367,11 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
     ctrl, _spec, _factory = resolve_controller(controller, settings=settings)
     continuous = ctrl if ctrl.dt in (0, None) else None
     system = discretize(ctrl, Ts)
-    cname = check_c_name(name if name is not None else c_identifier(ctrl.name).lower())
+    if name is None:
+        name = c_identifier(ctrl.name).lower()
+        name = name if re.match(r"[a-z_]", name) and name not in _C_KEYWORDS else f"c_{name}"
+        name = name[:40]
+    cname = check_c_name(name)
     compiled = compile_system(system, params)
     files = generate_c(system, compiled, cname, Ts, params=params, continuous=continuous)
     directory.mkdir(parents=True, exist_ok=True)
