@@ -230,6 +230,13 @@ def test_header_constants_and_defaults(built):
     assert "AFOSMC_P_AFOSMC_FRACTIONAL_A_3_2 = " in h
     assert ctrl.params[i] == 16.0 and e.struct_bytes()["state"] == ctypes_size(ctrl)
     assert len(set(e.param_constants)) == e.nparams
+    # the work arrays are what the generated code asks for (its scalars live in locals)
+    src = e.source.read_text()
+    for f in ("output", "update"):
+        body = re.search(rf"^int afosmc_casadi_{f}_work\([^)]*\) \{{(.*?)^\}}", src,
+                         re.S | re.M).group(1)
+        assert "*sz_w = 0;" in body and "*sz_iw = 0;" in body
+    assert e.work == {"sz_arg": 4, "sz_res": 1, "sz_iw": 0, "sz_w": 0}
     with pytest.raises(ValueError, match="parameter 'A'"):
         e.param_index("A")
 

@@ -213,7 +213,8 @@ def _work_size(code: str, f, key: str) -> int:
     """A work-array size of ``f`` as its generated code declares it (``NAME_work``), which
     for SX functions is smaller than the Function's (casadi keeps the scalars in locals);
     the Function's own size if the code does not say."""
-    m = re.search(rf"int {re.escape(f.name())}_work\(.*?\)\s*\{{(.*?)\n\}}", code, re.S)
+    m = re.search(rf"^int {re.escape(f.name())}_work\([^)]*\)\s*\{{(.*?)^\}}", code,
+                  re.S | re.M)
     hit = re.search(rf"\*{key} = (\d+);", m.group(1)) if m else None
     return int(hit.group(1)) if hit else int(getattr(f, key)())
 
