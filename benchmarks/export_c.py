@@ -199,35 +199,18 @@ def sample_time_bound(work: Path) -> list[dict]:
 
 
 # ----------------------------------------------------------------------------- 4. filters
-def _ss_response(sys, z):
-    A, B, C, D = (np.asarray(M) for M in (sys.A, sys.B, sys.C, sys.D))
-    eye = np.eye(A.shape[0])
-    return np.array([(C @ np.linalg.solve(zi * eye - A, B) + D)[0, 0] for zi in z])
-
-
 def filter_errors() -> list[dict]:
     o = sc.CONTROLLER_OUSTALOUP
     rows = []
     for alpha in (0.95, -0.05):
-        zeros, poles, gain = fr.oustaloup_zpk(alpha, o.wb, o.wh, o.N)
         for Ts in (1e-3, 5e-3):
-            for method, form in (("zoh", "cascade"), ("zoh", "modal"), ("tustin", "cascade")):
-                filt = fr.oustaloup(alpha, o.wb, o.wh, o.N, form=form)
-                d = ct.sample_system(filt, Ts, method="zoh" if method == "zoh" else "bilinear")
-                for band in ((0.1, 10.0), (o.wb, min(o.wh, math.pi / Ts))):
-                    w = np.logspace(math.log10(band[0]), math.log10(band[1]), 400)
-                    Hc = fr.zpk_frequency_response(zeros, poles, gain, w)
-                    Hd = _ss_response(d, np.exp(1j * w * Ts))
-                    ratio = Hd / Hc
-                    rows.append({
-                        "alpha": alpha, "sample_time": Ts, "method": method, "form": form,
-                        "band": list(band), "max_relative": float(np.max(np.abs(ratio - 1))),
-                        "max_dB": float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
-                        "max_deg": float(np.max(np.abs(np.degrees(np.angle(ratio))))),
-                        "D_discrete": float(np.asarray(d.D)[0, 0]),
-                        "predicted_zoh_relative_at_1": abs(float(np.asarray(filt.D)[0, 0]))
-                        * Ts / 2 / abs(fr.zpk_frequency_response(zeros, poles, gain,
-                                                                 np.array([1.0]))[0])})
+            for method, form in (("zoh", "cascade"), ("zoh", "modal"), ("bilinear", "cascade")):
+                settings = o.replace(form=form)
+                d = ct.sample_system(settings.filter(alpha), Ts, method=method)
+                for band in ((0.1, 10.0), (o.wb, o.wh)):
+                    r = fr.sampled_filter_error(alpha, Ts, settings, band=band, method=method)
+                    rows.append({**r, "form": form, "band": list(r["band"]),
+                                 "D_discrete": float(np.asarray(d.D)[0, 0])})
     return rows
 
 
@@ -345,7 +328,7 @@ def markdown(data: dict) -> str:
     for r in data["filters"]:
         lines.append(f"| {r['alpha']} | {r['sample_time'] * 1e3:g} ms | {r['method']} "
                      f"({r['form']}) | [{r['band'][0]:g}, {r['band'][1]:.4g}] | "
-                     f"{r['max_relative']:.2e} | {r['max_dB']:.3g} | {r['max_deg']:.3g} | "
+                     f"{r['relative']:.2e} | {r['dB']:.3g} | {r['deg']:.3g} | "
                      f"{r['D_discrete']:.4g} |")
     lines += ["", "## AFOSMC with a Tustin bank, in closed loop (comparison)", "",
               "| TS | scenario | ZOH bank (toolbox): IAE (chattering) | Tustin bank: IAE "

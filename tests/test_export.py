@@ -38,6 +38,7 @@ from supercav_ctrl.export import (
 )
 from supercav_ctrl.export.codegen import c_identifier, void_unused_parameters
 from supercav_ctrl.export.harness import controller_inputs, controller_outputs
+from supercav_ctrl.fractional import sampled_filter_error
 from supercav_ctrl.loop.assembly import LOOP_SIGNALS, SIGNAL_UNITS
 from supercav_ctrl.model.discretize import discretization_of
 from supercav_ctrl.studies.runs import run_loop
@@ -188,29 +189,20 @@ def test_unused_parameters_are_voided_and_nothing_else_changes():
     assert void_unused_parameters(out) == out  # idempotent
 
 
-def _response(sys, z):
-    A, B, C, D = (np.asarray(M) for M in (sys.A, sys.B, sys.C, sys.D))
-    return np.array([(C @ np.linalg.solve(zi * np.eye(A.shape[0]) - A, B) + D)[0, 0]
-                     for zi in z])
-
-
 def test_zero_order_hold_filters_against_the_continuous_ones_in_band():
     """What docs/export.md states: at 1 ms the held D^0.95 is 36-46 % off in [0.1, 10] rad/s
     (its direct term sees the current sample, its dynamics the held one), D^-0.05 0.1 %;
-    Tustin's D^0.95 1e-5."""
-    o = sc.CONTROLLER_OUSTALOUP
-    w = np.logspace(-1, 1, 41)
-    z = np.exp(1j * w * TS)
-    errors = {}
-    for alpha in (0.95, -0.05):
-        exact = sc.zpk_frequency_response(*sc.oustaloup_zpk(alpha, o.wb, o.wh, o.N), w)
-        for method in ("zoh", "bilinear"):
-            d = ct.sample_system(o.filter(alpha), TS, method=method)
-            errors[alpha, method] = np.abs(_response(d, z) / exact - 1)
-    assert 0.36 < errors[0.95, "zoh"].min() and errors[0.95, "zoh"].max() < 0.46
-    assert np.all(np.diff(errors[0.95, "zoh"]) > 0)  # grows like w^0.05
-    assert errors[-0.05, "zoh"].max() < 1.2e-3
-    assert errors[0.95, "bilinear"].max() < 1e-5 and errors[-0.05, "bilinear"].max() < 1e-6
+    Tustin's D^0.95 1e-5; the error grows like w^0.05 across the band."""
+    err = {(a, m): sampled_filter_error(a, TS, method=m) for a in (0.95, -0.05)
+           for m in ("zoh", "bilinear")}
+    assert 0.45 < err[0.95, "zoh"]["relative"] < 0.46 and err[0.95, "zoh"]["dB"] > 3.2
+    low = sampled_filter_error(0.95, TS, band=(0.1, 0.1001))["relative"]
+    assert 0.36 < low < 0.37
+    assert err[-0.05, "zoh"]["relative"] < 1.2e-3
+    assert err[0.95, "bilinear"]["relative"] < 1e-5
+    assert err[-0.05, "bilinear"]["relative"] < 1e-6
+    assert sampled_filter_error(0.95, 5e-3, band=(1e-3, 1e3))["band"][1] == pytest.approx(
+        np.pi / 5e-3)  # clipped at the Nyquist frequency
 
 
 def test_identifiers_are_c_identifiers():
@@ -259,7 +251,9 @@ def test_generated_readme_names_every_signal_with_its_unit(built):
         assert "no library but `libm`" in text
         for block, _ in discretization_of(e.continuous):
             assert f"`{block}`" in text
-    assert "zero-order hold" in built("afosmc")[0].readme.read_text()
+    text = built("afosmc")[0].readme.read_text()
+    assert "zero-order hold" in text
+    assert re.search(r"\| 0\.95 \| \[0\.1, 10\] \| 0\.46 \| 3\.3 \| 1\.3 \|", text)
 
 
 def test_every_loop_signal_and_builtin_output_has_a_unit():

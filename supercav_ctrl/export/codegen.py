@@ -399,6 +399,7 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
         parameters={n: float(v) for n, v in zip(exported.param_names, exported.defaults,
                                                 strict=True)},
         depends_on_time=exported.depends_on_time, work=exported.work,
+        fractional_filter_errors=fractional_errors(system, Ts),
         struct_bytes_lp64=exported.struct_bytes()))
     return exported
 
@@ -633,6 +634,24 @@ def _source(e: ExportedController, stamp: str, casadi_code: str) -> str:
     return "\n".join(parts)
 
 
+def fractional_errors(system, sample_time: float) -> list[dict]:
+    """The zero-order-hold error of a controller's Oustaloup filters at the sample time
+    (:func:`~supercav_ctrl.fractional.sampled_filter_error`, in band [0.1, 10] rad/s and over
+    the filters' band): for a controller whose settings name a fractional order ``beta`` and
+    its ``oustaloup`` settings, the orders 1 - beta (unless D^(1-beta) is the derivative of
+    the D^-beta filter, ``derivative="consistent"``) and -beta; else none."""
+    from ..fractional import sampled_filter_error
+
+    s = getattr(system, "settings", None)
+    osets, beta = getattr(s, "oustaloup", None), getattr(s, "beta", None)
+    if osets is None or beta is None:
+        return []
+    orders = [-beta] if getattr(s, "derivative", "oustaloup") == "consistent" \
+        else [1.0 - beta, -beta]
+    return [sampled_filter_error(alpha, sample_time, osets, band=band)
+            for alpha in orders for band in ((0.1, 10.0), (osets.wb, osets.wh))]
+
+
 def _table(header, rows) -> str:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
@@ -667,14 +686,22 @@ def _readme(e: ExportedController, stamp: str) -> str:
             par_rows.append((i, f"`{c}`", f"`{pname}`", _c_double(float(e.defaults[i]))))
     disc_rows = [(f"`{b}`", METHODS[m]) for b, m in discretization_of(src)]
     sizes = e.struct_bytes()
-    osets = getattr(getattr(e.system, "settings", None), "oustaloup", None)
     fractional = ""
-    if osets is not None:
-        fractional = (f"\nThe fractional operators are Oustaloup filters, band [{osets.wb:g}, "
-                      f"{osets.wh:g}] rad/s, N = {osets.N} ({osets.method}, {osets.form} form), "
-                      f"discretized by zero-order hold with each filter's direct term applied "
-                      f"to the current sample. `docs/export.md` of supercav_ctrl gives the "
-                      f"frequency-response error this leaves and its effect in closed loop.\n")
+    errors = fractional_errors(e.system, e.sample_time)
+    if errors:
+        osets = e.system.settings.oustaloup
+        rows = [(f"{r['alpha']:g}", f"[{r['band'][0]:g}, {r['band'][1]:.4g}]",
+                 f"{r['relative']:.2g}", f"{r['dB']:.2g}", f"{r['deg']:.2g}") for r in errors]
+        fractional = (
+            f"\nThe fractional operators are Oustaloup filters, band [{osets.wb:g}, {osets.wh:g}]"
+            f" rad/s, N = {osets.N} ({osets.method}, {osets.form} form), discretized by "
+            f"zero-order hold; each filter's direct term acts on the current sample. Against the "
+            f"continuous filters at TS = {e.sample_time:g} s (the discrete filter at "
+            f"z = exp(j w TS) against the exact one):\n\n"
+            + _table(("order", "band [rad/s]", "largest relative error", "dB", "deg"), rows)
+            + "\n\nThe differentiator's large error in band is its direct term, which the "
+            "hold does not delay while it delays the rest; `docs/export.md` of supercav_ctrl "
+            "measures what it does to the closed loop.\n")
     time_text = ("The generated functions read the time `t`; `step` passes "
                  f"`t = k * {up}_SAMPLE_TIME`, `k` the samples since `{n}_init`."
                  if e.depends_on_time else
@@ -692,8 +719,8 @@ compile warning-free with `cc -std=c99 -Wall -Wextra -Werror`.
 cc -std=c99 -Wall -Wextra -Werror -O2 -c {n}.c      # then link your program with -lm
 ```
 
-Keep floating-point contraction off (`-std=c99` does for gcc; no `-ffast-math`): the code was
-verified bit for bit against the toolbox's digital controller that way.
+Keep floating-point contraction off (`-std=c99` does for gcc; no `-ffast-math`): compiled that
+way, the toolbox's tests find it equal to its Python digital controller to 1e-12.
 
 ## Use
 
@@ -755,4 +782,24 @@ all on an LP64 target ({e.nx} states, casadi work arrays arg[{e.work['sz_arg']}]
 res[{e.work['sz_res']}], iw[{e.work['sz_iw']}], w[{e.work['sz_w']}]). The parameter defaults are
 a constant table of {8 * e.nparams} bytes.
 """
-    return re.sub(r"\n{3,}", "\n\n", text)
+    return _reflow(re.sub(r"\n{3,}", "\n\n", text))
+
+
+def _reflow(text: str, width: int = 100) -> str:
+    """Markdown with its plain paragraphs filled to ``width`` (tables, code, headings kept)."""
+    import textwrap
+
+    out, fenced = [], False
+    for block in text.split("\n\n"):
+        if block.count("```") % 2:
+            fenced = not fenced
+            out.append(block)
+            continue
+        if fenced or block.lstrip().startswith(("|", "#", "```", "-")):
+            out.append(block)
+        else:
+            text = re.sub(r"`[^`]*`", lambda m: m.group(0).replace(" ", "\0"),
+                          " ".join(block.split()))
+            out.append(textwrap.fill(text, width, break_on_hyphens=False,
+                                     break_long_words=False).replace("\0", " "))
+    return "\n\n".join(out)

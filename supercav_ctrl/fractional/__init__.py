@@ -16,9 +16,11 @@ from .oustaloup import (
     oustaloup_bank,
     oustaloup_zpk,
     plot_bode_vs_ideal,
+    sampled_filter_error,
     zpk_frequency_response,
 )
 
 __all__ = ["CONTROLLER_OUSTALOUP", "FORMS", "METHODS", "OustaloupSettings", "grunwald_letnikov",
            "grunwald_letnikov_weights", "oustaloup", "oustaloup_accuracy", "oustaloup_bank",
-           "oustaloup_zpk", "plot_bode_vs_ideal", "zpk_frequency_response"]
+           "oustaloup_zpk", "plot_bode_vs_ideal", "sampled_filter_error",
+           "zpk_frequency_response"]

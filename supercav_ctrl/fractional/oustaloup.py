@@ -51,6 +51,7 @@ __all__ = [
     "grunwald_letnikov_weights",
     "grunwald_letnikov",
     "oustaloup_accuracy",
+    "sampled_filter_error",
     "plot_bode_vs_ideal",
 ]
 
@@ -733,6 +734,42 @@ def _step_ramp(zeros, poles, gain, t):
     step = D + np.sum(r * np.expm1(x) / p, axis=1)
     ramp = D * t + np.sum(r * (np.expm1(x) - x) / p**2, axis=1)
     return step, ramp
+
+
+def sampled_filter_error(alpha: float, sample_time: float, settings=None, *,
+                         band=(0.1, 10.0), method: str = "zoh", points: int = 400) -> dict:
+    """How far the discrete filter of order ``alpha`` at ``sample_time`` [s] is from the
+    continuous one (the exact zpk product), over ``band`` [rad/s] (clipped at pi/Ts).
+
+    ``method`` is ``ct.sample_system``'s (``"zoh"``: what
+    :func:`~supercav_ctrl.discretize` does to a filter; ``"bilinear"``: Tustin), applied to
+    the whole filter, its direct term included; ``settings`` default
+    :data:`CONTROLLER_OUSTALOUP`.  Returns the largest relative error
+    ``|G_d(e^{jw Ts}) / G(jw) - 1|``, magnitude error [dB] and phase error [deg], and the band
+    used.
+
+    Notes
+    -----
+    A zero-order hold delays the filter's dynamics by about half a sample but not its
+    direct term D; where |G(jw)| << |D| -- the low frequencies of a differentiator -- the
+    two nearly cancel, and the held filter is about G(s) + (D Ts / 2) s: for D^0.95 on
+    [1e-3, 1e3] (D = 708) 36-46 % off over [0.1, 10] rad/s at 1 ms (``docs/export.md``).
+    """
+    settings = settings if settings is not None else CONTROLLER_OUSTALOUP
+    Ts = float(sample_time)
+    lo, hi = float(band[0]), min(float(band[1]), math.pi / Ts)
+    w = np.logspace(math.log10(lo), math.log10(hi), int(points))
+    exact = zpk_frequency_response(*settings.zpk(alpha), w)
+    d = ct.sample_system(settings.filter(alpha), Ts, method=method)
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (d.A, d.B, d.C, d.D))
+    eye = np.eye(A.shape[0])
+    held = np.array([(C @ np.linalg.solve(np.exp(1j * wi * Ts) * eye - A, B) + D)[0, 0]
+                     for wi in w]) if A.size else np.full(w.shape, D[0, 0], dtype=complex)
+    ratio = held / exact
+    return {"alpha": float(alpha), "sample_time": Ts, "method": method, "band": (lo, hi),
+            "relative": float(np.max(np.abs(ratio - 1))),
+            "dB": float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
+            "deg": float(np.max(np.abs(np.degrees(np.angle(ratio)))))}
 
 
 def oustaloup_accuracy(
