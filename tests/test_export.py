@@ -341,3 +341,15 @@ def test_command_bad_input_is_one_line_exit_2_and_writes_nothing(argv, match, tm
     assert len(err.splitlines()) == 1 and err.startswith("supercav-ctrl export: error:"), err
     assert re.search(match, err), err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_command_refuses_a_directory_it_cannot_write(tmp_path, capsys, monkeypatch):
+    """(Permissions cannot be taken from root, who runs some CI: the check itself is faked.)"""
+    import supercav_ctrl.export.codegen as codegen
+
+    monkeypatch.setattr(codegen.os, "access", lambda path, mode: False)
+    out = tmp_path / "ro" / "afosmc"
+    assert main(["export", "--sample-time", "0.001", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is not writable" in err, err
+    assert not (tmp_path / "ro").exists()
