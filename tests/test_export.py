@@ -297,13 +297,25 @@ def test_command_exports_with_settings_and_verifies(tmp_path, capsys):
     assert "#define STW_SAMPLE_TIME 0.002" in h and "stwsmc.lambda1 = 18.0" in h
 
 
+@needs_cc
+def test_parameter_overrides_are_the_structs_defaults(tmp_path):
+    e = export_c("stwsmc", TS, tmp_path, params={"lambda1": 18.0, "k2": 300.0})
+    assert e.defaults[e.param_index("lambda1")] == 18.0 and e.defaults[e.param_index("k2")] == 300
+    agreement = verify(CController(e, compile_library(e)), scenarios.step(duration=1.0))
+    assert agreement.python.numerics["controller"] == "stwsmc"
+    assert agreement.max_output_error <= 1e-12 and agreement.metrics_agree()
+    default = run_loop(sc.closed_loop(e.system), scenarios.step(duration=1.0))
+    assert default.metrics["iae"] != pytest.approx(agreement.c.metrics["iae"], rel=1e-6)
+
+
 def test_api_bad_input_raises_before_writing(tmp_path):
     out = tmp_path / "never"
     for kwargs, match in (({"controller": "nosuch"}, "unknown|FILE.py"),
                           ({"sample_time": 0.0}, "must be finite and > 0"),
                           ({"sample_time": 0.02}, "too large"),
                           ({"name": "1bad"}, "C identifier"),
-                          ({"settings": {"lambda1": -1.0}}, "lambda1")):
+                          ({"settings": {"lambda1": -1.0}}, "lambda1"),
+                          ({"params": {"nosuch": 1.0}}, "'nosuch' is not a parameter")):
         args = {"controller": "stwsmc", "sample_time": TS, **kwargs}
         with pytest.raises(ValueError, match=match):
             export_c(args.pop("controller"), args.pop("sample_time"), out, **args)
@@ -324,6 +336,9 @@ def test_api_bad_input_raises_before_writing(tmp_path):
     (["--out", "FILE/sub"], "cannot be created"),
     (["--name", "int"], "C identifier"),
     (["--set", "lambda1"], "NAME=VALUE"),
+    (["--param", "gain"], "NAME=VALUE"),
+    (["--param", "lambda1=fast"], "must be a number"),
+    (["--param", "nosuch=1"], "'nosuch' is not a parameter of 'afosmc'"),
 ])
 def test_command_bad_input_is_one_line_exit_2_and_writes_nothing(argv, match, tmp_path, capsys,
                                                                  monkeypatch):

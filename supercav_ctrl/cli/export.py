@@ -8,6 +8,7 @@ from .common import (
     add_controller_option,
     add_scenario_options,
     controller_from,
+    parse_setting,
     scenario_from,
     settings_from,
 )
@@ -44,6 +45,9 @@ def register(sub) -> None:
                    help="prefix of the C symbols (default: the controller's name)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a built-in controller setting (e.g. lambda1=20, switching=tanh)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE", dest="params",
+                   help="a python-control parameter of the controller (e.g. gain=1.5 of your "
+                   "own): the default of its entry in the parameter struct")
     p.add_argument("--verify", action="store_true",
                    help="compile the export and compare it with the Python digital controller "
                    "on the scenario below (needs a C compiler; the Python loop takes 10-15 s)")
@@ -67,6 +71,10 @@ def run_command(args) -> int:
         check_c_name(args.name)
     controller = controller_from(args)
     settings = settings_from(args)
+    params = dict(parse_setting(t) for t in args.params)
+    bad = [k for k, v in params.items() if not isinstance(v, float)]
+    if bad:
+        raise UsageError(f"--param {bad[0]}: a parameter's value must be a number")
     scenario = scenario_from(args)
     cc = None
     if args.verify:
@@ -77,7 +85,7 @@ def run_command(args) -> int:
             raise UsageError("--verify needs a C compiler: install gcc or clang, or set CC")
     command = {k: (str(v) if k == "out" else v) for k, v in vars(args).items() if k != "func"}
     exported = export_c(controller, sample_time, out, name=args.name, settings=settings,
-                        command=command)
+                        params=params or None, command=command)
     if not args.quiet:
         e = exported
         print(f"wrote {e.source}, {e.header.name}, {e.readme.name}, {e.metadata.name}: "

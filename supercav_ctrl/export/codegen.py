@@ -259,6 +259,8 @@ class ExportedController:
         Whether the generated functions read ``t`` (``t = k TS`` in C).
     work : dict
         casadi's work sizes ``sz_arg, sz_res, sz_iw, sz_w`` (the struct's arrays).
+    overrides : dict
+        The python-control parameter overrides the defaults were packed with (``params=``).
     """
 
     name: str
@@ -282,6 +284,7 @@ class ExportedController:
     defaults: np.ndarray
     depends_on_time: bool
     work: dict
+    overrides: dict = dataclasses.field(default_factory=dict)
 
     @property
     def nx(self) -> int:
@@ -368,6 +371,10 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
     ctrl, _spec, _factory = resolve_controller(controller, settings=settings)
     continuous = ctrl if ctrl.dt in (0, None) else None
     system = discretize(ctrl, Ts)
+    unknown = sorted(set(params or {}) - set(system.params))
+    if unknown:
+        raise ValueError(f"params: {', '.join(map(repr, unknown))} is not a parameter of "
+                         f"{system.name!r}; parameters: {', '.join(sorted(system.params))}")
     if name is None:
         name = c_identifier(ctrl.name).lower()
         name = name if re.match(r"[a-z_]", name) and name not in _C_KEYWORDS else f"c_{name}"
@@ -464,7 +471,8 @@ def generate_c(system, compiled, name: str, sample_time: float, *, params=None,
         output_constants=tuple(_unique_identifiers(f"{up}_OUT", outputs)),
         state_constants=tuple(_unique_identifiers(f"{up}_X", states)),
         param_constants=tuple(_unique_identifiers(f"{up}_P", names)),
-        defaults=defaults, depends_on_time=_depends_on_t(compiled), work=work)
+        defaults=defaults, depends_on_time=_depends_on_t(compiled), work=work,
+        overrides=dict(params or {}))
     stamp = _stamp()
     header = _header(exported, stamp)
     source = _source(exported, stamp, code)

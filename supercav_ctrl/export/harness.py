@@ -440,12 +440,13 @@ def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = 
     """Replay and closed loop on ``scenario`` against the Python digital loop.
 
     ``python`` is the Python loop's :class:`RunResult` on the scenario (default:
-    ``run_loop(closed_loop(exported.system), scenario)``, python-control's path).
+    ``run_loop(closed_loop(exported.system), scenario)``, python-control's path, with the
+    parameter overrides the export was made with).
     """
     e = ctrl.exported
     loop = loop if loop is not None else closed_loop(e.system)
     if python is None:
-        python = run_loop(loop, scenario)
+        python = run_loop(loop, scenario, params=e.overrides or None)
     if python.status != "ok":
         raise ValueError(f"the Python digital loop did not complete {scenario.name!r}: "
                          f"{python.message}")
