@@ -18,7 +18,8 @@ For the AFOSMC, the STWSMC, the state feedback and a user's controller
 4. **filters**: the zero-order-hold Oustaloup filters (what ``discretize``
    does) against the continuous ones, in band [0.1, 10] rad/s and over
    [1e-3, min(1e3, pi/TS)], beside Tustin's; and the AFOSMC with a Tustin bank
-   (its direct terms Tustin's too) in closed loop, for comparison.
+   (its direct terms Tustin's too) in closed loop, for comparison;
+5. **boundary layer**: the AFOSMC with wider boundary layers at 2-5 ms.
 
 Run: ``python benchmarks/export_c.py`` (about 6 minutes on 2 cores; writes
 ``benchmarks/results/export_c.{json,md}``).  Timings on a shared machine are
@@ -262,6 +263,20 @@ def tustin_closed_loop(work: Path) -> list[dict]:
     return rows
 
 
+def boundary_layer(work: Path) -> list[dict]:
+    """The AFOSMC with its boundary layers widened: TS k/phi against the chattering."""
+    rows = []
+    for Ts, factor in ((2e-3, 1), (2e-3, 2), (3e-3, 2), (4e-3, 2), (4e-3, 4), (5e-3, 4)):
+        e = export_c("afosmc", Ts, work / f"phi_{Ts:g}_{factor}", name="afosmc_phi",
+                     settings={"phi1": 0.2 * factor, "phi2": 0.8 * factor})
+        res = run_c(CController(e, compile_library(e)), sc.scenarios.step())
+        rows.append({"sample_time": Ts, "phi_factor": factor,
+                     "ts_k_over_phi": Ts * 100.0 / (0.2 * factor), "status": res.status,
+                     "iae": res.metrics["iae"], "chattering": res.metrics["chattering"]})
+        print("boundary layer", rows[-1], flush=True)
+    return rows
+
+
 # ----------------------------------------------------------------------------- report
 def markdown(data: dict) -> str:
     m = data["machine"]
@@ -342,6 +357,14 @@ def markdown(data: dict) -> str:
                     cell[r["bank"]] = ("diverges" if r["status"] != "ok" else
                                        f"{r['iae']:.5g} ({fmt(r['chattering'], 2)})")
             lines.append(f"| {Ts * 1e3:g} ms | {name} | {cell['zoh']} | {cell['tustin']} |")
+    lines += ["", "## AFOSMC with wider boundary layers (default step, C loop)", "",
+              "| TS | phi / default | TS k/phi | IAE [m s] | chattering [rad/s] |",
+              "|---|---|---|---|---|"]
+    for r in data["boundary_layer"]:
+        lines.append(f"| {r['sample_time'] * 1e3:g} ms | × {r['phi_factor']} | "
+                     f"{r['ts_k_over_phi']:.3g} | "
+                     + (f"{r['iae']:.4g} | {fmt(r['chattering'], 2)} |" if r["status"] == "ok"
+                        else "diverges | — |"))
     return "\n".join(lines) + "\n"
 
 
@@ -365,6 +388,7 @@ def main() -> int:
         data["cost"] = cost(work, cc)
         data["bound"] = sample_time_bound(work)
         data["tustin"] = tustin_closed_loop(work)
+        data["boundary_layer"] = boundary_layer(work)
         data["discretization"] = discretization(work)
         data["agreement"] = agreement(work)
     data["wall_time"] = time.perf_counter() - t0
