@@ -18,7 +18,7 @@ from ..model.errors import InputError
 #: Subcommand modules, in the order ``--help`` lists them.  Each module defines
 #: ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
 SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune",
-               "robust")
+               "robust", "export")
 
 
 class UsageError(InputError):
