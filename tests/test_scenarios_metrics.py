@@ -65,7 +65,9 @@ def test_mass_change_scenario_is_seeded_and_has_the_large_changes():
 
 
 def test_disturbance_scenario_signals():
-    s = scenarios.disturbance(350.0, moment=-20.0, duration=2.0)
+    s = scenarios.disturbance(350.0, moment=-20.0, hold=2.0)
+    assert s.duration == 10.0 and scenarios.disturbance(duration=5.0).duration == 5.0
+    assert scenarios.make_scenario("disturbance", duration=4.0).duration == 4.0
     assert s.environment_signals(2.999, SCALAR) == (0.0, 0.0, 0.0)
     assert s.environment_signals(3.0, SCALAR) == (0.0, 350.0, -20.0)
     assert s.environment_signals(5.5, SCALAR) == (0.0, 0.0, 0.0)

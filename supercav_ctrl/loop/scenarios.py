@@ -285,12 +285,12 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
 
 
 def disturbance(force: float = 200.0, *, moment: float = 0.0, start: float = 3.0,
-                duration: float = math.inf, **kwargs) -> Scenario:
+                hold: float = math.inf, **kwargs) -> Scenario:
     """The step plus an external disturbance from t = 3 s (paper Fig. 10).
 
     A vertical force ``force`` [N] (default 200 N, about the vehicle's weight)
     and a pitch moment ``moment`` [N m] switched on at ``start`` and held for
-    ``duration`` s (default: to the end).
+    ``hold`` s (default: to the end).
 
     Parameters
     ----------
@@ -300,13 +300,12 @@ def disturbance(force: float = 200.0, *, moment: float = 0.0, start: float = 3.0
         Pitch disturbance moment [N m] (nose up positive; default 0).
     start : float
         Time the disturbance is switched on [s] (default 3).
-    duration : float
-        How long it is held [s] (default ``inf``: to the end of the scenario).  This is
-        the disturbance's duration, not the scenario's: the scenario lasts 10 s (use
-        ``.replace(duration=...)`` on the result for another length).
+    hold : float
+        How long it is held [s] (default ``inf``: to the end of the scenario); the
+        scenario's ``dist_duration``.
     **kwargs
-        ``depth``, ``shape``, ``time``, ``pitch`` as in :func:`step`, and other
-        :class:`Scenario` fields.
+        ``depth``, ``shape``, ``time``, ``pitch``, ``duration`` (the scenario's length,
+        default 10 s) as in :func:`step`, and other :class:`Scenario` fields.
 
     Returns
     -------
@@ -316,14 +315,14 @@ def disturbance(force: float = 200.0, *, moment: float = 0.0, start: float = 3.0
 
     Examples
     --------
-    >>> s = disturbance(100.0)
-    >>> s.dist_force, s.dist_start
-    (100.0, 3.0)
+    >>> s = disturbance(100.0, duration=5.0)
+    >>> s.dist_force, s.dist_start, s.duration
+    (100.0, 3.0, 5.0)
     """
     base = step(**{k: kwargs.pop(k) for k in list(kwargs)
                    if k in ("depth", "shape", "time", "pitch", "duration")})
     return base.replace(name="disturbance", dist_force=float(force), dist_moment=float(moment),
-                        dist_start=float(start), dist_duration=float(duration), **kwargs)
+                        dist_start=float(start), dist_duration=float(hold), **kwargs)
 
 
 def beta_sweep(betas=(0.01, 0.05, 0.1, 0.2, 0.3), **kwargs) -> BetaSweep:
@@ -369,9 +368,8 @@ def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = 
         The vehicle flown: the payload changes of ``"mass_change"`` are fractions of
         ``params.mass``.
     **kwargs
-        Arguments of the factory (``shape``, ``time``, ``pitch``, ``duration``, ...).
-        For ``"disturbance"``, ``duration`` is that of the force, not of the scenario
-        (:func:`disturbance`).
+        Arguments of the factory (``shape``, ``time``, ``pitch``, ``duration`` -- the
+        scenario's length -- ...).
 
     Returns
     -------

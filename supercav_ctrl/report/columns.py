@@ -20,46 +20,18 @@ settling time of a run that never settles); an empty cell only in a text column.
 
 from __future__ import annotations
 
-import ast
-import dataclasses
 import functools
 import inspect
 import re
-import textwrap
+
+from ..loop.assembly import SIGNAL_UNITS
 
 __all__ = ["describe", "describe_columns", "file_entry", "field_docs", "OUTPUT_FILES",
            "outputs_markdown"]
 
-#: Signals of the closed loop (``response.csv``; the rows a study records).
-SIGNALS = {
-    "time": ("s", "time since the start of the run"),
-    "z": ("m", "depth of the centre of gravity, down positive"),
-    "w": ("m/s", "velocity of the centre of gravity along body z (heave)"),
-    "theta": ("rad", "pitch angle, nose-up positive"),
-    "q": ("rad/s", "pitch rate"),
-    "planing_force": ("N", "planing force of the transom on the cavity wall"),
-    "delta_e": ("rad", "fin (elevator) deflection applied by the actuator"),
-    "delta_c": ("rad", "cavitator deflection applied by the actuator"),
-    "delta_e_cmd": ("rad", "fin deflection commanded by the controller"),
-    "delta_c_cmd": ("rad", "cavitator deflection commanded by the controller"),
-    "z_cmd": ("m", "depth command (the step the operator asked for)"),
-    "z_ref": ("m", "shaped depth reference the controller tracks"),
-    "z_ref_dot": ("m/s", "first derivative of z_ref"),
-    "z_ref_ddot": ("m/s^2", "second derivative of z_ref"),
-    "theta_ref": ("rad", "pitch reference"),
-    "theta_ref_dot": ("rad/s", "first derivative of theta_ref"),
-    "theta_ref_ddot": ("rad/s^2", "second derivative of theta_ref"),
-    "mass_change": ("kg", "payload added to the nominal mass (the scenario's schedule; as a "
-                          "study axis: a constant change from t = 0 added to it)"),
-    "dist_force": ("N", "external vertical force at the centre of gravity, down positive"),
-    "dist_moment": ("N m", "external pitch moment, nose-up positive"),
-    "s1": ("m/s", "depth sliding surface of the controller"),
-    "s2": ("rad/s", "pitch sliding surface of the controller"),
-    "e1": ("m", "depth tracking error z - z_ref seen by the controller"),
-    "e2": ("rad", "pitch tracking error theta - theta_ref seen by the controller"),
-    "alpha1": ("-", "AFOSMC adaptive correction factor of the depth channel"),
-    "alpha2": ("-", "AFOSMC adaptive correction factor of the pitch channel"),
-}
+#: Signals of the closed loop (``response.csv``; the rows a study records): the loop's own
+#: table of units and meanings, and the time.
+SIGNALS = {"time": ("s", "time since the start of the run"), **SIGNAL_UNITS}
 
 #: Names of the study axes that are not parameters of a block (docs of DesignSpace).
 AXES = {
@@ -220,22 +192,11 @@ _REQUIREMENT_PASS = "pass, fail (a failed or diverged run fails) or n/a (metric 
 
 @functools.cache
 def field_docs(cls) -> dict:
-    """``{field: documentation}`` of a dataclass, from the string under each field."""
-    docs = {}
-    for klass in reversed(cls.__mro__):
-        if not dataclasses.is_dataclass(klass):
-            continue
-        try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
-        except (OSError, TypeError, SyntaxError):
-            continue
-        body = tree.body[0].body
-        for node, nxt in zip(body, body[1:], strict=False):
-            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) \
-                    and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) \
-                    and isinstance(nxt.value.value, str):
-                docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs
+    """``{field: documentation}`` of a dataclass (the strings under its fields, read by
+    :func:`supercav_ctrl.model.fielddoc.field_docs`), spaces collapsed."""
+    from ..model.fielddoc import field_docs as read
+
+    return {name: " ".join(doc.split()) for name, (_t, _d, doc) in read(cls).items() if doc}
 
 
 #: The unit of a field whose documentation states none.
@@ -456,7 +417,10 @@ _PATTERNS = {
 
 
 def _md_row(name, entry) -> str:
-    return f"| `{name}` | {entry['unit']} | {entry['meaning']} |"
+    def cell(text):
+        return str(text).replace("|", "\\|")
+
+    return f"| `{name}` | {cell(entry['unit'])} | {cell(entry['meaning'])} |"
 
 
 def outputs_markdown() -> str:
@@ -503,7 +467,7 @@ def outputs_markdown() -> str:
             if f in AXES:
                 continue
             entry = describe(f, settings=spec.settings)
-            lines.append(f"| `{f}` ({name}) | {entry['unit']} | {entry['meaning']} |")
+            lines.append(_md_row(f, entry).replace(f"| `{f}` |", f"| `{f}` ({name}) |", 1))
     lines += ["| a user's parameter | as its controller defines | a python-control "
               "parameter of a user's controller |", ""]
     return "\n".join(lines)
