@@ -55,12 +55,13 @@ def main(repeat: int = 5) -> None:
     tight = sc.simulate(loop, scen, engine="casadi", rtol=1e-10, atol=1e-10)
     iae_ref = sc.metrics.compute_metrics(tight)["iae"]
     lam = np.zeros(nx)  # the bank's diagonal linear part (modal form)
+    i0 = 0  # the loop's states are its blocks' states, block after block
     for blk in loop.syslist:
         if isinstance(blk, sc.engine.compiler.ct.StateSpace) and blk.nstates:
             A = np.asarray(blk.A)
             assert np.count_nonzero(A - np.diag(np.diag(A))) == 0, "modal bank expected"
-            i0 = loop.state_index[f"{blk.name}_{blk.state_labels[0]}"]
             lam[i0:i0 + blk.nstates] = np.diag(A)
+        i0 += blk.nstates
 
     def R(tt):
         ref = np.array(reference_signals(tt, scen.reference, loop.syslist[0].V, NUMPY), float)

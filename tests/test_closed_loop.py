@@ -169,6 +169,34 @@ def test_loop_signals_by_name():
                                               "afosmc_fractional", "actuator", "vehicle"]
 
 
+@pytest.mark.parametrize("make", [sc.afosmc, sc.stwsmc, sc.state_feedback,
+                                  lambda: sc.afosmc(sample_time=1e-3)],
+                         ids=["afosmc", "stwsmc", "state-feedback", "afosmc-digital"])
+def test_state_names_carry_one_prefix_and_are_unique(make):
+    """A loop names a state {block}_{state}, the controller counting as one block, as
+    python-control names the states of an interconnection -- never the controller's name
+    twice (it was afosmc_afosmc_fractional_De1_sp[0] inside an enclosing interconnection)."""
+    import control as ct
+
+    ctrl = make()
+    loop = closed_loop(ctrl)
+    labels = loop.state_labels
+    assert len(set(labels)) == len(labels) == loop.nstates
+    assert labels[-4:] == ["vehicle_z", "vehicle_w", "vehicle_theta", "vehicle_q"]
+    for label in labels:
+        head, _, rest = label.partition("_")
+        assert head in (ctrl.name, "vehicle") and not rest.startswith(f"{head}_"), label
+    assert labels[:len(ctrl.state_labels)] == [f"{ctrl.name}_{s}" for s in ctrl.state_labels]
+    if ctrl.name == "afosmc" and ctrl.dt == 0:
+        assert ctrl.state_labels[:3] == ["dalpha1", "dalpha2", "De1_sp[0]"]
+        assert "afosmc_De1_sp[0]" in labels and "afosmc_dalpha1" in labels
+        # the controller inside someone else's interconnection: one prefix, as in the loop
+        outer = ct.interconnect([ctrl, sc.supercav_plant()], inputs=list(ctrl.input_labels[4:]),
+                                outputs=["z"], name="outer", check_unused=False)
+        assert "afosmc_De1_sp[0]" in outer.state_labels
+        assert not any("afosmc_afosmc" in s for s in outer.state_labels)
+
+
 def test_state_feedback_baseline_leaves_a_payload_error():
     resp = simulate(closed_loop(sc.state_feedback()), scenarios.mass_change(0))
     m = compute_metrics(resp)

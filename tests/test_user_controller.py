@@ -162,8 +162,8 @@ def test_python_controls_zero_initial_state_is_the_rest_state():
             sig = signals(ours)
             assert sig["alpha1"][0] == 1.0 and sig["alpha2"][0] == 1.0
     loop = sc.closed_loop(sc.afosmc())
-    x0 = loop.initial_state({"afosmc_core_dalpha1": 0.1})
-    assert x0[loop.state_index["afosmc_core_dalpha1"]] == 0.1 and np.count_nonzero(x0) == 1
+    x0 = loop.initial_state({"afosmc_dalpha1": 0.1})
+    assert x0[loop.state_index["afosmc_dalpha1"]] == 0.1 and np.count_nonzero(x0) == 1
     with pytest.raises(ValueError, match="'alpha1' is not a state of the loop"):
         loop.initial_state({"alpha1": 1.1})
 

@@ -260,6 +260,8 @@ def afosmc(
         forward Euler; :func:`~supercav_ctrl.model.discretize.discretize`).
     name : str
         System name; the blocks are ``{name}_core`` and ``{name}_fractional``.
+        The states are named without a block prefix (``dalpha1``,
+        ``De1_sp[0]``, ...); in a loop they read ``{name}_dalpha1``, ...
 
     Returns
     -------
@@ -307,8 +309,12 @@ def afosmc(
         numeric=numeric, structure=("afosmc-core", tuple(kw.values()), limited,
                                     model.params, model.variant),
         name=f"{name}_core")
+    # The controller's states are named as its own (python-control would prefix the block
+    # names, ``afosmc_core_dalpha1``, and a loop or an enclosing interconnection the
+    # controller's name again): a loop names them ``{name}_dalpha1``, ``{name}_De1_sp[0]``.
     sys = ct.interconnect([core, bank], name=name, inputs=list(CONTROLLER_INPUTS),
-                          outputs=list(AFOSMC_OUTPUTS))
+                          outputs=list(AFOSMC_OUTPUTS),
+                          states=[*core.state_labels, *bank.state_labels])
     if sample_time is not None:
         sys = discretize(sys, sample_time)
     sys.settings = settings

@@ -210,6 +210,22 @@ def _flat_blocks(controller):
     return subs, inputs, outputs
 
 
+def _state_labels(controller, tail) -> list[str]:
+    """The loop's state labels: ``{block}_{state}``, as python-control names the states of
+    an interconnection's blocks, with the controller as one block (``afosmc_dalpha1``,
+    ``stwsmc_nu1``, ``vehicle_z``) whether it is wired whole or block by block."""
+    delim = ct.config.defaults["iosys.state_name_delim"]
+    labels = [f"{controller.name}{delim}{s}" for s in controller.state_labels]
+    labels += [f"{blk.name}{delim}{s}" for blk in tail for s in blk.state_labels]
+    seen = set()
+    for label in labels:
+        if label in seen:
+            raise InputError(f"closed_loop: two states of the loop are named {label!r}; "
+                             f"rename the controller's states or the controller")
+        seen.add(label)
+    return labels
+
+
 def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
                 bounds: DivergenceBounds | None = None, name: str = "closed_loop") -> ClosedLoop:
     """Wire reference, environment, controller, actuator limits and plant by signal names.
@@ -340,7 +356,8 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
             **{s: ctrl_out[s] for s in extra},
             **{s: sources[s] for s in (*REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)}}
     loop = ClosedLoop(blocks, connections=connections, inplist=[], outlist=list(outs.values()),
-                      outputs=list(outs), name=name, dt=sys_dt)
+                      outputs=list(outs), states=_state_labels(controller, tail), name=name,
+                      dt=sys_dt)
     loop.controller = controller
     loop.plant = plant
     loop.limits = limits
