@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-__all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "figure_paper", "sweep_figures",
-           "FIGURE_METRICS", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
-           "robust_figures", "authority_figure"]
+__all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "oustaloup_caption",
+           "figure_paper", "sweep_figures", "FIGURE_METRICS", "robust_metrics",
+           "plot_robust_distribution", "plot_robust_scatter", "robust_figures", "authority_figure"]
 
 #: name -> (axis label, scale from SI to the plotted unit)
 SIGNAL_AXES = {
@@ -37,6 +37,23 @@ SIGNAL_AXES = {
 _STYLES = ("-", "--", "-.", ":")
 
 
+def oustaloup_caption(o: dict) -> str:
+    """The Oustaloup settings of a result (``OustaloupSettings.as_dict()`` and its form) in a
+    few words: ``Oustaloup N = 5 on [0.001, 1000] rad/s``; the refined method and a form
+    other than the controllers' (:data:`~supercav_ctrl.CONTROLLER_OUSTALOUP`) are named."""
+    from ..fractional import CONTROLLER_OUSTALOUP
+
+    if o.get("method", "oustaloup") == "refined":
+        text = f"refined Oustaloup (b = {o['b']:g}, d = {o['d']:g})"
+    else:
+        text = "Oustaloup"
+    text += f" N = {o['N']} on [{o['wb']:g}, {o['wh']:g}] rad/s"
+    form = o.get("form")
+    if form is not None and form != CONTROLLER_OUSTALOUP.form:
+        text += f", {form} form"
+    return text
+
+
 def numerics_caption(numerics: dict) -> str:
     """One line stating the numerics of a result (solver, tolerances, switching, filters)."""
     if not numerics:
@@ -54,7 +71,7 @@ def numerics_caption(numerics: dict) -> str:
                      + (f" phi = ({bl[0]:g}, {bl[1]:g})" if bl else ""))
     o = numerics.get("oustaloup")
     if o:
-        parts.append(f"Oustaloup {o['method']} N = {o['N']} on [{o['wb']:g}, {o['wh']:g}] rad/s")
+        parts.append(oustaloup_caption(o))
     lim = numerics.get("actuator_limits")
     if lim:
         parts.append(f"limits ±{lim[0]:g}/±{lim[1]:g} rad, {numerics.get('allocation')}")
