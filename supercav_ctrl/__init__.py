@@ -37,7 +37,7 @@ from .fractional import (
     oustaloup_zpk,
     zpk_frequency_response,
 )
-from .loop import ClosedLoop, ReferenceSpec, Scenario, closed_loop, scenarios
+from .loop import ClosedLoop, LoopResponse, ReferenceSpec, Scenario, closed_loop, scenarios
 from .model import (
     INPUTS,
     OUTPUTS,
@@ -85,6 +85,7 @@ __all__ = [
     "DivergenceBounds",
     "INPUTS",
     "LawSystem",
+    "LoopResponse",
     "NominalModel",
     "OUTPUTS",
     "OustaloupSettings",

@@ -230,6 +230,9 @@ def write_figures(out: Path, results) -> list[str]:
     def numerics(label):
         return by[label].numerics if label in by else {}
 
+    def scenario(label):
+        return by[label].scenario if label in by else None
+
     plan = [
         (3, sig("afosmc/step", "stwsmc/step"), "afosmc/step", None),
         (4, sig("afosmc/step", "stwsmc/step"), "afosmc/step", (0, 4)),
@@ -246,7 +249,8 @@ def write_figures(out: Path, results) -> list[str]:
     for fig_no, runs, nlabel, window in plan:
         if runs:
             path = out / f"fig{fig_no}.png"
-            figure_paper(fig_no, runs, numerics(nlabel), path, window=window)
+            figure_paper(fig_no, runs, numerics(nlabel), path, window=window,
+                         scenario=scenario(nlabel))
             written.append(path.name)
     return written
 

@@ -42,11 +42,11 @@ import math
 import time as _time
 from types import SimpleNamespace
 
-import control as ct
 import numpy as np
 
 from ..loop.assembly import ClosedLoop, closed_loop
 from ..loop.reference import REFERENCE_SIGNALS, reference_signals
+from ..loop.response import LoopResponse
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..loop.simulate import (
     SOLVER_DEFAULTS,
@@ -818,12 +818,12 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
     ps = loop.plant_states
 
     def response(n):
-        resp = ct.TimeResponseData(sim.time[:n], outputs[:, :n], states=X[:, :n],
-                                   inputs=np.zeros((0, n)), issiso=False, input_labels=[],
-                                   output_labels=list(loop.output_labels),
-                                   state_labels=list(loop.state_labels), sysname=loop.name,
-                                   params={"scenario": scenario, **prm},
-                                   title=f"Input/output response for {loop.name}")
+        resp = LoopResponse(sim.time[:n], outputs[:, :n], states=X[:, :n],
+                            inputs=np.zeros((0, n)), issiso=False, input_labels=[],
+                            output_labels=list(loop.output_labels),
+                            state_labels=list(loop.state_labels), sysname=loop.name,
+                            params={"scenario": scenario, **prm}, plot_inputs=False,
+                            title=f"Input/output response for {loop.name}")
         resp.numerics = numerics
         resp.scenario = scenario
         resp.vehicle_params = vehicle

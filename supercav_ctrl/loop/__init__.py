@@ -3,12 +3,15 @@
 * :mod:`.reference` -- depth command shaping and the pitch reference;
 * :mod:`.scenarios` -- the paper's experiments as data;
 * :mod:`.assembly` -- :func:`closed_loop`: any controller wired to the plant;
-* :mod:`.simulate` -- ``input_output_response`` on the loop (the reference path).
+* :mod:`.simulate` -- ``input_output_response`` on the loop (the reference path);
+* :mod:`.response` -- :class:`LoopResponse`, the ``TimeResponseData`` of a run, whose
+  ``plot()`` draws the loop's key signals.
 """
 
 from .assembly import LOOP_SIGNALS, ClosedLoop, ScenarioSignals, closed_loop
 from .reference import ReferenceSpec
+from .response import LoopResponse
 from .scenarios import Scenario
 
-__all__ = ["ClosedLoop", "LOOP_SIGNALS", "ReferenceSpec", "Scenario", "ScenarioSignals",
-           "closed_loop"]
+__all__ = ["ClosedLoop", "LOOP_SIGNALS", "LoopResponse", "ReferenceSpec", "Scenario",
+           "ScenarioSignals", "closed_loop"]

@@ -20,6 +20,7 @@ from ..controllers.registry import describe
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError
 from .assembly import ClosedLoop, Diverged
+from .response import loop_response
 from .scenarios import Scenario
 
 __all__ = ["simulate_python_control", "loop_numerics", "SOLVER_DEFAULTS", "run_params",
@@ -151,6 +152,7 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
                 raise SimulationDiverged(exc.t, exc.reason) from None
     finally:
         system._rhs = rhs
+    resp = loop_response(resp)
     numerics["rhs_calls"] = calls[0]
     numerics["wall_time"] = _time.perf_counter() - t_start
     numerics["engine"] = "python-control" if system is loop else "python-control-compiled"

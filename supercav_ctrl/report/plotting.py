@@ -12,7 +12,9 @@ import math
 
 import numpy as np
 
-__all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "oustaloup_caption",
+__all__ = ["SIGNAL_AXES", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "response_panels",
+           "plot_loop_response", "plot_response", "payload_schedule", "PAPER_FIGURES",
+           "plot_signals", "numerics_caption", "oustaloup_caption",
            "figure_paper", "sweep_figures", "FIGURE_METRICS", "robust_metrics",
            "plot_robust_distribution", "plot_robust_scatter", "robust_figures", "authority_figure"]
 
@@ -31,8 +33,33 @@ SIGNAL_AXES = {
     "s1": ("s1 [m/s]", 1.0),
     "s2": ("s2 [rad/s]", 1.0),
     "dist_force": ("disturbance force [N]", 1.0),
+    "dist_moment": ("disturbance moment [N m]", 1.0),
     "depth_error": ("depth error z - z_cmd [mm]", 1000.0),
+    "z_ref": ("depth reference z_ref [m]", 1.0),
+    "z_cmd": ("depth command z_cmd [m]", 1.0),
+    "theta_ref": ("pitch reference θ_ref [deg]", 180 / math.pi),
+    "delta_e_cmd": ("fin command δe_cmd [deg]", 180 / math.pi),
+    "delta_c_cmd": ("cavitator command δc_cmd [deg]", 180 / math.pi),
+    "e1": ("depth tracking error e1 [m]", 1.0),
+    "e2": ("pitch tracking error e2 [deg]", 180 / math.pi),
 }
+
+#: Panels of a closed-loop response (:meth:`~supercav_ctrl.LoopResponse.plot`,
+#: :func:`plot_response`): the loop's signal first, then what it follows (grey).
+RESPONSE_PANELS = (("z", "z_ref", "z_cmd"), ("theta", "theta_ref"), ("w",), ("q",),
+                   ("delta_e", "delta_e_cmd"), ("delta_c", "delta_c_cmd"), ("planing_force",))
+
+#: Panels added when the scenario has them (the signal is not zero throughout).
+ENVIRONMENT_PANELS = (("mass_change",), ("dist_force",), ("dist_moment",))
+
+#: Legend names and line styles of what a panel's signal follows.
+_FOLLOWED = {"z_ref": ("reference z_ref", "--"), "z_cmd": ("command z_cmd", ":"),
+             "theta_ref": ("reference θ_ref", "--"), "delta_e_cmd": ("command δe_cmd", "--"),
+             "delta_c_cmd": ("command δc_cmd", "--")}
+
+#: Legend names of the loop's signals.
+_SYMBOLS = {"theta": "θ", "delta_e": "δe", "delta_c": "δc", "planing_force": "Fp",
+            "mass_change": "Δm", "dist_force": "F_dist", "dist_moment": "M_dist"}
 
 _STYLES = ("-", "--", "-.", ":")
 
@@ -78,12 +105,32 @@ def numerics_caption(numerics: dict) -> str:
     return "; ".join(parts)
 
 
+def payload_schedule(scenario, window=None) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's payload schedule as the corners of a ``steps-post`` line: times [s]
+    (0, each change, the end) and the payload change from each on [kg]; within
+    ``window`` (t0, t1) if given."""
+    t0, t1 = (0.0, scenario.duration) if window is None else map(float, window)
+    times, values = [t0], [0.0]
+    for tk, dmk in scenario.mass_schedule:
+        if tk <= t0:
+            values[0] = float(dmk)
+        elif tk < t1:
+            times.append(float(tk))
+            values.append(float(dmk))
+    times.append(t1)
+    values.append(values[-1])
+    return np.array(times), np.array(values)
+
+
 def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
-                 caption: str | None = None, reference: bool = True):
+                 caption: str | None = None, reference: bool = True, scenario=None,
+                 window=None):
     """Panels of ``names`` (one per axis) for every run in ``runs`` (label -> signals).
 
-    With ``reference`` the depth panel also shows the command (dotted).
-    Returns the figure.
+    With ``reference`` the depth panel also shows the command (dotted).  With
+    a ``scenario`` that changes the payload, the ``mass_change`` panel shows
+    its schedule (:func:`payload_schedule`, within ``window``) once instead of
+    each run's record.  Returns the figure.
     """
     import matplotlib.pyplot as plt
 
@@ -97,9 +144,17 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
     else:
         axes = list(np.ravel(axes))
         fig = axes[0].figure
+    schedule = scenario is not None and bool(scenario.mass_schedule)
     for ax, name in zip(axes, names, strict=False):
         label, scale = SIGNAL_AXES.get(name, (name, 1.0))
+        if name == "mass_change" and schedule:
+            ts, dm = payload_schedule(scenario, window)
+            ax.plot(ts, dm, drawstyle="steps-post", color="k", lw=1.2,
+                    label="payload schedule", gid="payload_schedule")
+            ax.legend(fontsize=8, loc="best")
         for k, (run_label, sig) in enumerate(runs.items()):
+            if name == "mass_change" and schedule:
+                break
             if name in sig:
                 ax.plot(sig["time"], sig[name] * scale, _STYLES[k % len(_STYLES)],
                         label=run_label, lw=1.2)
@@ -122,6 +177,7 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
         ax.set_visible(False)
     for ax in axes[max(0, len(names) - 2):len(names)]:
         ax.set_xlabel("time [s]")
+        ax.xaxis.set_tick_params(labelbottom=True)  # also above a hidden panel
     axes[0].legend(fontsize=8, loc="best")
     if title:
         fig.suptitle(title, fontsize=11)
@@ -132,34 +188,262 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
     return fig
 
 
-def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None):
-    """Write the figure that corresponds to the paper's Fig. ``number`` to ``path``."""
+def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
+    """The panels of a response's figure (tuples of signal names) from its signals.
+
+    ``signals`` None: :data:`RESPONSE_PANELS` and the :data:`ENVIRONMENT_PANELS`
+    whose signal is not zero; a name picks its panel (``"delta_e"``: the fin
+    and its command), a tuple of names is one panel.
+    """
+    from ..model.errors import InputError
+
+    by_first = {p[0]: p for p in (*RESPONSE_PANELS, *ENVIRONMENT_PANELS)}
+    if signals is None:
+        chosen = [p for p in RESPONSE_PANELS if p[0] in sig]
+        chosen += [p for p in ENVIRONMENT_PANELS if p[0] in sig and np.any(sig[p[0]] != 0)]
+    else:
+        if isinstance(signals, str):
+            signals = [signals]
+        chosen = []
+        for item in signals:
+            if isinstance(item, str):
+                if item not in sig:
+                    raise InputError(f"signals: {item!r} is not a signal of the response; "
+                                     f"signals: {', '.join(k for k in sig if k != 'time')}")
+                chosen.append(by_first.get(item, (item,)))
+            else:
+                panel = tuple(item)
+                missing = [n for n in panel if n not in sig]
+                if not panel or missing:
+                    raise InputError(f"signals: the panel {panel!r} names no signal or "
+                                     f"{', '.join(map(repr, missing))}, not signals of the "
+                                     f"response")
+                chosen.append(panel)
+    return [tuple(n for n in p if n in sig) for p in chosen]
+
+
+def _same_line(line, x, y) -> bool:
+    lx, ly = (np.asarray(v, dtype=float) for v in line.get_data())
+    return lx.shape == x.shape and np.array_equal(lx, x) and np.array_equal(ly, y)
+
+
+def _response_axes(ax, panels):
+    """(figure, axes array, fresh) for a response's panels: ``ax``, the current figure if
+    it holds the same panels (python-control's rule), else a new pyplot figure."""
+    import matplotlib.pyplot as plt
+
+    if ax is not None:
+        axes = np.asarray(ax, dtype=object)
+        axes = axes.reshape(-1, 1) if axes.ndim < 2 else axes  # a sequence: a column
+        if axes.size < len(panels):
+            raise ValueError(f"ax: {len(panels)} panels need as many axes, got {axes.size}")
+        return axes.flat[0].figure, axes, False
+    n = len(panels)
+    ncols = 2 if n > 3 else 1
+    nrows = math.ceil(n / ncols)
+    fig = plt.gcf() if plt.get_fignums() else None
+    if fig is not None and getattr(fig, "_loop_panels", None) == panels:
+        return fig, fig._loop_axes, False
+    if fig is None or fig.axes:
+        fig = plt.figure(figsize=(5.2 * ncols, 1.9 * nrows + 1.0), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
+    for a in axes.flat[n:]:
+        a.set_visible(False)
+    fig._loop_panels, fig._loop_axes, fig._loop_labels = panels, axes, []
+    return fig, axes, True
+
+
+def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None, title=None,
+                       **kwargs):
+    """The panels of a closed-loop response through python-control's ``time_response_plot``
+    (:meth:`~supercav_ctrl.LoopResponse.plot` documents the parameters).
+
+    Every line is one ``ct.time_response_plot`` call on a one-signal
+    ``TimeResponseData`` (in the panel's unit), so python-control draws it,
+    labels it and keeps the legend (the system name is this response's
+    ``label``).  Returns a ``control.ControlPlot``.
+    """
+    import control as ct
+
+    from ..studies.metrics import signals as signals_of
+
+    sig = signals_of(resp)
+    panels = response_panels(sig, signals)
+    numerics = getattr(resp, "numerics", None) or {}
+    label = label or numerics.get("controller") or getattr(resp, "sysname", None) or "response"
+    fig, axes, fresh = _response_axes(ax, panels)
+    drawn = getattr(fig, "_loop_labels", None)
+    k = len(drawn) if drawn is not None else 0
+    lines = np.empty(axes.shape, dtype=object)
+    for idx in np.ndindex(axes.shape):
+        lines[idx] = []
+    t = sig["time"]
+    for i, panel in enumerate(panels):
+        idx = np.unravel_index(i, axes.shape)
+        a = axes[idx]
+        for j, name in enumerate(panel):
+            y = sig[name] * SIGNAL_AXES.get(name, (name, 1.0))[1]
+            if j == 0:
+                text = _SYMBOLS.get(name, name)
+                props = {"color": f"C{k % 10}", "linewidth": 1.3, **kwargs}
+            else:
+                if any(line.get_gid() == "followed" and _same_line(line, t, y)
+                       for line in a.get_lines()):
+                    continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)
+                text, style = _FOLLOWED.get(name, (name, "--"))
+                props = {"color": "0.45", "linestyle": style, "linewidth": 1.0, "gid": "followed"}
+            data = ct.TimeResponseData(t, y[None, :], output_labels=[text], sysname=label,
+                                       issiso=False)
+            legend = {"legend_loc": "best"} if a.get_lines() else {"show_legend": False}
+            cplt = ct.time_response_plot(data, ax=np.array([[a]]), overlay_signals=True,
+                                         **legend, **props)
+            lines[idx] += cplt.lines[0, 0]
+        a.set_ylabel(SIGNAL_AXES.get(panel[0], (panel[0], 1.0))[0])
+        a.set_xlabel("")
+        a.grid(True, alpha=0.3)
+        if panel[0] == "z" and not a.yaxis_inverted():
+            a.invert_yaxis()  # depth is down
+    n = len(panels)
+    for col in range(axes.shape[1]):  # the time axis under the last panel of each column
+        rows = [r for r in range(axes.shape[0]) if r * axes.shape[1] + col < n]
+        if rows:
+            bottom = axes[rows[-1], col]
+            bottom.set_xlabel("time [s]")
+            bottom.xaxis.set_tick_params(labelbottom=True)
+    if drawn is not None:
+        drawn.append(label)
+    scenario = getattr(resp, "scenario", None)
+    if title is None and (fresh or drawn is not None):
+        names = ", ".join(dict.fromkeys(drawn or [label]))
+        title = names + (f" on {scenario.name}" if scenario is not None else "")
+    if title:
+        fig.suptitle(title, fontsize="medium")
+    return ct.ControlPlot(lines, axes, fig)
+
+
+def _as_runs(responses) -> tuple[dict, dict, list]:
+    """``({label: signals}, {label: numerics}, [scenarios])`` of one response or several."""
+    from ..studies.metrics import signals as signals_of
+
+    def one(r):
+        if isinstance(r, dict):  # a signals dict ("time", "z", ...)
+            return signals_of(r), {}, None
+        sig = r.signals if hasattr(r, "signals") and isinstance(r.signals, dict) \
+            else signals_of(r)
+        return signals_of(sig), getattr(r, "numerics", None) or {}, getattr(r, "scenario", None)
+
+    single = not isinstance(responses, dict) or "time" in responses
+    items = {None: responses} if single else dict(responses)
+    runs, numerics, scenarios = {}, {}, []
+    for label, r in items.items():
+        sig, num, scen = one(r)
+        if label is None:
+            label = getattr(r, "label", None) or num.get("controller") or "response"
+        runs[label], numerics[label] = sig, num
+        scenarios.append(scen)
+    return runs, numerics, scenarios
+
+
+def plot_response(responses, signals=None, *, title: str | None = None, caption=None,
+                  window=None, scenario=None, axes=None):
+    """A paper-style figure of one response or several, with the numerics in its footer.
+
+    Parameters
+    ----------
+    responses : response, or dict of label -> response
+        What :func:`~supercav_ctrl.simulate` returns (any ``TimeResponseData``
+        of a loop), a :class:`~supercav_ctrl.RunResult`, or a signals dict
+        (``{"time": ..., "z": ...}``, :func:`~supercav_ctrl.metrics.signals`).
+        Runs are told apart by line style; one response is labelled by its
+        controller.
+    signals : list of str, optional
+        One panel per name (default: ``z, theta, w, q, delta_e, delta_c,
+        planing_force`` and the payload change or disturbance when a run has
+        them).  The depth panel also shows the command; with the responses'
+        scenario the payload panel shows its schedule.
+    title : str, optional
+    caption : str or False, optional
+        Footer (default: :func:`numerics_caption` of the runs, one line per
+        run if they differ); False: none.
+    window : (t0, t1), optional
+        Time window [s] to draw.
+    scenario : Scenario, optional
+        Whose payload schedule the payload panel shows (default: the
+        responses' own, when they share one).
+    axes : array of matplotlib Axes, optional
+        Draw on these (one per panel) instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Created through pyplot (a notebook shows it); angles in degrees.
+    """
+    runs, numerics, scenarios = _as_runs(responses)
+    if signals is None:
+        names = [p[0] for p in RESPONSE_PANELS]
+        names += [p[0] for p in ENVIRONMENT_PANELS
+                  if any(p[0] in sig and np.any(sig[p[0]] != 0) for sig in runs.values())]
+        names = [n for n in names if any(n in sig for sig in runs.values())]
+    else:
+        names = [signals] if isinstance(signals, str) else list(signals)
+        for n in names:
+            if not any(n in sig for sig in runs.values()):
+                from ..model.errors import InputError
+
+                raise InputError(f"signals: {n!r} is not a signal of the responses")
+    if window is not None:
+        t0, t1 = map(float, window)
+        runs = {k: {n: v[(s["time"] >= t0) & (s["time"] <= t1)] for n, v in s.items()}
+                for k, s in runs.items()}
+    if caption is None:
+        texts = {k: numerics_caption(v) for k, v in numerics.items()}
+        distinct = set(texts.values()) - {""}
+        caption = distinct.pop() if len(distinct) == 1 else \
+            "\n".join(f"{k}: {v}" for k, v in texts.items() if v)
+    known = [s for s in scenarios if s is not None]
+    if scenario is None and known and all(s == known[0] for s in scenarios):
+        scenario = known[0]
+    return plot_signals(runs, names, axes=axes, title=title, caption=caption or None,
+                        scenario=scenario, window=window)
+
+
+#: The paper's figures: panels and title (Fig. 7 and 8 show the payload schedule when
+#: :func:`figure_paper` is given the scenario).
+PAPER_FIGURES = {
+    3: (["z", "w", "theta", "q"], "Fig. 3 — transient responses, 3 m step"),
+    4: (["delta_e", "delta_c"], "Fig. 4 — control actions, 3 m step"),
+    5: (["z", "w"], "Fig. 5 — AFOSMC for several fractional orders β"),
+    6: (["planing_force", "w"], "Fig. 6 — planing force during the step"),
+    7: (["z", "depth_error", "mass_change"], "Fig. 7 — payload changes: (a) depth, (b) payload"),
+    8: (["delta_e", "delta_c", "mass_change"],
+        "Fig. 8 — control actions under payload changes (and the payload)"),
+    9: (["alpha1", "alpha2"], "Fig. 9 — adaptive correction factors (AFOSMC)"),
+    10: (["z", "depth_error", "dist_force"],
+         "Fig. 10 — depth under an external disturbance from t = 3 s"),
+    11: (["delta_e", "delta_c"], "Fig. 11 — control actions under the disturbance"),
+}
+
+
+def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None,
+                 scenario=None):
+    """Write the figure that corresponds to the paper's Fig. ``number`` to ``path``.
+
+    ``runs``: label -> signals; ``scenario``: the runs' scenario (its payload
+    schedule is drawn on the payload panel of Fig. 7 and 8).  Returns ``path``.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    spec = {
-        3: (["z", "w", "theta", "q"], "Fig. 3 — transient responses, 3 m step"),
-        4: (["delta_e", "delta_c"], "Fig. 4 — control actions, 3 m step"),
-        5: (["z", "w"], "Fig. 5 — AFOSMC for several fractional orders β"),
-        6: (["planing_force", "w"], "Fig. 6 — planing force during the step"),
-        7: (["z", "depth_error", "mass_change"],
-            "Fig. 7 — payload changes: (a) depth, (b) payload"),
-        8: (["delta_e", "delta_c"], "Fig. 8 — control actions under payload changes"),
-        9: (["alpha1", "alpha2"], "Fig. 9 — adaptive correction factors (AFOSMC)"),
-        10: (["z", "depth_error", "dist_force"],
-             "Fig. 10 — depth under an external disturbance from t = 3 s"),
-        11: (["delta_e", "delta_c"], "Fig. 11 — control actions under the disturbance"),
-    }[number]
+    names, title = PAPER_FIGURES[number]
     runs = {k: dict(s, depth_error=s["z"] - s["z_cmd"]) if "z_cmd" in s else s
             for k, s in runs.items()}
-    if window is not None:
-        runs = {k: {n: v[(s["time"] >= window[0]) & (s["time"] <= window[1])]
-                    for n, v in s.items()} for k, s in runs.items()}
-    fig = plot_signals(runs, spec[0], title=spec[1], caption=numerics_caption(numerics))
+    fig = plot_response(runs, names, title=title, caption=numerics_caption(numerics) or False,
+                        window=window, scenario=scenario)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return path
 
 
 #: Metrics drawn by :func:`sweep_figures` (with their axis labels).
