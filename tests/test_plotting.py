@@ -136,3 +136,28 @@ def test_payload_figure_shows_the_schedule(runs, monkeypatch, tmp_path):
     rec = sig["afosmc"]
     k = np.searchsorted(line.get_xdata(), rec["time"], side="right") - 1
     np.testing.assert_array_equal(rec["mass_change"], line.get_ydata()[k])
+
+
+def test_figures_made_without_axes_are_pyplot_figures_a_notebook_shows():
+    """Given no axes, every plotting function draws on a figure pyplot manages (an inline
+    backend shows it; notebook 2's Bode figure was empty), and its result leads to it."""
+    from supercav_ctrl import fractional
+    from supercav_ctrl.report import plotting
+
+    assert fractional.plot_bode_vs_ideal is plotting.plot_bode_vs_ideal  # moved, still there
+    lines = fractional.plot_bode_vs_ideal(sc.oustaloup(0.95), 0.95, label="N = 5")
+    fig = lines[0].figure
+    assert plt.gcf() is fig and len(fig.axes) == 4
+    assert [a.get_ylabel() for a in fig.axes] == ["magnitude [dB]", "phase [deg]",
+                                                  "magnitude error [dB]", "phase error [deg]"]
+    c = fractional.ideal_comparison(sc.oustaloup(0.95), 0.95)
+    np.testing.assert_array_equal(lines[2].get_ydata(), c["magnitude_error"])
+    bif = sc.bifurcation([20.0, 27.0], seeds=1, duration=2.0, transient=1.0,
+                         edge_tracking=False)
+    arts = bif.plot()
+    assert arts[0].figure.number in plt.get_fignums() and len(arts[0].figure.axes) == 3
+    rob = sc.robust("state-feedback", sc.scenarios.step(duration=1.0), ["mass_change=-3:3"],
+                    samples=4, seed=0, progress=False)
+    for ax in (plotting.plot_robust_distribution(rob, "iae"),
+               plotting.plot_robust_scatter(rob, "iae", "mass_change")):
+        assert ax.figure.number in plt.get_fignums() and ax.get_xlabel()

@@ -23,11 +23,11 @@ from ..fractional import (
     OustaloupSettings,
     oustaloup,
     oustaloup_accuracy,
-    plot_bode_vs_ideal,
 )
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
 from ..model.errors import InputError
 from ..report.files import git_revision, versions
+from ..report.plotting import plot_bode_vs_ideal
 from .common import integer, number, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 

@@ -1,7 +1,9 @@
 """Fractional-order operators: Oustaloup filters as python-control ``StateSpace`` blocks.
 
 See :mod:`.oustaloup` (filters, banks, the Grunwald-Letnikov reference, accuracy)
-and ``docs/fractional.md``.
+and ``docs/fractional.md``.  The Bode figure against the ideal operator,
+``plot_bode_vs_ideal``, is drawn by :mod:`supercav_ctrl.report.plotting` and
+importable from here.
 """
 
 from .oustaloup import (
@@ -11,14 +13,24 @@ from .oustaloup import (
     OustaloupSettings,
     grunwald_letnikov,
     grunwald_letnikov_weights,
+    ideal_comparison,
     oustaloup,
     oustaloup_accuracy,
     oustaloup_bank,
     oustaloup_zpk,
-    plot_bode_vs_ideal,
     zpk_frequency_response,
 )
 
 __all__ = ["CONTROLLER_OUSTALOUP", "FORMS", "METHODS", "OustaloupSettings", "grunwald_letnikov",
-           "grunwald_letnikov_weights", "oustaloup", "oustaloup_accuracy", "oustaloup_bank",
-           "oustaloup_zpk", "plot_bode_vs_ideal", "zpk_frequency_response"]
+           "grunwald_letnikov_weights", "ideal_comparison", "oustaloup", "oustaloup_accuracy",
+           "oustaloup_bank", "oustaloup_zpk", "plot_bode_vs_ideal", "zpk_frequency_response"]
+
+
+def __getattr__(name):
+    # plot_bode_vs_ideal is drawn in supercav_ctrl.report.plotting (figures live there);
+    # imported when first asked for, as report sits above this package.
+    if name == "plot_bode_vs_ideal":
+        from ..report.plotting import plot_bode_vs_ideal
+
+        return plot_bode_vs_ideal
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,8 +17,10 @@ filters that are accurate on a chosen band [wb, wh] [rad/s]:
   instead of several);
 * :func:`grunwald_letnikov` -- the Grunwald-Letnikov fractional derivative or
   integral of a sampled signal, a time-domain reference of first order in h;
-* :func:`oustaloup_accuracy` and :func:`plot_bode_vs_ideal` -- the accuracy
-  measures and the figure the ``supercav-ctrl fractional`` subcommand writes.
+* :func:`oustaloup_accuracy` and :func:`ideal_comparison` -- the accuracy
+  measures and the numbers of the figure the ``supercav-ctrl fractional``
+  subcommand writes (drawn by :func:`supercav_ctrl.report.plotting.plot_bode_vs_ideal`,
+  also importable from here).
 
 ``docs/fractional.md`` gives the formulas, the accuracy table and the band and
 order recommended for the controllers (:data:`CONTROLLER_OUSTALOUP`).
@@ -53,7 +55,7 @@ __all__ = [
     "grunwald_letnikov_weights",
     "grunwald_letnikov",
     "oustaloup_accuracy",
-    "plot_bode_vs_ideal",
+    "ideal_comparison",
 ]
 
 #: Approximation methods: Oustaloup's recursive filter and the refined filter.
@@ -862,30 +864,11 @@ def oustaloup_accuracy(
     return row
 
 
-# ----------------------------------------------------------------------------- plotting
-def _fit_ylim(ax, lo, hi):
-    peak = 0.0
-    for line in ax.get_lines():
-        x, y = (np.asarray(v, dtype=float) for v in line.get_data())
-        inside = (x >= lo) & (x <= hi)
-        if inside.any():
-            peak = max(peak, float(np.max(np.abs(y[inside]))))
-    if peak > 0:
-        ax.set_ylim(-1.25 * peak, 1.25 * peak)
+# ----------------------------------------------------------------------------- against the ideal
+def ideal_comparison(sys, alpha: float, omega=None, *, band=None) -> dict:
+    """The frequency response of a filter beside the ideal (j omega)^alpha.
 
-
-def plot_bode_vs_ideal(
-    sys,
-    alpha: float,
-    omega=None,
-    *,
-    axes=None,
-    label: str | None = None,
-    band: tuple[float, float] | None = None,
-    ideal: bool = True,
-    **line_kwargs,
-):
-    """Bode diagram of a filter against the ideal (j omega)^alpha, with the errors.
+    What :func:`~supercav_ctrl.report.plotting.plot_bode_vs_ideal` draws.
 
     Parameters
     ----------
@@ -894,66 +877,38 @@ def plot_bode_vs_ideal(
     alpha : float
         Order of the ideal operator.
     omega : array_like, optional
-        Frequencies [rad/s]; default: two decades beyond the filter's band
-        (``sys.oustaloup_settings``) or beyond ``band``, else 1e-4..1e4.
-    axes : sequence of 4 matplotlib Axes, optional
-        Magnitude [dB], phase [deg], magnitude error [dB] and phase error [deg]
-        panels; if omitted, a new ``matplotlib.figure.Figure`` (not managed by
-        pyplot, never shown; ``lines[0].figure.savefig(...)`` saves it).
-    label : str, optional
-        Legend label of the filter's lines.
-    band : (wb, wh), optional
-        Band edges to mark with dotted vertical lines (default: the filter's;
-        ``()`` marks none).  When given, the error panels are zoomed on the
-        inner band [10 wb, wh/10] (taking every line already on them into account).
-    ideal : bool
-        Also draw the ideal response (black dashed) on the first two panels.
-    **line_kwargs
-        Passed to ``Axes.semilogx`` for the filter's lines.
+        Frequencies [rad/s]; default: two decades beyond ``band`` (100 points
+        a decade), else 1e-4..1e4.
+    band : (wb, wh) or (), optional
+        The filter's band [rad/s] (default: ``sys.oustaloup_settings``'s);
+        ``()``: none.
 
     Returns
     -------
-    list of matplotlib.lines.Line2D
-        The filter's four lines (magnitude, phase, magnitude error, phase error).
+    dict
+        ``omega`` [rad/s], ``response`` (complex G(j omega)),
+        ``magnitude_error`` [dB] and ``phase_error`` [deg] of G / (j omega)^alpha,
+        ``band`` (a pair, or None).
     """
     settings = getattr(sys, "oustaloup_settings", None)
     if band is None and settings is not None:
         band = (settings.wb, settings.wh)
+    band = tuple(band) if band else None
     if omega is None:
         lo, hi = (band[0] / 100.0, band[1] * 100.0) if band else (1e-4, 1e4)
         omega = _logspace(lo, hi, 100)
     omega = np.asarray(omega, dtype=float)
     G = _siso_response(sys, omega)
     mag_err, ph_err = _errors(G, alpha, omega)
-    if axes is None:
-        from matplotlib.figure import Figure  # no pyplot: never opens a window
+    return {"omega": omega, "response": G, "magnitude_error": mag_err, "phase_error": ph_err,
+            "band": band}
 
-        fig = Figure(figsize=(7, 9), layout="constrained")
-        axes = fig.subplots(4, 1, sharex=True)
-    ax_m, ax_p, ax_em, ax_ep = axes
-    lines = [
-        ax_m.semilogx(omega, 20 * np.log10(np.abs(G)), label=label, **line_kwargs)[0],
-        ax_p.semilogx(omega, np.degrees(np.angle(G)), label=label, **line_kwargs)[0],
-        ax_em.semilogx(omega, mag_err, label=label, **line_kwargs)[0],
-        ax_ep.semilogx(omega, ph_err, label=label, **line_kwargs)[0],
-    ]
-    if ideal:
-        ideal_label = f"ideal (j\u03c9)^{alpha:g}"
-        ax_m.semilogx(omega, 20 * alpha * np.log10(omega), "k--", lw=1, label=ideal_label)
-        ax_p.semilogx(omega, np.full_like(omega, 90.0 * alpha), "k--", lw=1, label=ideal_label)
-    if band:
-        for ax in axes:
-            for edge in band:
-                ax.axvline(edge, color="0.6", ls=":", lw=1)
-        lo, hi = 10.0 * band[0], band[1] / 10.0
-        if lo < hi:  # zoom the error panels on the inner band (all lines drawn so far)
-            for ax in (ax_em, ax_ep):
-                _fit_ylim(ax, lo, hi)
-    ax_m.set_ylabel("magnitude [dB]")
-    ax_p.set_ylabel("phase [deg]")
-    ax_em.set_ylabel("magnitude error [dB]")
-    ax_ep.set_ylabel("phase error [deg]")
-    ax_ep.set_xlabel("frequency \u03c9 [rad/s]")
-    for ax in axes:
-        ax.grid(True, which="both", alpha=0.3)
-    return lines
+
+def __getattr__(name):
+    # The figure moved to supercav_ctrl.report.plotting (figures are drawn there); the old
+    # name still works, imported when first asked for (report sits above this module).
+    if name == "plot_bode_vs_ideal":
+        from ..report.plotting import plot_bode_vs_ideal
+
+        return plot_bode_vs_ideal
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

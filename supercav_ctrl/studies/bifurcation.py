@@ -357,116 +357,13 @@ class BifurcationResult:
     def plot(self, axes=None, *, label: str | None = None, paper_band=(25.0, 27.0)):
         """Fig. 2 style: w extrema against mass, with eigenvalues, Floquet moduli and counts.
 
-        ``axes``: two or three matplotlib axes (created, three, if None).
-
-        1. w after the transient: equilibria (black dots), extrema of periodic
-           (red dots) and other (blue) motions, and the extrema of the periodic
-           orbit on the basin edge (red circles: open if unstable, filled if
-           stable); diverged runs marked by a grey x along the top; the planing
-           onset dotted.
-        2. max Re(eigenvalue) at the equilibrium (black) and the largest
-           nontrivial |Floquet multiplier| of the orbits found (red, log scale).
-        3. Outcome of the initial conditions per mass (bars) and the critical
-           initial heave velocity ``edge_w0`` (line, right axis).
-
-        The paper's recommended range (25-27 kg) is shaded and the nominal mass
-        dashed.  Returns the artists.
+        Drawn by :func:`supercav_ctrl.report.plotting.plot_bifurcation` (the panels are
+        described there); ``axes``: two or three matplotlib axes (created, three,
+        through pyplot if None).  Returns the artists.
         """
-        if axes is None:
-            from matplotlib.figure import Figure
+        from ..report.plotting import plot_bifurcation
 
-            fig = Figure(figsize=(7, 8), layout="constrained")
-            axes = fig.subplots(3, 1, sharex=True, height_ratios=[3, 2, 1.4])
-        ax1, ax2 = axes[0], axes[1]
-        arts = []
-        styles = {"equilibrium": dict(color="k", marker=".", s=6),
-                  "periodic": dict(color="C3", marker=".", s=8),
-                  "other": dict(color="C0", marker=".", s=3)}
-        for kind, st in styles.items():
-            pts = [(e["mass_kg"], e["w"]) for e in self.extrema if e["classification"] == kind]
-            if pts:
-                m, w = np.array(pts).T
-                arts.append(ax1.scatter(m, w, label=kind, **st))
-        found = [o for o in self.orbits if o["orbit_found"]]
-        for stable in (False, True):
-            pts = [(o["mass_kg"], float(v)) for o in found if bool(o["stable"]) == stable
-                   for v in o["w_extrema"].split(";")]
-            if pts:
-                m, w = np.array(pts).T
-                arts.append(ax1.scatter(m, w, s=14, marker="o", edgecolors="C3",
-                                        facecolors="C3" if stable else "none",
-                                        label=("stable" if stable else "unstable")
-                                        + " periodic orbit (edge)"))
-        div = sorted({r["mass_kg"] for r in self.runs if r["classification"] == "diverged"})
-        if div:
-            arts.append(ax1.scatter(div, [0.97] * len(div), marker="x", color="0.5",
-                                    transform=ax1.get_xaxis_transform(), clip_on=False,
-                                    label="diverged (some ICs)"))
-        onset = self.equilibria[0]["planing_onset"] if self.equilibria else math.nan
-        w_all = [abs(e["w"]) for e in self.extrema] + [
-            abs(float(v)) for o in found for v in o["w_extrema"].split(";")]
-        if w_all and max(w_all) > 0.5 * onset:
-            for sgn in (1, -1):
-                ax1.axhline(sgn * onset, color="C1", lw=0.8, ls=":")
-            ax1.text(0.99, -onset, "planing onset |w_c| ", color="C1", fontsize="x-small",
-                     ha="right", va="top", transform=ax1.get_yaxis_transform())
-        lo, hi = float(self.masses.min()), float(self.masses.max())
-        pad = 0.03 * (hi - lo) if hi > lo else 0.5
-        for ax in axes:
-            if paper_band and paper_band[1] >= lo and paper_band[0] <= hi:
-                ax.axvspan(*paper_band, color="C2", alpha=0.12, lw=0)
-            if lo <= self.nominal_mass <= hi:
-                ax.axvline(self.nominal_mass, color="0.6", lw=0.8, ls="--")
-            ax.set_xlim(lo - pad, hi + pad)
-        ax1.set_ylabel("w after the transient [m/s]")
-        ax1.set_title(label or f"gain set {self.gain_set!r}", fontsize="small")
-        ax1.legend(fontsize="x-small", loc="best")
-        m = [e["mass_kg"] for e in self.equilibria]
-        re = [e["max_real_eig"] for e in self.equilibria]
-        arts += ax2.plot(m, re, "k.-", lw=1, label="max Re(eig) at equilibrium")
-        ax2.axhline(0.0, color="0.3", lw=0.6)
-        finite = [v for v in re if math.isfinite(v)]
-        if finite and max(finite) > 0 and max(finite) - min(finite) > 50:
-            ax2.set_yscale("symlog", linthresh=1.0)
-        ax2.set_ylabel("max Re(eigenvalue) [1/s]")
-        ax2.set_xlabel("total vehicle mass [kg]")
-        fl = [(o["mass_kg"], o["floquet_max_nontrivial"]) for o in found] + [
-            (r["mass_kg"], r["floquet_max_nontrivial"]) for r in self.runs
-            if r["orbit_converged"]]
-        if fl:
-            tw = ax2.twinx()
-            mm, mu = np.array(fl).T
-            arts += tw.plot(mm, mu, "o", color="C3", ms=3, mfc="none",
-                            label="max nontrivial |Floquet multiplier|")
-            tw.axhline(1.0, color="C3", lw=0.6, ls=":")
-            tw.set_yscale("log")
-            tw.set_ylabel("|Floquet multiplier| (orbits)", color="C3")
-            tw.legend(fontsize="x-small", loc="lower right")
-        ax2.legend(fontsize="x-small", loc="upper left")
-        if len(axes) > 2:
-            ax3 = axes[2]
-            rows = self.summary()
-            m = np.array([r["mass_kg"] for r in rows])
-            width = 0.8 * (np.min(np.diff(m)) if m.size > 1 else 1.0)
-            bottom = np.zeros(m.size)
-            colors = {"equilibrium": "k", "periodic": "C3", "other": "C0", "diverged": "0.6"}
-            for kind, color in colors.items():
-                n = np.array([r[f"n_{kind}"] for r in rows], dtype=float)
-                if n.any():
-                    arts.append(ax3.bar(m, n, width, bottom=bottom, color=color, label=kind))
-                bottom += n
-            ax3.set_ylabel("initial conditions")
-            ax3.set_xlabel("total vehicle mass [kg]")
-            ax3.legend(fontsize="x-small", loc="lower left")
-            edge = [(o["mass_kg"], o["edge_w0"]) for o in self.orbits
-                    if math.isfinite(o["edge_w0"])]
-            if edge:
-                tw3 = ax3.twinx()
-                em, ew = np.array(edge).T
-                arts += tw3.plot(em, ew, "-", color="C1", lw=1.2)
-                tw3.set_ylabel("edge w0 [m/s]", color="C1")
-            ax2.set_xlabel("")
-        return arts
+        return plot_bifurcation(self, axes, label=label, paper_band=paper_band)
 
 
 def _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset, s):
