@@ -85,6 +85,9 @@ def test_responses_overlay_and_panels_follow_the_scenario(runs):
     assert [t.get_text() for t in w.get_legend().get_texts()] == ["afosmc", "stwsmc"]
     assert [line.get_color() for line in w.get_lines()] == ["C0", "C1"]
     assert len(first.axes[0, 0].get_lines()) == 3  # z twice, the shared reference once
+    fin = first.axes[2, 0]  # each controller's command in its colour, dashed
+    assert [(line.get_color(), line.get_linestyle()) for line in fin.get_lines()] == [
+        ("C0", "-"), ("C0", "--"), ("C1", "-"), ("C1", "--")]
     picked = resp["afosmc"].plot(["z", ("s1", "s2")], ax=plt.subplots(2, 1)[1])
     assert [a.get_ylabel() for a in picked.axes.ravel()] == ["depth z [m]", "s1 [m/s]"]
     assert len(picked.axes[1, 0].get_lines()) == 2

@@ -65,10 +65,13 @@ RESPONSE_PANELS = (("z", "z_ref", "z_cmd"), ("theta", "theta_ref"), ("w",), ("q"
 #: Panels added when the scenario has them (the signal is not zero throughout).
 ENVIRONMENT_PANELS = (("mass_change",), ("dist_force",), ("dist_moment",))
 
-#: Legend names and line styles of what a panel's signal follows.
+#: Legend names and line styles of what a panel's signal follows: the scenario's references
+#: (grey, drawn once for responses that share them) and the controller's commands (dashed,
+#: in the colour of their response).
 _FOLLOWED = {"z_ref": ("reference z_ref", "--"), "z_cmd": ("command z_cmd", ":"),
              "theta_ref": ("reference θ_ref", "--"), "delta_e_cmd": ("command δe_cmd", "--"),
              "delta_c_cmd": ("command δc_cmd", "--")}
+_REFERENCES = ("z_ref", "z_cmd", "theta_ref")
 
 #: Legend names of the loop's signals.
 _SYMBOLS = {"theta": "θ", "delta_e": "δe", "delta_c": "δc", "planing_force": "Fp",
@@ -299,12 +302,17 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
             if j == 0:
                 text = _SYMBOLS.get(name, name)
                 props = {"color": f"C{k % 10}", "linewidth": 1.3, **kwargs}
-            else:
-                if any(line.get_gid() == "followed" and _same_line(line, t, y)
+            elif name in _REFERENCES:
+                if any(line.get_gid() == "reference" and _same_line(line, t, y)
                        for line in a.get_lines()):
                     continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)
+                text, style = _FOLLOWED[name]
+                props = {"color": "0.45", "linestyle": style, "linewidth": 1.0,
+                         "gid": "reference"}
+            else:
                 text, style = _FOLLOWED.get(name, (name, "--"))
-                props = {"color": "0.45", "linestyle": style, "linewidth": 1.0, "gid": "followed"}
+                props = {"color": f"C{k % 10}", "linestyle": style, "linewidth": 1.0,
+                         "alpha": 0.75}
             data = ct.TimeResponseData(t, y[None, :], output_labels=[text], sysname=label,
                                        issiso=False)
             legend = {"legend_loc": "best"} if a.get_lines() else {"show_legend": False}
