@@ -27,6 +27,9 @@ def test_readme_closed_loop_example_runs(tmp_path, monkeypatch):
     namespace = {}
     exec(compile(code, "README.md", "exec"), namespace)
     assert abs(namespace["resp"].outputs[0][-1] - 3.0) < 0.03
+    panels = [a.get_ylabel() for a in namespace["cplt"].figure.axes if a.get_visible()]
+    assert panels[0] == "depth z [m]" and panels[-1] == "payload change [kg]"
+    assert (tmp_path / "mass_change.png").stat().st_size > 10_000
 
 
 def test_readme_commands_match_ci():
