@@ -31,6 +31,7 @@ from pathlib import Path
 from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
+from ..report.columns import file_entry
 from ..report.files import metadata, write_json, write_rows
 from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
@@ -69,14 +70,17 @@ def register(sub) -> None:
     p.add_argument("--gain-set", nargs="+", default=["default"],
                    choices=list(BIFURCATION_GAIN_SETS), metavar="NAME",
                    help="gain set(s) of the state feedback: "
-                   + ", ".join(BIFURCATION_GAIN_SETS) + " (LQR weights, docs/bifurcation.md)")
+                   + ", ".join(map(repr, BIFURCATION_GAIN_SETS))
+                   + " (LQR weights, docs/bifurcation.md); default: 'default'")
     p.add_argument("--limits", default="default", metavar="default|none|RAD",
-                   help="deflection limits: 'default' (+-0.35 rad, pitch-priority "
-                   "allocation), 'none' (unlimited) or a limit in rad for both surfaces")
+                   help="deflection limits: 'default' (the default: +-0.35 rad, "
+                   "pitch-priority allocation), 'none' (unlimited) or RAD, one limit for both "
+                   "surfaces [rad]")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="vehicle parameter override (VehicleParams field), repeatable; "
                    "the gains are designed at the changed nominal trim")
-    p.add_argument("--variant", choices=VARIANTS, default="dk", help="model variant")
+    p.add_argument("--variant", choices=VARIANTS, default="dk",
+                   help="model variant ('appendix-a' is the paper's appendix as printed)")
     p.add_argument("--duration", type=float, default=_DEFAULTS.duration, metavar="S",
                    help="simulated time per run [s]")
     p.add_argument("--transient", type=float, default=_DEFAULTS.transient, metavar="S",
@@ -90,8 +94,11 @@ def register(sub) -> None:
                    help="half-widths of the initial-condition draws [m, m/s, rad, rad/s]")
     p.add_argument("--method", default=_DEFAULTS.method, choices=SIMULATION_METHODS,
                    help="integrator: casadi's cvodes, or a scipy solve_ivp method")
-    p.add_argument("--rtol", type=float, default=_DEFAULTS.rtol, help="relative tolerance")
-    p.add_argument("--atol", type=float, default=_DEFAULTS.atol, help="absolute tolerance")
+    p.add_argument("--rtol", type=float, default=_DEFAULTS.rtol,
+                   help="relative tolerance of the integrator [-]")
+    p.add_argument("--atol", type=float, default=_DEFAULTS.atol,
+                   help="absolute tolerance of the integrator, in each state's unit (m, m/s, "
+                   "rad, rad/s)")
     p.add_argument("--output-dt", type=float, default=_DEFAULTS.output_dt, metavar="S",
                    help="sampling of the response [s]")
     p.add_argument("--no-shooting", action="store_true",
@@ -218,18 +225,20 @@ def run(args) -> int:
                                  variant=args.variant, numerics=numerics,
                                  progress=not args.quiet)
                for name in gain_sets}
-    write_rows(out / "bifurcation.csv",
-               [{"gain_set": n, **row} for n, r in results.items() for row in r.runs])
-    write_rows(out / "extrema.csv",
-               [{"gain_set": n, **row} for n, r in results.items() for row in r.extrema],
-               fieldnames=["gain_set", "mass_kg", "seed", "classification", "w"])
-    write_rows(out / "eigenvalues.csv",
-               [{"gain_set": n, **row} for n, r in results.items() for row in r.equilibria])
+    files = {
+        "bifurcation.csv": write_rows(out / "bifurcation.csv", [
+            {"gain_set": n, **row} for n, r in results.items() for row in r.runs]),
+        "extrema.csv": write_rows(out / "extrema.csv", [
+            {"gain_set": n, **row} for n, r in results.items() for row in r.extrema],
+            fieldnames=["gain_set", "mass_kg", "seed", "classification", "w"]),
+        "eigenvalues.csv": write_rows(out / "eigenvalues.csv", [
+            {"gain_set": n, **row} for n, r in results.items() for row in r.equilibria]),
+    }
     outputs = ["bifurcation.csv", "extrema.csv", "eigenvalues.csv", "bifurcation.png",
                "metadata.json"]
     orbits = [{"gain_set": n, **row} for n, r in results.items() for row in r.orbits]
     if orbits:
-        write_rows(out / "orbits.csv", orbits)
+        files["orbits.csv"] = write_rows(out / "orbits.csv", orbits)
         outputs.insert(3, "orbits.csv")
     write_figure(out / "bifurcation.png", results)
     meta = metadata(
@@ -258,6 +267,8 @@ def run(args) -> int:
                           "3 repeats, decay_tol 0.05)",
         },
         outputs=outputs,
+        files={name: file_entry("bifurcation", name, columns)
+               for name, columns in files.items()},
         created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     )
     write_json(out / "metadata.json", meta)

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..model.discretize import discretize
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -47,9 +48,15 @@ __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr
            "STATE_FEEDBACK_GAIN_SETS"]
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class StateFeedbackSettings(SettingsMixin):
-    """Bryson's-rule LQR weights (acceptable excursions) and the deflection limits."""
+    """Bryson's-rule LQR weights (acceptable excursions) and the deflection limits.
+
+    The LQR weights are Q = diag(1/z_scale^2, 1/w_scale^2, 1/theta_scale^2, 1/q_scale^2)
+    and R = I/delta_scale^2, on the vehicle linearized at the level-flight trim without
+    planing (:func:`lqr_gain`).
+    """
 
     z_scale: float = 0.1
     """Acceptable depth excursion [m]."""
@@ -62,9 +69,11 @@ class StateFeedbackSettings(SettingsMixin):
     delta_scale: float = 0.1
     """Acceptable deflection from trim, both surfaces [rad]."""
     limits: ActuatorLimits = ActuatorLimits()
-    """Deflection limits [rad]."""
+    """Deflection limits [rad] (+-0.35 rad on both surfaces); a number (both surfaces), a
+    pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
-    """How a command beyond the limits is brought inside them (:func:`~.common.allocate`)."""
+    """How a command beyond the limits is brought inside them: ``"pitch-priority"``,
+    ``"depth-priority"`` or ``"clip"`` (:func:`~supercav_ctrl.controllers.common.allocate`)."""
 
     _label = "state feedback"
 
@@ -122,10 +131,17 @@ def state_feedback(
     ----------
     params : VehicleParams, optional
         Vehicle the gain and the trim are designed for (default parameters).
+    variant : {"dk", "appendix-a"}
+        Model variant the gain and the trim are designed on (use the plant's).
+    settings : StateFeedbackSettings, optional
+        LQR weights, limits and allocation (default: ``StateFeedbackSettings()``).
     gain : array_like (2, 4), optional
-        Use this K instead of the LQR gain of ``settings``.
+        Use this K instead of the LQR gain of ``settings``: (delta_e, delta_c) [rad] from
+        (z [m], w [m/s], theta [rad], q [rad/s]).
     sample_time : float, optional
         A digital controller at this sample time [s] (static: the same law, held).
+    name : str
+        System name.
     **weights
         Override :class:`StateFeedbackSettings` fields (``z_scale``, ``limits``, ...).
 
@@ -137,6 +153,13 @@ def state_feedback(
         ``delta_trim`` (2) [rad] and the allocation limits ``delta_e_max``,
         ``delta_c_max``.  Attributes, for the record: ``gain``, ``trim``,
         ``settings``, ``nominal``.
+
+    Raises
+    ------
+    TypeError
+        For an unknown keyword argument.
+    ValueError
+        For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
     settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
     params = params or VehicleParams()

@@ -50,6 +50,7 @@ from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
 from ..model.domain import DivergenceBounds
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
 from .dynamics import (
@@ -181,6 +182,7 @@ MAX_SEEDS = 1000
 MAX_MASSES = 2000
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class BifurcationSettings:
     """Numerics and initial conditions of :func:`bifurcation` (recorded with the result)."""
@@ -202,17 +204,18 @@ class BifurcationSettings:
     method: str = "cvodes"
     """Integrator (:data:`SIMULATION_METHODS`): casadi's cvodes, or a ``solve_ivp`` method."""
     rtol: float = 1e-8
-    """Relative tolerance of the integrator."""
+    """Relative tolerance of the integrator [-]."""
     atol: float = 1e-10
-    """Absolute tolerance of the integrator."""
+    """Absolute tolerance of the integrator [each state's unit: m, m/s, rad, rad/s]."""
     eq_tol: float = 1e-5
     """Peak-to-peak of w [m/s] below which the motion is an equilibrium."""
     rel_tol: float = 1e-3
-    """Relative repetition tolerance of the periodicity test."""
+    """Relative repetition tolerance of the periodicity test [-]."""
     shooting: bool = True
     """Locate periodic motions by shooting and report their Floquet multipliers."""
     shooting_tol: float = 1e-8
-    """Convergence tolerance of the shooting (relative to the state; see :func:`periodic_orbit`)."""
+    """Convergence tolerance of the shooting [-] (relative to the state; see
+    :func:`periodic_orbit`)."""
     bounds: DivergenceBounds = dataclasses.field(default_factory=DivergenceBounds)
     """Domain of validity; leaving it ends a run as ``"diverged"``."""
     edge_tracking: bool = True
@@ -303,6 +306,7 @@ def _fmt_complex(values) -> str:
     return ";".join(f"{v.real:.6g}{v.imag:+.6g}j" for v in values)
 
 
+@document_fields(section="Attributes")
 @dataclasses.dataclass
 class BifurcationResult:
     """Outcome of :func:`bifurcation`: tidy tables plus the inputs that produced them.
@@ -314,17 +318,33 @@ class BifurcationResult:
     """
 
     gain_set: str
+    """The gain set of :data:`BIFURCATION_GAIN_SETS` flown, or ``"custom"`` (settings or a
+    gain given)."""
     masses: np.ndarray
+    """Total vehicle masses studied [kg]."""
     runs: list
+    """One dict per (mass, initial condition)."""
     equilibria: list
+    """One dict per mass: the equilibrium and its eigenvalues."""
     extrema: list
+    """One dict per extremum of w after the transient: ``mass_kg`` [kg], ``seed`` (the
+    initial condition's index), ``classification`` and ``w`` [m/s]."""
     orbits: list
+    """One dict per mass: the periodic orbit on the edge of the basin of attraction (empty
+    without edge tracking)."""
     gain: np.ndarray
+    """The state-feedback gain K, 2 x 4: (delta_e, delta_c) [rad] from (z [m], w [m/s],
+    theta [rad], q [rad/s])."""
     settings: StateFeedbackSettings
+    """The LQR weights and limits the gain was designed with."""
     limits: ActuatorLimits
+    """The deflection limits flown [rad]."""
     numerics: BifurcationSettings
+    """The numerics and initial conditions used."""
     nominal_mass: float
+    """Nominal mass of the vehicle [kg]."""
     wall_time: float
+    """Time the study took [s]."""
 
     def summary(self) -> list[dict]:
         """Per mass: counts of each outcome, the w range after the transient, max Re(eig)."""
@@ -526,15 +546,27 @@ def bifurcation(masses, *, gain_set: str = "default",
         Deflection limits: ``"default"`` the settings' (+-0.35 rad,
         pitch-priority allocation); None: unlimited.
     params : VehicleParams, optional
+        The nominal vehicle (default ``VehicleParams()``): the gain is designed at its
+        trim, and its mass is the nominal mass.
+    variant : {"dk", "appendix-a"}
+        Model variant of the plant and of the design.
     numerics : BifurcationSettings, optional
-        Durations, initial conditions, tolerances; ``**numerics_changes``
-        override its fields (``seeds=4``, ``duration=20.0``, ...).
+        Durations, initial conditions, tolerances (default ``BifurcationSettings()``).
     progress : bool
         Show a tqdm progress bar.
+    **numerics_changes
+        Override fields of ``numerics`` (``seeds=4``, ``duration=20.0``, ...).
 
     Returns
     -------
     BifurcationResult
+
+    Raises
+    ------
+    ValueError
+        For masses that are not finite and > 0 kg, or a bad setting.
+    TypeError
+        For a keyword argument that is not a :class:`BifurcationSettings` field.
 
     Notes
     -----
@@ -542,11 +574,12 @@ def bifurcation(masses, *, gain_set: str = "default",
     previous mass (from level flight for the first) and its eigenvalues taken
     from the casadi Jacobian (one-sided at the planing onset or at a
     deflection limit: ``kink_margin`` and ``at_limit`` say how close it is).
-    Every initial condition is simulated for ``duration`` s by ``solve_ivp``
-    (runs leaving ``numerics.bounds`` are ``"diverged"``, with the time); the
-    w signal after ``transient`` s is classified by :func:`classify_motion`,
-    and a periodic one is refined by :func:`periodic_orbit` from the last
-    sampled maximum of w.
+    Every initial condition is simulated for ``duration`` s by
+    ``numerics.method`` (casadi's cvodes by default, or a ``solve_ivp``
+    method; runs leaving ``numerics.bounds`` are ``"diverged"``, with the
+    time); the w signal after ``transient`` s is classified by
+    :func:`classify_motion`, and a periodic one is refined by
+    :func:`periodic_orbit` from the last sampled maximum of w.
     """
     t_start = _time.perf_counter()
     if isinstance(masses, str):

@@ -7,7 +7,7 @@ user's controller, the design model's ``nominal.FIELD`` (the names of
 of :mod:`supercav_ctrl.studies.metrics`
 (``iae``, ``ise``, ``itae``) on a scenario, subject to constraints on any
 metric (``"overshoot<=0"``, ``"settling_time<=2"``,
-``"disturbance_attenuation>=0.7"``), then simulates the optimum -- and the
+``"disturbance_attenuation>=70"``), then simulates the optimum -- and the
 starting (paper) gains -- with both engines on every report scenario.
 
 Two methods:
@@ -41,6 +41,7 @@ import numpy as np
 
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.errors import InputError
+from ..model.fielddoc import document_fields
 from .batch import JIT_POINTS, controller_label, evaluate, have_compiler
 from .design import DesignSpace
 from .metrics import METRIC_KEYS
@@ -111,31 +112,44 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     return name.strip(), (lo, hi)
 
 
+@document_fields(section="Attributes")
 @dataclasses.dataclass
 class TuneResult:
     """What :func:`tune` found and how it was verified."""
 
     controller: str
+    """The controller's label: its name, ``FILE.py:FACTORY`` or the system's name."""
     scenario: Scenario
+    """The tuning scenario."""
     objective: str
+    """The criterion minimized: ``"iae"`` [m s], ``"ise"`` [m^2 s] or ``"itae"`` [m s^2]."""
     free: tuple
+    """The names tuned."""
     bounds: dict
+    """The search box, name -> (lo, hi), in each name's unit."""
     constraints: tuple
+    """The constraints, as ``"METRIC<=VALUE"`` / ``"METRIC>=VALUE"`` in the metric's unit."""
     method: str
+    """``"de"`` (differential evolution, then Nelder-Mead) or ``"ipopt"``."""
     start: dict  #: the free names' starting values
     best: dict  #: the tuned values
     settings: object  #: the tuned settings dataclass (built-in controllers; else None)
     start_settings: object  #: the settings the search started from (or None)
     params: dict  #: the python-control parameter overrides at the optimum
-    cost: float  #: penalized objective at the optimum (casadi engine)
+    cost: float
+    """Penalized objective at the optimum (casadi engine): the objective, plus 1e3 per unit
+    of relative constraint violation; 1e6 for a point that diverged or failed."""
     feasible: bool  #: all constraints hold at the optimum (casadi engine)
     metrics: dict  #: tuned, casadi engine, tuning scenario
     verified: dict | None  #: tuned, python-control path, tuning scenario (None: not run)
     report: list  #: rows: scenario, gains ("start"/"tuned"), engine, status, metrics
     evaluations: int
+    """Number of points the search evaluated."""
     history: list  #: (values, objective, cost, status) of every evaluation
     wall_time: float
+    """Time the tuning took [s]."""
     message: str = ""
+    """What the optimizer reported (why it stopped, generations or iterations)."""
     traces: dict = dataclasses.field(default_factory=dict)
     """Signals of the start and the optimum on the tuning scenario (casadi engine), by label."""
 
@@ -148,6 +162,21 @@ class TuneResult:
         d["settings"] = self.settings.as_dict() if self.settings is not None else None
         d["params"] = {k: v for k, v in self.params.items() if k != "vehicle"}
         return d
+
+    def to_pandas(self, table: str = "history"):
+        """A ``pandas.DataFrame`` of ``"history"`` (every evaluation, the columns of
+        ``history.csv``) or ``"report"`` (the rows of ``report.csv``); needs pandas
+        (the ``analysis`` extra: ``pip install "supercav_ctrl[analysis]"``)."""
+        from ..report.files import require_pandas
+
+        pd = require_pandas()
+        if table == "history":
+            columns = [*self.free, self.objective, "cost", "status"]
+            return pd.DataFrame([[*h[0], h[1], h[2], h[3]] for h in self.history],
+                                columns=columns)
+        if table == "report":
+            return pd.DataFrame(self.report)
+        raise InputError(f"table = {table!r} is unknown; valid: 'history', 'report'")
 
 
 class _Evaluator:
@@ -285,6 +314,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     scenario : str or Scenario
         Tuning scenario (``"mass_change"`` is drawn with ``seed``).
     objective : {"iae", "ise", "itae"}
+        Criterion to minimize [m s, m^2 s, m s^2] (:mod:`supercav_ctrl.metrics`).
     free : sequence of str
         Names to tune (:class:`~supercav_ctrl.studies.design.DesignSpace`:
         ``beta``, ``lambda1``, ``k2``, ``phi1``, ``wb``, a user's ``gain``,
@@ -294,6 +324,8 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     constraints : sequence of str
         ``"METRIC<=VALUE"`` / ``"METRIC>=VALUE"`` on any metric.
     method : {"de", "ipopt"}
+        Differential evolution (then Nelder-Mead, ``polish``), or Ipopt through cvodes
+        sensitivities (smooth loops only).
     seed : int
         Seed of differential evolution and of the mass-change scenario.
     maxiter, popsize : int
@@ -311,10 +343,26 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         Re-simulate the start and the optimum with the python-control path.
     report_scenarios : sequence of str or Scenario
         Where the start and the optimum are reported (both engines).
+    progress : bool
+        Show a progress bar (generations, the best objective meeting the constraints and
+        the penalized cost; differential evolution only).
+    **engine_options
+        Options of the compiled casadi engine for every evaluation (``jit``, ``hold``
+        [s], ``substeps``, ...; ``jit`` defaults to compiling to C for a search of at
+        least :data:`~supercav_ctrl.studies.batch.JIT_POINTS` points when a C compiler
+        is found).
 
     Returns
     -------
     TuneResult
+        The tuned values and settings, the penalized cost, whether the constraints hold,
+        the metrics on both engines and every evaluation.
+
+    Raises
+    ------
+    ValueError
+        For a bad objective, method, free name, bound, constraint or setting, or a
+        search too large (the message names it), before any simulation.
     """
     import os
 
@@ -483,6 +531,7 @@ def _ipopt(ev, box, x_start, cons, maxiter):
 
 def write_result(result: TuneResult, out, *, command_line: str | None = None) -> list[Path]:
     """``tune.json``, ``report.csv``, ``history.csv``, ``metadata.json`` and ``response.png``."""
+    from ..report.columns import file_entry
     from ..report.files import metadata, write_json, write_rows
     from ..report.plotting import tune_figure
 
@@ -490,17 +539,20 @@ def write_result(result: TuneResult, out, *, command_line: str | None = None) ->
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "tune.json", result.as_dict())
     cols = ["scenario", "gains", "engine", "status", *METRIC_KEYS, "wall_time", "error"]
-    write_rows(out / "report.csv", result.report, cols)
+    files = {"report.csv": write_rows(out / "report.csv", result.report, cols)}
     hist = [{**dict(zip(result.free, h[0], strict=True)), result.objective: h[1], "cost": h[2],
              "status": h[3]} for h in result.history]
-    write_rows(out / "history.csv", hist, [*result.free, result.objective, "cost", "status"])
+    files["history.csv"] = write_rows(out / "history.csv", hist,
+                                      [*result.free, result.objective, "cost", "status"])
     write_json(out / "metadata.json", metadata(
         command="tune", controller=result.controller, scenario=result.scenario,
         objective=result.objective, free=list(result.free), bounds=result.bounds,
         constraints=list(result.constraints), method=result.method,
         evaluations=result.evaluations, wall_time=result.wall_time, message=result.message,
         tuned_settings=result.settings, tuned_params=result.as_dict()["params"],
-        command_line=command_line))
+        command_line=command_line,
+        files={name: file_entry("tune", name, columns, controller=result.controller)
+               for name, columns in files.items()}))
     paths = [out / n for n in ("tune.json", "report.csv", "history.csv", "metadata.json")]
     if tune_figure(result, out / "response.png") is not None:
         paths.append(out / "response.png")
