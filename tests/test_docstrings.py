@@ -19,6 +19,8 @@ EXEMPT = {
     # Built by sc.closed_loop(), never by hand; its constructor is python-control's
     # InterconnectedSystem.__init__, documented by python-control.
     "ClosedLoop",
+    # Built by sc.simulate(); its constructor is python-control's TimeResponseData.__init__.
+    "LoopResponse",
 }
 
 #: Public dataclasses that are settings (built by users): every number names its unit.

@@ -18,11 +18,22 @@ __all__ = ["LoopResponse", "loop_response"]
 class LoopResponse(ct.TimeResponseData):
     """The response of a closed loop on a scenario, from :func:`~supercav_ctrl.simulate`.
 
-    A ``control.TimeResponseData`` with no inputs and the loop's outputs
-    (``z, w, theta, q, planing_force, delta_e, delta_c, delta_e_cmd,
-    delta_c_cmd``, the controller's other outputs, the reference and the
-    environment signals), plus the attributes ``simulate`` records:
-    ``numerics``, ``scenario``, ``vehicle_params`` and ``variant``.
+    A ``control.TimeResponseData`` (built as one, by :func:`~supercav_ctrl.simulate`)
+    with no inputs, the loop's states and its outputs (``z, w, theta, q,
+    planing_force, delta_e, delta_c, delta_e_cmd, delta_c_cmd``, the
+    controller's other outputs, the reference and the environment signals).
+
+    Attributes
+    ----------
+    numerics : dict
+        How the run was computed: engine, solver, tolerances, switching,
+        boundary layer, sample time, Oustaloup settings, calls, wall time.
+    scenario : Scenario
+        The scenario flown.
+    vehicle_params : VehicleParams
+        The vehicle flown (with the run's ``params`` overrides).
+    variant : str
+        The plant's model variant.
     """
 
     def plot(self, signals=None, *, ax=None, label: str | None = None, title=None,
