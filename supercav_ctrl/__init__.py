@@ -40,7 +40,7 @@ from .fractional import (
     oustaloup_zpk,
     zpk_frequency_response,
 )
-from .loop import ClosedLoop, ReferenceSpec, Scenario, closed_loop, scenarios
+from .loop import ClosedLoop, LoopResponse, ReferenceSpec, Scenario, closed_loop, scenarios
 from .model import (
     INPUTS,
     OUTPUTS,
@@ -88,6 +88,7 @@ __all__ = [
     "DivergenceBounds",
     "INPUTS",
     "LawSystem",
+    "LoopResponse",
     "NominalModel",
     "OUTPUTS",
     "OustaloupSettings",

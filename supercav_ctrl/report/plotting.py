@@ -1,9 +1,21 @@
-"""Plots of closed-loop responses (matplotlib imported only here, only when called).
+"""Every figure of the toolbox, drawn from data (matplotlib imported only when called).
 
-Functions take the signals of one or several runs (``{label: signals dict}``,
-as :func:`supercav_ctrl.metrics.signals` returns), draw on given axes or new
-ones, and return the figure; they never call ``show()``.  Angles are shown in
-degrees, the unit people think in.
+* responses: :func:`plot_loop_response` (what ``resp.plot()`` draws, through
+  python-control's ``time_response_plot``), :func:`plot_response` (a paper-style
+  figure of any response or responses, with the numerics caption),
+  :func:`plot_signals` (panels of signal dicts), :func:`figure_paper` (the
+  paper's figures, written to files);
+* :func:`plot_bode_vs_ideal` (an Oustaloup filter against (j omega)^alpha),
+  :func:`plot_bifurcation` (``BifurcationResult.plot``), the robustness
+  histograms and scatter plots;
+* file writers for the command line: :func:`sweep_figures`, :func:`tune_figure`,
+  :func:`robust_figures`, :func:`authority_figure`.
+
+Functions that draw on given axes return their artists (or axes); given none,
+they create their figure through pyplot, so that a notebook shows it, and
+return it (or artists whose ``figure`` it is).  They never call ``show()``.
+The file writers draw on a ``matplotlib.figure.Figure`` that pyplot does not
+keep.  Angles are shown in degrees, the unit people think in.
 """
 
 from __future__ import annotations
@@ -12,8 +24,11 @@ import math
 
 import numpy as np
 
-__all__ = ["SIGNAL_AXES", "plot_signals", "numerics_caption", "figure_paper", "sweep_figures",
-           "FIGURE_METRICS", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
+__all__ = ["SIGNAL_AXES", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "PAPER_FIGURES",
+           "FIGURE_METRICS", "response_panels", "plot_loop_response", "plot_response",
+           "plot_signals", "payload_schedule", "numerics_caption", "oustaloup_caption",
+           "figure_paper", "plot_bode_vs_ideal", "plot_bifurcation", "sweep_figures",
+           "tune_figure", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
            "robust_figures", "authority_figure"]
 
 #: name -> (axis label, scale from SI to the plotted unit)
@@ -31,10 +46,55 @@ SIGNAL_AXES = {
     "s1": ("s1 [m/s]", 1.0),
     "s2": ("s2 [rad/s]", 1.0),
     "dist_force": ("disturbance force [N]", 1.0),
+    "dist_moment": ("disturbance moment [N m]", 1.0),
     "depth_error": ("depth error z - z_cmd [mm]", 1000.0),
+    "z_ref": ("depth reference z_ref [m]", 1.0),
+    "z_cmd": ("depth command z_cmd [m]", 1.0),
+    "theta_ref": ("pitch reference θ_ref [deg]", 180 / math.pi),
+    "delta_e_cmd": ("fin command δe_cmd [deg]", 180 / math.pi),
+    "delta_c_cmd": ("cavitator command δc_cmd [deg]", 180 / math.pi),
+    "e1": ("depth tracking error e1 [m]", 1.0),
+    "e2": ("pitch tracking error e2 [deg]", 180 / math.pi),
 }
 
+#: Panels of a closed-loop response (:meth:`~supercav_ctrl.LoopResponse.plot`,
+#: :func:`plot_response`): the loop's signal first, then what it follows (grey).
+RESPONSE_PANELS = (("z", "z_ref", "z_cmd"), ("theta", "theta_ref"), ("w",), ("q",),
+                   ("delta_e", "delta_e_cmd"), ("delta_c", "delta_c_cmd"), ("planing_force",))
+
+#: Panels added when the scenario has them (the signal is not zero throughout).
+ENVIRONMENT_PANELS = (("mass_change",), ("dist_force",), ("dist_moment",))
+
+#: Legend names and line styles of what a panel's signal follows: the scenario's references
+#: (grey, drawn once for responses that share them) and the controller's commands (dashed,
+#: in the colour of their response).
+_FOLLOWED = {"z_ref": ("reference z_ref", "--"), "z_cmd": ("command z_cmd", ":"),
+             "theta_ref": ("reference θ_ref", "--"), "delta_e_cmd": ("command δe_cmd", "--"),
+             "delta_c_cmd": ("command δc_cmd", "--")}
+_REFERENCES = ("z_ref", "z_cmd", "theta_ref")
+
+#: Legend names of the loop's signals.
+_SYMBOLS = {"theta": "θ", "delta_e": "δe", "delta_c": "δc", "planing_force": "Fp",
+            "mass_change": "Δm", "dist_force": "F_dist", "dist_moment": "M_dist"}
+
 _STYLES = ("-", "--", "-.", ":")
+
+
+def oustaloup_caption(o: dict) -> str:
+    """The Oustaloup settings of a result (``OustaloupSettings.as_dict()`` and its form) in a
+    few words: ``Oustaloup N = 5 on [0.001, 1000] rad/s``; the refined method and a form
+    other than the controllers' (:data:`~supercav_ctrl.CONTROLLER_OUSTALOUP`) are named."""
+    from ..fractional import CONTROLLER_OUSTALOUP
+
+    if o.get("method", "oustaloup") == "refined":
+        text = f"refined Oustaloup (b = {o['b']:g}, d = {o['d']:g})"
+    else:
+        text = "Oustaloup"
+    text += f" N = {o['N']} on [{o['wb']:g}, {o['wh']:g}] rad/s"
+    form = o.get("form")
+    if form is not None and form != CONTROLLER_OUSTALOUP.form:
+        text += f", {form} form"
+    return text
 
 
 def numerics_caption(numerics: dict) -> str:
@@ -54,19 +114,39 @@ def numerics_caption(numerics: dict) -> str:
                      + (f" phi = ({bl[0]:g}, {bl[1]:g})" if bl else ""))
     o = numerics.get("oustaloup")
     if o:
-        parts.append(f"Oustaloup {o['method']} N = {o['N']} on [{o['wb']:g}, {o['wh']:g}] rad/s")
+        parts.append(oustaloup_caption(o))
     lim = numerics.get("actuator_limits")
     if lim:
         parts.append(f"limits ±{lim[0]:g}/±{lim[1]:g} rad, {numerics.get('allocation')}")
     return "; ".join(parts)
 
 
+def payload_schedule(scenario, window=None) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's payload schedule as the corners of a ``steps-post`` line: times [s]
+    (0, each change, the end) and the payload change from each on [kg]; within
+    ``window`` (t0, t1) if given."""
+    t0, t1 = (0.0, scenario.duration) if window is None else map(float, window)
+    times, values = [t0], [0.0]
+    for tk, dmk in scenario.mass_schedule:
+        if tk <= t0:
+            values[0] = float(dmk)
+        elif tk < t1:
+            times.append(float(tk))
+            values.append(float(dmk))
+    times.append(t1)
+    values.append(values[-1])
+    return np.array(times), np.array(values)
+
+
 def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
-                 caption: str | None = None, reference: bool = True):
+                 caption: str | None = None, reference: bool = True, scenario=None,
+                 window=None):
     """Panels of ``names`` (one per axis) for every run in ``runs`` (label -> signals).
 
-    With ``reference`` the depth panel also shows the command (dotted).
-    Returns the figure.
+    With ``reference`` the depth panel also shows the command (dotted).  With
+    a ``scenario`` that changes the payload, the ``mass_change`` panel shows
+    its schedule (:func:`payload_schedule`, within ``window``) once instead of
+    each run's record.  Returns the figure.
     """
     import matplotlib.pyplot as plt
 
@@ -80,9 +160,17 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
     else:
         axes = list(np.ravel(axes))
         fig = axes[0].figure
+    schedule = scenario is not None and bool(scenario.mass_schedule)
     for ax, name in zip(axes, names, strict=False):
         label, scale = SIGNAL_AXES.get(name, (name, 1.0))
+        if name == "mass_change" and schedule:
+            ts, dm = payload_schedule(scenario, window)
+            ax.plot(ts, dm, drawstyle="steps-post", color="k", lw=1.2,
+                    label="payload schedule", gid="payload_schedule")
+            ax.legend(fontsize=8, loc="best")
         for k, (run_label, sig) in enumerate(runs.items()):
+            if name == "mass_change" and schedule:
+                break
             if name in sig:
                 ax.plot(sig["time"], sig[name] * scale, _STYLES[k % len(_STYLES)],
                         label=run_label, lw=1.2)
@@ -105,6 +193,7 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
         ax.set_visible(False)
     for ax in axes[max(0, len(names) - 2):len(names)]:
         ax.set_xlabel("time [s]")
+        ax.xaxis.set_tick_params(labelbottom=True)  # also above a hidden panel
     axes[0].legend(fontsize=8, loc="best")
     if title:
         fig.suptitle(title, fontsize=11)
@@ -115,34 +204,267 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
     return fig
 
 
-def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None):
-    """Write the figure that corresponds to the paper's Fig. ``number`` to ``path``."""
+def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
+    """The panels of a response's figure (tuples of signal names) from its signals.
+
+    ``signals`` None: :data:`RESPONSE_PANELS` and the :data:`ENVIRONMENT_PANELS`
+    whose signal is not zero; a name picks its panel (``"delta_e"``: the fin
+    and its command), a tuple of names is one panel.
+    """
+    from ..model.errors import InputError
+
+    by_first = {p[0]: p for p in (*RESPONSE_PANELS, *ENVIRONMENT_PANELS)}
+    if signals is None:
+        chosen = [p for p in RESPONSE_PANELS if p[0] in sig]
+        chosen += [p for p in ENVIRONMENT_PANELS if p[0] in sig and np.any(sig[p[0]] != 0)]
+    else:
+        if isinstance(signals, str):
+            signals = [signals]
+        chosen = []
+        for item in signals:
+            if isinstance(item, str):
+                if item not in sig:
+                    raise InputError(f"signals: {item!r} is not a signal of the response; "
+                                     f"signals: {', '.join(k for k in sig if k != 'time')}")
+                chosen.append(by_first.get(item, (item,)))
+            else:
+                panel = tuple(item)
+                missing = [n for n in panel if n not in sig]
+                if not panel or missing:
+                    raise InputError(f"signals: the panel {panel!r} names no signal or "
+                                     f"{', '.join(map(repr, missing))}, not signals of the "
+                                     f"response")
+                chosen.append(panel)
+    return [tuple(n for n in p if n in sig) for p in chosen]
+
+
+def _same_line(line, x, y) -> bool:
+    lx, ly = (np.asarray(v, dtype=float) for v in line.get_data())
+    return lx.shape == x.shape and np.array_equal(lx, x) and np.array_equal(ly, y)
+
+
+def _response_axes(ax, panels):
+    """(figure, axes array, fresh) for a response's panels: ``ax``, the current figure if
+    it holds the same panels (python-control's rule), else a new pyplot figure."""
+    import matplotlib.pyplot as plt
+
+    if ax is not None:
+        axes = np.asarray(ax, dtype=object)
+        axes = axes.reshape(-1, 1) if axes.ndim < 2 else axes  # a sequence: a column
+        if axes.size < len(panels):
+            raise ValueError(f"ax: {len(panels)} panels need as many axes, got {axes.size}")
+        return axes.flat[0].figure, axes, False
+    n = len(panels)
+    ncols = 2 if n > 3 else 1
+    nrows = math.ceil(n / ncols)
+    fig = plt.gcf() if plt.get_fignums() else None
+    if fig is not None and getattr(fig, "_loop_panels", None) == panels:
+        return fig, fig._loop_axes, False
+    if fig is None or fig.axes:
+        fig = plt.figure(figsize=(5.2 * ncols, 1.9 * nrows + 1.0), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
+    for a in axes.flat[n:]:
+        a.set_visible(False)
+    fig._loop_panels, fig._loop_axes, fig._loop_labels = panels, axes, []
+    return fig, axes, True
+
+
+def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None, title=None,
+                       **kwargs):
+    """The panels of a closed-loop response through python-control's ``time_response_plot``
+    (:meth:`~supercav_ctrl.LoopResponse.plot` documents the parameters).
+
+    Every line is one ``ct.time_response_plot`` call on a one-signal
+    ``TimeResponseData`` (in the panel's unit), so python-control draws it,
+    labels it and keeps the legend (the system name is this response's
+    ``label``).  Returns a ``control.ControlPlot``.
+    """
+    import control as ct
+
+    from ..studies.metrics import signals as signals_of
+
+    sig = signals_of(resp)
+    panels = response_panels(sig, signals)
+    numerics = getattr(resp, "numerics", None) or {}
+    label = label or numerics.get("controller") or getattr(resp, "sysname", None) or "response"
+    fig, axes, fresh = _response_axes(ax, panels)
+    drawn = getattr(fig, "_loop_labels", None)
+    k = len(drawn) if drawn is not None else 0
+    lines = np.empty(axes.shape, dtype=object)
+    for idx in np.ndindex(axes.shape):
+        lines[idx] = []
+    t = sig["time"]
+    for i, panel in enumerate(panels):
+        idx = np.unravel_index(i, axes.shape)
+        a = axes[idx]
+        for j, name in enumerate(panel):
+            y = sig[name] * SIGNAL_AXES.get(name, (name, 1.0))[1]
+            if j == 0:
+                text = _SYMBOLS.get(name, name)
+                props = {"color": f"C{k % 10}", "linewidth": 1.3, **kwargs}
+            elif name in _REFERENCES:
+                if any(line.get_gid() == "reference" and _same_line(line, t, y)
+                       for line in a.get_lines()):
+                    continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)
+                text, style = _FOLLOWED[name]
+                props = {"color": "0.45", "linestyle": style, "linewidth": 1.0,
+                         "gid": "reference"}
+            else:
+                text, style = _FOLLOWED.get(name, (name, "--"))
+                props = {"color": f"C{k % 10}", "linestyle": style, "linewidth": 1.0,
+                         "alpha": 0.75}
+            data = ct.TimeResponseData(t, y[None, :], output_labels=[text], sysname=label,
+                                       issiso=False)
+            legend = {"legend_loc": "best"} if a.get_lines() else {"show_legend": False}
+            cplt = ct.time_response_plot(data, ax=np.array([[a]]), overlay_signals=True,
+                                         **legend, **props)
+            lines[idx] += cplt.lines[0, 0]
+        a.set_ylabel(SIGNAL_AXES.get(panel[0], (panel[0], 1.0))[0])
+        a.set_xlabel("")
+        a.grid(True, alpha=0.3)
+        if panel[0] == "z" and not a.yaxis_inverted():
+            a.invert_yaxis()  # depth is down
+    n = len(panels)
+    for col in range(axes.shape[1]):  # the time axis under the last panel of each column
+        rows = [r for r in range(axes.shape[0]) if r * axes.shape[1] + col < n]
+        if rows:
+            bottom = axes[rows[-1], col]
+            bottom.set_xlabel("time [s]")
+            bottom.xaxis.set_tick_params(labelbottom=True)
+    if drawn is not None:
+        drawn.append(label)
+    scenario = getattr(resp, "scenario", None)
+    if title is None and (fresh or drawn is not None):
+        names = ", ".join(dict.fromkeys(drawn or [label]))
+        title = names + (f" on {scenario.name}" if scenario is not None else "")
+    if title:
+        fig.suptitle(title, fontsize="medium")
+    return ct.ControlPlot(lines, axes, fig)
+
+
+def _as_runs(responses) -> tuple[dict, dict, list]:
+    """``({label: signals}, {label: numerics}, [scenarios])`` of one response or several."""
+    from ..studies.metrics import signals as signals_of
+
+    def one(r):
+        if isinstance(r, dict):  # a signals dict ("time", "z", ...)
+            return signals_of(r), {}, None
+        sig = r.signals if hasattr(r, "signals") and isinstance(r.signals, dict) \
+            else signals_of(r)
+        return signals_of(sig), getattr(r, "numerics", None) or {}, getattr(r, "scenario", None)
+
+    single = not isinstance(responses, dict) or "time" in responses
+    items = {None: responses} if single else dict(responses)
+    runs, numerics, scenarios = {}, {}, []
+    for label, r in items.items():
+        sig, num, scen = one(r)
+        if label is None:
+            label = getattr(r, "label", None) or num.get("controller") or "response"
+        runs[label], numerics[label] = sig, num
+        scenarios.append(scen)
+    return runs, numerics, scenarios
+
+
+def plot_response(responses, signals=None, *, title: str | None = None, caption=None,
+                  window=None, scenario=None, axes=None):
+    """A paper-style figure of one response or several, with the numerics in its footer.
+
+    Parameters
+    ----------
+    responses : response, or dict of label -> response
+        What :func:`~supercav_ctrl.simulate` returns (any ``TimeResponseData``
+        of a loop), a :class:`~supercav_ctrl.RunResult`, or a signals dict
+        (``{"time": ..., "z": ...}``, :func:`~supercav_ctrl.metrics.signals`).
+        Runs are told apart by line style; one response is labelled by its
+        controller.
+    signals : list of str, optional
+        One panel per name (default: ``z, theta, w, q, delta_e, delta_c,
+        planing_force`` and the payload change or disturbance when a run has
+        them).  The depth panel also shows the command; with the responses'
+        scenario the payload panel shows its schedule.
+    title : str, optional
+    caption : str or False, optional
+        Footer (default: :func:`numerics_caption` of the runs, one line per
+        run if they differ); False: none.
+    window : (t0, t1), optional
+        Time window [s] to draw.
+    scenario : Scenario, optional
+        Whose payload schedule the payload panel shows (default: the
+        responses' own, when they share one).
+    axes : array of matplotlib Axes, optional
+        Draw on these (one per panel) instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Created through pyplot (a notebook shows it); angles in degrees.
+    """
+    runs, numerics, scenarios = _as_runs(responses)
+    if signals is None:
+        names = [p[0] for p in RESPONSE_PANELS]
+        names += [p[0] for p in ENVIRONMENT_PANELS
+                  if any(p[0] in sig and np.any(sig[p[0]] != 0) for sig in runs.values())]
+        names = [n for n in names if any(n in sig for sig in runs.values())]
+    else:
+        names = [signals] if isinstance(signals, str) else list(signals)
+        for n in names:
+            if not any(n in sig for sig in runs.values()):
+                from ..model.errors import InputError
+
+                raise InputError(f"signals: {n!r} is not a signal of the responses")
+    if window is not None:
+        t0, t1 = map(float, window)
+        runs = {k: {n: v[(s["time"] >= t0) & (s["time"] <= t1)] for n, v in s.items()}
+                for k, s in runs.items()}
+    if caption is None:
+        texts = {k: numerics_caption(v) for k, v in numerics.items()}
+        distinct = set(texts.values()) - {""}
+        caption = distinct.pop() if len(distinct) == 1 else \
+            "\n".join(f"{k}: {v}" for k, v in texts.items() if v)
+    known = [s for s in scenarios if s is not None]
+    if scenario is None and known and all(s == known[0] for s in scenarios):
+        scenario = known[0]
+    return plot_signals(runs, names, axes=axes, title=title, caption=caption or None,
+                        scenario=scenario, window=window)
+
+
+#: The paper's figures: panels and title (Fig. 7 and 8 show the payload schedule when
+#: :func:`figure_paper` is given the scenario).
+PAPER_FIGURES = {
+    3: (["z", "w", "theta", "q"], "Fig. 3 — transient responses, 3 m step"),
+    4: (["delta_e", "delta_c"], "Fig. 4 — control actions, 3 m step"),
+    5: (["z", "w"], "Fig. 5 — AFOSMC for several fractional orders β"),
+    6: (["planing_force", "w"], "Fig. 6 — planing force during the step"),
+    7: (["z", "depth_error", "mass_change"], "Fig. 7 — payload changes: (a) depth, (b) payload"),
+    8: (["delta_e", "delta_c", "mass_change"],
+        "Fig. 8 — control actions under payload changes (and the payload)"),
+    9: (["alpha1", "alpha2"], "Fig. 9 — adaptive correction factors (AFOSMC)"),
+    10: (["z", "depth_error", "dist_force"],
+         "Fig. 10 — depth under an external disturbance from t = 3 s"),
+    11: (["delta_e", "delta_c"], "Fig. 11 — control actions under the disturbance"),
+}
+
+
+def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None,
+                 scenario=None):
+    """Write the figure that corresponds to the paper's Fig. ``number`` to ``path``.
+
+    ``runs``: label -> signals; ``scenario``: the runs' scenario (its payload
+    schedule is drawn on the payload panel of Fig. 7 and 8).  Returns ``path``.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    spec = {
-        3: (["z", "w", "theta", "q"], "Fig. 3 — transient responses, 3 m step"),
-        4: (["delta_e", "delta_c"], "Fig. 4 — control actions, 3 m step"),
-        5: (["z", "w"], "Fig. 5 — AFOSMC for several fractional orders β"),
-        6: (["planing_force", "w"], "Fig. 6 — planing force during the step"),
-        7: (["z", "depth_error", "mass_change"],
-            "Fig. 7 — payload changes: (a) depth, (b) payload"),
-        8: (["delta_e", "delta_c"], "Fig. 8 — control actions under payload changes"),
-        9: (["alpha1", "alpha2"], "Fig. 9 — adaptive correction factors (AFOSMC)"),
-        10: (["z", "depth_error", "dist_force"],
-             "Fig. 10 — depth under an external disturbance from t = 3 s"),
-        11: (["delta_e", "delta_c"], "Fig. 11 — control actions under the disturbance"),
-    }[number]
+    names, title = PAPER_FIGURES[number]
     runs = {k: dict(s, depth_error=s["z"] - s["z_cmd"]) if "z_cmd" in s else s
             for k, s in runs.items()}
-    if window is not None:
-        runs = {k: {n: v[(s["time"] >= window[0]) & (s["time"] <= window[1])]
-                    for n, v in s.items()} for k, s in runs.items()}
-    fig = plot_signals(runs, spec[0], title=spec[1], caption=numerics_caption(numerics))
+    fig = plot_response(runs, names, title=title, caption=numerics_caption(numerics) or False,
+                        window=window, scenario=scenario)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return path
 
 
 #: Metrics drawn by :func:`sweep_figures` (with their axis labels).
@@ -261,12 +583,12 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
     and the probability of meeting it.  Samples that did not finish, and infinite
     values (a settling that never came), are counted in the legend, not drawn.
     Returns the axes."""
-    from matplotlib.figure import Figure
-
     if not isinstance(results, dict):
         results = {results.controller: results}
-    if ax is None:
-        ax = Figure(figsize=(5, 3.4), layout="constrained").subplots()
+    if ax is None:  # through pyplot: a notebook shows it
+        import matplotlib.pyplot as plt
+
+        ax = plt.subplots(figsize=(5, 3.4), layout="constrained")[1]
     data = {}
     for label, res in results.items():
         v = np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
@@ -307,10 +629,10 @@ def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
     """``metric`` of every sample against the uncertain ``name``: passes and fails of the
     metric's requirement in two colours, samples that did not finish as red crosses on
     the top edge, the worst case as a star.  Returns the axes."""
-    from matplotlib.figure import Figure
+    if ax is None:  # through pyplot: a notebook shows it
+        import matplotlib.pyplot as plt
 
-    if ax is None:
-        ax = Figure(figsize=(4, 3), layout="constrained").subplots()
+        ax = plt.subplots(figsize=(4, 3), layout="constrained")[1]
     req = _requirement_of(result, metric)
     x = np.array([r[name] for r in result.rows], float)
     y = np.array([r[metric] for r in result.rows], float)
@@ -432,3 +754,213 @@ def authority_figure(rows, path, *, verified=None, reach=None):
     fig.suptitle("Actuator authority: raw 3 m step, planing on, the paper's gains")
     fig.savefig(path, dpi=110)
     return path
+
+
+# ----------------------------------------------------------------------------- fractional
+def _fit_ylim(ax, lo, hi):
+    peak = 0.0
+    for line in ax.get_lines():
+        x, y = (np.asarray(v, dtype=float) for v in line.get_data())
+        inside = (x >= lo) & (x <= hi)
+        if inside.any():
+            peak = max(peak, float(np.max(np.abs(y[inside]))))
+    if peak > 0:
+        ax.set_ylim(-1.25 * peak, 1.25 * peak)
+
+
+def plot_bode_vs_ideal(
+    sys,
+    alpha: float,
+    omega=None,
+    *,
+    axes=None,
+    label: str | None = None,
+    band: tuple[float, float] | None = None,
+    ideal: bool = True,
+    **line_kwargs,
+):
+    """Bode diagram of a filter against the ideal (j omega)^alpha, with the errors.
+
+    Also importable as ``supercav_ctrl.fractional.plot_bode_vs_ideal``.
+
+    Parameters
+    ----------
+    sys : control.LTI or (zeros, poles, gain)
+        SISO filter (for example from :func:`~supercav_ctrl.oustaloup`) or its zpk triple.
+    alpha : float
+        Order of the ideal operator.
+    omega : array_like, optional
+        Frequencies [rad/s]; default: two decades beyond the filter's band
+        (``sys.oustaloup_settings``) or beyond ``band``, else 1e-4..1e4.
+    axes : sequence of 4 matplotlib Axes, optional
+        Magnitude [dB], phase [deg], magnitude error [dB] and phase error [deg]
+        panels; if omitted, a new figure through pyplot (a notebook shows it;
+        ``lines[0].figure`` is it).
+    label : str, optional
+        Legend label of the filter's lines.
+    band : (wb, wh), optional
+        Band edges to mark with dotted vertical lines (default: the filter's;
+        ``()`` marks none).  When given, the error panels are zoomed on the
+        inner band [10 wb, wh/10] (taking every line already on them into account).
+    ideal : bool
+        Also draw the ideal response (black dashed) on the first two panels.
+    **line_kwargs
+        Passed to ``Axes.semilogx`` for the filter's lines.
+
+    Returns
+    -------
+    list of matplotlib.lines.Line2D
+        The filter's four lines (magnitude, phase, magnitude error, phase error).
+    """
+    from ..fractional import ideal_comparison
+
+    c = ideal_comparison(sys, alpha, omega, band=band)
+    omega, G, band = c["omega"], c["response"], c["band"]
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        _, axes = plt.subplots(4, 1, sharex=True, figsize=(7, 9), layout="constrained")
+    ax_m, ax_p, ax_em, ax_ep = axes
+    lines = [
+        ax_m.semilogx(omega, 20 * np.log10(np.abs(G)), label=label, **line_kwargs)[0],
+        ax_p.semilogx(omega, np.degrees(np.angle(G)), label=label, **line_kwargs)[0],
+        ax_em.semilogx(omega, c["magnitude_error"], label=label, **line_kwargs)[0],
+        ax_ep.semilogx(omega, c["phase_error"], label=label, **line_kwargs)[0],
+    ]
+    if ideal:
+        ideal_label = f"ideal (j\u03c9)^{alpha:g}"
+        ax_m.semilogx(omega, 20 * alpha * np.log10(omega), "k--", lw=1, label=ideal_label)
+        ax_p.semilogx(omega, np.full_like(omega, 90.0 * alpha), "k--", lw=1, label=ideal_label)
+    if band:
+        for ax in axes:
+            for edge in band:
+                ax.axvline(edge, color="0.6", ls=":", lw=1)
+        lo, hi = 10.0 * band[0], band[1] / 10.0
+        if lo < hi:  # zoom the error panels on the inner band (all lines drawn so far)
+            for ax in (ax_em, ax_ep):
+                _fit_ylim(ax, lo, hi)
+    ax_m.set_ylabel("magnitude [dB]")
+    ax_p.set_ylabel("phase [deg]")
+    ax_em.set_ylabel("magnitude error [dB]")
+    ax_ep.set_ylabel("phase error [deg]")
+    ax_ep.set_xlabel("frequency \u03c9 [rad/s]")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    return lines
+
+
+# ----------------------------------------------------------------------------- bifurcation
+def plot_bifurcation(result, axes=None, *, label: str | None = None, paper_band=(25.0, 27.0)):
+    """Fig. 2 style: w extrema against mass, with eigenvalues, Floquet moduli and counts.
+
+    ``result``: a :class:`~supercav_ctrl.BifurcationResult`; ``axes``: two or three
+    matplotlib axes (created, three, through pyplot if None: a notebook shows them).
+
+    1. w after the transient: equilibria (black dots), extrema of periodic
+       (red dots) and other (blue) motions, and the extrema of the periodic
+       orbit on the basin edge (red circles: open if unstable, filled if
+       stable); diverged runs marked by a grey x along the top; the planing
+       onset dotted.
+    2. max Re(eigenvalue) at the equilibrium (black) and the largest
+       nontrivial |Floquet multiplier| of the orbits found (red, log scale).
+    3. Outcome of the initial conditions per mass (bars) and the critical
+       initial heave velocity ``edge_w0`` (line, right axis).
+
+    The paper's recommended range (25-27 kg) is shaded and the nominal mass
+    dashed.  Returns the artists (their ``figure`` is the figure).
+    """
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        _, axes = plt.subplots(3, 1, sharex=True, height_ratios=[3, 2, 1.4], figsize=(7, 8),
+                               layout="constrained")
+    ax1, ax2 = axes[0], axes[1]
+    arts = []
+    styles = {"equilibrium": dict(color="k", marker=".", s=6),
+              "periodic": dict(color="C3", marker=".", s=8),
+              "other": dict(color="C0", marker=".", s=3)}
+    for kind, st in styles.items():
+        pts = [(e["mass_kg"], e["w"]) for e in result.extrema if e["classification"] == kind]
+        if pts:
+            m, w = np.array(pts).T
+            arts.append(ax1.scatter(m, w, label=kind, **st))
+    found = [o for o in result.orbits if o["orbit_found"]]
+    for stable in (False, True):
+        pts = [(o["mass_kg"], float(v)) for o in found if bool(o["stable"]) == stable
+               for v in o["w_extrema"].split(";")]
+        if pts:
+            m, w = np.array(pts).T
+            arts.append(ax1.scatter(m, w, s=14, marker="o", edgecolors="C3",
+                                    facecolors="C3" if stable else "none",
+                                    label=("stable" if stable else "unstable")
+                                    + " periodic orbit (edge)"))
+    div = sorted({r["mass_kg"] for r in result.runs if r["classification"] == "diverged"})
+    if div:
+        arts.append(ax1.scatter(div, [0.97] * len(div), marker="x", color="0.5",
+                                transform=ax1.get_xaxis_transform(), clip_on=False,
+                                label="diverged (some ICs)"))
+    onset = result.equilibria[0]["planing_onset"] if result.equilibria else math.nan
+    w_all = [abs(e["w"]) for e in result.extrema] + [
+        abs(float(v)) for o in found for v in o["w_extrema"].split(";")]
+    if w_all and max(w_all) > 0.5 * onset:
+        for sgn in (1, -1):
+            ax1.axhline(sgn * onset, color="C1", lw=0.8, ls=":")
+        ax1.text(0.99, -onset, "planing onset |w_c| ", color="C1", fontsize="x-small",
+                 ha="right", va="top", transform=ax1.get_yaxis_transform())
+    lo, hi = float(result.masses.min()), float(result.masses.max())
+    pad = 0.03 * (hi - lo) if hi > lo else 0.5
+    for ax in axes:
+        if paper_band and paper_band[1] >= lo and paper_band[0] <= hi:
+            ax.axvspan(*paper_band, color="C2", alpha=0.12, lw=0)
+        if lo <= result.nominal_mass <= hi:
+            ax.axvline(result.nominal_mass, color="0.6", lw=0.8, ls="--")
+        ax.set_xlim(lo - pad, hi + pad)
+    ax1.set_ylabel("w after the transient [m/s]")
+    ax1.set_title(label or f"gain set {result.gain_set!r}", fontsize="small")
+    ax1.legend(fontsize="x-small", loc="best")
+    m = [e["mass_kg"] for e in result.equilibria]
+    re = [e["max_real_eig"] for e in result.equilibria]
+    arts += ax2.plot(m, re, "k.-", lw=1, label="max Re(eig) at equilibrium")
+    ax2.axhline(0.0, color="0.3", lw=0.6)
+    finite = [v for v in re if math.isfinite(v)]
+    if finite and max(finite) > 0 and max(finite) - min(finite) > 50:
+        ax2.set_yscale("symlog", linthresh=1.0)
+    ax2.set_ylabel("max Re(eigenvalue) [1/s]")
+    ax2.set_xlabel("total vehicle mass [kg]")
+    fl = [(o["mass_kg"], o["floquet_max_nontrivial"]) for o in found] + [
+        (r["mass_kg"], r["floquet_max_nontrivial"]) for r in result.runs
+        if r["orbit_converged"]]
+    if fl:
+        tw = ax2.twinx()
+        mm, mu = np.array(fl).T
+        arts += tw.plot(mm, mu, "o", color="C3", ms=3, mfc="none",
+                        label="max nontrivial |Floquet multiplier|")
+        tw.axhline(1.0, color="C3", lw=0.6, ls=":")
+        tw.set_yscale("log")
+        tw.set_ylabel("|Floquet multiplier| (orbits)", color="C3")
+        tw.legend(fontsize="x-small", loc="lower right")
+    ax2.legend(fontsize="x-small", loc="upper left")
+    if len(axes) > 2:
+        ax3 = axes[2]
+        rows = result.summary()
+        m = np.array([r["mass_kg"] for r in rows])
+        width = 0.8 * (np.min(np.diff(m)) if m.size > 1 else 1.0)
+        bottom = np.zeros(m.size)
+        colors = {"equilibrium": "k", "periodic": "C3", "other": "C0", "diverged": "0.6"}
+        for kind, color in colors.items():
+            n = np.array([r[f"n_{kind}"] for r in rows], dtype=float)
+            if n.any():
+                arts.append(ax3.bar(m, n, width, bottom=bottom, color=color, label=kind))
+            bottom += n
+        ax3.set_ylabel("initial conditions")
+        ax3.set_xlabel("total vehicle mass [kg]")
+        ax3.legend(fontsize="x-small", loc="lower left")
+        edge = [(o["mass_kg"], o["edge_w0"]) for o in result.orbits
+                if math.isfinite(o["edge_w0"])]
+        if edge:
+            tw3 = ax3.twinx()
+            em, ew = np.array(edge).T
+            arts += tw3.plot(em, ew, "-", color="C1", lw=1.2)
+            tw3.set_ylabel("edge w0 [m/s]", color="C1")
+        ax2.set_xlabel("")
+    return arts
