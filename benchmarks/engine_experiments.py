@@ -64,6 +64,9 @@ def beta_sweep() -> dict:
     name, betas = parse_grid("beta=0.01:0.5:25")
     betas = sorted(set(betas) | set(CHECKED_BETAS))
     t0 = time.perf_counter()
+    import shutil
+
+    shutil.rmtree(OUT / "beta_sweep", ignore_errors=True)  # this run's results, not a resume
     table = sweep("afosmc", "step", {name: betas}, out=OUT / "beta_sweep", progress=False)
     wall = time.perf_counter() - t0
     rows = [{k: r[k] for k in ("beta", "iae", "ise", "overshoot", "rise_time",
