@@ -1,24 +1,22 @@
 """Fractional-order operators: Oustaloup filters as python-control ``StateSpace`` blocks.
 
-See :mod:`.oustaloup` (filters, banks, the Grunwald-Letnikov reference, accuracy)
+See :mod:`.oustaloup` (filters, banks), :mod:`.grunwald` (the Grunwald-Letnikov
+reference), :mod:`.accuracy` (how close a filter is to s^alpha)
 and ``docs/fractional.md``.  The Bode figure against the ideal operator,
 ``plot_bode_vs_ideal``, is drawn by :mod:`supercav_ctrl.report.plotting` and
 importable from here.
 """
 
+from .accuracy import ideal_comparison, oustaloup_accuracy, sampled_filter_error
+from .grunwald import grunwald_letnikov, grunwald_letnikov_weights
 from .oustaloup import (
     CONTROLLER_OUSTALOUP,
     FORMS,
     METHODS,
     OustaloupSettings,
-    grunwald_letnikov,
-    grunwald_letnikov_weights,
-    ideal_comparison,
     oustaloup,
-    oustaloup_accuracy,
     oustaloup_bank,
     oustaloup_zpk,
-    sampled_filter_error,
     zpk_frequency_response,
 )
 
