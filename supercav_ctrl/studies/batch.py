@@ -39,7 +39,7 @@ from .metrics import METRIC_KEYS, compute_metrics
 
 __all__ = ["STATUSES", "METRIC_ROWS", "JIT_POINTS", "Task", "plan_tasks", "evaluate_points",
            "evaluate", "execute", "run_tasks", "ResultsFile", "format_cell", "parse_cell",
-           "read_table", "numerics_of", "have_compiler", "controller_label"]
+           "read_table", "numerics_of", "have_compiler", "controller_label", "TableRows"]
 
 #: Status of a point: finished, left the model's domain, or the solver gave up.
 STATUSES = ("ok", "diverged", "failed")
@@ -108,6 +108,35 @@ def read_table(path: Path, *, check: bool = False,
                                          f"row (it is then simulated again)") from None
             rows.append(row)
     return header, rows
+
+
+class TableRows:
+    """Row access a study's result shares: ``len``, iteration over the row dicts, a column
+    as an array (``result["iae"]``), and ``to_pandas()``.  The class sets ``rows`` and
+    ``columns``; the text columns are :meth:`is_text` (``status``, ``error`` here)."""
+
+    def is_text(self, column: str) -> bool:
+        return column in ("status", "error")
+
+    def __len__(self):
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        """A column as an array: floats, or objects for a text column."""
+        if column not in self.columns:
+            raise KeyError(f"{column!r} is not a column; columns: {', '.join(self.columns)}")
+        return np.array([r[column] for r in self.rows],
+                        dtype=object if self.is_text(column) else float)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` of the rows; needs pandas (the ``analysis`` extra:
+        ``pip install "supercav_ctrl[analysis]"``)."""
+        from ..report.files import require_pandas
+
+        return require_pandas().DataFrame(self.rows, columns=list(self.columns))
 
 
 # ----------------------------------------------------------------------------- evaluation

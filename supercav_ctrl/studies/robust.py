@@ -68,6 +68,7 @@ from .batch import (
     JIT_POINTS,
     STATUSES,
     ResultsFile,
+    TableRows,
     controller_label,
     evaluate,
     format_cell,
@@ -305,7 +306,7 @@ def judge(result: Mapping, requirements=REQUIREMENTS) -> dict:
 # ----------------------------------------------------------------------------- result
 @document_fields(section="Attributes")
 @dataclasses.dataclass
-class RobustResult:
+class RobustResult(TableRows):
     """What :func:`robust` measured: the samples, the probabilities, the worst case."""
 
     controller: str
@@ -330,19 +331,9 @@ class RobustResult:
         """The uncertain names."""
         return tuple(u.name for u in self.uncertain)
 
-    def __len__(self):
-        return len(self.rows)
-
-    def __iter__(self):
-        return iter(self.rows)
-
-    def __getitem__(self, column: str) -> np.ndarray:
-        """A column of ``samples.csv`` as an array (floats, or strings for the text columns)."""
-        if column not in self.columns:
-            raise KeyError(f"{column!r} is not a column; columns: {', '.join(self.columns)}")
-        values = [r[column] for r in self.rows]
-        text = column in ("status", "error") or column.startswith("pass_")
-        return np.array(values, dtype=object if text else float)
+    def is_text(self, column: str) -> bool:
+        """``status``, ``error`` and the ``pass_*`` columns hold words."""
+        return super().is_text(column) or column.startswith("pass_")
 
     def probability(self, requirement: str) -> tuple[float, float, float]:
         """``(p, low, high)`` of a requirement key (``"settling"``, ..., ``"all"``)."""
@@ -352,13 +343,6 @@ class RobustResult:
                     return (math.nan, math.nan, math.nan)
                 return (r["probability"], *r["interval"])
         raise KeyError(f"no requirement {requirement!r}")
-
-    def to_pandas(self):
-        """A ``pandas.DataFrame`` of the samples; needs pandas (the ``analysis`` extra:
-        ``pip install "supercav_ctrl[analysis]"``)."""
-        from ..report.files import require_pandas
-
-        return require_pandas().DataFrame(self.rows, columns=list(self.columns))
 
     def __repr__(self):
         counts = self.summary.get("counts", {})

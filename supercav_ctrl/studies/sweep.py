@@ -44,6 +44,7 @@ from .batch import (
     METRIC_ROWS,
     STATUSES,
     ResultsFile,
+    TableRows,
     controller_label,
     format_cell,
     have_compiler,
@@ -195,7 +196,7 @@ def grid_points(grid: Mapping[str, Sequence], max_points: int = MAX_POINTS) -> l
 
 
 # ----------------------------------------------------------------------------- table
-class SweepTable:
+class SweepTable(TableRows):
     """Result of :func:`sweep`: one row per grid point, in grid order.
 
     ``columns``: the axis names, then :data:`~supercav_ctrl.metrics.METRIC_KEYS`,
@@ -225,19 +226,6 @@ class SweepTable:
         self.path = path
         self.metadata = metadata or {}
 
-    def __len__(self):
-        return len(self.rows)
-
-    def __iter__(self):
-        return iter(self.rows)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        """One column as an array (floats, or strings for ``status``/``error``)."""
-        if name not in self.columns:
-            raise KeyError(f"{name!r} is not a column; columns: {', '.join(self.columns)}")
-        values = [r[name] for r in self.rows]
-        return np.array(values, dtype=object if name in ("status", "error") else float)
-
     def ok(self) -> SweepTable:
         """The rows with status ``"ok"``."""
         return SweepTable(self.axes, [r for r in self.rows if r["status"] == "ok"], self.path,
@@ -249,13 +237,6 @@ class SweepTable:
         if not ok:
             raise InputError("no finished point")
         return min(ok, key=lambda r: r[metric])
-
-    def to_pandas(self):
-        """A ``pandas.DataFrame`` of the table; needs pandas (the ``analysis`` extra:
-        ``pip install "supercav_ctrl[analysis]"``)."""
-        from ..report.files import require_pandas
-
-        return require_pandas().DataFrame(self.rows, columns=list(self.columns))
 
     def __repr__(self):
         counts = {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}
