@@ -52,6 +52,20 @@ class _Evaluator:
         return out
 
 
+def scenario_signals(compiled, loop, scenario: Scenario, t):
+    """The exogenous inputs of ``compiled`` (reference and environment, in its order) on
+    ``scenario`` as a casadi expression of the time ``t``."""
+    import casadi as ca
+
+    sources = {blk.kind: blk for blk in loop.syslist if isinstance(blk, ScenarioSignals)}
+    ops = casadi_ops()
+    spec = SimpleNamespace(depth=scenario.reference.depth, shape=scenario.reference.shape,
+                           time=scenario.reference.time, pitch=scenario.reference.pitch)
+    signals = {"reference": list(reference_signals(t, spec, sources["reference"].V, ops)),
+               "environment": list(scenario.environment_signals(t, ops))}
+    return ca.vertcat(*[v for _path, kind, _labels in compiled.exogenous for v in signals[kind]])
+
+
 def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
                     jit: bool = False, name: str | None = None) -> ct.NonlinearIOSystem:
     """``loop`` on ``scenario`` as one ``NonlinearIOSystem`` with compiled functions.
@@ -90,16 +104,9 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     prm = {k: v for k, v in (params or {}).items() if k != "scenario"}
     compiled = compile_system(loop, prm)
     p = ca.DM(compiled.pack(loop, prm))
-    sources = {blk.kind: blk for blk in loop.syslist if isinstance(blk, ScenarioSignals)}
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", compiled.nx)
-    ops = casadi_ops()
-    ref = sources["reference"]
-    spec = SimpleNamespace(depth=scenario.reference.depth, shape=scenario.reference.shape,
-                           time=scenario.reference.time, pitch=scenario.reference.pitch)
-    signals = {"reference": list(reference_signals(t, spec, ref.V, ops)),
-               "environment": list(scenario.environment_signals(t, ops))}
-    r = ca.vertcat(*[v for _path, kind, _labels in compiled.exogenous for v in signals[kind]])
+    r = scenario_signals(compiled, loop, scenario, t)
     opts = dict(_JIT) if jit else {}
     f = _Evaluator(ca.Function("loop_update", [t, x], [compiled.update(t, x, r, p)], opts))
     y = _Evaluator(ca.Function("loop_output", [t, x], [compiled.output(t, x, r, p)], opts))
