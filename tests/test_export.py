@@ -36,8 +36,9 @@ from supercav_ctrl.export import (
     timing_program,
     verify,
 )
-from supercav_ctrl.export.codegen import c_identifier, void_unused_parameters
+from supercav_ctrl.export.codegen import void_unused_parameters
 from supercav_ctrl.export.harness import controller_inputs, controller_outputs
+from supercav_ctrl.export.text import c_identifier
 from supercav_ctrl.fractional import sampled_filter_error
 from supercav_ctrl.loop.assembly import LOOP_SIGNALS, SIGNAL_UNITS
 from supercav_ctrl.model.discretize import discretization_of

@@ -2,7 +2,8 @@
 
 * :func:`export_c` -- C99 source, header and README of a controller at a sample time:
   casadi code generation of the compiled digital controller, ``NAME_init`` and
-  ``NAME_step``, the parameters as a struct (:mod:`.codegen`);
+  ``NAME_step``, the parameters as a struct (:mod:`.codegen`; the text of the files:
+  :mod:`.text`);
 * :func:`compile_library`, :class:`CController` -- the export compiled with the
   system's C compiler and loaded with ``ctypes``; :func:`replay`, :func:`simulate_c`,
   :func:`run_c`, :func:`verify` -- the C controller against the Python digital

@@ -19,6 +19,9 @@ file             content
 ``metadata.json`` versions, git revision, controller, numerics, signals
 ===============  ============================================================
 
+This module checks the inputs, generates casadi's code and describes the export
+(:class:`ExportedController`); :mod:`.text` writes the text of the files from it.
+
 The C interface (``NAME`` is the export's name)::
 
     NAME_state s;
@@ -44,8 +47,6 @@ they compute -- and the tests compile the result with ``-Werror``.
 from __future__ import annotations
 
 import dataclasses
-import datetime
-import math
 import os
 import re
 from pathlib import Path
@@ -54,14 +55,15 @@ import numpy as np
 
 from ..controllers.registry import describe, resolve_controller
 from ..engine.compiler import compile_system
-from ..loop.assembly import SIGNAL_UNITS
 from ..model.discretize import METHODS, check_sample_time, discretization_of, discretize
 from ..model.errors import InputError
-from ..report.files import git_revision, metadata, write_json
+from ..report.files import metadata, write_json
+from . import text
+from .text import c_identifier, param_groups, unique_identifiers
 
 __all__ = ["export_c", "ExportedController", "MAX_SAMPLE_TIME", "check_export_sample_time",
-           "check_out_dir", "check_c_name", "c_identifier", "void_unused_parameters",
-           "declare_functions", "generate_c"]
+           "check_out_dir", "check_c_name", "void_unused_parameters", "declare_functions",
+           "generate_c"]
 
 #: The largest sample time :func:`export_c` accepts [s].  Every controller of the
 #: toolbox loses the vehicle at 10 ms on the default step (measured,
@@ -113,22 +115,6 @@ def check_c_name(name: str) -> str:
         raise InputError(f"name = {name!r} is invalid: must be a C identifier (letters, digits, "
                          f"_; at most 40 characters; not a C keyword)")
     return name
-
-
-def c_identifier(text: str) -> str:
-    """``text`` as the upper-case body of a C identifier: every run of characters other
-    than letters and digits becomes one ``_`` (``afosmc_core.A[3,4]`` -> ``AFOSMC_CORE_A_3_4``)."""
-    body = re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_").upper()
-    return body or "X"
-
-
-def _unique_identifiers(prefix: str, labels) -> list[str]:
-    """``PREFIX_LABEL`` for each label, made unique by the label's index where two collide."""
-    names = [f"{prefix}_{c_identifier(label)}" for label in labels]
-    seen: dict = {}
-    for n in names:
-        seen[n] = seen.get(n, 0) + 1
-    return [f"{n}_{i}" if seen[n] > 1 else n for i, n in enumerate(names)]
 
 
 # ----------------------------------------------------------------------------- casadi part
@@ -309,7 +295,7 @@ class ExportedController:
         hits = [i for i, n in enumerate(self.param_names) if n == key or n.endswith("." + key)]
         if len(hits) != 1:
             raise InputError(f"parameter {key!r}: {len(hits)} entries match; parameters: "
-                             + ", ".join(_param_groups(self.param_names)))
+                             + ", ".join(param_groups(self.param_names)))
         return hits[0]
 
     def struct_bytes(self) -> dict:
@@ -413,33 +399,6 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
 
 
 # ----------------------------------------------------------------------------- generation
-def _c_double(v: float) -> str:
-    if math.isnan(v):
-        return "NAN"
-    if math.isinf(v):
-        return "INFINITY" if v > 0 else "-INFINITY"
-    text = repr(float(v))  # the shortest decimal that reads back as the same double
-    return text if any(c in text for c in ".e") else text + ".0"
-
-
-def _comment(text: str) -> str:
-    return text.replace("*/", "* /")
-
-
-def _param_groups(names) -> list[str]:
-    """Parameter names with array entries grouped: ``A[...] (396 entries)``."""
-    groups: dict = {}
-    for n in names:
-        base = n.split("[", 1)[0]
-        groups[base] = groups.get(base, 0) + 1
-    return [f"{b}[...] ({k} entries)" if k > 1 or b not in names else b
-            for b, k in groups.items()]
-
-
-def _unit(label: str) -> tuple[str, str]:
-    return SIGNAL_UNITS.get(label, ("(not known to the toolbox)", "an output of your controller"))
-
-
 def generate_c(system, compiled, name: str, sample_time: float, *, params=None,
                continuous=None) -> dict:
     """The text of ``NAME.c``, ``NAME.h`` and ``README.md``, and the
@@ -468,179 +427,17 @@ def generate_c(system, compiled, name: str, sample_time: float, *, params=None,
         name=name, sample_time=sample_time, directory=None, source=None, header=None,
         readme=None, metadata=None, system=system, continuous=continuous, compiled=compiled,
         inputs=inputs, outputs=outputs, states=states, param_names=names,
-        input_constants=tuple(_unique_identifiers(f"{up}_IN", inputs)),
-        output_constants=tuple(_unique_identifiers(f"{up}_OUT", outputs)),
-        state_constants=tuple(_unique_identifiers(f"{up}_X", states)),
-        param_constants=tuple(_unique_identifiers(f"{up}_P", names)),
+        input_constants=tuple(unique_identifiers(f"{up}_IN", inputs)),
+        output_constants=tuple(unique_identifiers(f"{up}_OUT", outputs)),
+        state_constants=tuple(unique_identifiers(f"{up}_X", states)),
+        param_constants=tuple(unique_identifiers(f"{up}_P", names)),
         defaults=defaults, depends_on_time=_depends_on_t(compiled), work=work,
         overrides=dict(params or {}))
-    stamp = _stamp()
-    header = _header(exported, stamp)
-    source = _source(exported, stamp, code)
-    readme = _readme(exported, stamp)
+    stamp = text.stamp()
+    header = text.header(exported, stamp)
+    source = text.source(exported, stamp, code)
+    readme = text.readme(exported, stamp, fractional_errors(system, sample_time))
     return {"header": header, "source": source, "readme": readme, "exported": exported}
-
-
-def _stamp() -> str:
-    from .._version import __version__
-
-    rev = git_revision()
-    where = f", git {rev['revision'][:12]}{' (modified)' if rev['dirty'] else ''}" \
-        if rev["revision"] else ""
-    day = datetime.date.today().isoformat()
-    return f"supercav_ctrl {__version__}{where}, {day}"
-
-
-def _enum(constants, labels, describe_row) -> str:
-    rows = [f"    {c} = {i}, /* {_comment(describe_row(lab))} */"
-            for i, (c, lab) in enumerate(zip(constants, labels, strict=True))]
-    return "enum {\n" + "\n".join(rows) + "\n};\n" if rows else ""
-
-
-def _header(e: ExportedController, stamp: str) -> str:
-    up, n = e.name.upper(), e.name
-    w = e.work
-    guard = f"{up}_H"
-
-    def signal(label):
-        unit, meaning = _unit(label)
-        return f"{label} [{unit}] {meaning}"
-
-    time_note = ("reads t = k * TS" if e.depends_on_time
-                 else "does not depend on t")
-    lines = [
-        f"/* {n}.h -- the digital controller {e.system.name!r} at TS = {e.sample_time:g} s,",
-        f" * generated by {stamp}. Do not edit: export it again.",
-        " * The interface, the signals with their units and the parameters: README.md. */",
-        f"#ifndef {guard}",
-        f"#define {guard}",
-        "",
-        "#ifdef __cplusplus",
-        'extern "C" {',
-        "#endif",
-        "",
-        f"#define {up}_SAMPLE_TIME {_c_double(e.sample_time)} /* TS [s] */",
-        f"#define {up}_N_IN {e.nin} /* inputs, in[] */",
-        f"#define {up}_N_OUT {e.nout} /* outputs, out[] */",
-        f"#define {up}_NX {e.nx} /* controller states, x[] */",
-        f"#define {up}_NP {e.nparams} /* run-time parameters, params.p[] */",
-        "",
-        "/* Inputs: in[" + up + "_IN_...] (loop signals, SI units). */",
-        _enum(e.input_constants, e.inputs, signal),
-        "/* Outputs: out[" + up + "_OUT_...]. */",
-        _enum(e.output_constants, e.outputs, signal),
-    ]
-    if e.nx:
-        lines += ["/* States: x[" + up + "_X_...] (zero at rest). */",
-                  _enum(e.state_constants, e.states, lambda s: s)]
-    if e.nparams:
-        lines += ["/* Parameters: params.p[" + up + "_P_...] (defaults: "
-                  f"{n}_params_default). */",
-                  _enum(e.param_constants, [f"{p} = {_c_double(float(v))}" for p, v in
-                                            zip(e.param_names, e.defaults, strict=True)],
-                        str)]
-    lines += [
-        "/* The run-time parameters (gains, limits, filter matrices): change them between",
-        "   steps; the defaults are the design's. */",
-        "typedef struct {",
-        f"    double p[{max(e.nparams, 1)}]; /* {up}_NP entries"
-        + (" (one unused: none)" if not e.nparams else "") + " */",
-        f"}} {n}_params;",
-        "",
-        "/* Everything the controller needs between steps: no heap, no globals. */",
-        "typedef struct {",
-        f"    {n}_params params; /* run-time parameters */",
-        f"    double x[{max(e.nx, 1)}]; /* controller state, {up}_NX entries"
-        + (" (one unused: none)" if not e.nx else "") + " */",
-        f"    double x_next[{max(e.nx, 1)}]; /* work: the next state */",
-        f"    double t; /* time of the current sample [s]: k * {up}_SAMPLE_TIME ({time_note}) */",
-        "    unsigned long long k; /* samples since init */",
-        f"    const double *arg[{w['sz_arg']}]; /* casadi work arrays (sizes from casadi) */",
-        f"    double *res[{w['sz_res']}];",
-        f"    long long int iw[{max(w['sz_iw'], 1)}];",
-        f"    double w[{max(w['sz_w'], 1)}];",
-        f"}} {n}_state;",
-        "",
-        "/* The design's parameters into *params. */",
-        f"void {n}_params_default({n}_params *params);",
-        "/* Rest state (x = 0, k = 0) and the default parameters. */",
-        f"void {n}_init({n}_state *state);",
-        "/* One sample: out = output(t, x, in, p), then x = update(t, x, in, p), k += 1.",
-        "   Returns 0 (casadi's status of the generated functions). */",
-        f"int {n}_step({n}_state *state, const double in[{up}_N_IN], "
-        f"double out[{up}_N_OUT]);",
-        "",
-        "#ifdef __cplusplus",
-        "}",
-        "#endif",
-        "",
-        f"#endif /* {guard} */",
-        "",
-    ]
-    return "\n".join(lines)
-
-
-def _source(e: ExportedController, stamp: str, casadi_code: str) -> str:
-    up, n = e.name.upper(), e.name
-    parts = [
-        f"/* {n}.c -- the digital controller {e.system.name!r} at TS = {e.sample_time:g} s,",
-        f" * generated by {stamp}. Do not edit: export it again.",
-        " * Below: casadi's code of the compiled controller's output and update functions,",
-        " * then the parameter defaults, init and step. C99, libm only, no heap. */",
-        f'#include "{n}.h"',
-        "",
-        casadi_code.rstrip(),
-        "",
-        "/* ---------------------------------------------------------------- interface */",
-    ]
-    if e.nparams:
-        rows = [f"    {_c_double(float(v))}, /* {c} */"
-                for v, c in zip(e.defaults, e.param_constants, strict=True)]
-        parts += [f"static const double {n}_param_defaults[{up}_NP] = {{", *rows, "};", "",
-                  f"void {n}_params_default({n}_params *params) {{",
-                  "    int i;",
-                  f"    for (i = 0; i < {up}_NP; ++i) params->p[i] = {n}_param_defaults[i];",
-                  "}"]
-    else:
-        parts += [f"void {n}_params_default({n}_params *params) {{",
-                  "    params->p[0] = 0.0;",
-                  "}"]
-    parts += ["", f"void {n}_init({n}_state *state) {{"]
-    if e.nx:
-        parts += ["    int i;",
-                  f"    for (i = 0; i < {up}_NX; ++i) {{",
-                  "        state->x[i] = 0.0;",
-                  "        state->x_next[i] = 0.0;",
-                  "    }"]
-    else:
-        parts += ["    state->x[0] = 0.0;", "    state->x_next[0] = 0.0;"]
-    parts += [f"    {n}_params_default(&state->params);",
-              "    state->t = 0.0;",
-              "    state->k = 0;",
-              "}",
-              "",
-              f"int {n}_step({n}_state *state, const double in[{up}_N_IN], "
-              f"double out[{up}_N_OUT]) {{"]
-    if e.nx:
-        parts += ["    int i, flag;"]
-    else:
-        parts += ["    int flag;"]
-    parts += [f"    state->t = (double)state->k * {up}_SAMPLE_TIME;",
-              "    state->arg[0] = &state->t;",
-              "    state->arg[1] = state->x;",
-              "    state->arg[2] = in;",
-              "    state->arg[3] = state->params.p;",
-              "    state->res[0] = out;",
-              f"    flag = {n}_casadi_output(state->arg, state->res, state->iw, state->w, 0);",
-              "    if (flag) return flag;"]
-    if e.nx:
-        parts += ["    state->res[0] = state->x_next;",
-                  f"    flag = {n}_casadi_update(state->arg, state->res, state->iw, state->w, "
-                  "0);",
-                  "    if (flag) return flag;",
-                  f"    for (i = 0; i < {up}_NX; ++i) state->x[i] = state->x_next[i];"]
-    parts += ["    state->k += 1;", "    return 0;", "}", ""]
-    return "\n".join(parts)
 
 
 def fractional_errors(system, sample_time: float) -> list[dict]:
@@ -659,156 +456,3 @@ def fractional_errors(system, sample_time: float) -> list[dict]:
         else [1.0 - beta, -beta]
     return [sampled_filter_error(alpha, sample_time, osets, band=band)
             for alpha in orders for band in ((0.1, 10.0), (osets.wb, osets.wh))]
-
-
-def _table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
-
-
-def _readme(e: ExportedController, stamp: str) -> str:
-    up, n = e.name.upper(), e.name
-    src = e.continuous if e.continuous is not None else e.system
-    sig_rows = []
-    for i, (c, lab) in enumerate(zip(e.input_constants, e.inputs, strict=True)):
-        unit, meaning = _unit(lab)
-        sig_rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
-    out_rows = []
-    for i, (c, lab) in enumerate(zip(e.output_constants, e.outputs, strict=True)):
-        unit, meaning = _unit(lab)
-        if lab in ("delta_e", "delta_c"):
-            meaning += " commanded (the actuator's limits are not applied here)"
-        out_rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
-    par_rows = []
-    seen = set()
-    for i, (c, pname) in enumerate(zip(e.param_constants, e.param_names, strict=True)):
-        base = pname.split("[", 1)[0]
-        if "[" in pname:
-            if base in seen:
-                continue
-            seen.add(base)
-            idx = [k for k, p in enumerate(e.param_names) if p.split("[", 1)[0] == base]
-            par_rows.append((f"{idx[0]}–{idx[-1]}", f"`{c}` … `{e.param_constants[idx[-1]]}`",
-                             f"`{base}[...]`", f"{len(idx)} entries"))
-        else:
-            par_rows.append((i, f"`{c}`", f"`{pname}`", _c_double(float(e.defaults[i]))))
-    disc_rows = [(f"`{b}`", METHODS[m]) for b, m in discretization_of(src)]
-    sizes = e.struct_bytes()
-    fractional = ""
-    errors = fractional_errors(e.system, e.sample_time)
-    if errors:
-        osets = e.system.settings.oustaloup
-        rows = [(f"{r['alpha']:g}", f"[{r['band'][0]:g}, {r['band'][1]:.4g}]",
-                 f"{r['relative']:.2g}", f"{r['dB']:.2g}", f"{r['deg']:.2g}") for r in errors]
-        fractional = (
-            f"\nThe fractional operators are Oustaloup filters, band [{osets.wb:g}, {osets.wh:g}]"
-            f" rad/s, N = {osets.N} ({osets.method}, {osets.form} form), discretized by "
-            f"zero-order hold; each filter's direct term acts on the current sample. Against the "
-            f"continuous filters at TS = {e.sample_time:g} s (the discrete filter at "
-            f"z = exp(j w TS) against the exact one):\n\n"
-            + _table(("order", "band [rad/s]", "largest relative error", "dB", "deg"), rows)
-            + "\n\nThe differentiator's large error in band is its direct term, which the "
-            "hold does not delay while it delays the rest; `docs/export.md` of supercav_ctrl "
-            "measures what it does to the closed loop.\n")
-    time_text = ("The generated functions read the time `t`; `step` passes "
-                 f"`t = k * {up}_SAMPLE_TIME`, `k` the samples since `{n}_init`."
-                 if e.depends_on_time else
-                 "The generated functions do not depend on the time `t` (`step` still "
-                 f"keeps `t = k * {up}_SAMPLE_TIME` in the state).")
-    text = f"""# `{n}`: the digital controller `{e.system.name}` at TS = {e.sample_time:g} s
-
-Generated by {stamp} with `supercav_ctrl.export_c` (or `supercav-ctrl export`). Do not edit the
-code: export it again. `{n}.c` and `{n}.h` are C99, use no heap and no library but `libm`, and
-compile warning-free with `cc -std=c99 -Wall -Wextra -Werror`.
-
-## Build
-
-```sh
-cc -std=c99 -Wall -Wextra -Werror -O2 -c {n}.c      # then link your program with -lm
-```
-
-Keep floating-point contraction off (`-std=c99` does for gcc; no `-ffast-math`): compiled that
-way, the toolbox's tests find it equal to its Python digital controller to 1e-12.
-
-## Use
-
-```c
-#include "{n}.h"
-
-static {n}_state ctrl;                    /* {sizes['state']} bytes on LP64; no heap */
-
-void setup(void) {{
-    {n}_init(&ctrl);                      /* rest state, the design's parameters */
-}}
-
-void every_sample(const double in[{up}_N_IN], double out[{up}_N_OUT]) {{
-    /* call once every {up}_SAMPLE_TIME = {e.sample_time:g} s, in[] sampled now */
-    {n}_step(&ctrl, in, out);             /* returns 0 */
-    /* out[{e.output_constants[0]}] ... go to the actuators (clip them there) */
-}}
-```
-
-`{n}_step` computes `out = output(t, x, in, p)` and then `x = update(t, x, in, p)`: the output of
-sample k uses the inputs of sample k, the state moves on to sample k + 1. Parameters are
-`ctrl.params.p[{up}_P_...]`: change them between two steps (a gain, a limit) and the next step uses
-them. The state starts at zero, the controller's rest state (`{n}_init`); set `ctrl.x[...]` after
-init for another one. {time_text}
-
-## Inputs `in[]`
-
-{_table(("index", "constant", "signal", "unit", "meaning"), sig_rows)}
-
-## Outputs `out[]`
-
-{_table(("index", "constant", "signal", "unit", "meaning"), out_rows)}
-
-## Parameters `params.p[]`
-
-{_table(("index", "constant", "python-control name", "default"), par_rows)}
-
-{("Arrays (filter matrices, gain matrices) are stored entry by entry; their names are "
-  "`NAME[i,j]`, the constants `..._I_J`. They follow from the design (a new beta, band or "
-  "sample time means new matrices): export again rather than edit them.") if seen else ""}
-
-## States `x[]`
-
-{e.nx} states{(": " + ", ".join(f"`{s}`" for s in e.states[:8])
-               + (", ..." if e.nx > 8 else "")) if e.nx else ""}.
-
-## Discretization
-
-The C code is casadi's code generation of the toolbox's digital controller
-`discretize(controller, {e.sample_time:g})`, compiled by `compile_system` -- the same controller
-`closed_loop(discretize(controller, TS))` simulates in Python. Block by block:
-
-{_table(("block", "discrete-time form"), disc_rows)}
-{fractional}
-## Memory
-
-`{n}_state` holds everything: {sizes['params']} bytes of parameters and {sizes['state']} bytes in
-all on an LP64 target ({e.nx} states, casadi work arrays arg[{e.work['sz_arg']}],
-res[{e.work['sz_res']}], iw[{e.work['sz_iw']}], w[{e.work['sz_w']}]). The parameter defaults are
-a constant table of {8 * e.nparams} bytes.
-"""
-    return _reflow(re.sub(r"\n{3,}", "\n\n", text))
-
-
-def _reflow(text: str, width: int = 100) -> str:
-    """Markdown with its plain paragraphs filled to ``width`` (tables, code, headings kept)."""
-    import textwrap
-
-    out, fenced = [], False
-    for block in text.split("\n\n"):
-        if block.count("```") % 2:
-            fenced = not fenced
-            out.append(block)
-            continue
-        if fenced or block.lstrip().startswith(("|", "#", "```", "-")):
-            out.append(block)
-        else:
-            text = re.sub(r"`[^`]*`", lambda m: m.group(0).replace(" ", "\0"),
-                          " ".join(block.split()))
-            out.append(textwrap.fill(text, width, break_on_hyphens=False,
-                                     break_long_words=False).replace("\0", " "))
-    return "\n\n".join(out)
