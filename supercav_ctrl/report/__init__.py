@@ -1,5 +1,11 @@
-"""Writing results: files (metadata, CSV, JSON) and figures, from data."""
+"""Writing results: files (metadata, CSV, JSON) and figures, from data.
 
-from . import files, plotting
+Figures: :mod:`.plotting` (responses, the shared captions and panels; also every other
+figure's public name, as ``sc.plotting``), :mod:`.study_figures` (sweeps, tuning,
+robustness, actuator authority), :mod:`.analysis_plots` (Bode against the ideal
+operator, bifurcation).
+"""
 
-__all__ = ["files", "plotting"]
+from . import analysis_plots, files, plotting, study_figures
+
+__all__ = ["analysis_plots", "files", "plotting", "study_figures"]

@@ -1,0 +1,318 @@
+"""Figures of studies, drawn from their result data (matplotlib imported only when called).
+
+* sweeps and tuning: :func:`sweep_figures` (a metric against the axis, or heat maps),
+  :func:`tune_figure` (the start and the tuned design);
+* robustness: :func:`plot_robust_distribution` (histograms with the requirement),
+  :func:`plot_robust_scatter` (a metric against an uncertain name), and
+  :func:`robust_figures`, which writes both for every metric of
+  :func:`robust_metrics`;
+* actuator authority: :func:`authority_figure` (the metrics against the deflection
+  limit, with the paper's Table 1).
+
+The file writers (:func:`sweep_figures`, :func:`tune_figure`, :func:`robust_figures`,
+:func:`authority_figure`, used by the command line) draw on a
+``matplotlib.figure.Figure`` that pyplot does not keep.  The robustness plots draw on
+given axes and return them; given none, they create their figure through pyplot, so
+that a notebook shows it.  All are importable from :mod:`.plotting` (``sc.plotting``)
+too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["FIGURE_METRICS", "sweep_figures", "tune_figure", "robust_metrics",
+           "plot_robust_distribution", "plot_robust_scatter", "robust_figures",
+           "authority_figure"]
+
+
+# ----------------------------------------------------------------------------- sweeps, tuning
+#: Metrics drawn by :func:`sweep_figures` (with their axis labels).
+FIGURE_METRICS = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"), ("overshoot", "overshoot [%]"),
+                  ("settling_time", "settling time [s]"))
+
+
+def sweep_figures(table, out) -> list:
+    """Metric against the axis (one axis) or heat maps (two or more: the first two axes,
+    the best value over the others).  Returns the files written."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    axes = table.axes
+    rows = table.rows
+    paths = []
+    if not rows:
+        return paths
+    if len(axes) == 1:
+        a = axes[0]
+        x = np.array([r[a] for r in rows], float)
+        fig = Figure(figsize=(9, 6.5), layout="constrained")
+        panels = fig.subplots(2, 2, sharex=True).ravel()
+        for ax, (m, label) in zip(panels, FIGURE_METRICS, strict=True):
+            y = np.array([r[m] if r["status"] == "ok" else math.nan for r in rows], float)
+            ax.plot(x, y, "o-", ms=3)
+            bad = np.array([r["status"] != "ok" for r in rows])
+            if bad.any():
+                ax.plot(x[bad], np.zeros(bad.sum()), "rx", label="diverged/failed")
+                ax.legend(fontsize="small")
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+        for ax in panels[2:]:
+            ax.set_xlabel(a)
+        fig.suptitle(f"sweep over {a}")
+        path = out / f"sweep_{a}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+        return paths
+    a, b = axes[0], axes[1]
+    xa = sorted({r[a] for r in rows})
+    xb = sorted({r[b] for r in rows})
+    for m, label in FIGURE_METRICS[:3]:
+        Z = np.full((len(xb), len(xa)), np.nan)
+        for r in rows:
+            if r["status"] != "ok" or not math.isfinite(r[m]):
+                continue
+            i, j = xb.index(r[b]), xa.index(r[a])
+            Z[i, j] = r[m] if math.isnan(Z[i, j]) else min(Z[i, j], r[m])
+        fig = Figure(figsize=(7, 5.5), layout="constrained")
+        ax = fig.subplots()
+        im = ax.imshow(Z, origin="lower", aspect="auto", interpolation="nearest",
+                       cmap="viridis")
+        ax.set_xticks(range(len(xa)), [f"{v:.3g}" for v in xa], rotation=45, fontsize="small")
+        ax.set_yticks(range(len(xb)), [f"{v:.3g}" for v in xb], fontsize="small")
+        ax.set_xlabel(a)
+        ax.set_ylabel(b)
+        fig.colorbar(im, ax=ax, label=label)
+        rest = [n for n in axes if n not in (a, b)]
+        ax.set_title(f"{m} (blank: diverged or failed)"
+                     + (f"; best over {', '.join(rest)}" if rest else ""), fontsize="medium")
+        path = out / f"heatmap_{m}.png"
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths
+
+
+def tune_figure(result, path):
+    """The start and the tuned design on the tuning scenario (from ``result.traces``):
+    depth and deflections.  Returns the path, or None if no run finished."""
+    from matplotlib.figure import Figure
+
+    traces = {k: v for k, v in (result.traces or {}).items() if v and "z" in v}
+    if not traces:
+        return None
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    ax_z, ax_d = fig.subplots(2, 1, sharex=True)
+    for label, sig in traces.items():
+        ax_z.plot(sig["time"], sig["z"], label=label)
+        ax_d.plot(sig["time"], np.degrees(sig["delta_e"]), label=f"{label}: delta_e")
+        ax_d.plot(sig["time"], np.degrees(sig["delta_c"]), "--", label=f"{label}: delta_c")
+    ax_z.axhline(result.scenario.reference.depth, color="k", lw=0.6)
+    ax_z.set_ylabel("depth z [m]")
+    ax_z.invert_yaxis()
+    ax_z.legend()
+    ax_d.set_ylabel("deflection [deg]")
+    ax_d.set_xlabel("time [s]")
+    ax_d.legend(fontsize="small", ncol=2)
+    ax_z.set_title(f"{result.controller} tuned for {result.objective} on {result.scenario.name}: "
+                   + ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items()),
+                   fontsize="medium")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+# ----------------------------------------------------------------------------- robustness
+def robust_metrics(result) -> list[str]:
+    """Metrics a robustness study's figures show: each applicable requirement's, the
+    worst-case metric, and IAE."""
+    out = [r["metric"] for r in result.requirements if r["applicable"]]
+    if result.worst is not None:
+        out.append(result.worst["metric"])
+    out.append("iae")
+    return list(dict.fromkeys(out))
+
+
+def _requirement_of(result, metric):
+    return next((r for r in result.requirements if r["metric"] == metric), None)
+
+
+def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
+    """Histogram of ``metric`` over the finished samples of one or several robustness
+    studies (``{label: RobustResult}`` or one result), with the requirement's threshold
+    and the probability of meeting it.  Samples that did not finish, and infinite
+    values (a settling that never came), are counted in the legend, not drawn.
+    Returns the axes."""
+    if not isinstance(results, dict):
+        results = {results.controller: results}
+    if ax is None:  # through pyplot: a notebook shows it
+        import matplotlib.pyplot as plt
+
+        ax = plt.subplots(figsize=(5, 3.4), layout="constrained")[1]
+    data = {}
+    for label, res in results.items():
+        v = np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
+        data[label] = (v, len(res.rows) - v.size)
+    finite = np.concatenate([v[np.isfinite(v)] for v, _ in data.values()] or [np.zeros(0)])
+    edges = np.histogram_bin_edges(finite, bins=bins) if finite.size else bins
+    for k, (label, (v, unfinished)) in enumerate(data.items()):
+        req = _requirement_of(results[label], metric)
+        text = label
+        if req is not None and req["probability"] is not None:
+            lo, hi = req["interval"]
+            text += (f": P({req['test']} {req['threshold']:g}) = {req['probability']:.2f} "
+                     f"[{lo:.2f}, {hi:.2f}]")
+        extra = [f"{unfinished} not finished"] if unfinished else []
+        if np.isinf(v).any():
+            extra.append(f"{int(np.isinf(v).sum())} infinite")
+        if extra:
+            text += " (" + ", ".join(extra) + ")"
+        fv = v[np.isfinite(v)]
+        if fv.size:
+            ax.hist(fv, bins=edges, alpha=0.55, label=text, color=f"C{k}")
+        else:
+            ax.plot([], [], label=text, color=f"C{k}")
+    req = _requirement_of(next(iter(results.values())), metric)
+    if req is not None:
+        ax.axvline(req["threshold"], color="k", ls="--", lw=1,
+                   label=f"requirement {req['test']} {req['threshold']:g}")
+    from ..studies.metrics import METRIC_UNITS
+
+    ax.set_xlabel(f"{metric} [{METRIC_UNITS.get(metric, '-')}]")
+    ax.set_ylabel("samples")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
+    """``metric`` of every sample against the uncertain ``name``: passes and fails of the
+    metric's requirement in two colours, samples that did not finish as red crosses on
+    the top edge, the worst case as a star.  Returns the axes."""
+    if ax is None:  # through pyplot: a notebook shows it
+        import matplotlib.pyplot as plt
+
+        ax = plt.subplots(figsize=(4, 3), layout="constrained")[1]
+    req = _requirement_of(result, metric)
+    x = np.array([r[name] for r in result.rows], float)
+    y = np.array([r[metric] for r in result.rows], float)
+    ok = np.array([r["status"] == "ok" for r in result.rows])
+    col = np.array([r.get(f"pass_{req['requirement']}") if req else "n/a"
+                    for r in result.rows], object)
+    finite = ok & np.isfinite(y)
+    for cell, color, label in (("pass", "C2", "pass"), ("fail", "C3", "fail"),
+                               ("n/a", "C0", None)):
+        m = finite & (col == cell)
+        if m.any():
+            ax.plot(x[m], y[m], ".", ms=3, color=color, label=label if req else None)
+    top = np.nanmax(y[finite]) if finite.any() else 1.0
+    if (~ok).any() or (ok & np.isinf(y)).any():
+        m = ~ok | (ok & np.isinf(y))
+        ax.plot(x[m], np.full(m.sum(), top), "x", color="red", ms=5,
+                label="not finished / infinite")
+    if req is not None:
+        ax.axhline(req["threshold"], color="k", ls="--", lw=0.8)
+    w = result.worst
+    if w is not None and w["metric"] == metric and math.isfinite(w[metric]):
+        ax.plot([w[name]], [w[metric]], "*", color="k", ms=10, label="worst case")
+    ax.set_xlabel(name)
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def robust_figures(result, out) -> list:
+    """``distributions.png`` (each metric's histogram with its requirement) and
+    ``scatter.png`` (each metric against each uncertain name) of a robustness study.
+    Returns the files written."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    metrics = robust_metrics(result)
+    if not result.rows:
+        return []
+    paths = []
+    ncol = min(3, len(metrics))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig = Figure(figsize=(5.2 * ncol, 3.4 * nrow), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False).ravel())
+    for ax, m in zip(axes, metrics, strict=False):
+        plot_robust_distribution(result, m, ax=ax)
+    for ax in axes[len(metrics):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{result.controller} on {result.scenario.name}: {len(result.rows)} samples "
+                 f"over " + ", ".join(result.names))
+    paths.append(out / "distributions.png")
+    fig.savefig(paths[-1], dpi=100)
+    names = result.names
+    fig = Figure(figsize=(3.3 * len(names) + 0.5, 2.4 * len(metrics) + 0.5),
+                 layout="constrained")
+    grid = fig.subplots(len(metrics), len(names), squeeze=False)
+    for i, m in enumerate(metrics):
+        for j, n in enumerate(names):
+            plot_robust_scatter(result, m, n, ax=grid[i, j])
+            if j:
+                grid[i, j].set_ylabel("")
+            if i < len(metrics) - 1:
+                grid[i, j].set_xlabel("")
+    handles, labels = grid[0, 0].get_legend_handles_labels()
+    if handles:
+        grid[0, 0].legend(fontsize=6)
+    fig.suptitle(f"{result.controller} on {result.scenario.name} (dashed: requirement)",
+                 fontsize="medium")
+    paths.append(out / "scatter.png")
+    fig.savefig(paths[-1], dpi=90)
+    return paths
+
+
+# ----------------------------------------------------------------------------- authority
+def authority_figure(rows, path, *, verified=None, reach=None):
+    """IAE, ISE, settling time and overshoot of each controller against the deflection
+    limit (rows of :func:`~supercav_ctrl.studies.experiments.authority_table`), with the
+    paper's Table 1 IAE and ISE as dashed lines; ``verified`` ``{(controller, delta_max):
+    metrics}`` from python-control as open circles.  Returns the path."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    panels = fig.subplots(2, 2, sharex=True).ravel()
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    spec = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"),
+            ("settling_time", "settling time (2 %) [s]"), ("overshoot", "overshoot [%]"))
+    for ax, (m, label) in zip(panels, spec, strict=True):
+        for k, c in enumerate(controllers):
+            sel = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["delta_max"])
+            x = np.array([r["delta_max"] for r in sel])
+            y = np.array([r[m] if r["status"] == "ok" else math.nan for r in sel], float)
+            ax.plot(x, y, "o-", ms=3, color=f"C{k}", label=c)
+            bad = np.array([r["status"] != "ok" for r in sel])
+            if bad.any():  # on the bottom edge: no value to draw
+                ax.plot(x[bad], np.full(bad.sum(), 0.03), "x", color=f"C{k}", ms=7,
+                        transform=ax.get_xaxis_transform(),
+                        label=f"{c}: did not finish")
+            paper = sel[0].get(f"paper_{m}", math.nan) if sel else math.nan
+            if isinstance(paper, float) and math.isfinite(paper):
+                ax.axhline(paper, color=f"C{k}", ls="--", lw=0.9, label=f"{c}: paper Table 1")
+            for (vc, vd), vm in (verified or {}).items():
+                if vc == c and math.isfinite(vm.get(m, math.nan)):
+                    ax.plot([vd], [vm[m]], "o", mfc="none", mec="k", ms=8)
+        ax.axvspan(0.5, max(r["delta_max"] for r in rows), color="0.95", zorder=0)
+        ax.set_ylabel(label)
+        ax.set_xscale("log")
+        ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= max(r["delta_max"]
+                                                                     for r in rows)]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        ax.minorticks_off()
+        ax.grid(True, alpha=0.3)
+    fig.supxlabel("deflection limit of both surfaces ±δmax [rad], log scale (shaded: beyond "
+                  "0.5 rad, where linear lift is not credible)", fontsize=9)
+    panels[0].legend(fontsize=7)
+    if any(verified or {}):
+        panels[1].plot([], [], "o", mfc="none", mec="k", label="python-control")
+        panels[1].legend(fontsize=7)
+    fig.suptitle("Actuator authority: raw 3 m step, planing on, the paper's gains")
+    fig.savefig(path, dpi=110)
+    return path
