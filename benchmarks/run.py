@@ -118,7 +118,7 @@ def overhead() -> dict:
     import supercav_ctrl as sc
     from supercav_ctrl import scenarios
     from supercav_ctrl.engine import Simulator
-    from supercav_ctrl.report.plotting import sweep_figures
+    from supercav_ctrl.report.study_figures import sweep_figures
     from supercav_ctrl.studies.sweep import sweep
 
     loop = sc.closed_loop(sc.afosmc())

@@ -145,9 +145,12 @@ def test_figures_made_without_axes_are_pyplot_figures_a_notebook_shows():
     """Given no axes, every plotting function draws on a figure pyplot manages (an inline
     backend shows it; notebook 2's Bode figure was empty), and its result leads to it."""
     from supercav_ctrl import fractional
-    from supercav_ctrl.report import plotting
+    from supercav_ctrl.report import analysis_plots, plotting, study_figures
 
-    assert fractional.plot_bode_vs_ideal is plotting.plot_bode_vs_ideal  # moved, still there
+    assert fractional.plot_bode_vs_ideal is analysis_plots.plot_bode_vs_ideal  # moved, still there
+    for module in (analysis_plots, study_figures):  # sc.plotting holds every figure
+        assert all(getattr(sc.plotting, name) is getattr(module, name) for name in module.__all__)
+    assert set(analysis_plots.__all__) | set(study_figures.__all__) <= set(plotting.__all__)
     lines = fractional.plot_bode_vs_ideal(sc.oustaloup(0.95), 0.95, label="N = 5")
     fig = lines[0].figure
     assert plt.gcf() is fig and len(fig.axes) == 4
@@ -161,6 +164,6 @@ def test_figures_made_without_axes_are_pyplot_figures_a_notebook_shows():
     assert arts[0].figure.number in plt.get_fignums() and len(arts[0].figure.axes) == 3
     rob = sc.robust("state-feedback", sc.scenarios.step(duration=1.0), ["mass_change=-3:3"],
                     samples=4, seed=0, progress=False)
-    for ax in (plotting.plot_robust_distribution(rob, "iae"),
-               plotting.plot_robust_scatter(rob, "iae", "mass_change")):
+    for ax in (study_figures.plot_robust_distribution(rob, "iae"),
+               study_figures.plot_robust_scatter(rob, "iae", "mass_change")):
         assert ax.figure.number in plt.get_fignums() and ax.get_xlabel()

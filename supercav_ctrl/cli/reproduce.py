@@ -9,7 +9,8 @@ from pathlib import Path
 
 from ..report.columns import file_entry
 from ..report.files import metadata, write_json, write_rows
-from ..report.plotting import authority_figure, figure_paper
+from ..report.plotting import figure_paper
+from ..report.study_figures import authority_figure
 from ..studies.experiments import (
     PAPER_TABLE1,
     RunStore,

@@ -3,7 +3,7 @@
 See :mod:`.oustaloup` (filters, banks), :mod:`.grunwald` (the Grunwald-Letnikov
 reference), :mod:`.accuracy` (how close a filter is to s^alpha)
 and ``docs/fractional.md``.  The Bode figure against the ideal operator,
-``plot_bode_vs_ideal``, is drawn by :mod:`supercav_ctrl.report.plotting` and
+``plot_bode_vs_ideal``, is drawn by :mod:`supercav_ctrl.report.analysis_plots` and
 importable from here.
 """
 
@@ -27,10 +27,10 @@ __all__ = ["CONTROLLER_OUSTALOUP", "FORMS", "METHODS", "OustaloupSettings", "gru
 
 
 def __getattr__(name):
-    # plot_bode_vs_ideal is drawn in supercav_ctrl.report.plotting (figures live there);
-    # imported when first asked for, as report sits above this package.
+    # plot_bode_vs_ideal is drawn in supercav_ctrl.report.analysis_plots (figures live in
+    # report); imported when first asked for, as report sits above this package.
     if name == "plot_bode_vs_ideal":
-        from ..report.plotting import plot_bode_vs_ideal
+        from ..report.analysis_plots import plot_bode_vs_ideal
 
         return plot_bode_vs_ideal
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

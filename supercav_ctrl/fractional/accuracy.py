@@ -1,6 +1,7 @@
 """How close an Oustaloup filter is to s^alpha: the accuracy measures of ``supercav-ctrl
 fractional``, the filter error of a sampled (held) filter, and the numbers of the figure
-against the ideal operator (drawn by :func:`supercav_ctrl.report.plotting.plot_bode_vs_ideal`).
+against the ideal operator (drawn by
+:func:`supercav_ctrl.report.analysis_plots.plot_bode_vs_ideal`).
 """
 
 from __future__ import annotations
@@ -207,7 +208,7 @@ def oustaloup_accuracy(
 def ideal_comparison(sys, alpha: float, omega=None, *, band=None) -> dict:
     """The frequency response of a filter beside the ideal (j omega)^alpha.
 
-    What :func:`~supercav_ctrl.report.plotting.plot_bode_vs_ideal` draws.
+    What :func:`~supercav_ctrl.report.analysis_plots.plot_bode_vs_ideal` draws.
 
     Parameters
     ----------
@@ -244,10 +245,10 @@ def ideal_comparison(sys, alpha: float, omega=None, *, band=None) -> dict:
 
 
 def __getattr__(name):
-    # The figure moved to supercav_ctrl.report.plotting (figures are drawn there); the old
-    # name still works, imported when first asked for (report sits above this module).
+    # The figure moved to supercav_ctrl.report.analysis_plots (figures are drawn in report);
+    # the old name still works, imported when first asked for (report sits above this module).
     if name == "plot_bode_vs_ideal":
-        from ..report.plotting import plot_bode_vs_ideal
+        from ..report.analysis_plots import plot_bode_vs_ideal
 
         return plot_bode_vs_ideal
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -377,11 +377,11 @@ class BifurcationResult:
     def plot(self, axes=None, *, label: str | None = None, paper_band=(25.0, 27.0)):
         """Fig. 2 style: w extrema against mass, with eigenvalues, Floquet moduli and counts.
 
-        Drawn by :func:`supercav_ctrl.report.plotting.plot_bifurcation` (the panels are
+        Drawn by :func:`supercav_ctrl.report.analysis_plots.plot_bifurcation` (the panels are
         described there); ``axes``: two or three matplotlib axes (created, three,
         through pyplot if None).  Returns the artists.
         """
-        from ..report.plotting import plot_bifurcation
+        from ..report.analysis_plots import plot_bifurcation
 
         return plot_bifurcation(self, axes, label=label, paper_band=paper_band)
 

@@ -713,7 +713,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                           tuple(columns), rows, reqs, worst_case, summary)
     if output is not None:
         from ..report.files import write_json
-        from ..report.plotting import robust_figures
+        from ..report.study_figures import robust_figures
 
         output.finish([[format_cell(results[i][c]) for c in columns] if i in results
                        else [done[k][c] for c in columns] for i, k in enumerate(keys)])

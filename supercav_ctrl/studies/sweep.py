@@ -381,7 +381,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         table.metadata = output.metadata(
             status="complete", counts=counts, wall_time=wall, simulated=len(todo),
             rate=len(todo) / wall if wall > 0 else None, **meta)
-        from ..report.plotting import sweep_figures
+        from ..report.study_figures import sweep_figures
 
         sweep_figures(table, output.out)
     return table

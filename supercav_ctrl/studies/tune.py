@@ -533,7 +533,7 @@ def write_result(result: TuneResult, out, *, command_line: str | None = None) ->
     """``tune.json``, ``report.csv``, ``history.csv``, ``metadata.json`` and ``response.png``."""
     from ..report.columns import file_entry
     from ..report.files import metadata, write_json, write_rows
-    from ..report.plotting import tune_figure
+    from ..report.study_figures import tune_figure
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
