@@ -61,11 +61,10 @@ from ..model.errors import InputError
 from ..model.ops import NUMPY, casadi_ops
 from ..model.vehicle import mass_change_error
 from .compiler import compile_system
-from .quiet import quiet_stderr
+from .failures import judged_failure, quiet_casadi, short_error
 
 __all__ = ["simulate_casadi", "Simulator", "Runner", "BufferedCall", "get_simulator",
-           "ENGINE_DEFAULTS", "METHODS", "FREEZE_MARGIN", "held_loop", "short_error",
-           "judged_failure"]
+           "ENGINE_DEFAULTS", "METHODS", "FREEZE_MARGIN", "held_loop"]
 
 #: Integration methods: ``"cvodes"`` (``"BDF"`` is accepted as its synonym, so
 #: that ``method="BDF"`` means the same for both engines) and ``"hold"`` (the
@@ -625,26 +624,6 @@ class BufferedCall:
         return [o.T for o in outs]
 
 
-def short_error(exc: Exception) -> str:
-    """The informative line of a casadi error message."""
-    import re
-
-    code = re.search(r'CVode returned "(\w+)"', str(exc))
-    if code:
-        return f"cvodes returned {code.group(1)}"
-    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-    for ln in reversed(lines):
-        if "CV_" in ln or "IDA_" in ln or "failed" in ln.lower():
-            return ln[:300]
-    return (lines[-1] if lines else type(exc).__name__)[:300]
-
-
-def quiet_casadi():
-    """Keep casadi's dump of a failed call (its inputs, printed by the C++ layer) off the
-    terminal; the failure still raises ``RuntimeError``."""
-    return quiet_stderr()
-
-
 # ----------------------------------------------------------------------------- entry point
 def _options(method, rtol, atol, options) -> dict:
     unknown = set(options) - set(ENGINE_DEFAULTS)
@@ -667,27 +646,6 @@ def _options(method, rtol, atol, options) -> dict:
 
 
 _SIMULATORS: collections.OrderedDict = collections.OrderedDict()
-
-
-def judged_failure(loop, scenario, exc: SimulationFailed, T, X_plant):
-    """A solver failure told apart: the state had left the model's domain before it
-    (:class:`SimulationDiverged`, with the physical reason) or not (the integrator gave up
-    on a non-smooth right-hand side: :class:`SimulationFailed` saying so)."""
-    bad = loop.bounds.verdict(T, X_plant, scenario.reference.depth) if len(T) else None
-    if bad is not None:
-        return SimulationDiverged(bad[1], bad[2])
-    where = ""
-    if len(T):
-        x = X_plant[:, -1]
-        ratio = float(loop.bounds.ratio(list(x), scenario.reference.depth))
-        where = (f" with the state inside the model's domain at t = {T[-1]:.4f} s (largest "
-                 f"|signal|/bound {ratio:.2f}: {loop.bounds.closest(x, scenario.reference.depth)})")
-    out = SimulationFailed(exc.time, f"{exc.message}{where}: the integrator could not step "
-                                     f"across a non-smooth right-hand side (a switching "
-                                     f"surface); simulate(..., fallback=TS) runs the "
-                                     f"sampled-data loop instead")
-    out.inside_domain = bool(len(T))
-    return out
 
 
 def needs_hold(loop) -> bool:

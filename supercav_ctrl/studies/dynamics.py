@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..engine.quiet import quiet_stderr
+from ..engine.failures import quiet_stderr
 from ..model.errors import InputError
 from ..model.ops import SCALAR, casadi_ops
 
