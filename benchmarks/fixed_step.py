@@ -41,7 +41,8 @@ def main(repeat: int = 5) -> None:
     import supercav_ctrl as sc
     from supercav_ctrl import scenarios
     from supercav_ctrl.engine.compiler import compile_system
-    from supercav_ctrl.engine.simulator import BufferedCall, get_simulator
+    from supercav_ctrl.engine.runner import BufferedCall
+    from supercav_ctrl.engine.simulator import get_simulator
     from supercav_ctrl.loop.reference import reference_signals
     from supercav_ctrl.model.ops import NUMPY
     from supercav_ctrl.studies.batch import METRIC_ROWS

@@ -10,19 +10,14 @@ against the python-control path.
 * :func:`compile_system` -- a python-control system as casadi functions;
 * :func:`compiled_system` -- a loop on a scenario as one compiled python-control system;
 * :func:`simulate_casadi` -- what ``simulate(loop, scenario, engine="casadi")`` calls;
-* :class:`Simulator` -- the compiled functions for one loop structure and time grid.
+* :class:`Simulator` -- the compiled functions for one loop structure and time grid;
+* :class:`Runner` -- a simulator's compiled runs of many parameter points at once.
 """
 
 from .compiler import CompiledSystem, TraceError, compile_system, structure_of
 from .pcsystem import compiled_system
-from .simulator import (
-    ENGINE_DEFAULTS,
-    METHODS,
-    Runner,
-    Simulator,
-    get_simulator,
-    simulate_casadi,
-)
+from .runner import Runner
+from .simulator import ENGINE_DEFAULTS, METHODS, Simulator, get_simulator, simulate_casadi
 
 __all__ = ["CompiledSystem", "ENGINE_DEFAULTS", "METHODS", "Runner", "Simulator", "TraceError",
            "compile_system", "compiled_system", "get_simulator", "simulate_casadi",

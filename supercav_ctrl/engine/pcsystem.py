@@ -27,7 +27,7 @@ from ..loop.reference import reference_signals
 from ..loop.scenarios import Scenario
 from ..model.ops import casadi_ops
 from .compiler import compile_system
-from .simulator import _JIT
+from .runner import _JIT
 
 __all__ = ["compiled_system"]
 

@@ -32,7 +32,9 @@ in time with its depth and shaping time as parameters, the environment
 segment as parameters; a fixed-step loop receives both sampled.
 :class:`Simulator` is the compiled object behind a run; sweeps and the tuner
 reuse one :class:`Simulator` for every point of a structure
-(:meth:`Simulator.runner` maps it over many points).
+(:meth:`Simulator.runner` maps it over many points: a
+:class:`~supercav_ctrl.engine.runner.Runner`).  How a failed call is reported
+is :mod:`~supercav_ctrl.engine.failures`'s.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..loop.assembly import ClosedLoop, closed_loop
-from ..loop.reference import REFERENCE_SIGNALS, reference_signals
+from ..loop.reference import reference_signals
 from ..loop.response import LoopResponse
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..loop.simulate import (
@@ -58,13 +60,14 @@ from ..loop.simulate import (
 from ..model.discretize import check_sample_time, discretize
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError
-from ..model.ops import NUMPY, casadi_ops
+from ..model.ops import casadi_ops
 from ..model.vehicle import mass_change_error
 from .compiler import compile_system
 from .failures import judged_failure, quiet_casadi, short_error
+from .runner import _JIT, Runner, _jitted, _scenario_inputs
 
-__all__ = ["simulate_casadi", "Simulator", "Runner", "BufferedCall", "get_simulator",
-           "ENGINE_DEFAULTS", "METHODS", "FREEZE_MARGIN", "held_loop"]
+__all__ = ["simulate_casadi", "Simulator", "get_simulator", "ENGINE_DEFAULTS", "METHODS",
+           "FREEZE_MARGIN", "held_loop"]
 
 #: Integration methods: ``"cvodes"`` (``"BDF"`` is accepted as its synonym, so
 #: that ``method="BDF"`` means the same for both engines) and ``"hold"`` (the
@@ -88,11 +91,6 @@ ENGINE_DEFAULTS = {
 #: recorded time outside the bounds (margin < 0), where the trajectory is
 #: still the model's, and the solver is spared a blow-up it would only fail on.
 FREEZE_MARGIN = 0.5
-
-#: casadi options that compile a function to C with the system compiler; the binary
-#: travels with a serialized function (worker processes and Dask do not compile again).
-_JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]},
-        "jit_serialize": "embed"}
 
 #: Scenario numbers of one cvodes segment: depth, shaping time, the environment.
 _SEGMENT_ROWS = ("depth", "ref_time", *ENVIRONMENT_SIGNALS)
@@ -484,144 +482,6 @@ class Simulator:
             times.append(tout[:-1] if end_extra else tout)
             cols.append(keep)
         return float(self.time[-1]), np.concatenate(times), np.hstack(cols)
-
-
-def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
-    if spec[0] == "segments":
-        ref = scenario.reference
-        cols = [[ref.depth, ref.time, *scenario.environment_signals(t, NUMPY)] for t in spec[1]]
-        return [np.array(cols, dtype=float).T]
-    _, ts, V, exogenous = spec
-    ref = np.broadcast_to(np.array(reference_signals(ts, scenario.reference, V, NUMPY),
-                                   dtype=float), (len(REFERENCE_SIGNALS), ts.size))
-    env = np.broadcast_to(np.array(scenario.environment_signals(ts, NUMPY), dtype=float),
-                          (len(ENVIRONMENT_SIGNALS), ts.size))
-    rows = [ts[None, :]]
-    for _path, kind, _labels in exogenous:
-        rows.append(ref if kind == "reference" else env)
-    return [np.vstack(rows)]
-
-
-def _jitted(fn):
-    """The same SX function compiled to C."""
-    import casadi as ca
-
-    sx_in = fn.sx_in()
-    return ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(), _JIT)
-
-
-class Runner:
-    """Compiled runs of many parameter points at once; picklable (for processes and Dask).
-
-    :meth:`run` evaluates ``n`` points, mapped over ``threads`` threads by
-    casadi (``Function.map``); the fixed-step scheme is advanced block by
-    block.  The casadi functions travel as their serialized form.
-    """
-
-    def __init__(self, fn, rows, states, blocks, nx, input_spec, time):
-        self.fn = fn
-        self.rows = tuple(rows)
-        self.states = bool(states)
-        self.blocks = blocks  # None (one cvodes call) or (nblocks, steps, records)
-        self.nx = nx
-        self.input_spec = input_spec
-        self.time = time
-        self._maps = {}
-
-    def __getstate__(self):
-        state = {k: v for k, v in self.__dict__.items() if k not in ("fn", "_maps")}
-        state["fn"] = self.fn.serialize()
-        return state
-
-    def __setstate__(self, state):
-        import casadi as ca
-
-        self.__dict__.update(state)
-        self.fn = ca.Function.deserialize(state["fn"])
-        self._maps = {}
-
-    def inputs(self, scenario: Scenario) -> list[np.ndarray]:
-        """The scenario inputs of one point (see :meth:`Simulator.inputs`)."""
-        return _scenario_inputs(self.input_spec, scenario)
-
-    def _mapped(self, n: int, threads: int) -> BufferedCall:
-        key = (n, threads)
-        call = self._maps.get(key)
-        if call is None:
-            fn = self.fn if n == 1 else (self.fn.map(n, "thread", threads) if threads > 1
-                                         else self.fn.map(n))
-            call = self._maps[key] = BufferedCall(fn)
-        return call
-
-    def run(self, x0s, ps, inputs, threads: int = 1):
-        """Outputs of ``n`` points: ``Y`` (n x rows x time), and ``X`` (n x nx x time) first
-        if the runner returns states.
-
-        ``x0s`` (n x nx), ``ps`` (n x np); ``inputs[i]`` is the list of
-        :meth:`inputs` of point i.  Raises ``RuntimeError`` if the
-        solver fails on any point.
-        """
-        x0s = np.asarray(x0s, dtype=float)
-        ps = np.asarray(ps, dtype=float)
-        n = x0s.shape[0]
-        call = self._mapped(n, max(1, min(int(threads), n)))
-        if self.blocks is None:
-            extra = [np.hstack([inp[k] for inp in inputs]) for k in range(len(inputs[0]))]
-            res = call(x0s.T, ps.T, *extra)
-            return self._split(res, n)
-        nblocks, K, nrec = self.blocks
-        x = x0s.T
-        parts = []
-        for b in range(nblocks):
-            sl = slice(b * K, (b + 1) * K)
-            extra = [np.hstack([inp[k][:, sl] for inp in inputs]) for k in range(len(inputs[0]))]
-            res = call(x, ps.T, *extra)
-            x = res[0]
-            parts.append(self._split(res[1:], n))
-        return [np.concatenate([pt[j] for pt in parts], axis=2)[:, :, :nrec]
-                for j in range(len(parts[0]))]
-
-    def _split(self, res, n):
-        """(rows x n*time) matrices -> arrays (n x rows x time)."""
-        return [np.stack(np.split(r, n, axis=1)) for r in res]
-
-
-class BufferedCall:
-    """Evaluate a casadi Function on numpy arrays without element-wise conversion.
-
-    casadi converts numpy arrays to and from its matrices at about 100 ns per
-    element, which for a 72-state trajectory on a 10,001-point grid costs more
-    than the simulation; ``Function.buffer()`` reads and writes numpy memory
-    directly.  Outputs must be dense (``ca.densify``).  One instance per thread.
-    """
-
-    def __init__(self, fn):
-        self.fn = fn
-        self.buf, self.ev = fn.buffer()
-        self.shape_in = [(fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
-        self.shape_out = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
-
-    def __call__(self, *args):
-        keep = []
-        for i, (a, (r, c)) in enumerate(zip(args, self.shape_in, strict=True)):
-            a = np.asarray(a, dtype=float)
-            if a.size != r * c:
-                raise ValueError(f"{self.fn.name()}: input {i} has {a.size} elements, "
-                                 f"expected {r} x {c}")
-            a = np.ascontiguousarray(a.reshape(r, c, order="F").T)  # casadi: column-major
-            keep.append(a)
-            self.buf.set_arg(i, memoryview(a))
-        outs = []
-        for j, (r, c) in enumerate(self.shape_out):
-            o = np.empty((c, r))
-            outs.append(o)
-            self.buf.set_res(j, memoryview(o))
-        self.ev()
-        # A threaded map reports a failed evaluation through the flag instead of raising.
-        if self.buf.ret():
-            raise RuntimeError(f"{self.fn.name()}: the evaluation failed (the solver gave up "
-                               f"on at least one point)")
-        return [o.T for o in outs]
 
 
 # ----------------------------------------------------------------------------- entry point
