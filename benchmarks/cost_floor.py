@@ -44,6 +44,7 @@ def _cvodes_rows(sc, scenarios, loop):
     import casadi as ca
 
     import supercav_ctrl.engine.simulator as simulator
+    from supercav_ctrl.engine.runner import BufferedCall
     from supercav_ctrl.studies.batch import METRIC_ROWS
     from supercav_ctrl.studies.metrics import iae
 
@@ -70,7 +71,7 @@ def _cvodes_rows(sc, scenarios, loop):
         S = sim_dt.inputs(sc_dt)[0]
         X0, P, SS = ca.MX.sym("x0", sim_dt.nx), ca.MX.sym("p", sim_dt.np), ca.MX.sym("s", *S.shape)
         chain = sim_dt.chain(X0, P, SS)
-        fx = simulator.BufferedCall(ca.Function(
+        fx = BufferedCall(ca.Function(
             "states", [X0, P, SS], [ca.densify(ca.horzcat(*[X for X, _t, _p in chain]))]))
         p = sim_dt.pack()
         rows.append({"what": f"cvodes alone, states on a {dt * 1e3:g}-ms grid "
@@ -82,7 +83,7 @@ def _cvodes_rows(sc, scenarios, loop):
             ymap = sim._output_map(idx, sim.time.size)
             T = sim.time[None, :]
             Pd = np.concatenate([p, S[:, 0]])
-            ycall = simulator.BufferedCall(ymap)
+            ycall = BufferedCall(ymap)
             rows.append({"what": "output map alone, 10,001 points",
                          "ms": _median_ms(partial(ycall, T, X, Pd)), "iae": None})
     # the linear algebra inside cvodes
@@ -131,7 +132,8 @@ def _compiled_system_rows(sc, scenarios):
         c = system.compiled
         t, x = ca.SX.sym("t"), ca.SX.sym("x", c.nx)
         r = scenario_signals(c, loop, scen, t)
-        J = ca.Function("loop_jacobian", [t, x], [ca.jacobian(c.update(t, x, r, ca.DM(c.pack(loop))), x)])
+        xdot = c.update(t, x, r, ca.DM(c.pack(loop)))
+        J = ca.Function("loop_jacobian", [t, x], [ca.jacobian(xdot, x)])
 
         def jac(tt, xx, J=J):
             return sparse.csc_matrix(J(tt, xx).sparse())
