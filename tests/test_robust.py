@@ -12,14 +12,14 @@ import supercav_ctrl as sc
 from supercav_ctrl import scenarios
 from supercav_ctrl.cli.main import main
 from supercav_ctrl.studies.experiments import REQUIREMENTS, requirement_met
-from supercav_ctrl.studies.robust import (
+from supercav_ctrl.studies.robust import robust
+from supercav_ctrl.studies.uncertainty import (
     NORMAL_TRUNCATION,
     Uncertain,
     draw,
     judge,
     parse_uncertain,
     proportion_interval,
-    robust,
 )
 
 SHORT = scenarios.step(duration=2.5)

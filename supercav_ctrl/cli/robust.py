@@ -32,7 +32,8 @@ from .main import HelpFormatter, UsageError, add_common
 
 def register(sub) -> None:
     from ..studies.metrics import METRIC_KEYS
-    from ..studies.robust import INTERVALS, MAX_SAMPLES, NORMAL_TRUNCATION, SAMPLERS
+    from ..studies.robust import MAX_SAMPLES
+    from ..studies.uncertainty import INTERVALS, NORMAL_TRUNCATION, SAMPLERS
 
     p = sub.add_parser(
         "robust",
@@ -117,7 +118,8 @@ def _fmt(v, nd=3) -> str:
 
 def run(args) -> int:
     from ..studies.design import DesignSpace
-    from ..studies.robust import parse_uncertain, robust
+    from ..studies.robust import robust
+    from ..studies.uncertainty import parse_uncertain
 
     controller = controller_from(args)
     fixed = settings_from(args)

@@ -6,7 +6,8 @@ robustness, bifurcation, feasibility.
 * :mod:`.design` -- the names a study may vary, and how each reaches the loop;
 * :mod:`.experiments` -- the paper's runs, Table 1 and the five requirements;
 * :mod:`.sweep`, :mod:`.tune` -- grids and optimization on the compiled loop;
-* :mod:`.robust` -- Monte Carlo and the worst case over an uncertain vehicle;
+* :mod:`.uncertainty`, :mod:`.robust` -- the uncertainty box, its sampling and
+  interval statistics; Monte Carlo and the worst case over an uncertain vehicle;
 * :mod:`.dynamics`, :mod:`.bifurcation` -- generic dynamics analysis, and the
   study against mass;
 * :mod:`.feasibility` -- time-optimal manoeuvres under the deflection limits.
