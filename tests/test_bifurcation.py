@@ -21,14 +21,8 @@ from supercav_ctrl.studies.bifurcation import (
     parse_mass_range,
 )
 from supercav_ctrl.studies.bifurcation import bifurcation as run_bifurcation
-from supercav_ctrl.studies.dynamics import (
-    Flow,
-    classify_motion,
-    find_equilibrium,
-    orbit_samples,
-    periodic_orbit,
-    simulate_flow,
-)
+from supercav_ctrl.studies.dynamics import Flow, classify_motion, simulate_flow
+from supercav_ctrl.studies.invariant_sets import find_equilibrium, orbit_samples, periodic_orbit
 
 #: Period of the Van der Pol limit cycle for mu = 1 and its amplitude (literature values).
 VDP_PERIOD = 6.663286859323130

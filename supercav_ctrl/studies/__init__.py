@@ -8,7 +8,8 @@ robustness, bifurcation, feasibility.
 * :mod:`.sweep`, :mod:`.tune` -- grids and optimization on the compiled loop;
 * :mod:`.uncertainty`, :mod:`.robust` -- the uncertainty box, its sampling and
   interval statistics; Monte Carlo and the worst case over an uncertain vehicle;
-* :mod:`.dynamics`, :mod:`.bifurcation` -- generic dynamics analysis, and the
-  study against mass;
+* :mod:`.dynamics`, :mod:`.invariant_sets`, :mod:`.bifurcation` -- generic
+  dynamics (flows, motion classes; equilibria, periodic orbits, basin edges), and
+  the study against mass;
 * :mod:`.feasibility` -- time-optimal manoeuvres under the deflection limits.
 """

@@ -16,9 +16,10 @@ stable range at 25-27 kg.  This module repeats that study on our model:
   also tracked (:func:`track_edge`) and the periodic orbit on it -- an
   unstable tail-slap cycle, in this model -- located and continued in mass.
 * The generic tools -- :class:`~.dynamics.Flow`, :func:`~.dynamics.simulate_flow`,
-  :func:`~.dynamics.classify_motion`, :func:`~.dynamics.find_equilibrium`,
-  :func:`~.dynamics.periodic_orbit`, :func:`~.dynamics.track_edge` -- live in
-  :mod:`.dynamics`, tested on systems with known answers.
+  :func:`~.dynamics.classify_motion` in :mod:`.dynamics`;
+  :func:`~.invariant_sets.find_equilibrium`, :func:`~.invariant_sets.periodic_orbit`,
+  :func:`~.invariant_sets.track_edge` in :mod:`.invariant_sets` -- are tested on
+  systems with known answers.
 
 The closed loop is the toolbox's one loop: :func:`~supercav_ctrl.closed_loop`
 of the state feedback and the plant, compiled by the engine
@@ -56,16 +57,18 @@ from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_pl
 from .dynamics import (
     MOTION_KINDS,
     SIMULATION_METHODS,
-    Equilibrium,
     Flow,
     classify_motion,
     cluster,
-    find_equilibrium,
     local_extrema,
+    simulate_flow,
+)
+from .invariant_sets import (
+    Equilibrium,
+    find_equilibrium,
     orbit_from_edge,
     orbit_samples,
     periodic_orbit,
-    simulate_flow,
     track_edge,
 )
 
