@@ -144,9 +144,14 @@ def discretize(sys, sample_time: float):
 
 
 def _copy_law(sys: LawSystem, law, structure, Ts, guard=None) -> LawSystem:
+    """``sys`` with the discrete-time ``law`` at ``Ts``; its outputs stay the continuous
+    law's at the sample instant, so python-control asks for them without the update."""
+    inner = sys.law
+    output_law = sys.output_law or (lambda t, x, u, q, ops: inner(t, x, u, q, ops)[1])
     out = LawSystem(law, inputs=sys.input_labels, outputs=sys.output_labels,
                     states=sys.state_labels, params=sys.params, numeric=sys.numeric,
-                    structure=structure, guard=guard or sys.guard, dt=Ts, name=sys.name)
+                    structure=structure, guard=guard or sys.guard, dt=Ts, name=sys.name,
+                    output_law=output_law)
     for attr in ("settings", "nominal", "gain", "trim"):
         if hasattr(sys, attr):
             setattr(out, attr, getattr(sys, attr))

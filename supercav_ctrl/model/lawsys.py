@@ -66,23 +66,35 @@ class LawSystem(ct.NonlinearIOSystem):
     dt : 0 or float
         0 for continuous time, the sample time for a discrete-time system.
     name : str
+    output_law : callable ``output_law(t, x, u, q, ops) -> output``, optional
+        The outputs alone, equal to ``law(...)[1]``, for python-control to call
+        where it asks for outputs only (it does several times per step, with
+        trial inputs) and the update is costly -- a discretized plant's whole
+        RK4 sample.  The compiled engine reads ``law`` only.
     """
 
     def __init__(self, law, *, inputs, outputs, states=(), params=None, numeric=None,
-                 structure=None, guard=None, dt=0, name=None):
+                 structure=None, guard=None, dt=0, name=None, output_law=None):
         self.law = law
+        self.output_law = output_law
         self.numeric = numeric or _numeric_params
         self.structure = ("law", law) if structure is None else structure
         self.guard = guard
         states = list(states)
-        cache = {"key": None, "value": None, "params": None, "q": None}
+        cache = {"key": None, "value": None, "params": None, "q": None,
+                 "out_key": None, "out": None}
+
+        def numbers(params):
+            if params is not cache["params"]:  # python-control keeps one dict per run
+                cache["params"], cache["q"] = params, self.numeric(params)
+                cache["key"] = cache["out_key"] = None
+            return cache["q"]
 
         def evaluate(t, x, u, params):
-            if params is not cache["params"]:  # python-control keeps one dict per run
-                cache["params"], cache["q"], cache["key"] = params, self.numeric(params), None
+            q = numbers(params)
             key = (t, x.tobytes(), u.tobytes())
             if cache["key"] != key:
-                xl, ul, q = x.tolist(), u.tolist(), cache["q"]
+                xl, ul = x.tolist(), u.tolist()
                 if self.guard is not None:
                     self.guard(t, xl, ul, q)
                 upd, out = self.law(t, xl, ul, q, SCALAR)
@@ -94,7 +106,17 @@ class LawSystem(ct.NonlinearIOSystem):
             return evaluate(t, x, u, params)[0]
 
         def outfcn(t, x, u, params):
-            return evaluate(t, x, u, params)[1]
+            if self.output_law is None:
+                return evaluate(t, x, u, params)[1]
+            q = numbers(params)
+            key = (t, x.tobytes(), u.tobytes())
+            if cache["key"] == key:
+                return cache["value"][1]
+            if cache["out_key"] != key:
+                cache["out"] = np.array(self.output_law(t, x.tolist(), u.tolist(), q, SCALAR),
+                                        dtype=float)
+                cache["out_key"] = key
+            return cache["out"]
 
         super().__init__(updfcn if states else None, outfcn, inputs=list(inputs),
                          outputs=list(outputs), states=states or None, params=params, dt=dt,
