@@ -20,24 +20,19 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
 import time
 from functools import partial
 from pathlib import Path
 
 import numpy as np
+from run import _median_time  # benchmarks/ is the script's directory
 
 OUT = Path(__file__).resolve().parent / "results"
 
 
 def _median_ms(fn, repeat: int = 9) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+    """Median wall time of ``fn`` [ms] after a first call (the one that compiles)."""
+    return 1e3 * _median_time(fn, repeat)[0]
 
 
 def _cvodes_rows(sc, scenarios, loop):

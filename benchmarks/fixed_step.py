@@ -26,12 +26,12 @@ import copy
 import json
 import math
 import os
-import statistics
 import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+from run import _median_time  # benchmarks/ is the script's directory
 
 from supercav_ctrl.loop.reference import reference_signals
 from supercav_ctrl.model.ops import casadi_ops
@@ -179,13 +179,8 @@ def build_etdrk4(sim, rows, states: bool, k: int, jit_options: dict | None):
 
 
 def _median_ms(fn, repeat: int = 7) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+    """Median wall time of ``fn`` [ms] after a first call (the one that compiles)."""
+    return 1e3 * _median_time(fn, repeat)[0]
 
 
 def _metrics_of(reference, rows, Y):
