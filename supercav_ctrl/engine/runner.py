@@ -126,8 +126,9 @@ class Runner:
                 for j in range(len(parts[0]))]
 
     def _split(self, res, n):
-        """(rows x n*time) matrices -> arrays (n x rows x time)."""
-        return [np.stack(np.split(r, n, axis=1)) for r in res]
+        """(rows x n*time) matrices -> arrays (n x rows x time), views of them: a point's
+        columns are contiguous in casadi's column-major result, so no copy is needed."""
+        return [r.T.reshape(n, r.shape[1] // n, r.shape[0]).transpose(0, 2, 1) for r in res]
 
 
 class BufferedCall:

@@ -611,7 +611,8 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
         T, Xp = exc.partial
         raise judged_failure(loop, scenario, exc, T, Xp[loop.plant_states]) from None
     run_time = _time.perf_counter() - t_run
-    outputs = np.array([Y[sim.rows.index(name)] for name in loop.output_labels])
+    outputs = Y if sim.rows == tuple(loop.output_labels) else \
+        np.array([Y[sim.rows.index(name)] for name in loop.output_labels])
     numerics = loop_numerics(loop, scenario)
     if sim.method == "cvodes":
         numerics.update(solver=f"cvodes (BDF, Newton, {sim.linear_solver} LU)",
