@@ -14,8 +14,9 @@ the cost floor), measured on the one compiled loop of each built-in controller:
   fixed-step engine would have to bound.
 
 Every metric is compared with cvodes at rtol 1e-10 / atol 1e-12, and so is the engine's default
-cvodes (rtol 1e-6): relative errors, a metric at rest (final and steady-state error, overshoot,
-chattering below 1 mm, 0.01 %, 0.01 %, 1e-3 rad/s) relative to that floor; run times are
+cvodes (rtol = atol = 1e-6) and cvodes with atol 1e-8: relative errors, a metric at rest
+(final and steady-state error, overshoot, chattering below 1 mm, 0.01 %, 0.01 %, 1e-3 rad/s)
+relative to that floor; run times are
 medians of compiled (C) runs side by side.  Writes
 ``benchmarks/results/fixed_step.md`` and ``.json``.  Usage: ``python benchmarks/fixed_step.py``.
 """
@@ -234,7 +235,12 @@ def main() -> None:
 
             def cvodes(runner=runner, x0=x0, p=p, S=S):
                 return runner.run(x0[None], p[None], [[S]])[0][0]
-            cases = [("cvodes rtol 1e-6", cvodes, None)]
+            tighter = Simulator(loop, scen, jit=True, atol=1e-8).runner(METRIC_ROWS)
+
+            def cvodes_atol(runner=tighter, x0=x0, p=p, S=S):
+                return runner.run(x0[None], p[None], [[S]])[0][0]
+            cases = [("cvodes rtol = atol = 1e-6 (default)", cvodes, None),
+                     ("cvodes rtol 1e-6, atol 1e-8", cvodes_atol, None)]
             for k in (1, 2):
                 fn, _h = build_etdrk4(sim, METRIC_ROWS, False, k, _JIT)
                 call = BufferedCall(fn)

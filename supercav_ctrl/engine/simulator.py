@@ -162,8 +162,9 @@ class Simulator:
     substeps : int, optional
         RK4 steps of the plant per sample (held loops; default 10).
     rtol, atol, max_num_steps, linear_solver, jit
-        cvodes settings (:data:`ENGINE_DEFAULTS`); ``jit`` also compiles the
-        fixed-step scheme.
+        cvodes settings (:data:`ENGINE_DEFAULTS`; the tolerances default to
+        the python-control path's, as in :func:`simulate_casadi`); ``jit``
+        also compiles the fixed-step scheme.
 
     Attributes
     ----------
@@ -184,8 +185,8 @@ class Simulator:
     BLOCK_STEPS = 2000
 
     def __init__(self, loop: ClosedLoop, scenario: Scenario, params: dict | None = None, *,
-                 hold: float | None = None, substeps: int | None = None, rtol: float = 1e-6,
-                 atol: float = 1e-8, max_num_steps: int = 10_000,
+                 hold: float | None = None, substeps: int | None = None, rtol: float | None = None,
+                 atol: float | None = None, max_num_steps: int = 10_000,
                  linear_solver: str = "csparse", jit: bool = False):
         import casadi as ca
 
@@ -200,7 +201,8 @@ class Simulator:
         self.sample_time = self.model_loop.sample_time
         self.substeps = self.model_loop.substeps
         self.method = "cvodes" if self.sample_time is None else "hold"
-        self.rtol, self.atol = float(rtol), float(atol)
+        self.rtol = float(SOLVER_DEFAULTS["rtol"] if rtol is None else rtol)
+        self.atol = float(SOLVER_DEFAULTS["atol"] if atol is None else atol)
         self.max_num_steps = int(max_num_steps)
         self.linear_solver, self.jit = linear_solver, bool(jit)
         self.rows = self.compiled.output_labels
