@@ -7,6 +7,13 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 matplotlib.use("Agg")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _compiled_loop_cache(tmp_path_factory):
+    """Loops compiled to C are cached in the session's own directory: the suite neither
+    reads nor fills the user's cache (``SUPERCAV_CTRL_CACHE``, engine/cache.py)."""
+    os.environ["SUPERCAV_CTRL_CACHE"] = str(tmp_path_factory.mktemp("compiled"))
+
+
 @pytest.fixture
 def rng():
     """Seeded random generator: every test is deterministic."""

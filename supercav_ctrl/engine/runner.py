@@ -4,8 +4,8 @@
 builds a :class:`Runner` from a compiled simulator: one casadi function of
 the initial state, the parameter vector and the scenario's numbers, mapped
 over ``n`` points (and threads).  A :class:`Runner` pickles (its casadi
-function travels serialized, a compiled-to-C binary embedded) so processes
-and Dask workers run it without compiling again.
+function travels serialized and compressed, a compiled-to-C binary embedded)
+so processes and Dask workers run it without compiling again.
 
 * :class:`Runner` -- ``n`` points through one compiled function;
 * :class:`BufferedCall` -- a casadi function evaluated on numpy memory
@@ -62,8 +62,10 @@ class Runner:
     block.  The casadi functions travel as their serialized form.
     """
 
-    def __init__(self, fn, rows, states, blocks, nx, input_spec, time):
+    def __init__(self, fn, rows, states, blocks, nx, input_spec, time, blob=None):
         self.fn = fn
+        self._blob = blob  # compressed serialization, if known (a loaded binary cannot be
+        # serialized again by casadi)
         self.rows = tuple(rows)
         self.states = bool(states)
         self.blocks = blocks  # None (one cvodes call) or (nblocks, steps, records)
@@ -73,15 +75,19 @@ class Runner:
         self._maps = {}
 
     def __getstate__(self):
-        state = {k: v for k, v in self.__dict__.items() if k not in ("fn", "_maps")}
-        state["fn"] = self.fn.serialize()
+        from .cache import compress
+
+        state = {k: v for k, v in self.__dict__.items() if k not in ("fn", "_maps", "_blob")}
+        state["fn"] = self._blob if self._blob is not None else compress(self.fn)
         return state
 
     def __setstate__(self, state):
-        import casadi as ca
+        from .cache import decompress
 
         self.__dict__.update(state)
-        self.fn = ca.Function.deserialize(state["fn"])
+        self._blob = state.pop("fn")
+        del self.__dict__["fn"]
+        self.fn = decompress(self._blob)
         self._maps = {}
 
     def inputs(self, scenario: Scenario) -> list[np.ndarray]:

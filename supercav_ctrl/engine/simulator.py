@@ -62,6 +62,7 @@ from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError
 from ..model.ops import casadi_ops
 from ..model.vehicle import mass_change_error
+from .cache import cached
 from .compiler import compile_system
 from .failures import judged_failure, quiet_casadi, short_error
 from .runner import _JIT, Runner, _jitted, _scenario_inputs
@@ -227,19 +228,18 @@ class Simulator:
             xdot = c.update(t, x, r, p) * self._guard(x, ref[0])
             y = c.output(t, x, r, p)
             P = ca.vertcat(p, s)
-            opts = {"reltol": self.rtol, "abstol": self.atol,
-                    "max_num_steps": self.max_num_steps, "linear_solver": linear_solver,
-                    "disable_internal_warnings": True}
-            if jit:
-                # cvodes compiles the right-hand side and its Jacobian (about 5 s; compiling
-                # only the right-hand side takes 1.5 s but runs about 25 % slower).
-                opts.update(_JIT)
-            dae = {"t": t, "x": x, "p": P, "ode": xdot}
+            self._cvodes_opts = {"reltol": self.rtol, "abstol": self.atol,
+                                 "max_num_steps": self.max_num_steps,
+                                 "linear_solver": linear_solver,
+                                 "disable_internal_warnings": True}
+            self._dae = {"t": t, "x": x, "p": P, "ode": xdot}
             self.segments = _segments(self.time, self.breakpoints)
-            self.integrators = [ca.integrator(f"segment{i}", "cvodes", dae, a, list(tout), opts)
-                                for i, (a, _b, tout, _e) in enumerate(self.segments)]
+            # Interpreted integrators always (about 0.1 s): the key of the compiled runs in
+            # the disk cache, and the failure analysis; compiled ones on demand.
+            self._plain_integrators = self._make_integrators(False)
+            self._c_integrators = None
             self._yfun = ca.Function("closed_loop_outputs", [t, x, P], [y], ["t", "x", "p"],
-                                     ["y"], _JIT if jit else {})
+                                     ["y"])
             self._ymaps = {}
             self._input_spec = ("segments", tuple(0.5 * (a + b) for a, b, _t, _e in
                                                   self.segments))
@@ -271,12 +271,42 @@ class Simulator:
             y = c.output(d[0], x, r, p)
             step = ca.Function("closed_loop_step", [x, p, d], [x_next, y],
                                ["x", "p", "d"], ["x_next", "y"])
-            self._step = _jitted(step) if jit else step
-            self._accum = self._step.mapaccum("block", self.block_steps, [0], [0])
+            self._step = step
+            self._accums = {}
             self._input_spec = ("samples", self.sample_times, self.V, c.exogenous)
         self._runners = {}
         self.compile_time = _time.perf_counter() - t_start
+        self.from_cache = False  # whether the compiled runs were loaded from the disk cache
         self.used = False  # simulate_casadi reports the compile time with the first run
+
+    # ------------------------------------------------------------------ compiled pieces
+    def _make_integrators(self, jit: bool) -> list:
+        import casadi as ca
+
+        opts = dict(self._cvodes_opts)
+        if jit:
+            # cvodes compiles the right-hand side and its Jacobian (about 3 s; compiling
+            # only the right-hand side is faster to build but runs about 25 % slower).
+            opts.update(_JIT)
+        return [ca.integrator(f"segment{i}", "cvodes", self._dae, a, list(tout), opts)
+                for i, (a, _b, tout, _e) in enumerate(self.segments)]
+
+    @property
+    def integrators(self) -> list:
+        """The cvodes integrators of the segments (compiled to C if ``jit``; built on
+        first use)."""
+        if not self.jit:
+            return self._plain_integrators
+        if self._c_integrators is None:
+            self._c_integrators = self._make_integrators(True)
+        return self._c_integrators
+
+    def _accum(self, jit: bool):
+        """The fixed-step scheme over one block of samples (casadi ``mapaccum``)."""
+        if jit not in self._accums:
+            step = _jitted(self._step) if jit else self._step
+            self._accums[jit] = step.mapaccum("block", self.block_steps, [0], [0])
+        return self._accums[jit]
 
     def _z_cmd_row(self) -> int:
         i = 0
@@ -328,40 +358,54 @@ class Simulator:
     # ------------------------------------------------------------------ compiled runs
     def runner(self, rows=None, states: bool = False) -> Runner:
         """The :class:`Runner` that returns ``rows`` (default all) and optionally the states."""
-        import casadi as ca
 
         rows = tuple(self.rows if rows is None else rows)
         key = (rows, states)
         if key in self._runners:
             return self._runners[key]
         idx = [self.rows.index(r) for r in rows]
+        blob = None
+        if self.jit:  # compiled to C, or loaded compiled from the disk cache
+            t0 = _time.perf_counter()
+            fn, hit, blob = cached(self._run_function(idx, states, False),
+                                   lambda: self._run_function(idx, states, True), _JIT)
+            self.from_cache = hit if not self._runners else self.from_cache and hit
+            self.compile_time += _time.perf_counter() - t0
+        else:
+            fn = self._run_function(idx, states, False)
+        blocks = None if self.method == "cvodes" else \
+            (self.nblocks, self.block_steps, self.time.size)
+        runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
+                                             self._input_spec, self.time, blob)
+        return runner
+
+    def _run_function(self, idx, states: bool, jit: bool):
+        """The casadi function of one run (a block of samples for the fixed-step scheme):
+        outputs ``idx`` and optionally the states; its pieces compiled to C if ``jit``."""
+        import casadi as ca
+
         x0 = ca.MX.sym("x0", self.nx)
         p = ca.MX.sym("p", self.np)
         if self.method == "cvodes":
             S = ca.MX.sym("s", len(_SEGMENT_ROWS), len(self.segments))
+            integrators = self.integrators if jit else self._plain_integrators
             Xs, Ys = [], []
-            for X, tk, P in self.chain(x0, p, S):
-                Ys.append(self._output_map(idx, tk.size)(ca.DM(tk[None, :]), X, P))
+            for X, tk, P in self._chain(integrators, x0, p, S):
+                Ys.append(self._output_map(idx, tk.size, jit)(ca.DM(tk[None, :]), X, P))
                 Xs.append(X)
             X = ca.horzcat(*Xs)
             Y = ca.horzcat(*Ys)
             outs = [ca.densify(X), ca.densify(Y)] if states else [ca.densify(Y)]
-            fn = ca.Function("closed_loop_run", [x0, p, S], outs)
-            blocks = None
-        else:
-            K = self.block_steps
-            D = ca.MX.sym("d", 1 + self.compiled.nr, K)
-            Xn, Y = self._accum(x0, p, D)
-            X = ca.horzcat(x0, Xn[:, :-1])[:, ::self.every]
-            Y = Y[idx, ::self.every]
-            outs = [Xn[:, -1], ca.densify(Y)]
-            if states:
-                outs.insert(1, ca.densify(X))
-            fn = ca.Function("closed_loop_block", [x0, p, D], outs)
-            blocks = (self.nblocks, K, self.time.size)
-        runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
-                                             self._input_spec, self.time)
-        return runner
+            return ca.Function("closed_loop_run", [x0, p, S], outs)
+        K = self.block_steps
+        D = ca.MX.sym("d", 1 + self.compiled.nr, K)
+        Xn, Y = self._accum(jit)(x0, p, D)
+        X = ca.horzcat(x0, Xn[:, :-1])[:, ::self.every]
+        Y = Y[idx, ::self.every]
+        outs = [Xn[:, -1], ca.densify(Y)]
+        if states:
+            outs.insert(1, ca.densify(X))
+        return ca.Function("closed_loop_block", [x0, p, D], outs)
 
     def chain(self, x0, p, S):
         """The cvodes segment chain: ``[(X, times, P), ...]``, stretches of the grid in order.
@@ -374,13 +418,16 @@ class Simulator:
         expressions of ``x0``, ``p`` and ``S`` (numbers give numbers), so the
         same chain serves runs, sweeps and gradient-based tuning.
         """
+        return self._chain(self.integrators, x0, p, S)
+
+    def _chain(self, integrators, x0, p, S):
         import casadi as ca
 
         out = []
         xa = x0
         last = len(self.segments) - 1
         for i, (integ, (_a, _b, tout, end_extra)) in enumerate(
-                zip(self.integrators, self.segments, strict=True)):
+                zip(integrators, self.segments, strict=True)):
             P = ca.vertcat(p, S[:, i])
             if i == 0:  # the initial sample
                 out.append((x0, self.time[:1], P))
@@ -398,16 +445,18 @@ class Simulator:
                 out.append((X_b, t_b, ca.vertcat(p, S[:, i + 1])))
         return out
 
-    def _output_map(self, idx, n):
-        """The outputs ``idx`` (of :attr:`rows`) evaluated at ``n`` grid points."""
+    def _output_map(self, idx, n, jit: bool | None = None):
+        """The outputs ``idx`` (of :attr:`rows`) evaluated at ``n`` grid points (compiled
+        to C if ``jit``, default the simulator's setting)."""
         import casadi as ca
 
-        key = (tuple(idx), n)
+        jit = self.jit if jit is None else jit
+        key = (tuple(idx), n, jit)
         if key not in self._ymaps:
             sx_in = self._yfun.sx_in()
             y = self._yfun.call(sx_in)[0]
             fn = ca.Function("closed_loop_outputs", sx_in, [y[list(idx)]], ["t", "x", "p"],
-                             ["y"], _JIT if self.jit else {})
+                             ["y"], _JIT if jit else {})
             # p is the same at every point: not repeated n times (a copy per sample costs
             # more than the outputs themselves)
             self._ymaps[key] = fn.map(n, [False, False, True], [False])
@@ -451,7 +500,7 @@ class Simulator:
         xa = np.asarray(x0, float)
         times, cols = [self.time[:1]], [xa[:, None]]
         for i, (integ, (a, _b, tout, end_extra)) in enumerate(
-                zip(self.integrators, self.segments, strict=True)):
+                zip(self._plain_integrators, self.segments, strict=True)):
             P = np.concatenate([p, S[:, i]])
             try:
                 with quiet_casadi():
@@ -632,6 +681,7 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
         if sim.held:
             numerics["hold"] = sim.sample_time
     numerics.update(engine="casadi", casadi=ca.__version__, jit=sim.jit,
+                    compiled_from_cache=sim.from_cache if sim.jit else None,
                     rhs_calls=stats["rhs_calls"], steps=stats["steps"],
                     jacobian_evaluations=stats["jacobian_evaluations"],
                     compile_time=compiled_now, run_time=run_time,

@@ -284,7 +284,8 @@ def numerics_of(sims) -> list[dict]:
              "sample_time": sim.sample_time, "substeps": sim.substeps,
              "breakpoints": list(sim.breakpoints), "jit": sim.jit,
              "output_dt": float(sim.time[1] - sim.time[0]),
-             "compile_time": sim.compile_time, "n_states": sim.nx,
+             "compile_time": sim.compile_time,
+             "compiled_from_cache": sim.from_cache if sim.jit else None, "n_states": sim.nx,
              "n_parameters": sim.np} for sim in sims]
 
 

@@ -1,0 +1,117 @@
+"""Loops compiled to C: the same numbers as interpreted, kept on disk and loaded instead of
+compiled again, and a damaged, missing or unwritable cache never changes a result."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+import supercav_ctrl as sc
+from supercav_ctrl import scenarios
+from supercav_ctrl.engine import cache
+from supercav_ctrl.engine.simulator import Simulator
+from supercav_ctrl.studies.batch import METRIC_ROWS
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
+                                reason="needs a C compiler")
+
+SCEN = scenarios.step(duration=1.0)
+LOOP = sc.closed_loop(sc.stwsmc())
+
+
+def _run(sim):
+    runner = sim.runner(METRIC_ROWS)
+    x0, p = LOOP.initial_state(), sim.pack()
+    return runner.run(x0[None], p[None], [sim.inputs(SCEN)])[0][0]
+
+
+@pytest.fixture
+def cache_in(tmp_path, monkeypatch):
+    root = tmp_path / "compiled"
+    monkeypatch.setenv("SUPERCAV_CTRL_CACHE", str(root))
+    return root
+
+
+def test_a_compiled_loop_is_loaded_from_disk_the_second_time(cache_in):
+    first = Simulator(LOOP, SCEN, jit=True)
+    y1 = _run(first)
+    assert not first.from_cache and len(list(cache_in.glob("*.casadi.z"))) == 1
+    second = Simulator(LOOP, SCEN, jit=True)  # a new simulator, as in a new process
+    y2 = _run(second)
+    assert second.from_cache and second.compile_time < first.compile_time
+    np.testing.assert_array_equal(y2, y1)  # the same binary
+    plain = _run(Simulator(LOOP, SCEN))
+    np.testing.assert_allclose(y1, plain, rtol=1e-9, atol=1e-12)  # C = interpreted
+
+
+def test_another_structure_or_setting_is_another_entry(cache_in):
+    _run(Simulator(LOOP, SCEN, jit=True))
+    tighter = Simulator(LOOP, SCEN, jit=True, rtol=1e-8)
+    _run(tighter)
+    assert not tighter.from_cache and len(list(cache_in.glob("*.casadi.z"))) == 2
+    # a new gain is a new parameter vector, not a new compilation
+    other = sc.closed_loop(sc.stwsmc(k1=60.0))
+    sim = Simulator(other, SCEN, jit=True)
+    sim.runner(METRIC_ROWS)
+    assert sim.from_cache
+
+
+def test_a_damaged_entry_is_compiled_again_and_replaced(cache_in):
+    y1 = _run(Simulator(LOOP, SCEN, jit=True))
+    (entry,) = cache_in.glob("*.casadi.z")
+    entry.write_bytes(b"not a compiled function")
+    again = Simulator(LOOP, SCEN, jit=True)
+    np.testing.assert_array_equal(_run(again), y1)
+    assert not again.from_cache
+    assert Simulator(LOOP, SCEN, jit=True).runner(METRIC_ROWS) is not None
+    assert len(list(cache_in.glob("*.casadi.z"))) == 1
+
+
+def test_off_or_unwritable_means_compiling_every_time(tmp_path, monkeypatch):
+    monkeypatch.setenv("SUPERCAV_CTRL_CACHE", "off")
+    assert cache.cache_dir() is None
+    sim = Simulator(LOOP, SCEN, jit=True)
+    y = _run(sim)
+    assert not sim.from_cache
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("SUPERCAV_CTRL_CACHE", str(blocker / "compiled"))
+    sim = Simulator(LOOP, SCEN, jit=True)
+    np.testing.assert_array_equal(_run(sim), y)
+    assert not sim.from_cache
+
+
+def test_the_newest_entries_are_kept(cache_in, monkeypatch):
+    monkeypatch.setattr(cache, "MAX_ENTRIES", 1)
+    _run(Simulator(LOOP, SCEN, jit=True))
+    _run(Simulator(LOOP, SCEN, jit=True, rtol=1e-8))
+    assert len(list(cache_in.glob("*.casadi.z"))) == 1
+    assert Simulator(LOOP, SCEN, jit=True, rtol=1e-8).runner(METRIC_ROWS) is not None
+    kept = Simulator(LOOP, SCEN, jit=True, rtol=1e-8)
+    kept.runner(METRIC_ROWS)
+    assert kept.from_cache
+    assert cache.clear_cache() == 1 and not list(cache_in.glob("*.casadi.z"))
+
+
+def test_the_key_is_the_function_before_compilation():
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    f = ca.Function("f", [x], [x ** 2])
+    g = ca.Function("f", [x], [x ** 3])
+    assert cache._key(f, {"a": 1}) == cache._key(ca.Function("f", [x], [x ** 2]), {"a": 1})
+    assert cache._key(f, {"a": 1}) != cache._key(g, {"a": 1})
+    assert cache._key(f, {"a": 1}) != cache._key(f, {"a": 2})
+
+
+def test_a_loaded_loop_still_travels_to_worker_processes(cache_in):
+    """casadi cannot serialize a binary it loaded; the runner keeps the cached bytes."""
+    import pickle
+
+    y = _run(Simulator(LOOP, SCEN, jit=True))
+    sim = Simulator(LOOP, SCEN, jit=True)
+    runner = sim.runner(METRIC_ROWS)
+    assert sim.from_cache
+    twice = pickle.loads(pickle.dumps(pickle.loads(pickle.dumps(runner))))
+    out = twice.run(LOOP.initial_state()[None], sim.pack()[None], [sim.inputs(SCEN)])[0][0]
+    np.testing.assert_array_equal(out, y)
