@@ -157,6 +157,45 @@ def test_cli_writes_table_metadata_and_figures(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------- scale out
+def test_parallel_auto_runs_processes_for_a_large_study_where_the_platform_forks(monkeypatch):
+    import multiprocessing
+
+    from supercav_ctrl.model.errors import InputError
+    from supercav_ctrl.studies.batch import PROCESS_POINTS, local_mode
+
+    fork = "fork" in multiprocessing.get_all_start_methods()
+    assert local_mode("auto", "local", 2, PROCESS_POINTS) == \
+        ("processes" if fork else "threads", 16 if fork else 8)
+    assert local_mode("auto", "local", 2, PROCESS_POINTS - 1) == ("threads", 8)
+    assert local_mode("auto", "local", 1, 10_000) == ("threads", 4)
+    assert local_mode("threads", "local", 2, 10_000) == ("threads", 8)
+    assert local_mode("processes", "local", 2, 3) == ("processes", 16)
+    assert local_mode("auto", "dask", 2, 10_000) == (None, 16)
+    assert local_mode("threads", "local", 2, 10_000, chunk=5) == ("threads", 5)
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    assert local_mode("auto", "local", 2, 10_000) == ("threads", 8)
+    with pytest.raises(InputError, match="parallel = 'gpu' is unknown; valid: 'auto', "
+                                         "'threads', 'processes'"):
+        local_mode("gpu", "local", 2, 10)
+
+
+def test_auto_sweep_records_the_mode_it_ran_and_equals_threads(tmp_path):
+    """60 points: auto runs worker processes (where the platform forks) and says so in
+    metadata.json; the numbers are the threads' numbers, bit for bit."""
+    import multiprocessing
+
+    grid = {"beta": [0.05, 0.1, 0.2, 0.3, 0.4, 0.45], "lambda1": [8.0 + i for i in range(10)]}
+    scen = scenarios.step(duration=0.5)
+    auto = sweep("afosmc", scen, grid, progress=False, jobs=2, out=tmp_path / "auto")
+    threads = sweep("afosmc", scen, grid, progress=False, jobs=2, parallel="threads")
+    meta = json.loads((tmp_path / "auto" / "metadata.json").read_text())
+    fork = "fork" in multiprocessing.get_all_start_methods()
+    assert meta["parallel"] == ("processes" if fork else "threads")
+    assert list(auto["status"]) == ["ok"] * 60
+    np.testing.assert_array_equal(auto["iae"], threads["iae"])
+    np.testing.assert_array_equal(auto["chattering"], threads["chattering"])
+
+
 @pytest.mark.slow
 def test_processes_and_dask_give_the_same_table():
     from distributed import Client, LocalCluster

@@ -15,6 +15,7 @@ import argparse
 import math
 import shlex
 
+from ..studies.batch import PARALLEL_MODES, PROCESS_POINTS
 from .common import (
     add_controller_option,
     add_scenario_options,
@@ -76,8 +77,9 @@ def register(sub) -> None:
                    help="threads, processes or local Dask workers (default: all cores)")
     p.add_argument("--executor", default="local", choices=("local", "dask"),
                    help="run on this machine, or on a Dask cluster")
-    p.add_argument("--parallel", default="threads", choices=("threads", "processes"),
-                   help="how --executor local uses the cores")
+    p.add_argument("--parallel", default="auto", choices=PARALLEL_MODES,
+                   help="how --executor local uses the cores (auto: worker processes from "
+                   f"{PROCESS_POINTS} points where the platform forks, else threads)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of a running Dask scheduler (tcp://host:port); default with "
                    "--executor dask: a local cluster on 127.0.0.1")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import shlex
 
+from ..studies.batch import PARALLEL_MODES, PROCESS_POINTS
 from ..studies.sweep import MAX_POINTS
 from .common import (
     add_controller_option,
@@ -58,8 +59,9 @@ def register(sub) -> None:
                    metavar="N", help="largest grid accepted (a guard against a typo)")
     p.add_argument("--executor", default="local", choices=("local", "dask"),
                    help="run on this machine, or on a Dask cluster")
-    p.add_argument("--parallel", default="threads", choices=("threads", "processes"),
-                   help="how --executor local uses the cores")
+    p.add_argument("--parallel", default="auto", choices=PARALLEL_MODES,
+                   help="how --executor local uses the cores (auto: worker processes from "
+                   f"{PROCESS_POINTS} points where the platform forks, else threads)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of a running Dask scheduler (tcp://host:port); default with "
                    "--executor dask: a local cluster on 127.0.0.1")

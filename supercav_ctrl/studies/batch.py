@@ -37,7 +37,8 @@ from ..model.errors import InputError
 from .design import DesignSpace
 from .metrics import METRIC_KEYS, compute_metrics
 
-__all__ = ["STATUSES", "METRIC_ROWS", "JIT_POINTS", "Task", "plan_tasks", "evaluate_points",
+__all__ = ["STATUSES", "METRIC_ROWS", "JIT_POINTS", "PARALLEL_MODES", "PROCESS_POINTS",
+           "check_parallel", "local_mode", "Task", "plan_tasks", "evaluate_points",
            "evaluate", "execute", "run_tasks", "ResultsFile", "format_cell", "parse_cell",
            "read_table", "numerics_of", "have_compiler", "controller_label", "TableRows"]
 
@@ -47,6 +48,17 @@ STATUSES = ("ok", "diverged", "failed")
 #: From how many runs a study compiles its simulator to C (about 4 s once; a run then takes
 #: 8.5 ms instead of 30 ms for the AFOSMC's 10-s step: it pays from about 190 runs).
 JIT_POINTS = 200
+
+#: How ``executor="local"`` uses the cores: ``"auto"`` (worker processes for a study of
+#: at least :data:`PROCESS_POINTS` points where the platform forks, else threads), or either.
+PARALLEL_MODES = ("auto", "threads", "processes")
+
+#: From how many points ``parallel="auto"`` runs worker processes instead of casadi's
+#: threads.  Measured (``python benchmarks/run.py``, AFOSMC 10-s step, 2 cores, each sweep
+#: compiling its own simulator): processes 1.2x faster at 100 and 1,000 points, compiled or
+#: not -- casadi's threaded map shares one function's memory between the threads, two
+#: processes do not; slower at 10 points (starting the workers costs more than it saves).
+PROCESS_POINTS = 50
 
 #: Outputs a study records per point (what :func:`compute_metrics` reads).
 METRIC_ROWS = ("z", "w", "theta", "q", "planing_force", "delta_e", "delta_c", "delta_e_cmd",
@@ -213,6 +225,39 @@ def evaluate_points(runner, points, threads: int = 1) -> list[tuple[int, dict]]:
 
 
 # ----------------------------------------------------------------------------- planning
+def check_parallel(parallel: str) -> None:
+    """Raise :class:`InputError` unless ``parallel`` is one of :data:`PARALLEL_MODES`."""
+    if parallel not in PARALLEL_MODES:
+        raise InputError(f"parallel = {parallel!r} is unknown; valid: "
+                         + ", ".join(repr(m) for m in PARALLEL_MODES))
+
+
+def local_mode(parallel: str, executor: str, jobs: int, points: int,
+               chunk: int | None = None) -> tuple[str | None, int]:
+    """How a study of ``points`` runs on ``jobs`` cores: ``(parallel, chunk)``.
+
+    ``parallel`` resolved (``"auto"``: processes from :data:`PROCESS_POINTS`
+    points where the platform can fork, else threads; ``None`` for Dask) and
+    the points per task (default: 4 per thread, so that one casadi call keeps
+    every thread busy; 16 per process or Dask task, fewer round trips yet
+    small enough to balance and to keep on resume).  A bad mode raises
+    :class:`InputError` naming the valid ones.
+    """
+    import multiprocessing as mp
+
+    check_parallel(parallel)
+    if executor != "local":
+        mode = None
+    elif parallel == "auto":
+        fork = "fork" in mp.get_all_start_methods()
+        mode = "processes" if jobs > 1 and points >= PROCESS_POINTS and fork else "threads"
+    else:
+        mode = parallel
+    if chunk:
+        return mode, int(chunk)
+    return mode, (min(64, 4 * jobs) if mode == "threads" else 16)
+
+
 def have_compiler() -> bool:
     """Whether a C compiler is on the PATH (for ``jit``)."""
     return shutil.which("gcc") is not None or shutil.which("cc") is not None

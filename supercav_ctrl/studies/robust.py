@@ -69,10 +69,12 @@ from .batch import (
     STATUSES,
     ResultsFile,
     TableRows,
+    check_parallel,
     controller_label,
     evaluate,
     format_cell,
     have_compiler,
+    local_mode,
     numerics_of,
     parse_cell,
     plan_tasks,
@@ -325,7 +327,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
            seed: int = 0, worst: str | None = None, method: str = "sobol",
            interval: str = "clopper-pearson", confidence: float = 0.95, requirements=None,
            settings: Mapping | None = None, vehicle=None, out=None, jobs: int | None = None,
-           executor: str = "local", parallel: str = "threads", scheduler: str | None = None,
+           executor: str = "local", parallel: str = "auto", scheduler: str | None = None,
            resume: bool = False, progress: bool = True, jit: bool | None = None,
            chunk: int | None = None, callback=None, verify: bool = True,
            worst_maxiter: int = 15, worst_popsize: int = 5, polish: bool = True,
@@ -404,8 +406,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         raise InputError(f"worst = {worst!r} is not a metric; valid: " + ", ".join(METRIC_KEYS))
     if executor not in ("local", "dask"):
         raise InputError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
-    if parallel not in ("threads", "processes"):
-        raise InputError(f"parallel = {parallel!r} is unknown; valid: 'threads', 'processes'")
+    check_parallel(parallel)
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
     if worst_maxiter < 1 or worst_popsize < 1:
@@ -448,8 +449,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     todo = [i for i, k in enumerate(keys) if k not in done]
     if jit is None:
         jit = len(todo) >= JIT_POINTS and have_compiler()
-    chunk = int(chunk) if chunk else (min(64, 4 * jobs) if executor == "local"
-                                      and parallel == "threads" else 16)
+    parallel, chunk = local_mode(parallel, executor, jobs, len(todo), chunk)
     engine_options = {**engine_options, "jit": bool(jit)}
     tasks, runners, sims = plan_tasks(space, [(i, values[i]) for i in todo], chunk=chunk,
                                       engine_options=engine_options)

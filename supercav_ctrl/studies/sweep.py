@@ -15,9 +15,11 @@ the deflection limits and the scenario's payload, disturbance and depth.
 
 Every point of a structure runs through one compiled simulator with a new
 parameter vector (a new gain, vehicle speed or beta is new numbers, not a
-new compilation).  Locally the points are mapped over threads by casadi
-(``executor="local"``; ``parallel="processes"`` uses worker processes
-instead); ``executor="dask"`` sends chunks of points to a Dask cluster.
+new compilation).  Locally (``executor="local"``) the points run on worker
+processes, or on threads by casadi's map (``parallel="auto"`` chooses processes
+from :data:`~supercav_ctrl.studies.batch.PROCESS_POINTS` points where the
+platform forks: measured 1.2x faster); ``executor="dask"`` sends chunks of
+points to a Dask cluster.
 ``docs/engine.md`` gives the measured throughput.
 
 Resume: ``sweep.csv`` is appended as chunks finish, so an interrupted sweep
@@ -45,9 +47,11 @@ from .batch import (
     STATUSES,
     ResultsFile,
     TableRows,
+    check_parallel,
     controller_label,
     format_cell,
     have_compiler,
+    local_mode,
     numerics_of,
     parse_cell,
     plan_tasks,
@@ -247,7 +251,7 @@ class SweepTable(TableRows):
 # ----------------------------------------------------------------------------- sweep
 def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
           settings: Mapping | None = None, vehicle=None, planing: bool = True, out=None,
-          jobs: int | None = None, executor: str = "local", parallel: str = "threads",
+          jobs: int | None = None, executor: str = "local", parallel: str = "auto",
           scheduler: str | None = None, resume: bool = False, progress: bool = True,
           jit: bool | None = None, chunk: int | None = None, callback=None,
           metadata: Mapping | None = None, max_points: int = MAX_POINTS,
@@ -280,8 +284,11 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         Threads (or processes, or Dask workers of a local cluster); default
         all cores.
     executor : {"local", "dask"}
-    parallel : {"threads", "processes"}
-        How ``executor="local"`` uses the cores.
+    parallel : {"auto", "threads", "processes"}
+        How ``executor="local"`` uses the cores (default ``"auto"``: worker
+        processes from :data:`~supercav_ctrl.studies.batch.PROCESS_POINTS`
+        points where the platform forks, else threads; recorded resolved in
+        ``metadata.json``).
     scheduler : str, optional
         Address of a running Dask scheduler (``executor="dask"``); default: a
         local cluster of ``jobs`` worker processes on 127.0.0.1.
@@ -316,8 +323,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     t_start = _time.perf_counter()
     if executor not in ("local", "dask"):
         raise InputError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
-    if parallel not in ("threads", "processes"):
-        raise InputError(f"parallel = {parallel!r} is unknown; valid: 'threads', 'processes'")
+    check_parallel(parallel)
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
     jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
@@ -345,8 +351,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         jit = len(todo) >= JIT_POINTS and have_compiler()
     # Threads: one casadi map call of 4 points per thread; processes and Dask: 16 points
     # per task (fewer round trips; still small enough to balance and to keep on resume).
-    chunk = int(chunk) if chunk else (min(64, 4 * jobs) if executor == "local"
-                                      and parallel == "threads" else 16)
+    parallel, chunk = local_mode(parallel, executor, jobs, len(todo), chunk)
     tasks, runners, sims = plan_tasks(
         space, [(i, dict(zip(names, values[i], strict=True))) for i in todo], chunk=chunk,
         engine_options={**engine_options, "jit": bool(jit)})
