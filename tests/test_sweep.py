@@ -156,6 +156,26 @@ def test_cli_writes_table_metadata_and_figures(tmp_path, capsys):
     assert (one / "sweep_k1.png").exists()
 
 
+def test_cli_tolerances_reach_the_runs_and_the_signature(tmp_path, capsys):
+    """--atol 1e-8: the runs use it (metadata numerics, a different IAE than the default's),
+    and a resume with the default tolerances is refused: the rows would mix numerics."""
+    args = ["sweep", "--controller", "stwsmc", "--duration", "1", "--grid", "k1=50,100",
+            "--quiet"]
+    assert main([*args, "--atol", "1e-8", "--out", str(tmp_path / "tight")]) == 0
+    assert main([*args, "--out", str(tmp_path / "default")]) == 0
+    meta = json.loads((tmp_path / "tight" / "metadata.json").read_text())
+    assert [n["atol"] for n in meta["numerics"]] == [1e-8]
+    assert meta["sweep"]["engine"] == {"atol": "1e-08"}
+    tight = list(csv.DictReader(open(tmp_path / "tight" / "sweep.csv")))
+    default = list(csv.DictReader(open(tmp_path / "default" / "sweep.csv")))
+    assert [r["iae"] for r in tight] != [r["iae"] for r in default]
+    for a, b in zip(tight, default, strict=True):  # the same physics to the tolerance
+        assert float(a["iae"]) == pytest.approx(float(b["iae"]), rel=1e-4)
+    capsys.readouterr()
+    assert main([*args, "--resume", "--out", str(tmp_path / "tight")]) == 2
+    assert "describes another sweep" in capsys.readouterr().err
+
+
 # ----------------------------------------------------------------------------- scale out
 def test_parallel_auto_runs_processes_for_a_large_study_where_the_platform_forks(monkeypatch):
     import multiprocessing

@@ -61,6 +61,25 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
     return parse
 
 
+def add_tolerances(p: argparse.ArgumentParser) -> None:
+    """``--rtol`` / ``--atol``: cvodes' tolerances for a study's runs."""
+    from ..loop.simulate import SOLVER_DEFAULTS
+
+    g = p.add_argument_group("numerics")
+    g.add_argument("--rtol", type=number(1e-14, 1e-2), default=None, metavar="R",
+                   help=f"cvodes relative tolerance [-] (default {SOLVER_DEFAULTS['rtol']:.0e}, "
+                   "the python-control path's)".replace("e-0", "e-"))
+    g.add_argument("--atol", type=number(1e-14, 1e-2), default=None, metavar="A",
+                   help=f"cvodes absolute tolerance [m, m/s, rad, rad/s: each state's own unit] "
+                   f"(default {SOLVER_DEFAULTS['atol']:.0e}; 1e-8 keeps every metric within 1e-4 "
+                   "of a tight solution, docs/engine.md)".replace("e-0", "e-"))
+
+
+def tolerances_from(args) -> dict:
+    """The ``--rtol`` / ``--atol`` given, as engine options."""
+    return {k: getattr(args, k) for k in ("rtol", "atol") if getattr(args, k) is not None}
+
+
 def prepare_out(path, flag: str = "--out") -> Path:
     """The output directory, created (with its parents) and checked writable -- before any
     work; a path that is a file, or where no directory can be made or written, is a one-line

@@ -19,6 +19,7 @@ from ..studies.batch import PARALLEL_MODES, PROCESS_POINTS
 from .common import (
     add_controller_option,
     add_scenario_options,
+    add_tolerances,
     check_dask,
     check_scheduler,
     command_words,
@@ -27,6 +28,7 @@ from .common import (
     prepare_out,
     scenario_from,
     settings_from,
+    tolerances_from,
 )
 from .main import HelpFormatter, UsageError, add_common
 
@@ -89,6 +91,7 @@ def register(sub) -> None:
     p.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
                    help="compile the simulator to C (default: if a C compiler is found and "
                    "there are >= 500 samples)")
+    add_tolerances(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     add_common(p)
     p.set_defaults(func=run)
@@ -145,7 +148,7 @@ def run(args) -> int:
                     parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
                     progress=not args.quiet, jit=args.jit, verify=not args.no_verify,
                     worst_maxiter=args.worst_maxiter,
-                    metadata={"command_line": command_line(args)})
+                    metadata={"command_line": command_line(args)}, **tolerances_from(args))
     if not args.quiet:
         s = result.summary
         print(f"{len(result)} samples of {result.controller} on {s['scenario']}: "

@@ -16,6 +16,7 @@ from ..studies.sweep import MAX_POINTS
 from .common import (
     add_controller_option,
     add_scenario_options,
+    add_tolerances,
     check_dask,
     check_scheduler,
     command_words,
@@ -24,6 +25,7 @@ from .common import (
     prepare_out,
     scenario_from,
     settings_from,
+    tolerances_from,
 )
 from .main import HelpFormatter, UsageError, add_common
 
@@ -70,6 +72,7 @@ def register(sub) -> None:
     p.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
                    help="compile the simulator to C (default: if a C compiler is found and "
                    "there are >= 200 points)")
+    add_tolerances(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
     add_common(p)
     p.set_defaults(func=run)
@@ -118,7 +121,7 @@ def run(args) -> int:
                   out=args.out, jobs=args.jobs, executor=args.executor,
                   parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
                   progress=not args.quiet, jit=args.jit, max_points=args.max_points,
-                  metadata={"command_line": command_line(args)})
+                  metadata={"command_line": command_line(args)}, **tolerances_from(args))
     if not args.quiet:
         meta = table.metadata
         counts = meta.get("counts", {})

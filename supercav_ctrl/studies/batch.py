@@ -387,7 +387,7 @@ class ResultsFile:
                     from None
             if old is not None and old != json_safe(self.signature):
                 raise InputError(f"resume: {self.meta} describes another {self.command} "
-                                 f"(controller, scenario, grid or settings differ)")
+                                 f"(controller, scenario, grid, settings or numerics differ)")
         header, old_rows = read_table(self.csv, check=True, text=self.text)
         if header != self.columns and header != self._without_error():
             raise InputError(f"resume: {self.csv} has other columns than this {self.command}")

@@ -442,6 +442,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                  "method": method, "requirements": [list(r) for r in requirements],
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
                  "vehicle": space.vehicle}
+    if engine_options:  # numerics other than the defaults (recorded only then)
+        signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
     output = ResultsFile(out, signature, columns, ("sample", *names), resume,
                          table="samples.csv", command="robust",
                          text=("status", "error", *pass_cols)) if out is not None else None

@@ -342,6 +342,8 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
                  "scenario": space.scenario.as_dict(), "grid": grid,
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
                  "vehicle": space.vehicle}
+    if engine_options:  # numerics other than the defaults (recorded only then, as planing)
+        signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
     if not planing:  # recorded only when off, so that earlier sweeps still resume
         signature["planing"] = False
     output = ResultsFile(out, signature, columns, names, resume) if out is not None else None
