@@ -123,10 +123,10 @@ def overhead() -> dict:
 
     loop = sc.closed_loop(sc.afosmc())
     res = {"import_s": statistics.median(imp)}
-    for jit in (False, True):
+    for key in ("compile_s", "compile_jit_s", "load_jit_s"):  # the last: from the disk cache
         t0 = time.perf_counter()
-        Simulator(loop, scenarios.step(), jit=jit).runner()
-        res[f"compile{'_jit' if jit else ''}_s"] = time.perf_counter() - t0
+        Simulator(loop, scenarios.step(), jit=key != "compile_s").runner()
+        res[key] = time.perf_counter() - t0
     table = sweep("stwsmc", scenarios.step(duration=2.0), {"k1": [50.0, 100.0],
                                                           "ki1": [500.0, 1000.0]},
                   progress=False)
@@ -135,7 +135,8 @@ def overhead() -> dict:
         sweep_figures(table, tmp)
         res["figures_s"] = time.perf_counter() - t0
     print(f"overhead: import {res['import_s']:.2f} s, compile {res['compile_s']:.2f} s "
-          f"(to C {res['compile_jit_s']:.1f} s), heat maps {res['figures_s']:.2f} s", flush=True)
+          f"(to C {res['compile_jit_s']:.1f} s, from the disk cache {res['load_jit_s']:.2f} s), "
+          f"heat maps {res['figures_s']:.2f} s", flush=True)
     return res
 
 
@@ -152,32 +153,53 @@ def _grid(n: int) -> dict:
 
 
 def sweeps(sizes, jit_sizes) -> list[dict]:
+    """Each sweep compiles its own simulator -- the in-memory cache of compiled simulators is
+    emptied before each one and a loop compiled to C goes to a new, empty disk cache -- so
+    "compilation included" holds; for ``jit_sizes`` the threads and processes sweeps are then
+    run again on the disk cache the first one filled ("cached": what every later sweep of
+    the same structure and grid costs)."""
     from supercav_ctrl import scenarios
+    from supercav_ctrl.engine import simulator
     from supercav_ctrl.studies.sweep import sweep
 
     scen = scenarios.step()
     rows = []
     configs = [("threads", 1, "local"), ("threads", 2, "local"), ("processes", 2, "local"),
                ("threads", 2, "dask")]
-    for n in sizes:
-        for parallel, jobs, executor in configs:
-            if executor == "dask" and n < 100:
-                continue
-            if parallel == "processes" and n < 10:
-                continue
-            for jit in ((False, True) if n in jit_sizes and parallel == "threads" else (False,)):
-                load0 = _load()
-                t0 = time.perf_counter()
-                table = sweep("afosmc", scen, _grid(n), jobs=jobs, parallel=parallel,
-                              executor=executor, progress=False, jit=jit)
-                wall = time.perf_counter() - t0
-                ok = sum(r["status"] == "ok" for r in table.rows)
-                label = "dask workers" if executor == "dask" else parallel
-                rows.append({"points": n, "parallel": label, "workers": jobs, "jit": jit,
-                             "wall_s": wall, "sims_per_s": n / wall, "ok": ok,
-                             "load": [load0, _load()]})
-                print(f"{n:5d} points, {jobs} {label}, jit={jit}: {wall:.2f} s "
-                      f"({n / wall:.1f}/s, {ok} ok)", flush=True)
+    saved = os.environ.get("SUPERCAV_CTRL_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            for k, (parallel, jobs, executor) in enumerate(configs):
+                if executor == "dask" and n < 100:
+                    continue
+                if parallel == "processes" and n < 10:
+                    continue
+                modes = ["no"]
+                if n in jit_sizes:
+                    modes += ["yes", "cached"] if jobs == 2 and executor == "local" else ["yes"]
+                for jit in modes:
+                    if jit != "cached":  # cold: a cache nobody has filled
+                        os.environ["SUPERCAV_CTRL_CACHE"] = str(Path(tmp) / f"{n}-{k}")
+                    load0 = _load()
+                    simulator._SIMULATORS.clear()
+                    t0 = time.perf_counter()
+                    table = sweep("afosmc", scen, _grid(n), jobs=jobs, parallel=parallel,
+                                  executor=executor, progress=False, jit=jit != "no")
+                    wall = time.perf_counter() - t0
+                    compile_s = sum(sim.compile_time for sim in simulator._SIMULATORS.values())
+                    ok = sum(r["status"] == "ok" for r in table.rows)
+                    label = "dask workers" if executor == "dask" else parallel
+                    rows.append({"points": n, "parallel": label, "workers": jobs, "jit": jit,
+                                 "wall_s": wall, "compile_s": compile_s,
+                                 "sims_per_s": n / wall, "ok": ok,
+                                 "load": [load0, _load()]})
+                    print(f"{n:5d} points, {jobs} {label}, jit={jit}: {wall:.2f} s "
+                          f"(compiling {compile_s:.2f} s) "
+                          f"({n / wall:.1f}/s, {ok} ok)", flush=True)
+    if saved is None:
+        os.environ.pop("SUPERCAV_CTRL_CACHE", None)
+    else:
+        os.environ["SUPERCAV_CTRL_CACHE"] = saved
     return rows
 
 
@@ -221,7 +243,8 @@ from run import _grid
 n = {n}
 if n:
     t0 = time.perf_counter()
-    sweep("afosmc", scenarios.step(), _grid(n), jobs=2, progress=False, out={out!r})
+    sweep("afosmc", scenarios.step(), _grid(n), jobs=2, parallel="threads", progress=False,
+          out={out!r})
     wall = time.perf_counter() - t0
 else:
     import supercav_ctrl.engine, casadi  # idle: the same imports
@@ -281,19 +304,23 @@ def markdown(data: dict) -> str:
             f"| {r['iae_python_control']:.6f} / {r['iae_python_control_compiled']:.6f} / "
             f"{r['iae_casadi']:.6f} / {r['iae_casadi_jit']:.6f} |")
     lines += ["", f"**Sweep throughput** (AFOSMC on the 10-s step, beta x lambda1 grids; wall "
-              f"time of `sweep()` including compilation; ratio: one python-control run "
-              f"({pc:.2f} s, above) per point over the sweep's time per point):", "",
-              "| points | workers | how | compiled to C | wall [s] | per point [ms] | ratio |",
-              "|---|---|---|---|---|---|---|"]
+              f"time of `sweep()` including compilation -- each sweep compiles its own "
+              f"simulator; ratio: one python-control run ({pc:.2f} s, above) per point over "
+              f"the sweep's time per point):", "",
+              "| points | workers | how | compiled to C | wall [s] "
+              "| of which compiling (or loading) the simulator [s] | per point [ms] | ratio |",
+              "|---|---|---|---|---|---|---|---|"]
     for r in data["sweeps"]:
         per = r["wall_s"] / r["points"]
+        jit = {"no": "no", "yes": "yes", "cached": "yes, loaded from the disk cache"}[r["jit"]]
         lines.append(f"| {r['points']} | {r['workers']} | {r['parallel']} | "
-                     f"{'yes' if r['jit'] else 'no'} | {r['wall_s']:.2f} | {per * 1e3:.1f} | "
-                     f"{pc / per:.0f}x |")
+                     f"{jit} | {r['wall_s']:.2f} | "
+                     f"{r['compile_s']:.2f} | {per * 1e3:.1f} | {pc / per:.0f}x |")
     o = data["overhead"]
     lines += ["", f"**Fixed overhead**: importing the toolbox {o['import_s']:.2f} s; compiling "
               f"the AFOSMC loop for cvodes {o['compile_s']:.2f} s interpreted, "
-              f"{o['compile_jit_s']:.1f} s to C; the heat maps of a two-axis sweep "
+              f"{o['compile_jit_s']:.1f} s to C, {o['load_jit_s']:.2f} s to load it "
+              f"compiled from the disk cache; the heat maps of a two-axis sweep "
               f"{o['figures_s']:.2f} s.", "",
               "**Cost against the Oustaloup order N** (AFOSMC, 10-s step, interpreted):", "",
               "| N | loop states | python-control [s] | casadi [ms] | ratio | IAE python-control "
@@ -327,6 +354,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     data = {"date": time.strftime("%Y-%m-%d %H:%M"), "machine": _machine(),
             "load_start": _load()}
+    # A disk cache of this run's own: what is compiled is compiled here, not found from
+    # an earlier run (the sweeps use one cache per measurement, see sweeps()).
+    cache = tempfile.TemporaryDirectory()
+    os.environ["SUPERCAV_CTRL_CACHE"] = cache.name
     t0 = time.perf_counter()
     data["single"] = single_runs(repeat=2 if args.quick else 5)
     data["overhead"] = overhead()
