@@ -200,18 +200,18 @@ def test_parallel_auto_runs_processes_for_a_large_study_where_the_platform_forks
 
 
 def test_auto_sweep_records_the_mode_it_ran_and_equals_threads(tmp_path):
-    """60 points: auto runs worker processes (where the platform forks) and says so in
+    """100 points: auto runs worker processes (where the platform forks) and says so in
     metadata.json; the numbers are the threads' numbers, bit for bit."""
     import multiprocessing
 
-    grid = {"beta": [0.05, 0.1, 0.2, 0.3, 0.4, 0.45], "lambda1": [8.0 + i for i in range(10)]}
+    grid = {"beta": [0.05 + 0.04 * i for i in range(10)], "lambda1": [8.0 + i for i in range(10)]}
     scen = scenarios.step(duration=0.5)
     auto = sweep("afosmc", scen, grid, progress=False, jobs=2, out=tmp_path / "auto")
     threads = sweep("afosmc", scen, grid, progress=False, jobs=2, parallel="threads")
     meta = json.loads((tmp_path / "auto" / "metadata.json").read_text())
     fork = "fork" in multiprocessing.get_all_start_methods()
     assert meta["parallel"] == ("processes" if fork else "threads")
-    assert list(auto["status"]) == ["ok"] * 60
+    assert list(auto["status"]) == ["ok"] * 100
     np.testing.assert_array_equal(auto["iae"], threads["iae"])
     np.testing.assert_array_equal(auto["chattering"], threads["chattering"])
 

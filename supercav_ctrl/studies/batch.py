@@ -55,10 +55,11 @@ PARALLEL_MODES = ("auto", "threads", "processes")
 
 #: From how many points ``parallel="auto"`` runs worker processes instead of casadi's
 #: threads.  Measured (``python benchmarks/run.py``, AFOSMC 10-s step, 2 cores, each sweep
-#: compiling its own simulator): processes 1.2x faster at 100 and 1,000 points, compiled or
-#: not -- casadi's threaded map shares one function's memory between the threads, two
-#: processes do not; slower at 10 points (starting the workers costs more than it saves).
-PROCESS_POINTS = 50
+#: compiling its own simulator): 1,000 points 1.14x faster interpreted, 1.23x compiled to
+#: C, 1.34x loaded compiled from the disk cache -- casadi's threaded map shares one
+#: function's memory between the threads, two processes do not; equal at 100 points;
+#: slower at 10 (starting the workers costs more than it saves).
+PROCESS_POINTS = 100
 
 #: Outputs a study records per point (what :func:`compute_metrics` reads).
 METRIC_ROWS = ("z", "w", "theta", "q", "planing_force", "delta_e", "delta_c", "delta_e_cmd",
