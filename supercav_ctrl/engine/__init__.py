@@ -11,14 +11,16 @@ against the python-control path.
 * :func:`compiled_system` -- a loop on a scenario as one compiled python-control system;
 * :func:`simulate_casadi` -- what ``simulate(loop, scenario, engine="casadi")`` calls;
 * :class:`Simulator` -- the compiled functions for one loop structure and time grid;
-* :class:`Runner` -- a simulator's compiled runs of many parameter points at once.
+* :class:`Runner` -- a simulator's compiled runs of many parameter points at once;
+* :mod:`.cache` -- loops compiled to C kept on disk (:func:`cache_dir`, :func:`clear_cache`).
 """
 
+from .cache import cache_dir, clear_cache
 from .compiler import CompiledSystem, TraceError, compile_system, structure_of
 from .pcsystem import compiled_system
 from .runner import Runner
 from .simulator import ENGINE_DEFAULTS, METHODS, Simulator, get_simulator, simulate_casadi
 
 __all__ = ["CompiledSystem", "ENGINE_DEFAULTS", "METHODS", "Runner", "Simulator", "TraceError",
-           "compile_system", "compiled_system", "get_simulator", "simulate_casadi",
-           "structure_of"]
+           "cache_dir", "clear_cache", "compile_system", "compiled_system", "get_simulator",
+           "simulate_casadi", "structure_of"]
