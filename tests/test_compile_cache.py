@@ -115,3 +115,21 @@ def test_a_loaded_loop_still_travels_to_worker_processes(cache_in):
     twice = pickle.loads(pickle.dumps(pickle.loads(pickle.dumps(runner))))
     out = twice.run(LOOP.initial_state()[None], sim.pack()[None], [sim.inputs(SCEN)])[0][0]
     np.testing.assert_array_equal(out, y)
+
+
+def test_segments_with_the_same_grid_share_one_integrator(cache_in):
+    """The payload scenario restarts cvodes every 0.5 s: its stretches share one compiled
+    integrator (each in its own time from 0, its start a parameter), so one compilation
+    instead of one per stretch, and the numbers are the interpreted ones."""
+    scen = scenarios.mass_change(0, duration=2.0)
+    plain = Simulator(LOOP, scen)
+    assert len(plain.segments) == 4 and len({id(i) for i in plain.integrators}) == 1
+    sim = Simulator(LOOP, scen, jit=True)
+    runner = sim.runner(METRIC_ROWS)
+    assert len({id(i) for i in sim.integrators}) == 1
+    x0, p, inp = LOOP.initial_state(), sim.pack(), [sim.inputs(scen)]
+    y = runner.run(x0[None], p[None], inp)[0][0]
+    y0 = plain.runner(METRIC_ROWS).run(x0[None], p[None], inp)[0][0]
+    np.testing.assert_allclose(y, y0, rtol=1e-9, atol=1e-12)
+    other = scenarios.disturbance()  # 0-3 s and 3-10 s: two grids, two integrators
+    assert len({id(i) for i in Simulator(LOOP, other).integrators}) == 2

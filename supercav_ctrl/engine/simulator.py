@@ -115,6 +115,12 @@ def _segments(T: np.ndarray, breakpoints) -> list[tuple[float, float, np.ndarray
     return segs
 
 
+def _local_times(times, t0: float) -> np.ndarray:
+    """``times`` from ``t0`` (a segment's own time), rounded to 1e-12 s so that segments
+    with the same grid get the same integrator."""
+    return np.round(np.asarray(times, dtype=float) - t0, 12)
+
+
 def _time_key(scenario: Scenario, continuous: bool) -> tuple:
     ref = scenario.reference
     bp = scenario.breakpoints if continuous else ()
@@ -223,16 +229,24 @@ class Simulator:
             s = ca.SX.sym("s", len(_SEGMENT_ROWS))
             spec = SimpleNamespace(depth=s[0], shape=self._ref_shape[0], time=s[1],
                                    pitch=self._ref_shape[1])
-            ref = reference_signals(t, spec, self.V, casadi_ops())
-            r = ca.vertcat(*_exogenous(c, ref, [s[2 + i] for i in range(3)]))
-            xdot = c.update(t, x, r, p) * self._guard(x, ref[0])
-            y = c.output(t, x, r, p)
+
+            def signals(time):
+                ref = reference_signals(time, spec, self.V, casadi_ops())
+                return ref, ca.vertcat(*_exogenous(c, ref, [s[2 + i] for i in range(3)]))
+
+            # cvodes integrates each segment in its own time tau from 0, the segment's
+            # start t0 a parameter: segments with the same grid (the mass-change scenario's
+            # twenty 0.5-s stretches) share one integrator, so one compilation.
+            tau, t0 = ca.SX.sym("tau"), ca.SX.sym("t0")
+            ref, r = signals(t0 + tau)
+            xdot = c.update(t0 + tau, x, r, p) * self._guard(x, ref[0])
+            y = c.output(t, x, signals(t)[1], p)
             P = ca.vertcat(p, s)
             self._cvodes_opts = {"reltol": self.rtol, "abstol": self.atol,
                                  "max_num_steps": self.max_num_steps,
                                  "linear_solver": linear_solver,
                                  "disable_internal_warnings": True}
-            self._dae = {"t": t, "x": x, "p": P, "ode": xdot}
+            self._dae = {"t": tau, "x": x, "p": ca.vertcat(P, t0), "ode": xdot}
             self.segments = _segments(self.time, self.breakpoints)
             # Interpreted integrators always (about 0.1 s): the key of the compiled runs in
             # the disk cache, and the failure analysis; compiled ones on demand.
@@ -288,8 +302,15 @@ class Simulator:
             # cvodes compiles the right-hand side and its Jacobian (about 3 s; compiling
             # only the right-hand side is faster to build but runs about 25 % slower).
             opts.update(_JIT)
-        return [ca.integrator(f"segment{i}", "cvodes", self._dae, a, list(tout), opts)
-                for i, (a, _b, tout, _e) in enumerate(self.segments)]
+        shared: dict = {}
+        out = []
+        for a, _b, tout, _e in self.segments:
+            local = tuple(_local_times(tout, a))
+            if local not in shared:
+                shared[local] = ca.integrator(f"segment{len(shared)}", "cvodes", self._dae,
+                                              0.0, list(local), opts)
+            out.append(shared[local])
+        return out
 
     @property
     def integrators(self) -> list:
@@ -426,12 +447,12 @@ class Simulator:
         out = []
         xa = x0
         last = len(self.segments) - 1
-        for i, (integ, (_a, _b, tout, end_extra)) in enumerate(
+        for i, (integ, (a, _b, tout, end_extra)) in enumerate(
                 zip(integrators, self.segments, strict=True)):
             P = ca.vertcat(p, S[:, i])
             if i == 0:  # the initial sample
                 out.append((x0, self.time[:1], P))
-            X = integ(x0=xa, p=P)["xf"]
+            X = integ(x0=xa, p=ca.vertcat(P, a))["xf"]
             xa = X[:, -1]
             Xk = X[:, :-1] if end_extra else X
             tk = tout[:-1] if end_extra else tout
@@ -501,13 +522,13 @@ class Simulator:
         times, cols = [self.time[:1]], [xa[:, None]]
         for i, (integ, (a, _b, tout, end_extra)) in enumerate(
                 zip(self._plain_integrators, self.segments, strict=True)):
-            P = np.concatenate([p, S[:, i]])
+            P = np.concatenate([p, S[:, i], [a]])  # the segment's start: its time origin
             try:
                 with quiet_casadi():
                     X = integ(x0=xa, p=P)["xf"].full()
             except RuntimeError:
                 try:
-                    t = float(integ.stats().get("tcur", a))
+                    t = a + float(integ.stats().get("tcur", 0.0))
                 except RuntimeError:
                     t = a
                 t = t if np.isfinite(t) else a
@@ -520,7 +541,8 @@ class Simulator:
                             "max_num_steps": self.max_num_steps,
                             "linear_solver": self.linear_solver,
                             "disable_internal_warnings": True}
-                    part = ca.integrator("partial", "cvodes", dae, a, list(good), opts)
+                    part = ca.integrator("partial", "cvodes", dae, 0.0,
+                                         list(_local_times(good, a)), opts)
                     try:
                         with quiet_casadi():
                             cols.append(part(x0=xa, p=P)["xf"].full())
