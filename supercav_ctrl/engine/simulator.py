@@ -184,7 +184,11 @@ class Simulator:
     rows : tuple of str
         The loop's outputs, in order.
     compile_time : float
-        Seconds spent building the casadi functions.
+        Seconds spent building the casadi functions (compiling them to C, or
+        loading them compiled from the disk cache, included).
+    from_cache : bool
+        Whether the compiled runs were loaded from the disk cache
+        (:mod:`~supercav_ctrl.engine.cache`) rather than compiled.
     """
 
     #: Samples per compiled block of the fixed-step scheme (casadi's mapaccum
