@@ -159,7 +159,7 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
     run again on the disk cache the first one filled ("cached": what every later sweep of
     the same structure and grid costs)."""
     from supercav_ctrl import scenarios
-    from supercav_ctrl.engine import simulator
+    from supercav_ctrl.engine import entry
     from supercav_ctrl.studies.sweep import sweep
 
     scen = scenarios.step()
@@ -181,12 +181,12 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
                     if jit != "cached":  # cold: a cache nobody has filled
                         os.environ["SUPERCAV_CTRL_CACHE"] = str(Path(tmp) / f"{n}-{k}")
                     load0 = _load()
-                    simulator._SIMULATORS.clear()
+                    entry._SIMULATORS.clear()
                     t0 = time.perf_counter()
                     table = sweep("afosmc", scen, _grid(n), jobs=jobs, parallel=parallel,
                                   executor=executor, progress=False, jit=jit != "no")
                     wall = time.perf_counter() - t0
-                    compile_s = sum(sim.compile_time for sim in simulator._SIMULATORS.values())
+                    compile_s = sum(sim.compile_time for sim in entry._SIMULATORS.values())
                     ok = sum(r["status"] == "ok" for r in table.rows)
                     label = "dask workers" if executor == "dask" else parallel
                     rows.append({"points": n, "parallel": label, "workers": jobs, "jit": jit,

@@ -17,9 +17,10 @@ against the python-control path.
 
 from .cache import cache_dir, clear_cache
 from .compiler import CompiledSystem, TraceError, compile_system, structure_of
+from .entry import ENGINE_DEFAULTS, METHODS, get_simulator, simulate_casadi
 from .pcsystem import compiled_system
 from .runner import Runner
-from .simulator import ENGINE_DEFAULTS, METHODS, Simulator, get_simulator, simulate_casadi
+from .simulator import Simulator
 
 __all__ = ["CompiledSystem", "ENGINE_DEFAULTS", "METHODS", "Runner", "Simulator", "TraceError",
            "cache_dir", "clear_cache", "compile_system", "compiled_system", "get_simulator",

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine.entry import get_simulator
 from ..engine.failures import quiet_stderr, short_error
-from ..engine.simulator import get_simulator
 from ..model.errors import InputError
 from .design import DesignSpace
 from .metrics import METRIC_KEYS, compute_metrics

@@ -14,8 +14,9 @@ import dataclasses
 import math
 import warnings
 
+from ..engine.entry import simulate_casadi
 from ..engine.pcsystem import compiled_system
-from ..engine.simulator import held_loop, simulate_casadi
+from ..engine.simulator import held_loop
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario
 from ..loop.scenarios import step as step_scenario

@@ -474,7 +474,7 @@ def _ipopt(ev, box, x_start, cons, maxiter):
     """nlpsol/Ipopt with the cvodes simulation inside (smooth loops)."""
     import casadi as ca
 
-    from ..engine.simulator import get_simulator
+    from ..engine.entry import get_simulator
 
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
