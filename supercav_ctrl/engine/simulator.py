@@ -220,8 +220,9 @@ class Simulator:
             # start t0 a parameter: segments with the same grid (the mass-change scenario's
             # twenty 0.5-s stretches) share one integrator, so one compilation.
             tau, t0 = ca.SX.sym("tau"), ca.SX.sym("t0")
-            ref, r = signals(t0 + tau)
-            xdot = c.update(t0 + tau, x, r, p) * self._guard(x, ref[0])
+            now = t0 + tau
+            ref, r = signals(now)
+            xdot = c.update(now, x, r, p) * self._guard(x, ref[0])
             y = c.output(t, x, signals(t)[1], p)
             P = ca.vertcat(p, s)
             self._cvodes_opts = {"reltol": self.rtol, "abstol": self.atol,
@@ -519,12 +520,8 @@ class Simulator:
                     good = good[good < tout[-1]]
                 if good.size:  # the grid before the failure, integrated again
                     dae = integ.oracle()
-                    opts = {"reltol": self.rtol, "abstol": self.atol,
-                            "max_num_steps": self.max_num_steps,
-                            "linear_solver": self.linear_solver,
-                            "disable_internal_warnings": True}
                     part = ca.integrator("partial", "cvodes", dae, 0.0,
-                                         list(_local_times(good, a)), opts)
+                                         list(_local_times(good, a)), self._cvodes_opts)
                     try:
                         with quiet_casadi():
                             cols.append(part(x0=xa, p=P)["xf"].full())
