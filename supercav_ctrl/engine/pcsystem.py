@@ -6,13 +6,20 @@ output functions are compiled casadi functions of ``(t, x)`` -- the loop's
 interconnection as :func:`~supercav_ctrl.engine.compiler.compile_system`
 builds it, with the parameter vector and the scenario's signals (reference,
 payload, disturbance) folded in.  ``ct.input_output_response`` integrates it
-like the interconnection itself, with the same solver, and returns the same
-response; python-control's cost per right-hand side (every block's outputs
-evaluated several times in Python) and per recorded output go.
+like the interconnection itself and returns the same response;
+python-control's cost per right-hand side (every block's outputs evaluated
+several times in Python) and per recorded output go.  The system also carries
+the exact Jacobian of its right-hand side (``system.state_jacobian(t, x)``),
+for the solvers that take one.
 
-``simulate(loop, scenario, engine="python-control-compiled")`` runs it with
-the python-control path's numerics; the interconnection stays the reference
-the engines are checked against.
+``simulate(loop, scenario, engine="python-control-compiled")`` integrates it
+with LSODA at rtol = atol = 1e-8 and that Jacobian
+(:data:`~supercav_ctrl.loop.simulate.COMPILED_SOLVER_DEFAULTS`: measured
+faster than BDF at the interconnection's 1e-6 on every built-in controller,
+and closer to the converged solution than the interconnection itself);
+``method="BDF", rtol=1e-6, atol=1e-6`` repeats the interconnection's own
+solver call.  The interconnection stays the reference the engines are checked
+against.
 """
 
 from __future__ import annotations
@@ -39,17 +46,20 @@ class _Evaluator:
         self.fn = fn
         self.buf, self.ev = fn.buffer()
         self.t = np.zeros(1)
-        self.n_out = fn.size1_out(0)
+        # a matrix result is column-major in casadi: filled as its transpose, returned as is
+        rows, cols = fn.size_out(0)
+        self.shape = (rows,) if cols == 1 else (cols, rows)
+        self.transpose = cols != 1
 
     def __call__(self, t, x):
         self.t[0] = t
         x = np.ascontiguousarray(x, dtype=float)
-        out = np.empty(self.n_out)
+        out = np.empty(self.shape)
         self.buf.set_arg(0, memoryview(self.t))
         self.buf.set_arg(1, memoryview(x))
         self.buf.set_res(0, memoryview(out))
         self.ev()
-        return out
+        return out.T if self.transpose else out
 
 
 def scenario_signals(compiled, loop, scenario: Scenario, t):
@@ -86,7 +96,9 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     -------
     control.NonlinearIOSystem
         The loop's states, outputs and ``dt``; no inputs.  Its ``params`` hold
-        the ``scenario`` it was built for.
+        the ``scenario`` it was built for; ``state_jacobian(t, x)`` is the
+        exact Jacobian of its right-hand side (a dense ``nx x nx`` array, for
+        ``solve_ivp(..., jac=...)``).
 
     Examples
     --------
@@ -95,7 +107,8 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     >>> loop = sc.closed_loop(sc.stwsmc())
     >>> scen = sc.scenarios.step(duration=1.0)
     >>> fast = sc.engine.compiled_system(loop, scen)
-    >>> resp = ct.input_output_response(fast, scen.timepts, 0, 0, solve_ivp_method="BDF")
+    >>> resp = ct.input_output_response(fast, scen.timepts, 0, 0, solve_ivp_method="LSODA",
+    ...     solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-8, "jac": fast.state_jacobian})
     >>> resp.output_labels == loop.output_labels
     True
     """
@@ -108,11 +121,15 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     x = ca.SX.sym("x", compiled.nx)
     r = scenario_signals(compiled, loop, scenario, t)
     opts = dict(_JIT) if jit else {}
-    f = _Evaluator(ca.Function("loop_update", [t, x], [compiled.update(t, x, r, p)], opts))
+    xdot = compiled.update(t, x, r, p)
+    f = _Evaluator(ca.Function("loop_update", [t, x], [xdot], opts))
+    jac = _Evaluator(ca.Function("loop_jacobian", [t, x], [ca.densify(ca.jacobian(xdot, x))],
+                                 opts))
     y = _Evaluator(ca.Function("loop_output", [t, x], [compiled.output(t, x, r, p)], opts))
     sys = ct.nlsys(lambda t, x, u, _p: f(t, x), lambda t, x, u, _p: y(t, x),
                    states=list(loop.state_labels), outputs=list(loop.output_labels), inputs=0,
                    dt=loop.dt, name=name or f"{loop.name}_compiled",
                    params={"scenario": scenario})
     sys.compiled = compiled
+    sys.state_jacobian = jac
     return sys

@@ -23,11 +23,27 @@ from .assembly import ClosedLoop, Diverged
 from .response import loop_response
 from .scenarios import Scenario
 
-__all__ = ["simulate_python_control", "loop_numerics", "SOLVER_DEFAULTS", "run_params",
-           "effective_vehicle", "recording_grid"]
+__all__ = ["simulate_python_control", "loop_numerics", "SOLVER_DEFAULTS",
+           "COMPILED_SOLVER_DEFAULTS", "JACOBIAN_METHODS", "run_params", "effective_vehicle",
+           "recording_grid"]
 
 #: Default solver settings of the python-control path (continuous-time loops).
 SOLVER_DEFAULTS = {"method": "BDF", "rtol": 1e-6, "atol": 1e-6}
+
+#: Default solver settings for the loop compiled into one system
+#: (``engine="python-control-compiled"``), chosen by measurement
+#: (``benchmarks/results/compiled_solver.md``): LSODA at 1e-8 with the exact Jacobian runs
+#: 6.3-9.9x the interconnection for the three built-in controllers on the step, the
+#: disturbance and the payload scenario (BDF's own call: 3.7-8.5x), with the integral
+#: criteria within 3e-8 and the peak planing force within 9e-8 of the converged solution
+#: (the interconnection: 8e-6 and 5e-5).  LSODA at 1e-6 is faster still (8.9-12.3x) but
+#: its chattering index is 2-3 % off on the STWSMC (19 % with finite differences).
+COMPILED_SOLVER_DEFAULTS = {"method": "LSODA", "rtol": 1e-8, "atol": 1e-8}
+
+#: solve_ivp methods handed the compiled system's exact Jacobian.  BDF keeps scipy's
+#: finite differences, so ``method="BDF"`` repeats the interconnection's solver call
+#: (the exact sparse Jacobian made BDF slower on the AFOSMC, 0.28 -> 0.31 s, measured).
+JACOBIAN_METHODS = ("LSODA", "Radau")
 
 
 def run_params(loop, scenario: Scenario, params: dict | None = None) -> dict:
@@ -100,7 +116,9 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
     See :func:`supercav_ctrl.simulate` for the parameters and the result.
     ``system`` (default: the loop itself) is the python-control system to
     integrate -- the loop compiled into one ``NonlinearIOSystem`` with the same
-    states and signals (``engine="python-control-compiled"``).
+    states and signals (``engine="python-control-compiled"``), whose solver
+    defaults are :data:`COMPILED_SOLVER_DEFAULTS` and which gives the methods
+    in :data:`JACOBIAN_METHODS` its exact Jacobian.
     """
     T = recording_grid(loop, scenario)
     x0 = loop.initial_state(initial_state)
@@ -121,7 +139,7 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
     t_start = _time.perf_counter()
     try:
         if loop.sample_time is None:
-            opts = dict(SOLVER_DEFAULTS)
+            opts = dict(SOLVER_DEFAULTS if system is loop else COMPILED_SOLVER_DEFAULTS)
             opts.update({k: v for k, v in (("method", method), ("rtol", rtol), ("atol", atol))
                          if v is not None})
             last = [0.0, x0[ps]]
@@ -134,8 +152,12 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
             kw = {"rtol": opts["rtol"], "atol": opts["atol"], "events": event}
             if math.isfinite(max_step):
                 kw["max_step"] = max_step
+            exact = opts["method"] in JACOBIAN_METHODS and hasattr(system, "state_jacobian")
+            if exact:
+                kw["jac"] = system.state_jacobian
             numerics.update(solver=opts["method"], rtol=opts["rtol"], atol=opts["atol"],
-                            max_step=max_step if math.isfinite(max_step) else None)
+                            max_step=max_step if math.isfinite(max_step) else None,
+                            jacobian="exact (compiled)" if exact else "finite differences")
             try:
                 resp = ct.input_output_response(
                     system, T, 0.0, x0, params=prm, solve_ivp_method=opts["method"],

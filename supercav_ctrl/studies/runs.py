@@ -49,8 +49,11 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
     engine : {"python-control", "python-control-compiled", "casadi"}
         ``"python-control"`` (default): ``ct.input_output_response`` on the
         interconnected loop, the reference path.  ``"python-control-compiled"``:
-        the same call, solver and numerics on the loop compiled into one
-        ``NonlinearIOSystem`` (:func:`supercav_ctrl.engine.compiled_system`).
+        the same call on the loop compiled into one ``NonlinearIOSystem``
+        (:func:`supercav_ctrl.engine.compiled_system`), by default with LSODA at
+        rtol = atol = 1e-8 and the exact Jacobian (faster, and closer to the
+        converged solution than the interconnection at its 1e-6;
+        ``method="BDF", rtol=1e-6, atol=1e-6`` repeats the interconnection's call).
         ``"casadi"``: the interconnection compiled and integrated by the engine
         (:func:`supercav_ctrl.engine.simulate_casadi`); ``engine_options`` go to it.
     params : dict, optional
@@ -58,8 +61,9 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
         ``{"lambda1": 20.0}`` or ``{"vehicle": sc.VehicleParams(V=80.0)}``.
     method, rtol, atol, max_step
         ``solve_ivp`` settings for a continuous-time loop (python-control
-        defaults: BDF, rtol 1e-6, atol 1e-6); cvodes tolerances on the casadi
-        engine.  A sampled-data loop steps at its sample time (plant by RK4).
+        defaults: BDF, rtol 1e-6, atol 1e-6; compiled system: LSODA, 1e-8,
+        1e-8); cvodes tolerances on the casadi engine.  A sampled-data loop
+        steps at its sample time (plant by RK4).
     initial_state : array or dict, optional
         Loop state at t = 0, or ``{state label: value}`` on top of the default
         zero state (level flight at depth 0, controller at rest).
