@@ -10,7 +10,8 @@ so processes and Dask workers run it without compiling again.
 * :class:`Runner` -- ``n`` points through one compiled function;
 * :class:`BufferedCall` -- a casadi function evaluated on numpy memory
   (no element-wise conversion);
-* :data:`_JIT` -- the casadi options that compile a function to C;
+* :data:`_JIT` -- the casadi options that compile a function to C (and
+  :data:`_JIT_INTEGRATOR`, cvodes' functions);
 * :func:`_scenario_inputs` -- a scenario's numbers in the compiled order.
 """
 
@@ -28,6 +29,13 @@ __all__ = ["Runner", "BufferedCall"]
 #: travels with a serialized function (worker processes and Dask do not compile again).
 _JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]},
         "jit_serialize": "embed"}
+
+#: The same for cvodes' right-hand side and Jacobian (about 9,900 straight-line operations,
+#: 80 % of the generated C): at -O1 they compile in 2.2 s instead of 3.0-3.7 s, and the
+#: whole AFOSMC run is 1-2 % slower (9.35 against 9.25 ms, measured side by side; -O0
+#: would compile in 1.1 s but run 9 % slower).  The run's output map, a fifth of its time,
+#: stays at -O2 (at -O0 the run is 36 % slower).
+_JIT_INTEGRATOR = {**_JIT, "jit_options": {"flags": ["-O1"]}}
 
 
 def _jitted(fn):

@@ -59,7 +59,7 @@ from ..model.vehicle import mass_change_error
 from .cache import cached
 from .compiler import compile_system
 from .failures import quiet_casadi, short_error
-from .runner import _JIT, Runner, _jitted, _scenario_inputs
+from .runner import _JIT, _JIT_INTEGRATOR, Runner, _jitted, _scenario_inputs
 
 __all__ = ["Simulator", "FREEZE_MARGIN", "held_loop"]
 
@@ -282,9 +282,10 @@ class Simulator:
 
         opts = dict(self._cvodes_opts)
         if jit:
-            # cvodes compiles the right-hand side and its Jacobian (about 3 s; compiling
-            # only the right-hand side is faster to build but runs about 25 % slower).
-            opts.update(_JIT)
+            # cvodes compiles the right-hand side and its Jacobian (about 2 s at -O1;
+            # compiling only the right-hand side is faster to build but runs about 25 %
+            # slower).
+            opts.update(_JIT_INTEGRATOR)
         shared: dict = {}
         out = []
         for a, _b, tout, _e in self.segments:
@@ -372,7 +373,8 @@ class Simulator:
         if self.jit:  # compiled to C, or loaded compiled from the disk cache
             t0 = _time.perf_counter()
             fn, hit, blob = cached(self._run_function(idx, states, False),
-                                   lambda: self._run_function(idx, states, True), _JIT)
+                                   lambda: self._run_function(idx, states, True),
+                                   (_JIT, _JIT_INTEGRATOR))
             self.from_cache = hit if not self._runners else self.from_cache and hit
             self.compile_time += _time.perf_counter() - t0
         else:
