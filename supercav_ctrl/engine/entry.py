@@ -175,12 +175,13 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
     if sim.method == "cvodes":
         numerics.update(solver=f"cvodes (BDF, Newton, {sim.linear_solver} LU)",
                         rtol=sim.rtol, atol=sim.atol, max_step=None,
+                        jacobian="exact (automatic differentiation, sparse)",
                         integration="piecewise between the scenario's breakpoints "
                                     "(cvodes restarted at each)",
                         breakpoints=list(sim.breakpoints))
     else:
         numerics.update(solver=f"fixed-step RK4, {sim.substeps} sub-steps per sample",
-                        rtol=None, atol=None, max_step=None,
+                        rtol=None, atol=None, max_step=None, jacobian=None,
                         integration=("sample-and-hold of the continuous controller every "
                                      f"{sim.sample_time:g} s" if sim.held else
                                      "sampled-data loop at its sample time"),

@@ -35,14 +35,15 @@ SOLVER_DEFAULTS = {"method": "BDF", "rtol": 1e-6, "atol": 1e-6}
 #: (``benchmarks/results/compiled_solver.md``): LSODA at 1e-8 with the exact Jacobian runs
 #: 6.3-9.9x the interconnection for the three built-in controllers on the step, the
 #: disturbance and the payload scenario (BDF's own call: 3.7-8.5x), with the integral
-#: criteria within 3e-8 and the peak planing force within 9e-8 of the converged solution
+#: criteria within 1.1e-7 and the peak planing force within 9e-8 of the converged solution
 #: (the interconnection: 8e-6 and 5e-5).  LSODA at 1e-6 is faster still (8.9-12.3x) but
 #: its chattering index is 2-3 % off on the STWSMC (19 % with finite differences).
 COMPILED_SOLVER_DEFAULTS = {"method": "LSODA", "rtol": 1e-8, "atol": 1e-8}
 
 #: solve_ivp methods handed the compiled system's exact Jacobian.  BDF keeps scipy's
-#: finite differences, so ``method="BDF"`` repeats the interconnection's solver call
-#: (the exact sparse Jacobian made BDF slower on the AFOSMC, 0.28 -> 0.31 s, measured).
+#: finite differences, so ``method="BDF"`` repeats the interconnection's solver call (the
+#: exact sparse Jacobian does not make BDF clearly faster: AFOSMC 0.31 -> 0.29 s, STWSMC
+#: 1.82 -> 1.67 s, ``benchmarks/results/cost_floor.md``).
 JACOBIAN_METHODS = ("LSODA", "Radau")
 
 
@@ -166,7 +167,8 @@ def simulate_python_control(loop: ClosedLoop, scenario: Scenario, *, method=None
                 raise _judged(loop, scenario, last[0], last[1], str(exc)) from None
         else:
             numerics.update(solver=f"fixed-step RK4, {numerics['substeps']} sub-steps per "
-                                   f"sample", rtol=None, atol=None, max_step=None)
+                                   f"sample", rtol=None, atol=None, max_step=None,
+                            jacobian=None)
             try:
                 resp = ct.input_output_response(system, T, 0.0, x0, params=prm,
                                                 evaluation_times=T)
