@@ -44,6 +44,23 @@ def test_a_compiled_loop_is_loaded_from_disk_the_second_time(cache_in):
     np.testing.assert_allclose(y1, plain, rtol=1e-9, atol=1e-12)  # C = interpreted
 
 
+def test_compiling_and_loading_leave_nothing_in_the_working_directory(cache_in, tmp_path,
+                                                                     monkeypatch):
+    """casadi writes generated C, objects and loaded binaries to the current directory by
+    default; a user's directory stays as it was (compiled, then loaded, then pickled)."""
+    import pickle
+
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    _run(Simulator(LOOP, SCEN, jit=True))
+    sim = Simulator(LOOP, SCEN, jit=True)
+    _run(sim)
+    assert sim.from_cache
+    pickle.loads(pickle.dumps(sim.runner(METRIC_ROWS)))
+    assert sorted(p.name for p in work.iterdir()) == []
+
+
 def test_another_structure_or_setting_is_another_entry(cache_in):
     _run(Simulator(LOOP, SCEN, jit=True))
     tighter = Simulator(LOOP, SCEN, jit=True, rtol=1e-8)

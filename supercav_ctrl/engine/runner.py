@@ -17,6 +17,8 @@ so processes and Dask workers run it without compiling again.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..loop.reference import REFERENCE_SIGNALS, reference_signals
@@ -25,9 +27,19 @@ from ..model.ops import NUMPY
 
 __all__ = ["Runner", "BufferedCall"]
 
+#: Where casadi's compiler writes its object files and shared libraries, and where a
+#: function loaded with an embedded binary (the disk cache, a pickled Runner) writes the
+#: binary back to load it.  casadi's default is the current directory, so a user's
+#: working directory collected ``tmp_casadi_compiler_shell*.so`` files -- one per loaded
+#: function whose process ended without unloading it (worker processes do).  A serialized
+#: function keeps this path, so it is one every POSIX machine has (a Dask worker loads the
+#: same path); elsewhere casadi's default.
+_JIT_DIRECTORY = "/tmp/" if os.name == "posix" and os.path.isdir("/tmp") else ""
+
 #: casadi options that compile a function to C with the system compiler; the binary
 #: travels with a serialized function (worker processes and Dask do not compile again).
-_JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]},
+_JIT = {"jit": True, "compiler": "shell",
+        "jit_options": {"flags": ["-O2"], "directory": _JIT_DIRECTORY},
         "jit_serialize": "embed"}
 
 #: The same for cvodes' right-hand side and Jacobian (about 9,900 straight-line operations,
@@ -35,7 +47,7 @@ _JIT = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]},
 #: whole AFOSMC run is 1-2 % slower (9.35 against 9.25 ms, measured side by side; -O0
 #: would compile in 1.1 s but run 9 % slower).  The run's output map, a fifth of its time,
 #: stays at -O2 (at -O0 the run is 36 % slower).
-_JIT_INTEGRATOR = {**_JIT, "jit_options": {"flags": ["-O1"]}}
+_JIT_INTEGRATOR = {**_JIT, "jit_options": {**_JIT["jit_options"], "flags": ["-O1"]}}
 
 
 def _jitted(fn):

@@ -40,6 +40,8 @@ from __future__ import annotations
 
 import math
 import time as _time
+import uuid
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -278,7 +280,6 @@ class Simulator:
 
     # ------------------------------------------------------------------ compiled pieces
     def _make_integrators(self, jit: bool) -> list:
-        import casadi as ca
 
         opts = dict(self._cvodes_opts)
         if jit:
@@ -291,10 +292,25 @@ class Simulator:
         for a, _b, tout, _e in self.segments:
             local = tuple(_local_times(tout, a))
             if local not in shared:
-                shared[local] = ca.integrator(f"segment{len(shared)}", "cvodes", self._dae,
-                                              0.0, list(local), opts)
+                shared[local] = self._integrator(f"segment{len(shared)}", local, opts, jit)
             out.append(shared[local])
         return out
+
+    def _integrator(self, name: str, grid, opts: dict, jit: bool):
+        import casadi as ca
+
+        if not jit:
+            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid), opts)
+        # casadi writes a compiled integrator's C source to the current directory and, its
+        # objects going to _JIT_DIRECTORY, never removes it: the source gets a name of ours,
+        # removed once compiled (casadi is told not to).
+        source = f"jit_supercav_{uuid.uuid4().hex}"
+        try:
+            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid),
+                                 {**opts, "jit_name": source, "jit_temp_suffix": False,
+                                  "jit_cleanup": False})
+        finally:
+            Path(source + ".c").unlink(missing_ok=True)
 
     @property
     def integrators(self) -> list:
