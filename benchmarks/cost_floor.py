@@ -8,9 +8,10 @@ to C, taken apart side by side in one run:
   per-recorded-point work of casadi's integrator);
 * the output map alone on 10,001 points;
 * cvodes' linear solver and Newton scheme (csparse, lapacklu, qr; GMRES; max order 3);
-* the compiled python-control system (``engine="python-control-compiled"``) with scipy's
-  finite-difference Jacobian and with the exact sparse Jacobian, for the AFOSMC and the
-  STWSMC (right-hand side calls and time), against the interconnection; and the time its
+* the compiled python-control system (``engine="python-control-compiled"``) on the
+  interconnection's solver call (BDF, 1e-6) with scipy's finite-difference Jacobian and
+  with the exact sparse Jacobian, for the AFOSMC and the STWSMC (right-hand side calls
+  and time), against the interconnection; and the time its
   compiled functions take (calls x the cost of one call, timed alone), which bounds what
   any faster right-hand side could give: the rest is scipy's BDF and python-control's
   wrappers, the same for every system.
@@ -32,6 +33,10 @@ import numpy as np
 from run import _median_time  # benchmarks/ is the script's directory
 
 OUT = Path(__file__).resolve().parent / "results"
+
+#: The interconnection's own solver call, which this analysis of the compiled system is
+#: about (the compiled engine's default, LSODA at 1e-8: ``benchmarks/compiled_solver.py``).
+BDF_CALL = {"method": "BDF", "rtol": 1e-6, "atol": 1e-6}
 
 
 def _median_ms(fn, repeat: int = 9) -> float:
@@ -128,7 +133,7 @@ def _compiled_system_rows(sc, scenarios):
         sc.simulate(loop, scen)
         t_ref = time.perf_counter() - t0
         t0 = time.perf_counter()
-        plain = sc.simulate(loop, scen, engine="python-control-compiled")
+        plain = sc.simulate(loop, scen, engine="python-control-compiled", **BDF_CALL)
         t_plain = time.perf_counter() - t0
         system = compiled_system(loop, scen)
         xs = np.array(plain.states[:, plain.states.shape[1] // 2])
@@ -152,7 +157,7 @@ def _compiled_system_rows(sc, scenarios):
         loop_simulate.ct.input_output_response = with_jac
         try:
             t0 = time.perf_counter()
-            exact = sc.simulate(loop, scen, engine="python-control-compiled")
+            exact = sc.simulate(loop, scen, engine="python-control-compiled", **BDF_CALL)
             t_exact = time.perf_counter() - t0
         finally:
             loop_simulate.ct.input_output_response = real
@@ -185,9 +190,10 @@ def main() -> None:
              "| what | median [ms] | IAE |", "|---|---|---|"]
     lines += [f"| {r['what']} | {r['ms']:.2f} | "
               + ("" if r["iae"] is None else f"{r['iae']:.7f}") + " |" for r in cv]
-    lines += ["", "The compiled python-control system (scipy BDF, rtol = atol = 1e-6, as the "
-              "interconnection) with scipy's finite-difference Jacobian and with the exact "
-              "sparse one:", "",
+    lines += ["", "The compiled python-control system with the interconnection's call (scipy "
+              "BDF, rtol = atol = 1e-6) with scipy's finite-difference Jacobian and with the "
+              "exact sparse one (the compiled engine's default, LSODA at 1e-8 with the exact "
+              "Jacobian: `benchmarks/results/compiled_solver.md`):", "",
               "| controller | states | Jacobian nonzeros | finite differences [s] | RHS calls | "
               "exact Jacobian [s] | RHS calls | IAE rel. diff. | chattering rel. diff. |",
               "|---|---|---|---|---|---|---|---|---|"]

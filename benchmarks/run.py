@@ -359,7 +359,7 @@ def main(argv=None) -> int:
     cache = tempfile.TemporaryDirectory()
     os.environ["SUPERCAV_CTRL_CACHE"] = cache.name
     t0 = time.perf_counter()
-    data["single"] = single_runs(repeat=2 if args.quick else 5)
+    data["single"] = single_runs(repeat=2 if args.quick else 15)
     data["overhead"] = overhead()
     sizes = (1, 10) if args.quick else (1, 10, 100, 1000)
     data["sweeps"] = sweeps(sizes, jit_sizes=() if args.quick else (1000,))

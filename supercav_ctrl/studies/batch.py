@@ -45,8 +45,9 @@ __all__ = ["STATUSES", "METRIC_ROWS", "JIT_POINTS", "PARALLEL_MODES", "PROCESS_P
 #: Status of a point: finished, left the model's domain, or the solver gave up.
 STATUSES = ("ok", "diverged", "failed")
 
-#: From how many runs a study compiles its simulator to C (about 4 s once; a run then takes
-#: 8.5 ms instead of 30 ms for the AFOSMC's 10-s step: it pays from about 190 runs).
+#: From how many runs a study compiles its simulator to C (about 2.4 s once, 0.4 s from the
+#: disk cache; a run then takes about 10 ms instead of 24 ms for the AFOSMC's 10-s step: it
+#: pays from about 170 runs on one core).
 JIT_POINTS = 200
 
 #: How ``executor="local"`` uses the cores: ``"auto"`` (worker processes for a study of
