@@ -149,7 +149,11 @@ def test_divergence_is_raised_not_returned():
         simulate(loop, scen)
     with pytest.raises(SimulationDiverged) as cas:
         simulate(loop, scen, engine="casadi")
+    with pytest.raises(SimulationDiverged) as comp:  # LSODA on the compiled system
+        simulate(loop, scen, engine="python-control-compiled")
     assert abs(cas.value.time - pc.value.time) <= 2 * scen.output_dt
+    assert abs(comp.value.time - pc.value.time) <= 2 * scen.output_dt
+    assert "|w|" in comp.value.reason
     assert "|w|" in cas.value.reason
     partial = cas.value.response
     assert partial.time[-1] == cas.value.time
