@@ -99,8 +99,12 @@ def test_the_default_call_is_lsoda_at_1e8_and_converged(make, shaped):
     assert m["chattering"] == pytest.approx(tight["chattering"], rel=0.02, abs=1e-3)
 
 
-def test_bdf_repeats_the_interconnections_call():
+def test_bdf_repeats_the_interconnections_call_and_radau_gets_the_jacobian():
     loop = sc.closed_loop(sc.state_feedback())
-    b = sc.simulate(loop, scenarios.step(duration=1.0), engine="python-control-compiled",
-                    method="BDF", rtol=1e-6, atol=1e-6)
+    scen = scenarios.step(duration=1.0)
+    b = sc.simulate(loop, scen, engine="python-control-compiled", method="BDF", rtol=1e-6,
+                    atol=1e-6)
     assert (b.numerics["solver"], b.numerics["jacobian"]) == ("BDF", "finite differences")
+    r = sc.simulate(loop, scen, engine="python-control-compiled", method="Radau")
+    assert (r.numerics["solver"], r.numerics["jacobian"]) == ("Radau", "exact (compiled)")
+    assert compute_metrics(r)["iae"] == pytest.approx(compute_metrics(b)["iae"], rel=1e-5)

@@ -280,7 +280,6 @@ class Simulator:
 
     # ------------------------------------------------------------------ compiled pieces
     def _make_integrators(self, jit: bool) -> list:
-
         opts = dict(self._cvodes_opts)
         if jit:
             # cvodes compiles the right-hand side and its Jacobian (about 2 s at -O1;
