@@ -23,7 +23,7 @@ import statistics
 import time
 from pathlib import Path
 
-from fixed_step import _errors  # benchmarks/ is the script's directory
+from fixed_step import _errors, tight_cases  # benchmarks/ is the script's directory
 
 OUT = Path(__file__).resolve().parent / "results"
 
@@ -40,40 +40,34 @@ CASES = (("interconnection, BDF 1e-6", "python-control", {}),
 
 def main() -> None:
     import supercav_ctrl as sc
-    from supercav_ctrl import scenarios
     from supercav_ctrl.studies.metrics import compute_metrics
 
     started = time.strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0]
     rows = []
-    for cname in ("afosmc", "stwsmc", "state_feedback"):
-        loop = sc.closed_loop(getattr(sc, cname)())
-        for sname, scen in (("step", scenarios.step()), ("disturbance", scenarios.disturbance()),
-                            ("payload", scenarios.mass_change(2))):
-            tight = compute_metrics(sc.simulate(loop, scen, engine="casadi", rtol=1e-10,
-                                                atol=1e-12))
-            base = None
-            for label, engine, opts in CASES:
-                times = []
-                for _ in range(1 if engine == "python-control" else 3):
-                    t0 = time.perf_counter()
-                    resp = sc.simulate(loop, scen, engine=engine, **opts)
-                    times.append(time.perf_counter() - t0)
-                m = compute_metrics(resp)
-                err = _errors(m, tight)
-                if base is None:
-                    base = (statistics.median(times), m)
-                vs_ic = {k: abs(m[k] / base[1][k] - 1) for k in INTEGRALS}
-                worst = sorted(err.items(), key=lambda kv: -kv[1])[:3]
-                rows.append({"controller": cname, "scenario": sname, "case": label,
-                             "s": statistics.median(times),
-                             "ratio": base[0] / statistics.median(times),
-                             "rhs_calls": resp.numerics["rhs_calls"],
-                             "err_integrals": max(err[k] for k in INTEGRALS),
-                             "err_peak_force": err["peak_planing_force"],
-                             "err_chattering": err["chattering"], "worst": worst,
-                             "vs_interconnection": max(vs_ic.values())})
-                print(rows[-1], flush=True)
+    for cname, loop, sname, scen, tight in tight_cases(("step", "disturbance", "payload")):
+        base = None
+        for label, engine, opts in CASES:
+            times = []
+            for _ in range(1 if engine == "python-control" else 3):
+                t0 = time.perf_counter()
+                resp = sc.simulate(loop, scen, engine=engine, **opts)
+                times.append(time.perf_counter() - t0)
+            m = compute_metrics(resp)
+            err = _errors(m, tight)
+            if base is None:
+                base = (statistics.median(times), m)
+            vs_ic = {k: abs(m[k] / base[1][k] - 1) for k in INTEGRALS}
+            worst = sorted(err.items(), key=lambda kv: -kv[1])[:3]
+            rows.append({"controller": cname, "scenario": sname, "case": label,
+                         "s": statistics.median(times),
+                         "ratio": base[0] / statistics.median(times),
+                         "rhs_calls": resp.numerics["rhs_calls"],
+                         "err_integrals": max(err[k] for k in INTEGRALS),
+                         "err_peak_force": err["peak_planing_force"],
+                         "err_chattering": err["chattering"], "worst": worst,
+                         "vs_interconnection": max(vs_ic.values())})
+            print(rows[-1], flush=True)
     OUT.mkdir(exist_ok=True)
     (OUT / "compiled_solver.json").write_text(json.dumps(
         {"started": started, "load": load, "rows": rows}, indent=2) + "\n")

@@ -212,50 +212,63 @@ def _errors(m, ref):
             if isinstance(v, float) and math.isfinite(v) and isinstance(m.get(k), float)}
 
 
-def main() -> None:
+def tight_cases(names):
+    """The reference cases: each built-in controller on each scenario of ``names`` (step,
+    disturbance, payload), with its metrics by cvodes at rtol 1e-10 / atol 1e-12 -- the
+    converged solution a method is held to.  Yields ``(controller, loop, scenario name,
+    scenario, metrics)``."""
     import supercav_ctrl as sc
     from supercav_ctrl import scenarios
+    from supercav_ctrl.studies.metrics import compute_metrics
+
+    make = {"step": scenarios.step, "disturbance": scenarios.disturbance,
+            "payload": lambda: scenarios.mass_change(2)}
+    for cname in ("afosmc", "stwsmc", "state_feedback"):
+        loop = sc.closed_loop(getattr(sc, cname)())
+        for sname in names:
+            scen = make[sname]()
+            yield cname, loop, sname, scen, compute_metrics(
+                sc.simulate(loop, scen, engine="casadi", rtol=1e-10, atol=1e-12))
+
+
+def main() -> None:
+    import supercav_ctrl as sc
     from supercav_ctrl.engine.runner import _JIT, BufferedCall
     from supercav_ctrl.engine.simulator import Simulator
     from supercav_ctrl.studies.batch import METRIC_ROWS
-    from supercav_ctrl.studies.metrics import compute_metrics
 
     started = time.strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0]
     rows = []
-    for cname in ("afosmc", "stwsmc", "state_feedback"):
-        loop = sc.closed_loop(getattr(sc, cname)())
-        for sname, scen in (("step", scenarios.step()), ("disturbance", scenarios.disturbance())):
-            tight = compute_metrics(sc.simulate(loop, scen, engine="casadi", rtol=1e-10,
-                                                atol=1e-12))
-            reference = sc.simulate(loop, scen, engine="casadi")
-            sim = Simulator(loop, scen, jit=True)
-            p, x0, S = sim.pack(), loop.initial_state(), sim.inputs(scen)[0]
-            runner = sim.runner(METRIC_ROWS)
+    for cname, loop, sname, scen, tight in tight_cases(("step", "disturbance")):
+        reference = sc.simulate(loop, scen, engine="casadi")
+        sim = Simulator(loop, scen, jit=True)
+        p, x0, S = sim.pack(), loop.initial_state(), sim.inputs(scen)[0]
+        runner = sim.runner(METRIC_ROWS)
 
-            def cvodes(runner=runner, x0=x0, p=p, S=S):
-                return runner.run(x0[None], p[None], [[S]])[0][0]
-            tighter = Simulator(loop, scen, jit=True, atol=1e-8).runner(METRIC_ROWS)
+        def cvodes(runner=runner, x0=x0, p=p, S=S):
+            return runner.run(x0[None], p[None], [[S]])[0][0]
+        tighter = Simulator(loop, scen, jit=True, atol=1e-8).runner(METRIC_ROWS)
 
-            def cvodes_atol(runner=tighter, x0=x0, p=p, S=S):
-                return runner.run(x0[None], p[None], [[S]])[0][0]
-            cases = [("cvodes rtol = atol = 1e-6 (default)", cvodes, None),
-                     ("cvodes rtol 1e-6, atol 1e-8", cvodes_atol, None)]
-            for k in (1, 2):
-                fn, _h = build_etdrk4(sim, METRIC_ROWS, False, k, _JIT)
-                call = BufferedCall(fn)
-                cases.append((f"ETDRK4 h = {k} ms", lambda call=call, x0=x0, p=p, S=S:
-                              call(x0, p, S)[0], call))
-            for label, run, call in cases:
-                err = _errors(_metrics_of(reference, METRIC_ROWS, run()), tight)
-                worst = sorted(err.items(), key=lambda kv: -kv[1])
-                rho = None if call is None else float(np.asarray(call(x0, p, S)[1]).ravel()[0])
-                rows.append({"controller": cname, "scenario": sname, "method": label,
-                             "run_ms": _median_ms(run), "h_rho_max": rho,
-                             "worst": worst[:3], "iae": err.get("iae"),
-                             "n_metrics_over_1e-4": sum(v > _ALLOWED.get(k, 1e-4)
-                                                        for k, v in err.items())})
-                print(rows[-1], flush=True)
+        def cvodes_atol(runner=tighter, x0=x0, p=p, S=S):
+            return runner.run(x0[None], p[None], [[S]])[0][0]
+        cases = [("cvodes rtol = atol = 1e-6 (default)", cvodes, None),
+                 ("cvodes rtol 1e-6, atol 1e-8", cvodes_atol, None)]
+        for k in (1, 2):
+            fn, _h = build_etdrk4(sim, METRIC_ROWS, False, k, _JIT)
+            call = BufferedCall(fn)
+            cases.append((f"ETDRK4 h = {k} ms", lambda call=call, x0=x0, p=p, S=S:
+                          call(x0, p, S)[0], call))
+        for label, run, call in cases:
+            err = _errors(_metrics_of(reference, METRIC_ROWS, run()), tight)
+            worst = sorted(err.items(), key=lambda kv: -kv[1])
+            rho = None if call is None else float(np.asarray(call(x0, p, S)[1]).ravel()[0])
+            rows.append({"controller": cname, "scenario": sname, "method": label,
+                         "run_ms": _median_ms(run), "h_rho_max": rho,
+                         "worst": worst[:3], "iae": err.get("iae"),
+                         "n_metrics_over_1e-4": sum(v > _ALLOWED.get(k, 1e-4)
+                                                    for k, v in err.items())})
+            print(rows[-1], flush=True)
     OUT.mkdir(exist_ok=True)
     (OUT / "fixed_step.json").write_text(json.dumps(
         {"started": started, "load": load, "rows": rows}, indent=2) + "\n")
