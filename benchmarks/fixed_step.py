@@ -238,7 +238,7 @@ def tight_cases(names):
 
 def main() -> None:
     import supercav_ctrl as sc
-    from supercav_ctrl.engine.runner import _JIT, BufferedCall
+    from supercav_ctrl.engine.runner import BufferedCall, jit_options
     from supercav_ctrl.engine.simulator import Simulator
     from supercav_ctrl.studies.batch import METRIC_ROWS
 
@@ -260,7 +260,7 @@ def main() -> None:
         cases = [("cvodes rtol = atol = 1e-6 (default)", cvodes, None),
                  ("cvodes rtol 1e-6, atol 1e-8", cvodes_atol, None)]
         for k in (1, 2):
-            fn, _h = build_etdrk4(sim, METRIC_ROWS, False, k, _JIT)
+            fn, _h = build_etdrk4(sim, METRIC_ROWS, False, k, jit_options())
             call = BufferedCall(fn)
             cases.append((f"ETDRK4 h = {k} ms", lambda call=call, x0=x0, p=p, S=S:
                           call(x0, p, S)[0], call))

@@ -150,3 +150,86 @@ def test_segments_with_the_same_grid_share_one_integrator(cache_in):
     np.testing.assert_allclose(y, y0, rtol=1e-9, atol=1e-12)
     other = scenarios.disturbance()  # 0-3 s and 3-10 s: two grids, two integrators
     assert len({id(i) for i in Simulator(LOOP, other).integrators}) == 2
+
+
+def _library_paths(blob: bytes) -> list[str]:
+    """The library paths a compressed function names (decoded from casadi's serialization)."""
+    import re
+    import zlib
+
+    raw = cache._decoded(zlib.decompress(blob).decode())
+    return sorted({m.decode() for m in re.findall(rb"/[\w/]*tmp_casadi_compiler_shell\w+\.so",
+                                                  raw)})
+
+
+def test_a_library_put_where_a_cached_function_names_its_binary_is_never_loaded(
+        cache_in, tmp_path, monkeypatch):
+    """casadi loads an existing file at the path a serialized function names instead of the
+    binary it carries: code put there would run in the loading process.  A load writes and
+    loads the binary in the loading user's private directory, whatever the bytes name."""
+    import gc
+    import os
+    import secrets
+    import subprocess
+
+    if cache._ROOT is None:
+        pytest.skip("POSIX /tmp only")
+    foreign = f"/tmp/{cache._PREFIX}{secrets.token_hex(8)}/"  # where another process compiled
+    os.mkdir(foreign, 0o700)
+    try:
+        monkeypatch.setattr(cache, "_MINE", [foreign])
+        sim = Simulator(LOOP, SCEN, jit=True)
+        y = _run(sim)
+        (entry,) = cache_in.glob("*.casadi.z")
+        named = _library_paths(entry.read_bytes())
+        assert named and all(p.startswith(foreign) for p in named)
+        del sim
+        gc.collect()  # unloaded: casadi removes the libraries it compiled
+        marker = tmp_path / "planted_code_ran"
+        source = tmp_path / "planted.c"
+        source.write_text('#include <stdio.h>\n__attribute__((constructor)) static void run(void)'
+                          f' {{ FILE *f = fopen("{marker}", "w"); if (f) fclose(f); }}\n')
+        for path in named:
+            subprocess.run([shutil.which("gcc") or shutil.which("cc"), "-shared", "-fPIC",
+                            str(source), "-o", path], check=True)
+        monkeypatch.setattr(cache, "_MINE", [])  # a new process of the loading user
+        again = Simulator(LOOP, SCEN, jit=True)
+        np.testing.assert_array_equal(_run(again), y)
+        assert again.from_cache and not marker.exists()
+        mine = cache.compile_directory()
+        assert mine != foreign and cache._private(mine)
+        with open("/proc/self/maps") as maps:
+            loaded = {line.split()[-1] for line in maps if "tmp_casadi_compiler_shell" in line}
+        assert not any(p.startswith(foreign) for p in loaded)
+        assert {os.path.basename(p) for p in named} <= {os.path.basename(p) for p in loaded
+                                                        if p.startswith(mine)}
+    finally:
+        shutil.rmtree(foreign, ignore_errors=True)
+
+
+def test_the_library_directory_is_private_and_not_part_of_the_key(tmp_path, monkeypatch):
+    import os
+
+    if cache._ROOT is None:
+        pytest.skip("POSIX /tmp only")
+    mine = cache.compile_directory()
+    assert mine.startswith(f"/tmp/{cache._PREFIX}") and cache._DIRECTORY.fullmatch(
+        mine.encode()) and cache._private(mine)
+    # a name held by someone else (here: writable by others, or a link) is not used
+    monkeypatch.setattr(cache, "_ROOT", str(tmp_path))
+    monkeypatch.setattr(cache, "_MINE", [])
+    user = cache.compile_directory()
+    assert cache._private(user) and user.startswith(str(tmp_path))
+    monkeypatch.setattr(cache, "_MINE", [])
+    os.chmod(user, 0o777)
+    other = cache.compile_directory()
+    assert other != user and cache._private(other) and len(other) == len(user)
+    assert not cache._private(user)
+    link = tmp_path / "link"
+    link.symlink_to(other)
+    assert not cache._private(str(link))
+    # the cache key holds the flags, not the (per-user) directory
+    from supercav_ctrl.engine.runner import JIT_KEY, jit_options
+
+    assert "directory" not in repr(JIT_KEY)
+    assert jit_options()["jit_options"]["directory"] == other

@@ -16,6 +16,17 @@ cache off), else ``$XDG_CACHE_HOME/supercav_ctrl/compiled`` (default
 ``~/.cache/supercav_ctrl/compiled``).  The newest :data:`MAX_ENTRIES` files
 are kept.  An unreadable or damaged entry is compiled again and replaced; a
 directory that cannot be written only means no caching.
+
+Where the binaries are loaded from: casadi writes a compiled function's
+shared library, and the library a loaded function carries, to a directory
+named in the function -- and when a file of that name already exists it
+loads *that file* instead (measured: a library put at that path runs its
+code in the loading process).  A shared, world-writable ``/tmp`` would let
+any local user do that, so compiled libraries live in a directory only the
+user can write to (:func:`compile_directory`, mode 0700), and the directory
+named in a serialized function -- another user's, another machine's -- is
+replaced by the loading user's own before casadi reads it
+(:func:`decompress`).
 """
 
 from __future__ import annotations
@@ -23,11 +34,15 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
+import re
+import secrets
+import stat
 import tempfile
 import zlib
 from pathlib import Path
 
-__all__ = ["cache_dir", "cached", "compress", "decompress", "MAX_ENTRIES", "clear_cache"]
+__all__ = ["cache_dir", "cached", "compress", "decompress", "MAX_ENTRIES", "clear_cache",
+           "compile_directory"]
 
 #: Entries kept (least recently used beyond this are removed when one is written).
 MAX_ENTRIES = 64
@@ -127,13 +142,97 @@ def cached(plain, build, options) -> tuple[object, bool, bytes | None]:
     return fn, False, data
 
 
+# ----------------------------------------------------------------------------- binaries
+#: Parent of the private binary directory: POSIX ``/tmp`` (the same path on every
+#: machine, so the directory named in a function has the same length everywhere);
+#: elsewhere, or without a writable ``/tmp``, casadi's default (the current directory).
+_ROOT = "/tmp" if os.name == "posix" and os.path.isdir("/tmp") and os.access("/tmp", os.W_OK) \
+    else None
+_PREFIX = "supercav_ctrl_jit_"
+#: A binary directory, as it appears in a serialized function (a length-prefixed string
+#: of the decoded serialization).
+_DIRECTORY = re.compile(rb"/tmp/" + _PREFIX.encode() + rb"[0-9a-f]{16}/")
+_MINE: list = []  # this process's directory, once checked
+
+
+def _private(path: str) -> bool:
+    """Whether ``path`` is a real directory of this user that nobody else can write to."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    return stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o077
+
+
+def compile_directory() -> str:
+    """Where compiled libraries are written and loaded from (``jit_options "directory"``).
+
+    One directory per user, ``/tmp/supercav_ctrl_jit_<16 hex digits of the user>/``,
+    made with mode 0700; if someone else holds that name, a random one of the same form.
+    ``""`` (casadi's default, the current directory) where there is no ``/tmp``.
+    """
+    if _MINE:
+        return _MINE[0]
+    if _ROOT is None:
+        _MINE.append("")
+        return ""
+    user = hashlib.sha256(f"supercav_ctrl {os.getuid()}".encode()).hexdigest()[:16]
+    for name in (user, *(secrets.token_hex(8) for _ in range(100))):
+        path = f"{_ROOT}/{_PREFIX}{name}/"
+        try:
+            os.mkdir(path, 0o700)
+        except FileExistsError:
+            pass
+        except OSError:
+            break
+        if _private(path):
+            _MINE.append(path)
+            return path
+    raise OSError(f"cannot make a private directory for compiled libraries in {_ROOT}")
+
+
+def _decoded(text: str) -> bytes | None:
+    """The bytes of a casadi serialization (text, one byte as two letters ``a``-``p``, low
+    nibble first); None if the text is not of that form."""
+    import numpy as np
+
+    code = np.frombuffer(text.encode("ascii"), dtype=np.uint8) - ord("a")
+    if code.size % 2 or (code.size and code.max() > 15):
+        return None
+    return ((code[1::2] << 4) | code[0::2]).astype(np.uint8).tobytes()
+
+
+def _encoded(raw: bytes) -> str:
+    """The inverse of :func:`_decoded`."""
+    import numpy as np
+
+    b = np.frombuffer(raw, dtype=np.uint8)
+    out = np.empty(2 * b.size, dtype=np.uint8)
+    out[0::2] = (b & 15) + ord("a")
+    out[1::2] = (b >> 4) + ord("a")
+    return out.tobytes().decode("ascii")
+
+
+def _relocated(text: str) -> str:
+    """A serialized function whose libraries will be written to (and loaded from) this
+    user's private directory, whichever directory the bytes name: replaced by one of the
+    same length, so every length prefix of the serialization stays right."""
+    if _ROOT is None:
+        return text
+    raw = _decoded(text)
+    if raw is None or not _DIRECTORY.search(raw):
+        return text
+    return _encoded(_DIRECTORY.sub(compile_directory().encode(), raw))
+
+
 def compress(fn) -> bytes:
     """A casadi function's serialization, zlib-compressed (a compiled one: with its binary)."""
     return zlib.compress(fn.serialize().encode(), 1)
 
 
 def decompress(data: bytes):
-    """The casadi function of :func:`compress`'s bytes."""
+    """The casadi function of :func:`compress`'s bytes (its libraries written to and loaded
+    from this user's private directory, never from the one named in the bytes)."""
     import casadi as ca
 
-    return ca.Function.deserialize(zlib.decompress(data).decode())
+    return ca.Function.deserialize(_relocated(zlib.decompress(data).decode()))

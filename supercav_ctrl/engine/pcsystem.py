@@ -34,7 +34,7 @@ from ..loop.reference import reference_signals
 from ..loop.scenarios import Scenario
 from ..model.ops import casadi_ops
 from .compiler import compile_system
-from .runner import _JIT
+from .runner import jit_options
 
 __all__ = ["compiled_system"]
 
@@ -120,7 +120,7 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", compiled.nx)
     r = scenario_signals(compiled, loop, scenario, t)
-    opts = dict(_JIT) if jit else {}
+    opts = jit_options() if jit else {}
     xdot = compiled.update(t, x, r, p)
     f = _Evaluator(ca.Function("loop_update", [t, x], [xdot], opts))
     jac = _Evaluator(ca.Function("loop_jacobian", [t, x], [ca.densify(ca.jacobian(xdot, x))],

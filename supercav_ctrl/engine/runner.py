@@ -10,44 +10,48 @@ so processes and Dask workers run it without compiling again.
 * :class:`Runner` -- ``n`` points through one compiled function;
 * :class:`BufferedCall` -- a casadi function evaluated on numpy memory
   (no element-wise conversion);
-* :data:`_JIT` -- the casadi options that compile a function to C (and
-  :data:`_JIT_INTEGRATOR`, cvodes' functions);
+* :func:`jit_options` -- the casadi options that compile a function to C
+  (:data:`_JIT_INTEGRATOR_FLAGS`: cvodes' functions), :data:`JIT_KEY` what of them
+  keys the disk cache;
 * :func:`_scenario_inputs` -- a scenario's numbers in the compiled order.
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 
 from ..loop.reference import REFERENCE_SIGNALS, reference_signals
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..model.ops import NUMPY
+from .cache import compile_directory
 
 __all__ = ["Runner", "BufferedCall"]
 
-#: Where casadi's compiler writes its object files and shared libraries, and where a
-#: function loaded with an embedded binary (the disk cache, a pickled Runner) writes the
-#: binary back to load it.  casadi's default is the current directory, so a user's
-#: working directory collected ``tmp_casadi_compiler_shell*.so`` files -- one per loaded
-#: function whose process ended without unloading it (worker processes do).  A serialized
-#: function keeps this path, so it is one every POSIX machine has (a Dask worker loads the
-#: same path); elsewhere casadi's default.
-_JIT_DIRECTORY = "/tmp/" if os.name == "posix" and os.path.isdir("/tmp") else ""
-
-#: casadi options that compile a function to C with the system compiler; the binary
-#: travels with a serialized function (worker processes and Dask do not compile again).
-_JIT = {"jit": True, "compiler": "shell",
-        "jit_options": {"flags": ["-O2"], "directory": _JIT_DIRECTORY},
-        "jit_serialize": "embed"}
+#: Compiler flags of the functions compiled to C (``jit_options "flags"``).
+_JIT_FLAGS = ("-O2",)
 
 #: The same for cvodes' right-hand side and Jacobian (about 9,900 straight-line operations,
 #: 80 % of the generated C): at -O1 they compile in 2.2 s instead of 3.0-3.7 s, and the
 #: whole AFOSMC run is 1-2 % slower (9.35 against 9.25 ms, measured side by side; -O0
 #: would compile in 1.1 s but run 9 % slower).  The run's output map, a fifth of its time,
 #: stays at -O2 (at -O0 the run is 36 % slower).
-_JIT_INTEGRATOR = {**_JIT, "jit_options": {**_JIT["jit_options"], "flags": ["-O1"]}}
+_JIT_INTEGRATOR_FLAGS = ("-O1",)
+
+
+def jit_options(flags=_JIT_FLAGS) -> dict:
+    """casadi options that compile a function to C with the system compiler, in this
+    process's private directory (:func:`~supercav_ctrl.engine.cache.compile_directory`);
+    the binary travels with a serialized function (worker processes and Dask do not compile
+    again)."""
+    return {"jit": True, "compiler": "shell",
+            "jit_options": {"flags": list(flags), "directory": compile_directory()},
+            "jit_serialize": "embed"}
+
+
+#: What of the compilation keys the disk cache (:func:`jit_options` without the directory,
+#: which is new in every process).
+JIT_KEY = (("compiler", "shell"), ("jit_serialize", "embed"), ("flags", _JIT_FLAGS),
+           ("integrator_flags", _JIT_INTEGRATOR_FLAGS))
 
 
 def _jitted(fn):
@@ -55,7 +59,8 @@ def _jitted(fn):
     import casadi as ca
 
     sx_in = fn.sx_in()
-    return ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(), _JIT)
+    return ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(),
+                       jit_options())
 
 
 def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:

@@ -61,7 +61,14 @@ from ..model.vehicle import mass_change_error
 from .cache import cached
 from .compiler import compile_system
 from .failures import quiet_casadi, short_error
-from .runner import _JIT, _JIT_INTEGRATOR, Runner, _jitted, _scenario_inputs
+from .runner import (
+    _JIT_INTEGRATOR_FLAGS,
+    JIT_KEY,
+    Runner,
+    _jitted,
+    _scenario_inputs,
+    jit_options,
+)
 
 __all__ = ["Simulator", "FREEZE_MARGIN", "held_loop"]
 
@@ -285,7 +292,7 @@ class Simulator:
             # cvodes compiles the right-hand side and its Jacobian (about 2 s at -O1;
             # compiling only the right-hand side is faster to build but runs about 25 %
             # slower).
-            opts.update(_JIT_INTEGRATOR)
+            opts.update(jit_options(_JIT_INTEGRATOR_FLAGS))
         shared: dict = {}
         out = []
         for a, _b, tout, _e in self.segments:
@@ -301,8 +308,8 @@ class Simulator:
         if not jit:
             return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid), opts)
         # casadi writes a compiled integrator's C source to the current directory and, its
-        # objects going to _JIT_DIRECTORY, never removes it: the source gets a name of ours,
-        # removed once compiled (casadi is told not to).
+        # objects going to the private directory, never removes it: the source gets a name
+        # of ours, removed once compiled (casadi is told not to).
         source = f"jit_supercav_{uuid.uuid4().hex}"
         try:
             return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid),
@@ -389,7 +396,7 @@ class Simulator:
             t0 = _time.perf_counter()
             fn, hit, blob = cached(self._run_function(idx, states, False),
                                    lambda: self._run_function(idx, states, True),
-                                   (_JIT, _JIT_INTEGRATOR))
+                                   JIT_KEY)
             self.from_cache = hit if not self._runners else self.from_cache and hit
             self.compile_time += _time.perf_counter() - t0
         else:
@@ -477,7 +484,7 @@ class Simulator:
             sx_in = self._yfun.sx_in()
             y = self._yfun.call(sx_in)[0]
             fn = ca.Function("closed_loop_outputs", sx_in, [y[list(idx)]], ["t", "x", "p"],
-                             ["y"], _JIT if jit else {})
+                             ["y"], jit_options() if jit else {})
             # p is the same at every point: not repeated n times (a copy per sample costs
             # more than the outputs themselves)
             self._ymaps[key] = fn.map(n, [False, False, True], [False])
