@@ -191,38 +191,34 @@ def compile_directory() -> str:
     raise OSError(f"cannot make a private directory for compiled libraries in {_ROOT}")
 
 
-def _decoded(text: str) -> bytes | None:
-    """The bytes of a casadi serialization (text, one byte as two letters ``a``-``p``, low
-    nibble first); None if the text is not of that form."""
-    import numpy as np
-
-    code = np.frombuffer(text.encode("ascii"), dtype=np.uint8) - ord("a")
-    if code.size % 2 or (code.size and code.max() > 15):
-        return None
-    return ((code[1::2] << 4) | code[0::2]).astype(np.uint8).tobytes()
-
-
 def _encoded(raw: bytes) -> str:
-    """The inverse of :func:`_decoded`."""
-    import numpy as np
+    """Bytes as casadi's serialization writes them: text, one byte as two letters ``a``-``p``,
+    low nibble first."""
+    return "".join(chr(97 + (c & 15)) + chr(97 + (c >> 4)) for c in raw)
 
-    b = np.frombuffer(raw, dtype=np.uint8)
-    out = np.empty(2 * b.size, dtype=np.uint8)
-    out[0::2] = (b & 15) + ord("a")
-    out[1::2] = (b >> 4) + ord("a")
-    return out.tobytes().decode("ascii")
+
+def _decoded(text: str) -> bytes:
+    """The inverse of :func:`_encoded`."""
+    return bytes(((ord(hi) - 97) << 4) | (ord(lo) - 97) for lo, hi in zip(text[::2], text[1::2],
+                                                                       strict=True))
 
 
 def _relocated(text: str) -> str:
     """A serialized function whose libraries will be written to (and loaded from) this
-    user's private directory, whichever directory the bytes name: replaced by one of the
-    same length, so every length prefix of the serialization stays right."""
+    user's private directory, whichever such directory the serialization names: replaced
+    by one of the same length, so every length prefix stays right.  Searched in the
+    encoded text (a 34-MB serialization in about 10 ms)."""
     if _ROOT is None:
         return text
-    raw = _decoded(text)
-    if raw is None or not _DIRECTORY.search(raw):
-        return text
-    return _encoded(_DIRECTORY.sub(compile_directory().encode(), raw))
+    head = _encoded(f"{_ROOT}/{_PREFIX}".encode())
+    size = len(head) + 2 * 17  # 16 hex digits and the slash
+    parts, start, i = [], 0, text.find(head)
+    while i >= 0:
+        if i % 2 == 0 and _DIRECTORY.fullmatch(_decoded(text[i:i + size])):
+            parts += [text[start:i], _encoded(compile_directory().encode())]
+            start = i + size
+        i = text.find(head, i + 1)
+    return "".join([*parts, text[start:]]) if parts else text
 
 
 def compress(fn) -> bytes:
