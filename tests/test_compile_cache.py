@@ -228,6 +228,8 @@ def test_the_library_directory_is_private_and_not_part_of_the_key(tmp_path, monk
     link = tmp_path / "link"
     link.symlink_to(other)
     assert not cache._private(str(link))
+    shutil.rmtree(other)  # cleaned away while the process runs: made again
+    assert cache.compile_directory() == other and cache._private(other)
     # the cache key holds the flags, not the (per-user) directory
     from supercav_ctrl.engine.runner import JIT_KEY, jit_options
 

@@ -168,16 +168,17 @@ def compile_directory() -> str:
     """Where compiled libraries are written and loaded from (``jit_options "directory"``).
 
     One directory per user, ``/tmp/supercav_ctrl_jit_<16 hex digits of the user>/``,
-    made with mode 0700; if someone else holds that name, a random one of the same form.
-    ``""`` (casadi's default, the current directory) where there is no ``/tmp``.
+    made with mode 0700 (again if something cleaned ``/tmp`` since); if someone else
+    holds that name, a random one of the same form.  ``""`` (casadi's default, the current
+    directory) where there is no ``/tmp``.
     """
-    if _MINE:
-        return _MINE[0]
     if _ROOT is None:
-        _MINE.append("")
         return ""
+    if _MINE and _private(_MINE[0]):
+        return _MINE[0]
     user = hashlib.sha256(f"supercav_ctrl {os.getuid()}".encode()).hexdigest()[:16]
-    for name in (user, *(secrets.token_hex(8) for _ in range(100))):
+    names = (_MINE[0][len(_ROOT) + len(_PREFIX) + 1:-1],) if _MINE else (user,)
+    for name in (*names, *(secrets.token_hex(8) for _ in range(100))):
         path = f"{_ROOT}/{_PREFIX}{name}/"
         try:
             os.mkdir(path, 0o700)
@@ -186,7 +187,7 @@ def compile_directory() -> str:
         except OSError:
             break
         if _private(path):
-            _MINE.append(path)
+            _MINE[:] = [path]
             return path
     raise OSError(f"cannot make a private directory for compiled libraries in {_ROOT}")
 
