@@ -235,3 +235,29 @@ def test_the_library_directory_is_private_and_not_part_of_the_key(tmp_path, monk
 
     assert "directory" not in repr(JIT_KEY)
     assert jit_options()["jit_options"]["directory"] == other
+
+
+def test_loads_of_one_user_are_one_at_a_time():
+    """casadi writes a library it carries only where no file of that name exists: two
+    processes loading one function at once could open a half-written file (measured: about
+    one pair in fifteen).  A load waits for the user's load lock."""
+    import fcntl
+    import threading
+
+    import casadi as ca
+
+    from supercav_ctrl.engine.runner import jit_options
+
+    if cache._ROOT is None:
+        pytest.skip("POSIX /tmp only")
+    x = ca.SX.sym("x")
+    blob = cache.compress(ca.Function("square", [x], [x * x], jit_options()))
+    out = {}
+    with open(cache.compile_directory() + ".lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # another process loading
+        thread = threading.Thread(target=lambda: out.update(f=cache.decompress(blob)))
+        thread.start()
+        thread.join(0.5)
+        assert thread.is_alive() and "f" not in out
+    thread.join(30)
+    assert float(out["f"](3.0)) == 9.0

@@ -229,7 +229,20 @@ def compress(fn) -> bytes:
 
 def decompress(data: bytes):
     """The casadi function of :func:`compress`'s bytes (its libraries written to and loaded
-    from this user's private directory, never from the one named in the bytes)."""
+    from this user's private directory, never from the one named in the bytes).
+
+    Loads of one user are one at a time: casadi writes a library it carries only if no
+    file of that name exists, so a second process loading the same function at the same
+    moment could open the first one's half-written file (measured: one load in about
+    fifteen simultaneous pairs failed with "cannot open shared object").
+    """
     import casadi as ca
 
-    return ca.Function.deserialize(_relocated(zlib.decompress(data).decode()))
+    text = _relocated(zlib.decompress(data).decode())
+    if _ROOT is None:
+        return ca.Function.deserialize(text)
+    import fcntl
+
+    with open(compile_directory() + ".lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        return ca.Function.deserialize(text)
