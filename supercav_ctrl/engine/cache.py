@@ -26,7 +26,9 @@ any local user do that, so compiled libraries live in a directory only the
 user can write to (:func:`compile_directory`, mode 0700), and the directory
 named in a serialized function -- another user's, another machine's -- is
 replaced by the loading user's own before casadi reads it
-(:func:`decompress`).
+(:func:`decompress`); loads take turns on a lock there, as casadi writes a
+carried library only where no file of its name exists (a simultaneous load
+could open a half-written one).
 """
 
 from __future__ import annotations
