@@ -31,11 +31,13 @@ __all__ = ["Runner", "BufferedCall"]
 _JIT_FLAGS = ("-O2",)
 
 #: The same for cvodes' right-hand side and Jacobian (about 9,900 straight-line operations,
-#: 80 % of the generated C): at -O1 they compile in 2.2 s instead of 3.0-3.7 s, and the
-#: whole AFOSMC run is 1-2 % slower (9.35 against 9.25 ms, measured side by side; -O0
-#: would compile in 1.1 s but run 9 % slower).  The run's output map, a fifth of its time,
-#: stays at -O2 (at -O0 the run is 36 % slower).
-_JIT_INTEGRATOR_FLAGS = ("-O1",)
+#: 80 % of the generated C, almost all of it the Jacobian): gcc's -Og compiles them in
+#: 1.1 s instead of 2.2 s at -O1 (3.0-3.7 s at -O2), and the AFOSMC run is as fast
+#: (measured side by side, 40 alternating repeats: 11.37 / 11.03 ms against 11.39 / 11.25
+#: ms at -O1, results bit-identical); -O0 compiles in 0.6 s but runs 5-9 % slower.  The
+#: run's output map, a fifth of its time, stays at -O2 (-Og and -O1 neither faster to
+#: build nor to run; at -O0 the run is 36 % slower).
+_JIT_INTEGRATOR_FLAGS = ("-Og",)
 
 
 def jit_options(flags=_JIT_FLAGS) -> dict:

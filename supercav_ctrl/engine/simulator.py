@@ -289,7 +289,7 @@ class Simulator:
     def _make_integrators(self, jit: bool) -> list:
         opts = dict(self._cvodes_opts)
         if jit:
-            # cvodes compiles the right-hand side and its Jacobian (about 2 s at -O1;
+            # cvodes compiles the right-hand side and its Jacobian (about 1 s at -Og;
             # compiling only the right-hand side is faster to build but runs about 25 %
             # slower).
             opts.update(jit_options(_JIT_INTEGRATOR_FLAGS))
