@@ -41,17 +41,16 @@ _JIT_INTEGRATOR_FLAGS = ("-Og",)
 
 
 def jit_options(flags=_JIT_FLAGS) -> dict:
-    """casadi options that compile a function to C with the system compiler, in this
-    process's private directory (:func:`~supercav_ctrl.engine.cache.compile_directory`);
-    the binary travels with a serialized function (worker processes and Dask do not compile
-    again)."""
+    """casadi options that compile a function to C with the system compiler, in the user's
+    private directory (:func:`~supercav_ctrl.engine.cache.compile_directory`); the binary
+    travels with a serialized function (worker processes and Dask do not compile again)."""
     return {"jit": True, "compiler": "shell",
             "jit_options": {"flags": list(flags), "directory": compile_directory()},
             "jit_serialize": "embed"}
 
 
 #: What of the compilation keys the disk cache (:func:`jit_options` without the directory,
-#: which is new in every process).
+#: which differs between users and machines).
 JIT_KEY = (("compiler", "shell"), ("jit_serialize", "embed"), ("flags", _JIT_FLAGS),
            ("integrator_flags", _JIT_INTEGRATOR_FLAGS))
 
