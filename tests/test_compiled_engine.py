@@ -58,6 +58,12 @@ def test_the_compiled_systems_jacobian_is_its_right_hand_sides():
     agree to their truncation error at seeded points."""
     loop = sc.closed_loop(sc.stwsmc())
     scen = scenarios.disturbance()
+    from supercav_ctrl.loop.simulate import simulate_python_control
+
+    short = scenarios.step(duration=0.2)
+    quick = sc.engine.compiled_system(loop, short)
+    simulate_python_control(loop, short, system=quick, method="BDF")
+    assert quick.state_jacobian._evaluator is None  # built only for a solver that asks
     fast = sc.engine.compiled_system(loop, scen)
     rng = np.random.default_rng(5)
     for _ in range(5):

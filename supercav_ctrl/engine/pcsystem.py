@@ -62,6 +62,20 @@ class _Evaluator:
         return out.T if self.transpose else out
 
 
+class _Lazy:
+    """An :class:`_Evaluator` built on its first call: the Jacobian, which only a solver that
+    asks for it needs (compiled to C it is most of the system's compile time: AFOSMC 4.4 s
+    of 4.8 s)."""
+
+    def __init__(self, build):
+        self._build, self._evaluator = build, None
+
+    def __call__(self, t, x):
+        if self._evaluator is None:
+            self._evaluator = self._build()
+        return self._evaluator(t, x)
+
+
 def scenario_signals(compiled, loop, scenario: Scenario, t):
     """The exogenous inputs of ``compiled`` (reference and environment, in its order) on
     ``scenario`` as a casadi expression of the time ``t``."""
@@ -123,8 +137,8 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     opts = jit_options() if jit else {}
     xdot = compiled.update(t, x, r, p)
     f = _Evaluator(ca.Function("loop_update", [t, x], [xdot], opts))
-    jac = _Evaluator(ca.Function("loop_jacobian", [t, x], [ca.densify(ca.jacobian(xdot, x))],
-                                 opts))
+    jac = _Lazy(lambda: _Evaluator(ca.Function(
+        "loop_jacobian", [t, x], [ca.densify(ca.jacobian(xdot, x))], opts)))
     y = _Evaluator(ca.Function("loop_output", [t, x], [compiled.output(t, x, r, p)], opts))
     sys = ct.nlsys(lambda t, x, u, _p: f(t, x), lambda t, x, u, _p: y(t, x),
                    states=list(loop.state_labels), outputs=list(loop.output_labels), inputs=0,
