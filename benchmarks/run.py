@@ -68,6 +68,11 @@ def _median_time(fn, repeat):
     return statistics.median(times), out
 
 
+#: Runs of each python-control path per controller in :func:`single_runs` (their median is
+#: the baseline of every ratio).
+PC_REPEAT = 3
+
+
 def single_runs(repeat: int) -> list[dict]:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
@@ -78,14 +83,20 @@ def single_runs(repeat: int) -> list[dict]:
     for kind in ("afosmc", "stwsmc", "state-feedback"):
         loop = closed_loop(sc.make_controller(kind))
         load0 = _load()
-        t0 = time.perf_counter()
-        ref = simulate(loop, scen)
-        t_pc = time.perf_counter() - t0
+        # The baseline of every ratio: the median of PC_REPEAT runs of each python-control
+        # path, alternating (one run of 2-4 s varies by up to 40 % on a shared machine).
+        pc_times, pcc_times = [], []
+        for _ in range(PC_REPEAT):
+            t0 = time.perf_counter()
+            ref = simulate(loop, scen)
+            pc_times.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            comp = simulate(loop, scen, engine="python-control-compiled")
+            pcc_times.append(time.perf_counter() - t0)
+        t_pc, t_pcc = statistics.median(pc_times), statistics.median(pcc_times)
         iae_pc = compute_metrics(ref)["iae"]
-        t0 = time.perf_counter()
-        comp = simulate(loop, scen, engine="python-control-compiled")
-        t_pcc = time.perf_counter() - t0
         row = {"controller": kind, "scenario": "step (10 s)", "python_control_s": t_pc,
+               "python_control_runs_s": pc_times, "python_control_compiled_runs_s": pcc_times,
                "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
                "python_control_compiled_s": t_pcc, "compiled_ratio": t_pc / t_pcc,
                "iae_python_control": iae_pc,
@@ -288,15 +299,18 @@ def markdown(data: dict) -> str:
              f"python-control {m['control']}; load average {data['load_start']} at the start "
              f"(the machine is shared; each row of `benchmarks/results/engine.json` records "
              f"its own).  Ratios are measured side by side in this run.", "",
-             "**One 10-s scenario** (raw 3 m step; engines: median of repeated runs after the "
+             "**One 10-s scenario** (raw 3 m step; python-control: median of "
+             f"{PC_REPEAT} runs; engines: median of repeated runs after the "
              "first, which compiles):", "",
-             "| controller | python-control interconnection | python-control, compiled system "
+             "| controller | python-control interconnection (median; range) "
+             "| python-control, compiled system "
              "| casadi engine | compiled to C (`jit=True`) | first call (compiles) "
              "| IAE: interconnection / compiled system / casadi / C |",
              "|---|---|---|---|---|---|---|"]
     for r in data["single"]:
         lines.append(
             f"| {r['controller']} | {r['python_control_s']:.2f} s "
+            f"({min(r['python_control_runs_s']):.2f}-{max(r['python_control_runs_s']):.2f}) "
             f"| {r['python_control_compiled_s']:.2f} s ({r['compiled_ratio']:.1f}x) "
             f"| {r['casadi_s'] * 1e3:.1f} ms ({r['casadi_ratio']:.0f}x) "
             f"| {r['casadi_jit_s'] * 1e3:.1f} ms ({r['casadi_jit_ratio']:.0f}x) "
