@@ -12,7 +12,9 @@ replaces the generated part of the speed section of ``docs/engine.md``:
 2. sweep throughput for 1, 10, 100 and 1,000 points of the 10-s step, with 1
    and 2 threads, 2 processes and 2 Dask workers, and the ratio to one
    python-control run per point (wall time including compilation);
-3. the fixed overhead: importing the toolbox, compiling, writing figures;
+3. the fixed overhead: importing the toolbox, compiling, writing figures; and
+   both paths on seeded points of the 1,000-point sweep's grid (what a point
+   of the sweep costs each);
 4. cost against the Oustaloup order N = 3, 5, 7, 10 (both engines, IAE too);
 5. peak memory (RSS) of a 1,000-point sweep, against an idle process.
 
@@ -214,6 +216,37 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
     return rows
 
 
+def grid_points(n: int, repeat: int) -> list[dict]:
+    """Both paths on ``n`` seeded points of the 1,000-point sweep's grid: the per-point
+    baseline a sweep's ratio stands for (python-control: one run each; the engine compiled
+    to C: median of ``repeat``)."""
+    import itertools
+
+    import numpy as np
+
+    from supercav_ctrl import scenarios, simulate
+    from supercav_ctrl.studies.design import DesignSpace
+
+    scen = scenarios.step()
+    space = DesignSpace("afosmc")
+    grid = _grid(1000)
+    values = list(itertools.product(*grid.values()))
+    rows = []
+    for k in np.random.default_rng(0).choice(len(values), n, replace=False):
+        point = dict(zip(grid, values[int(k)], strict=True))
+        pt = space.point(point)
+        t0 = time.perf_counter()
+        simulate(pt.loop, scen, params=pt.params)
+        t_pc = time.perf_counter() - t0
+        t_eng, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
+                                                       engine="casadi", jit=True), repeat)
+        rows.append({**point, "python_control_s": t_pc, "casadi_jit_s": t_eng,
+                     "ratio": t_pc / t_eng, "load": _load()})
+        print(f"grid point {point}: python-control {t_pc:.2f} s, compiled to C "
+              f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x)", flush=True)
+    return rows
+
+
 def oustaloup_orders(orders) -> list[dict]:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
@@ -330,6 +363,18 @@ def markdown(data: dict) -> str:
         lines.append(f"| {r['points']} | {r['workers']} | {r['parallel']} | "
                      f"{jit} | {r['wall_s']:.2f} | "
                      f"{r['compile_s']:.2f} | {per * 1e3:.1f} | {pc / per:.0f}x |")
+    g = data.get("grid_points") or []
+    if g:
+        mean_pc = statistics.mean(r["python_control_s"] for r in g)
+        mean_eng = statistics.mean(r["casadi_jit_s"] for r in g)
+        lines += ["", f"**At the sweep's own points** ({len(g)} seeded points of the "
+                  f"1,000-point grid, one run each side by side): python-control "
+                  f"{min(r['python_control_s'] for r in g):.2f}-"
+                  f"{max(r['python_control_s'] for r in g):.2f} s (mean {mean_pc:.2f} s), "
+                  f"the engine compiled to C {min(r['casadi_jit_s'] for r in g) * 1e3:.1f}-"
+                  f"{max(r['casadi_jit_s'] for r in g) * 1e3:.1f} ms (mean "
+                  f"{mean_eng * 1e3:.1f} ms): {mean_pc / mean_eng:.0f}x a point, against "
+                  f"{single['afosmc']['casadi_jit_ratio']:.0f}x at the default point."]
     o = data["overhead"]
     lines += ["", f"**Fixed overhead**: importing the toolbox {o['import_s']:.2f} s; compiling "
               f"the AFOSMC loop for cvodes {o['compile_s']:.2f} s interpreted, "
@@ -375,6 +420,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     data["single"] = single_runs(repeat=2 if args.quick else 15)
     data["overhead"] = overhead()
+    data["grid_points"] = grid_points(2 if args.quick else 6, repeat=2 if args.quick else 5)
     sizes = (1, 10) if args.quick else (1, 10, 100, 1000)
     data["sweeps"] = sweeps(sizes, jit_sizes=() if args.quick else (1000,))
     data["orders"] = oustaloup_orders((3, 5) if args.quick else (3, 5, 7, 10))
