@@ -236,11 +236,12 @@ def grid_points(n: int, repeat: int) -> list[dict]:
         point = dict(zip(grid, values[int(k)], strict=True))
         pt = space.point(point)
         t0 = time.perf_counter()
-        simulate(pt.loop, scen, params=pt.params)
+        ref = simulate(pt.loop, scen, params=pt.params)
         t_pc = time.perf_counter() - t0
         t_eng, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
                                                        engine="casadi", jit=True), repeat)
         rows.append({**point, "python_control_s": t_pc, "casadi_jit_s": t_eng,
+                     "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
                      "ratio": t_pc / t_eng, "load": _load()})
         print(f"grid point {point}: python-control {t_pc:.2f} s, compiled to C "
               f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x)", flush=True)
@@ -367,14 +368,24 @@ def markdown(data: dict) -> str:
     if g:
         mean_pc = statistics.mean(r["python_control_s"] for r in g)
         mean_eng = statistics.mean(r["casadi_jit_s"] for r in g)
+        rhs = statistics.mean(r["python_control_rhs_calls"] for r in g)
+        rhs0 = single["afosmc"]["python_control_rhs_calls"]
+        big = [r for r in data["sweeps"] if r["points"] == 1000 and r["workers"] == 2
+               and r["parallel"] == "processes" and r["jit"] != "no"]
         lines += ["", f"**At the sweep's own points** ({len(g)} seeded points of the "
                   f"1,000-point grid, one run each side by side): python-control "
                   f"{min(r['python_control_s'] for r in g):.2f}-"
-                  f"{max(r['python_control_s'] for r in g):.2f} s (mean {mean_pc:.2f} s), "
-                  f"the engine compiled to C {min(r['casadi_jit_s'] for r in g) * 1e3:.1f}-"
+                  f"{max(r['python_control_s'] for r in g):.2f} s (mean {mean_pc:.2f} s; "
+                  f"{rhs:.0f} right-hand-side calls on average against {rhs0} at the "
+                  f"default point), the engine compiled to C "
+                  f"{min(r['casadi_jit_s'] for r in g) * 1e3:.1f}-"
                   f"{max(r['casadi_jit_s'] for r in g) * 1e3:.1f} ms (mean "
                   f"{mean_eng * 1e3:.1f} ms): {mean_pc / mean_eng:.0f}x a point, against "
-                  f"{single['afosmc']['casadi_jit_ratio']:.0f}x at the default point."]
+                  f"{single['afosmc']['casadi_jit_ratio']:.0f}x at the default point.  "
+                  "Against that mean the 1,000-point sweep on 2 processes is "
+                  + " and ".join(f"{mean_pc / (r['wall_s'] / r['points']):.0f}x "
+                                 f"({'cold' if r['jit'] == 'yes' else 'from the disk cache'})"
+                                 for r in big) + "."]
     o = data["overhead"]
     lines += ["", f"**Fixed overhead**: importing the toolbox {o['import_s']:.2f} s; compiling "
               f"the AFOSMC loop for cvodes {o['compile_s']:.2f} s interpreted, "
@@ -420,7 +431,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     data["single"] = single_runs(repeat=2 if args.quick else 15)
     data["overhead"] = overhead()
-    data["grid_points"] = grid_points(2 if args.quick else 6, repeat=2 if args.quick else 5)
+    data["grid_points"] = grid_points(2 if args.quick else 12, repeat=2 if args.quick else 5)
     sizes = (1, 10) if args.quick else (1, 10, 100, 1000)
     data["sweeps"] = sweeps(sizes, jit_sizes=() if args.quick else (1000,))
     data["orders"] = oustaloup_orders((3, 5) if args.quick else (3, 5, 7, 10))
