@@ -220,17 +220,16 @@ def grid_points(n: int, repeat: int) -> list[dict]:
     """Both paths on ``n`` seeded points of the 1,000-point sweep's grid: the per-point
     baseline a sweep's ratio stands for (python-control: one run each; the engine compiled
     to C: median of ``repeat``)."""
-    import itertools
-
     import numpy as np
 
     from supercav_ctrl import scenarios, simulate
     from supercav_ctrl.studies.design import DesignSpace
+    from supercav_ctrl.studies.sweep import grid_points as sweep_points
 
     scen = scenarios.step()
     space = DesignSpace("afosmc")
     grid = _grid(1000)
-    values = list(itertools.product(*grid.values()))
+    values = sweep_points(grid)  # the points sweep() runs, in its order
     rows = []
     for k in np.random.default_rng(0).choice(len(values), n, replace=False):
         point = dict(zip(grid, values[int(k)], strict=True))

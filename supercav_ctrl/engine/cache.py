@@ -179,9 +179,8 @@ def compile_directory() -> str:
     if _MINE and _private(_MINE[0]):
         return _MINE[0]
     user = hashlib.sha256(f"supercav_ctrl {os.getuid()}".encode()).hexdigest()[:16]
-    names = (_MINE[0][len(_ROOT) + len(_PREFIX) + 1:-1],) if _MINE else (user,)
-    for name in (*names, *(secrets.token_hex(8) for _ in range(100))):
-        path = f"{_ROOT}/{_PREFIX}{name}/"
+    first = _MINE[0] if _MINE else f"{_ROOT}/{_PREFIX}{user}/"  # the same one, made again
+    for path in (first, *(f"{_ROOT}/{_PREFIX}{secrets.token_hex(8)}/" for _ in range(100))):
         try:
             os.mkdir(path, 0o700)
         except FileExistsError:
