@@ -16,6 +16,13 @@ to C, taken apart side by side in one run:
   any faster right-hand side could give: the rest is scipy's BDF and python-control's
   wrappers, the same for every system.
 
+And the budget of the speed goals (docs/engine.md, *Speed*), in the same run: the
+interconnected python-control run (median of three), what 300x of it allows one engine run,
+and what ``simulate(..., engine="casadi", jit=True)`` spends -- cvodes with the 1-ms record,
+the output map of all outputs, the rest (packing, checks, the response object); and the
+best cold 1,000-point sweep these costs permit on two cores (a perfect 2x, the compilation
+measured with an empty disk cache).
+
 Writes ``benchmarks/results/cost_floor.md`` and ``.json``.  Usage:
 ``python benchmarks/cost_floor.py``.
 """
@@ -115,6 +122,105 @@ def _cvodes_rows(sc, scenarios, loop):
     return rows
 
 
+#: Runs of the interconnected python-control loop whose median is the budget's baseline.
+PC_REPEAT = 3
+
+
+def _budget(sc, scenarios, loop, cv) -> dict:
+    """The goals' budget against what a compiled run spends (see the module docstring)."""
+    import statistics
+    import tempfile
+
+    import casadi as ca
+
+    from supercav_ctrl.engine import entry, simulator
+    from supercav_ctrl.engine.runner import BufferedCall
+    from supercav_ctrl.studies.batch import METRIC_ROWS
+
+    scen = scenarios.step()
+    pc = []
+    for _ in range(PC_REPEAT):
+        t0 = time.perf_counter()
+        sc.simulate(loop, scen)
+        pc.append(time.perf_counter() - t0)
+    t_pc = statistics.median(pc)
+    saved = os.environ.get("SUPERCAV_CTRL_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:  # an empty cache: the compilation is timed
+        os.environ["SUPERCAV_CTRL_CACHE"] = tmp
+        try:
+            entry._SIMULATORS.clear()
+            sim = simulator.Simulator(loop, scen, jit=True)
+            sim.runner(METRIC_ROWS)
+            compile_s = sim.compile_time
+            entry._SIMULATORS.clear()
+            sim = entry.get_simulator(loop, scen, jit=True)
+            runner = sim.runner(states=True)
+            x0, p, inp = loop.initial_state(), sim.pack(), [sim.inputs(scen)]
+            S = inp[0][0]
+            X0, P, SS = ca.MX.sym("x0", sim.nx), ca.MX.sym("p", sim.np), ca.MX.sym("s", *S.shape)
+            X = ca.densify(ca.horzcat(*[Xk for Xk, _t, _p in sim.chain(X0, P, SS)]))
+            fx = BufferedCall(ca.Function("states", [X0, P, SS], [X]))
+            ycall = BufferedCall(sim._output_map(list(range(len(sim.rows))), sim.time.size))
+            Xn = np.asarray(fx(x0, p, S))
+            parts = {"simulate": partial(sc.simulate, loop, scen, engine="casadi", jit=True),
+                     "runner": partial(runner.run, x0[None], p[None], inp),
+                     "cvodes": partial(fx, x0, p, S),
+                     "outputs": partial(ycall, sim.time[None, :], Xn,
+                                        np.concatenate([p, S[:, 0]]))}
+            times = {k: [] for k in parts}
+            for fn in parts.values():
+                fn()  # the first call compiles
+            for _ in range(15):  # the parts alternate, so a busy moment hits them all
+                for k, fn in parts.items():
+                    t0 = time.perf_counter()
+                    fn()
+                    times[k].append(time.perf_counter() - t0)
+            sim_ms, runner_ms, cvodes_ms, ymap_ms = (1e3 * statistics.median(times[k])
+                                                     for k in parts)
+        finally:
+            if saved is None:
+                os.environ.pop("SUPERCAV_CTRL_CACHE", None)
+            else:
+                os.environ["SUPERCAV_CTRL_CACHE"] = saved
+    point_ms = cv[0]["ms"]  # one sweep point: metric outputs only
+    best_sweep_s = 1000 * point_ms / 1e3 / 2 + compile_s
+    return {"python_control_s": t_pc, "python_control_runs_s": pc,
+            "budget_300x_ms": 1e3 * t_pc / 300, "simulate_ms": sim_ms, "runner_ms": runner_ms,
+            "cvodes_1ms_record_ms": cvodes_ms, "output_map_all_ms": ymap_ms,
+            "outputs": len(sim.rows), "rest_ms": sim_ms - runner_ms,
+            "sweep_point_ms": point_ms, "compile_s": compile_s,
+            "best_sweep_s": best_sweep_s, "best_sweep_ratio": 1000 * t_pc / best_sweep_s,
+            "budget_400x_sweep_s": 1000 * t_pc / 400}
+
+
+def _budget_lines(b: dict) -> list[str]:
+    return [
+        "", "The speed goals' budget, measured in this run (the interconnected python-control "
+        f"AFOSMC: median of {len(b['python_control_runs_s'])} runs, "
+        + ", ".join(f"{t:.2f}" for t in b["python_control_runs_s"]) + " s; the parts of the "
+        "engine's run alternate, 15 rounds, medians; a part timed alone runs on cold caches, "
+        "so the parts add up to more than the whole):", "",
+        "| what | time | against python-control |", "|---|---|---|",
+        f"| python-control interconnection | {b['python_control_s']:.2f} s | 1x |",
+        f"| goal 1: one run at 300x allows | {b['budget_300x_ms']:.2f} ms | 300x |",
+        f"| `simulate(loop, step, engine=\"casadi\", jit=True)` | {b['simulate_ms']:.2f} ms | "
+        f"{1e3 * b['python_control_s'] / b['simulate_ms']:.0f}x |",
+        f"| of which the compiled call (states and all {b['outputs']} outputs) | "
+        f"{b['runner_ms']:.2f} ms | |",
+        f"| of which the rest (packing, checks, the response object) | {b['rest_ms']:.2f} ms | |",
+        f"| cvodes alone, states on the 1-ms grid | {b['cvodes_1ms_record_ms']:.2f} ms | "
+        f"{1e3 * b['python_control_s'] / b['cvodes_1ms_record_ms']:.0f}x |",
+        f"| the output map alone, all {b['outputs']} outputs on 10,001 points | "
+        f"{b['output_map_all_ms']:.2f} ms | |",
+        f"| what 300x leaves beside cvodes alone | "
+        f"{b['budget_300x_ms'] - b['cvodes_1ms_record_ms']:.2f} ms | |",
+        f"| goal 2: a cold 1,000-point sweep at 400x allows | {b['budget_400x_sweep_s']:.2f} s "
+        "| 400x |",
+        f"| the best cold sweep on 2 cores: 1,000 points x {b['sweep_point_ms']:.2f} ms (the "
+        f"run alone; metrics, checks and workers free) / 2 + {b['compile_s']:.2f} s "
+        f"compiling | {b['best_sweep_s']:.2f} s | {b['best_sweep_ratio']:.0f}x |"]
+
+
 def _compiled_system_rows(sc, scenarios):
     import casadi as ca
     import control as ct
@@ -179,10 +285,12 @@ def main() -> None:
     started = time.strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0]
     cv = _cvodes_rows(sc, scenarios, loop)
+    budget = _budget(sc, scenarios, loop, cv)
     pc = _compiled_system_rows(sc, scenarios)
     OUT.mkdir(exist_ok=True)
     (OUT / "cost_floor.json").write_text(json.dumps(
-        {"started": started, "load": load, "cvodes": cv, "compiled_system": pc}, indent=2) + "\n")
+        {"started": started, "load": load, "cvodes": cv, "budget": budget,
+         "compiled_system": pc}, indent=2) + "\n")
     lines = [f"Generated by `python benchmarks/cost_floor.py` on {started} (load average "
              f"{load:.2f} at the start): the default AFOSMC on the raw 10-s 3 m step, compiled to "
              "C, cvodes at the engine's default rtol = atol = 1e-6 unless stated; medians of 9 "
@@ -190,6 +298,7 @@ def main() -> None:
              "| what | median [ms] | IAE |", "|---|---|---|"]
     lines += [f"| {r['what']} | {r['ms']:.2f} | "
               + ("" if r["iae"] is None else f"{r['iae']:.7f}") + " |" for r in cv]
+    lines += _budget_lines(budget)
     lines += ["", "The compiled python-control system with the interconnection's call (scipy "
               "BDF, rtol = atol = 1e-6) with scipy's finite-difference Jacobian and with the "
               "exact sparse one (the compiled engine's default, LSODA at 1e-8 with the exact "
