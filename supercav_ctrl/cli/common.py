@@ -62,7 +62,7 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
 
 
 def add_tolerances(p: argparse.ArgumentParser) -> None:
-    """``--rtol`` / ``--atol``: cvodes' tolerances for a study's runs."""
+    """``--rtol`` / ``--atol`` / ``--integrator``: how a study's runs are integrated."""
     from ..loop.simulate import SOLVER_DEFAULTS
 
     g = p.add_argument_group("numerics")
@@ -73,11 +73,16 @@ def add_tolerances(p: argparse.ArgumentParser) -> None:
                    help=f"cvodes absolute tolerance [m, m/s, rad, rad/s: each state's own unit] "
                    f"(default {SOLVER_DEFAULTS['atol']:.0e}; 1e-8 keeps every metric within 1e-4 "
                    "of a tight solution, docs/engine.md)".replace("e-0", "e-"))
+    g.add_argument("--integrator", choices=("cvodes", "ndf"), default=None,
+                   help="what integrates a continuous loop: casadi's cvodes (default), or ndf, "
+                   "the engine's own variable-order BDF in C (the same problem, about twice as "
+                   "fast; needs a C compiler; docs/engine.md)")
 
 
 def tolerances_from(args) -> dict:
-    """The ``--rtol`` / ``--atol`` given, as engine options."""
-    return {k: getattr(args, k) for k in ("rtol", "atol") if getattr(args, k) is not None}
+    """The ``--rtol`` / ``--atol`` / ``--integrator`` given, as engine options."""
+    return {k: getattr(args, k) for k in ("rtol", "atol", "integrator")
+            if getattr(args, k, None) is not None}
 
 
 def prepare_out(path, flag: str = "--out") -> Path:

@@ -43,8 +43,12 @@ import tempfile
 import zlib
 from pathlib import Path
 
-__all__ = ["cache_dir", "cached", "compress", "decompress", "MAX_ENTRIES", "clear_cache",
-           "compile_directory"]
+__all__ = ["cache_dir", "cached", "store", "compress", "decompress", "MAX_ENTRIES",
+           "clear_cache", "compile_directory"]
+
+#: The files of the cache: casadi functions (:func:`cached`) and other compiled
+#: binaries (:func:`store`: the own integrator's libraries, ``engine/ndf.py``).
+_PATTERNS = ("*.casadi.z", "*.ndf.z")
 
 #: Entries kept (least recently used beyond this are removed when one is written).
 MAX_ENTRIES = 64
@@ -67,9 +71,10 @@ def clear_cache() -> int:
     if root is None or not root.is_dir():
         return 0
     n = 0
-    for f in root.glob("*.casadi.z"):
-        f.unlink(missing_ok=True)
-        n += 1
+    for pattern in _PATTERNS:
+        for f in root.glob(pattern):
+            f.unlink(missing_ok=True)
+            n += 1
     return n
 
 
@@ -85,7 +90,8 @@ def _key(plain, options) -> str:
 
 
 def _prune(root: Path) -> None:
-    files = sorted(root.glob("*.casadi.z"), key=lambda f: f.stat().st_mtime, reverse=True)
+    files = sorted((f for pattern in _PATTERNS for f in root.glob(pattern)),
+                   key=lambda f: f.stat().st_mtime, reverse=True)
     for f in files[MAX_ENTRIES:]:
         f.unlink(missing_ok=True)
 
@@ -127,6 +133,40 @@ def cached(plain, build, options) -> tuple[object, bool, bytes | None]:
             return fn, True, data
     fn = build()
     data = compress(fn)
+    _write(root, path, data)
+    return fn, False, data
+
+
+def store(name: str, build) -> tuple[bytes, bool]:
+    """The bytes ``build()`` makes, from the cache entry ``name`` if it holds them.
+
+    For compiled binaries other than casadi functions (the key is the caller's, in
+    ``name``).  Returns the bytes and whether they came from the cache; written
+    atomically, pruned with the rest; without a cache, ``build()``.
+    """
+    root = cache_dir()
+    if root is None:
+        return build(), False
+    path = root / name
+    if path.is_file():
+        try:
+            data = path.read_bytes()
+        except OSError:
+            pass
+        else:
+            try:
+                os.utime(path)  # recently used: kept by the pruning
+            except OSError:
+                pass
+            return data, True
+    data = build()
+    _write(root, path, data)
+    return data, False
+
+
+def _write(root: Path, path: Path, data: bytes) -> None:
+    """``data`` to ``path`` atomically; the cache pruned.  A cache that cannot be written
+    only means no caching."""
     tmp = None
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -141,7 +181,6 @@ def cached(plain, build, options) -> tuple[object, bool, bytes | None]:
     finally:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
-    return fn, False, data
 
 
 # ----------------------------------------------------------------------------- binaries

@@ -22,13 +22,14 @@ from ..loop.simulate import SOLVER_DEFAULTS, effective_vehicle, loop_numerics, r
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError
 from .failures import judged_failure
-from .simulator import Simulator, _time_key
+from .simulator import INTEGRATORS, Simulator, _time_key
 
 __all__ = ["simulate_casadi", "get_simulator", "needs_hold", "ENGINE_DEFAULTS", "METHODS"]
 
 #: Integration methods: ``"cvodes"`` (``"BDF"`` is accepted as its synonym, so
 #: that ``method="BDF"`` means the same for both engines) and ``"hold"`` (the
-#: sample-and-hold scheme, forced on a continuous loop).
+#: sample-and-hold scheme, forced on a continuous loop).  What integrates a
+#: continuous loop is the ``integrator`` option.
 METHODS = ("cvodes", "BDF", "hold")
 
 #: Engine options and their defaults (``simulate(..., engine="casadi", **options)``).
@@ -40,6 +41,9 @@ ENGINE_DEFAULTS = {
     "max_num_steps": 10_000,  # cvodes steps per output interval (1 ms) before it gives up
     "linear_solver": "csparse",  # sparse LU of the Newton matrix (measured fastest)
     "jit": False,  # compile the right-hand side and its Jacobian to C (needs a C compiler)
+    # what integrates a continuous loop: casadi's "cvodes", or "ndf", the engine's own
+    # variable-order BDF in C (engine/ndf.py: the same problem, faster; needs a C compiler)
+    "integrator": "cvodes",
 }
 
 
@@ -82,15 +86,20 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, *, metho
     hold = None
     if loop.sample_time is None and (opts["method"] == "hold" or needs_hold(loop)):
         hold = float(opts["hold"])
+    integrator = opts["integrator"]
+    if integrator not in INTEGRATORS:
+        raise InputError(f"integrator = {integrator!r} is unknown; valid: "
+                         + ", ".join(map(repr, INTEGRATORS)))
     key = (structure_of(loop, params), hold, opts["substeps"], loop.bounds,
            _time_key(scenario, loop.sample_time is None and hold is None), opts["rtol"],
-           opts["atol"], opts["max_num_steps"], opts["linear_solver"], opts["jit"])
+           opts["atol"], opts["max_num_steps"], opts["linear_solver"], opts["jit"], integrator)
     sim = _SIMULATORS.get(key)
     if sim is None:
         sim = Simulator(loop, scenario, params, hold=hold, substeps=opts["substeps"],
                         rtol=opts["rtol"], atol=opts["atol"],
                         max_num_steps=opts["max_num_steps"],
-                        linear_solver=opts["linear_solver"], jit=opts["jit"])
+                        linear_solver=opts["linear_solver"], jit=opts["jit"],
+                        integrator=integrator)
         _SIMULATORS[key] = sim
         while len(_SIMULATORS) > 32:
             _SIMULATORS.popitem(last=False)
@@ -111,9 +120,9 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
     params : dict, optional
         python-control parameter overrides (as ``input_output_response``).
     method : {"cvodes", "BDF", "hold"}, optional
-        Default: cvodes for a continuous loop; the sample-and-hold scheme for
-        a built-in controller with the ideal ``sign`` or a sampled-data loop.
-        ``"hold"`` forces the latter.
+        Default: the ``integrator`` for a continuous loop; the sample-and-hold
+        scheme for a built-in controller with the ideal ``sign`` or a
+        sampled-data loop.  ``"hold"`` forces the latter.
     rtol, atol : float, optional
         cvodes tolerances (default: the python-control path's,
         :data:`~supercav_ctrl.loop.simulate.SOLVER_DEFAULTS`).
@@ -121,7 +130,9 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
         Loop state at t = 0 (default: zero, see :meth:`ClosedLoop.initial_state`).
     **options
         :data:`ENGINE_DEFAULTS`: ``hold`` [s], ``substeps``, ``max_num_steps``,
-        ``linear_solver``, ``jit``.
+        ``linear_solver``, ``jit``, ``integrator`` (``"cvodes"``, or ``"ndf"``:
+        the engine's own variable-order BDF in C, compiled once per structure
+        and kept in the disk cache; needs a C compiler).
 
     Returns
     -------
@@ -172,7 +183,15 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
     outputs = Y if sim.rows == tuple(loop.output_labels) else \
         np.array([Y[sim.rows.index(name)] for name in loop.output_labels])
     numerics = loop_numerics(loop, scenario)
-    if sim.method == "cvodes":
+    if sim.integrator == "ndf":
+        numerics.update(solver="ndf (variable-order BDF/NDF, orders 1-5, in C; Newton, "
+                               "sparse LU without pivoting on the Jacobian's pattern)",
+                        rtol=sim.rtol, atol=sim.atol, max_step=None,
+                        jacobian="exact (automatic differentiation, sparse)",
+                        integration="piecewise between the scenario's breakpoints "
+                                    "(restarted at each)",
+                        breakpoints=list(sim.breakpoints))
+    elif sim.method == "cvodes":
         numerics.update(solver=f"cvodes (BDF, Newton, {sim.linear_solver} LU)",
                         rtol=sim.rtol, atol=sim.atol, max_step=None,
                         jacobian="exact (automatic differentiation, sparse)",
@@ -189,9 +208,10 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
         if sim.held:
             numerics["hold"] = sim.sample_time
     numerics.update(engine="casadi", casadi=ca.__version__, jit=sim.jit,
-                    compiled_from_cache=sim.from_cache if sim.jit else None,
-                    rhs_calls=stats["rhs_calls"], steps=stats["steps"],
-                    jacobian_evaluations=stats["jacobian_evaluations"],
+                    compiled_from_cache=sim.from_cache if sim.jit or sim.integrator == "ndf"
+                    else None,
+                    rhs_calls=stats.get("rhs_calls"), steps=stats.get("steps"),
+                    jacobian_evaluations=stats.get("jacobian_evaluations"),
                     compile_time=compiled_now, run_time=run_time,
                     wall_time=_time.perf_counter() - t_start)
     ps = loop.plant_states

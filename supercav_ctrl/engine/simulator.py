@@ -12,7 +12,9 @@ continuous                  cvodes (variable-order BDF, Newton iteration with
                             differentiation), restarted at every breakpoint of
                             the scenario (payload changes, disturbance on/off,
                             end of a shaped reference), output on the
-                            scenario's grid
+                            scenario's grid; or, with ``method="ndf"``, the
+                            same problem by the engine's own variable-order
+                            BDF in C (:mod:`~supercav_ctrl.engine.ndf`)
 continuous, ideal ``sign``  sample-and-hold: the loop with its controller
 (or ``method="hold"``)      discretized at ``hold`` s (default 1e-4 s: filters
                             by zero-order hold, other states by forward Euler,
@@ -61,6 +63,7 @@ from ..model.vehicle import mass_change_error
 from .cache import cached
 from .compiler import compile_system
 from .failures import quiet_casadi, short_error
+from .ndf import NDFFailed, NDFLibrary, NDFRunner
 from .runner import (
     _JIT_INTEGRATOR_FLAGS,
     JIT_KEY,
@@ -70,7 +73,10 @@ from .runner import (
     jit_options,
 )
 
-__all__ = ["Simulator", "FREEZE_MARGIN", "held_loop"]
+__all__ = ["Simulator", "FREEZE_MARGIN", "held_loop", "INTEGRATORS"]
+
+#: Integrators of a continuous loop: casadi's cvodes, or the engine's own BDF in C.
+INTEGRATORS = ("cvodes", "ndf")
 
 #: The engine stops integrating (the state derivative is set to zero) once the
 #: state is this far outside the divergence bounds (margin < -FREEZE_MARGIN,
@@ -154,6 +160,9 @@ class Simulator:
         Simulate a continuous loop sample-and-hold at this period [s].
     substeps : int, optional
         RK4 steps of the plant per sample (held loops; default 10).
+    integrator : {"cvodes", "ndf"}
+        What integrates a continuous loop (:data:`INTEGRATORS`; ignored by the
+        fixed-step scheme).
     rtol, atol, max_num_steps, linear_solver, jit
         cvodes settings (:data:`~supercav_ctrl.engine.entry.ENGINE_DEFAULTS`;
         the tolerances default to the python-control path's, as in
@@ -185,7 +194,7 @@ class Simulator:
     def __init__(self, loop: ClosedLoop, scenario: Scenario, params: dict | None = None, *,
                  hold: float | None = None, substeps: int | None = None, rtol: float | None = None,
                  atol: float | None = None, max_num_steps: int = 10_000,
-                 linear_solver: str = "csparse", jit: bool = False):
+                 linear_solver: str = "csparse", jit: bool = False, integrator: str = "cvodes"):
         import casadi as ca
 
         t_start = _time.perf_counter()
@@ -199,6 +208,13 @@ class Simulator:
         self.sample_time = self.model_loop.sample_time
         self.substeps = self.model_loop.substeps
         self.method = "cvodes" if self.sample_time is None else "hold"
+        if integrator not in INTEGRATORS:
+            raise InputError(f"integrator = {integrator!r} is unknown; valid: "
+                             + ", ".join(map(repr, INTEGRATORS)))
+        # the continuous loop's integrator: cvodes, or the own BDF in C (engine/ndf.py);
+        # None for the fixed-step scheme
+        self.integrator = integrator if self.method == "cvodes" else None
+        self._ndf = None
         self.rtol = float(SOLVER_DEFAULTS["rtol"] if rtol is None else rtol)
         self.atol = float(SOLVER_DEFAULTS["atol"] if atol is None else atol)
         self.max_num_steps = int(max_num_steps)
@@ -391,6 +407,11 @@ class Simulator:
         if key in self._runners:
             return self._runners[key]
         idx = [self.rows.index(r) for r in rows]
+        if self.integrator == "ndf":
+            runner = self._runners[key] = NDFRunner(
+                self.ndf_library(), rows, idx, states, self.segments, self.time,
+                self._input_spec, self.rtol, self.atol, self.max_num_steps)
+            return runner
         blob = None
         if self.jit:  # compiled to C, or loaded compiled from the disk cache
             t0 = _time.perf_counter()
@@ -406,6 +427,14 @@ class Simulator:
         runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
                                              self._input_spec, self.time, blob)
         return runner
+
+    def ndf_library(self) -> NDFLibrary:
+        """The loop compiled with the own integrator (once; from the disk cache if there)."""
+        if self._ndf is None:
+            self._ndf = NDFLibrary(self._dae, self._yfun)
+            self.compile_time += self._ndf.compile_time
+            self.from_cache = self._ndf.from_cache
+        return self._ndf
 
     def _run_function(self, idx, states: bool, jit: bool):
         """The casadi function of one run (a block of samples for the fixed-step scheme):
@@ -500,6 +529,14 @@ class Simulator:
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         extra = self.inputs(scenario)
         runner = self.runner(states=True)
+        if self.integrator == "ndf":
+            try:
+                X, Y = runner.run_one(x0, p, extra[0])
+            except NDFFailed as exc:
+                err = SimulationFailed(exc.time, str(exc))
+                err.partial = exc.partial
+                raise err from None
+            return X, Y, dict(runner.last_stats)
         try:
             with quiet_casadi():
                 X, Y = runner.run(x0[None, :], np.asarray(p, float)[None, :], [extra])

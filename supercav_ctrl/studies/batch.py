@@ -326,13 +326,15 @@ def evaluate(space: DesignSpace, points, *, jobs: int = 1,
 
 def numerics_of(sims) -> list[dict]:
     """The numerics of every compiled simulator of a study, for ``metadata.json``."""
-    return [{"method": sim.method, "rtol": sim.rtol if sim.method == "cvodes" else None,
+    return [{"method": sim.method, "integrator": sim.integrator,
+             "rtol": sim.rtol if sim.method == "cvodes" else None,
              "atol": sim.atol if sim.method == "cvodes" else None,
              "sample_time": sim.sample_time, "substeps": sim.substeps,
              "breakpoints": list(sim.breakpoints), "jit": sim.jit,
              "output_dt": float(sim.time[1] - sim.time[0]),
              "compile_time": sim.compile_time,
-             "compiled_from_cache": sim.from_cache if sim.jit else None, "n_states": sim.nx,
+             "compiled_from_cache": sim.from_cache if sim.jit or sim.integrator == "ndf"
+             else None, "n_states": sim.nx,
              "n_parameters": sim.np} for sim in sims]
 
 

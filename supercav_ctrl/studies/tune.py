@@ -486,6 +486,9 @@ def _ipopt(ev, box, x_start, cons, maxiter):
         if space.kind(n) != "param":
             raise InputError(f"method 'ipopt' cannot differentiate with respect to {n!r} (not "
                              f"a python-control parameter of the controller); use method 'de'")
+    if ev.engine_options.get("integrator", "cvodes") != "cvodes":
+        raise InputError("method 'ipopt' differentiates through cvodes: integrator = "
+                         f"{ev.engine_options['integrator']!r} has no gradients; use method 'de'")
     pt = space.point(ev.values(x_start))
     sim = get_simulator(pt.loop, pt.scenario, pt.params,
                         **{k: v for k, v in ev.engine_options.items() if k != "jit"})
