@@ -14,7 +14,8 @@ the cost floor), measured on the one compiled loop of each built-in controller:
   fixed-step engine would have to bound.
 
 Every metric is compared with cvodes at rtol 1e-10 / atol 1e-12, and so is the engine's default
-cvodes (rtol = atol = 1e-6) and cvodes with atol 1e-8: relative errors, a metric at rest
+cvodes (rtol = atol = 1e-6), cvodes with atol 1e-8, and the engine's own variable-order BDF in
+C (``integrator="ndf"``, ``supercav_ctrl/engine/ndf.py``) at both: relative errors, a metric at rest
 (final and steady-state error, overshoot, chattering below 1 mm, 0.01 %, 0.01 %, 1e-3 rad/s)
 relative to that floor; run times are
 medians of compiled (C) runs side by side.  Writes
@@ -259,6 +260,11 @@ def main() -> None:
             return runner.run(x0[None], p[None], [[S]])[0][0]
         cases = [("cvodes rtol = atol = 1e-6 (default)", cvodes, None),
                  ("cvodes rtol 1e-6, atol 1e-8", cvodes_atol, None)]
+        for atol in (1e-6, 1e-8):  # the engine's own BDF in C (integrator="ndf")
+            own = Simulator(loop, scen, atol=atol, integrator="ndf").runner(METRIC_ROWS)
+            cases.append((f"ndf rtol 1e-6, atol {atol:g}",
+                           lambda own=own, x0=x0, p=p, S=S:
+                           own.run(x0[None], p[None], [[S]])[0][0], None))
         for k in (1, 2):
             fn, _h = build_etdrk4(sim, METRIC_ROWS, False, k, jit_options())
             call = BufferedCall(fn)
