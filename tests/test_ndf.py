@@ -21,8 +21,8 @@ pytestmark = pytest.mark.skipif(not __import__("shutil").which("cc")
 
 #: What integrating at rtol = atol = 1e-6 may cost each metric against rtol 1e-10 / atol
 #: 1e-12 (relative; measured: the integral criteria within 1e-6, the peak planing force
-#: within 4e-5, the final error 1.3e-5, the steady-state error at rest 2e-4 of its 0.01 % floor, the STWSMC's
-#: chattering 6.6 % on the disturbance -- cvodes itself at 1e-6: 7.3 %).
+#: within 4e-5, the final error 1.3e-5, the steady-state error at rest 2e-4 of its 0.01 %
+#: floor, the STWSMC's chattering 6.6 % on the disturbance -- cvodes itself at 1e-6: 7.3 %).
 TOL = {"iae": 1e-5, "ise": 1e-5, "itae": 1e-5, "peak_planing_force": 1e-4,
        "final_error": (1e-3, 1e-4), "steady_state_error": (1e-2, 1e-2)}
 
@@ -63,6 +63,36 @@ def test_every_metric_agrees_with_cvodes_at_tight_tolerance(ctrl, scen):
     assert m["chattering"] == pytest.approx(tight["chattering"], rel=0.07, abs=1e-3)
     assert r.numerics["solver"].startswith("ndf") and r.numerics["steps"] > 0
     assert r.numerics["breakpoints"] == list(s.breakpoints)
+
+
+def test_the_c_integrator_is_scipys_bdf_step_for_step():
+    """The port against scipy's own BDF on a stiff van der Pol oscillator (mu = 50): the
+    same right-hand-side calls, Jacobians and factorizations -- the same steps -- and the
+    same solution to rounding, from the same first step."""
+    import casadi as ca
+    from scipy.integrate import solve_ivp
+
+    t, x, p = ca.SX.sym("t"), ca.SX.sym("x", 2), ca.SX.sym("p", 2)  # p: mu, segment start
+    ode = ca.vertcat(x[1], p[0] * (1 - x[0] ** 2) * x[1] - x[0])
+    P = ca.SX.sym("P", 1)
+    lib = NDFLibrary({"t": t, "x": x, "p": p, "ode": ode},
+                     ca.Function("y", [t, x, P], [ca.vertcat(x[0], P[0] * x[1])]))
+    T = np.linspace(0.0, 3.0, 31)[1:]
+    X = np.empty((T.size, 2))
+    rc, stats, reached = lib.segment(np.array([2.0, 0.0]), np.array([50.0, 0.0]), T, 1e-6,
+                                     1e-6, 10_000, X)
+    f = ca.Function("f", [t, x, p], [ode])
+    J = ca.Function("J", [t, x, p], [ca.jacobian(ode, x)])
+    pv = np.array([50.0, 0.0])
+    ref = solve_ivp(lambda tt, y: np.array(f(tt, y, pv)).ravel(), (0.0, 3.0), [2.0, 0.0],
+                    method="BDF", rtol=1e-6, atol=1e-6, t_eval=T,
+                    jac=lambda tt, y: np.array(J(tt, y, pv)))
+    assert rc == 0 and reached == 3.0 and stats[4] == T.size
+    assert (stats[0], stats[1], stats[2]) == (ref.nfev, ref.njev, ref.nlu)
+    np.testing.assert_allclose(X, ref.y.T, rtol=0, atol=1e-12)
+    Y = lib.outputs(np.r_[0.0, T], np.vstack([[2.0, 0.0], X]), np.array([[3.0]]),
+                    np.zeros(T.size + 1, dtype=np.int32), np.empty((T.size + 1, 2)))
+    np.testing.assert_array_equal(Y[1:, 1], 3.0 * X[:, 1])
 
 
 def test_the_same_states_and_outputs_as_the_cvodes_chain_at_every_sample():

@@ -120,6 +120,7 @@ class NDFLibrary:
     def __init__(self, dae, yfun):
         import casadi as ca
 
+        t0 = _time.perf_counter()
         t, x, p, ode = dae["t"], dae["x"], dae["p"], dae["ode"]
         J = ca.jacobian(ode, x)
         yin = yfun.sx_in()
@@ -147,7 +148,6 @@ class NDFLibrary:
         for f in self.functions:
             h.update(f.serialize().encode())
         self.key = h.hexdigest()
-        t0 = _time.perf_counter()
         self.binary, self.from_cache = store(f"{self.key}.ndf.z", self._build)
         self._lib = None
         self.load()
