@@ -8,7 +8,8 @@ replaces the generated part of the speed section of ``docs/engine.md``:
    the python-control interconnection, through python-control on the loop
    compiled into one system (``engine="python-control-compiled"``) and through
    the casadi engine (compile time apart, then the median of repeated runs;
-   with and without compiling to C), and the ratios;
+   cvodes with and without compiling to C, and the engine's own BDF in C,
+   ``integrator="ndf"``), and the ratios;
 2. sweep throughput for 1, 10, 100 and 1,000 points of the 10-s step, with 1
    and 2 threads, 2 processes and 2 Dask workers, and the ratio to one
    python-control run per point (wall time including compilation);
@@ -103,13 +104,13 @@ def single_runs(repeat: int) -> list[dict]:
                "python_control_compiled_s": t_pcc, "compiled_ratio": t_pc / t_pcc,
                "iae_python_control": iae_pc,
                "iae_python_control_compiled": compute_metrics(comp)["iae"]}
-        for jit in (False, True):
+        for key, opts in (("casadi", {"jit": False}), ("casadi_jit", {"jit": True}),
+                          ("ndf", {"integrator": "ndf"})):
             first = time.perf_counter()
-            simulate(loop, scen, engine="casadi", jit=jit)
+            simulate(loop, scen, engine="casadi", **opts)
             first = time.perf_counter() - first
-            t_cas, resp = _median_time(lambda jit=jit, loop=loop: simulate(
-                loop, scen, engine="casadi", jit=jit), repeat)
-            key = "casadi_jit" if jit else "casadi"
+            t_cas, resp = _median_time(lambda opts=opts, loop=loop: simulate(
+                loop, scen, engine="casadi", **opts), repeat)
             row.update({f"{key}_first_call_s": first, f"{key}_s": t_cas,
                         f"{key}_ratio": t_pc / t_cas,
                         f"iae_{key}": compute_metrics(resp)["iae"]})
@@ -118,7 +119,8 @@ def single_runs(repeat: int) -> list[dict]:
         print(f"{kind}: python-control {t_pc:.2f} s, compiled system {t_pcc:.3f} s "
               f"({row['compiled_ratio']:.1f}x), casadi {row['casadi_s'] * 1e3:.1f} ms "
               f"({row['casadi_ratio']:.0f}x), compiled to C {row['casadi_jit_s'] * 1e3:.1f} ms "
-              f"({row['casadi_jit_ratio']:.0f}x)", flush=True)
+              f"({row['casadi_jit_ratio']:.0f}x), ndf {row['ndf_s'] * 1e3:.1f} ms "
+              f"({row['ndf_ratio']:.0f}x)", flush=True)
     return rows
 
 
@@ -190,14 +192,22 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
                 modes = ["no"]
                 if n in jit_sizes:
                     modes += ["yes", "cached"] if jobs == 2 and executor == "local" else ["yes"]
+                    if executor == "local":  # the engine's own BDF in C
+                        modes += ["ndf", "ndf cached"] if jobs == 2 else ["ndf"]
+                        if parallel == "processes":  # every metric within 1e-4
+                            modes.append("ndf atol 1e-8")
                 for jit in modes:
-                    if jit != "cached":  # cold: a cache nobody has filled
-                        os.environ["SUPERCAV_CTRL_CACHE"] = str(Path(tmp) / f"{n}-{k}")
+                    if "cached" not in jit:  # cold: a cache nobody has filled
+                        os.environ["SUPERCAV_CTRL_CACHE"] = str(Path(tmp) / f"{n}-{k}-{jit}")
                     load0 = _load()
                     entry._SIMULATORS.clear()
+                    opts = {"integrator": "ndf"} if jit.startswith("ndf") else \
+                        {"jit": jit != "no"}
+                    if jit == "ndf atol 1e-8":
+                        opts["atol"] = 1e-8
                     t0 = time.perf_counter()
                     table = sweep("afosmc", scen, _grid(n), jobs=jobs, parallel=parallel,
-                                  executor=executor, progress=False, jit=jit != "no")
+                                  executor=executor, progress=False, **opts)
                     wall = time.perf_counter() - t0
                     compile_s = sum(sim.compile_time for sim in entry._SIMULATORS.values())
                     ok = sum(r["status"] == "ok" for r in table.rows)
@@ -239,11 +249,15 @@ def grid_points(n: int, repeat: int) -> list[dict]:
         t_pc = time.perf_counter() - t0
         t_eng, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
                                                        engine="casadi", jit=True), repeat)
+        t_ndf, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
+                                                       engine="casadi", integrator="ndf"),
+                                repeat)
         rows.append({**point, "python_control_s": t_pc, "casadi_jit_s": t_eng,
-                     "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
+                     "ndf_s": t_ndf, "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
                      "ratio": t_pc / t_eng, "load": _load()})
         print(f"grid point {point}: python-control {t_pc:.2f} s, compiled to C "
-              f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x)", flush=True)
+              f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x), ndf {t_ndf * 1e3:.1f} ms "
+              f"({t_pc / t_ndf:.0f}x)", flush=True)
     return rows
 
 
@@ -337,9 +351,10 @@ def markdown(data: dict) -> str:
              "first, which compiles):", "",
              "| controller | python-control interconnection (median; range) "
              "| python-control, compiled system "
-             "| casadi engine | compiled to C (`jit=True`) | first call (compiles) "
-             "| IAE: interconnection / compiled system / casadi / C |",
-             "|---|---|---|---|---|---|---|"]
+             "| casadi engine | compiled to C (`jit=True`) "
+             "| own BDF in C (`integrator=\"ndf\"`) | first call (compiles): casadi / C / ndf "
+             "| IAE: interconnection / compiled system / casadi / C / ndf |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in data["single"]:
         lines.append(
             f"| {r['controller']} | {r['python_control_s']:.2f} s "
@@ -347,9 +362,11 @@ def markdown(data: dict) -> str:
             f"| {r['python_control_compiled_s']:.2f} s ({r['compiled_ratio']:.1f}x) "
             f"| {r['casadi_s'] * 1e3:.1f} ms ({r['casadi_ratio']:.0f}x) "
             f"| {r['casadi_jit_s'] * 1e3:.1f} ms ({r['casadi_jit_ratio']:.0f}x) "
-            f"| {r['casadi_first_call_s']:.2f} s / {r['casadi_jit_first_call_s']:.1f} s "
+            f"| {r['ndf_s'] * 1e3:.1f} ms ({r['ndf_ratio']:.0f}x) "
+            f"| {r['casadi_first_call_s']:.2f} s / {r['casadi_jit_first_call_s']:.1f} s / "
+            f"{r['ndf_first_call_s']:.1f} s "
             f"| {r['iae_python_control']:.6f} / {r['iae_python_control_compiled']:.6f} / "
-            f"{r['iae_casadi']:.6f} / {r['iae_casadi_jit']:.6f} |")
+            f"{r['iae_casadi']:.6f} / {r['iae_casadi_jit']:.6f} / {r['iae_ndf']:.6f} |")
     lines += ["", f"**Sweep throughput** (AFOSMC on the 10-s step, beta x lambda1 grids; wall "
               f"time of `sweep()` including compilation -- each sweep compiles its own "
               f"simulator; ratio: one python-control run ({pc:.2f} s, above) per point over "
@@ -359,7 +376,10 @@ def markdown(data: dict) -> str:
               "|---|---|---|---|---|---|---|---|"]
     for r in data["sweeps"]:
         per = r["wall_s"] / r["points"]
-        jit = {"no": "no", "yes": "yes", "cached": "yes, loaded from the disk cache"}[r["jit"]]
+        jit = {"no": "no", "yes": "yes", "cached": "yes, loaded from the disk cache",
+               "ndf": "own BDF in C (`integrator=\"ndf\"`)",
+               "ndf cached": "own BDF, loaded from the disk cache",
+               "ndf atol 1e-8": "own BDF, atol 1e-8 (every metric within 1e-4)"}[r["jit"]]
         lines.append(f"| {r['points']} | {r['workers']} | {r['parallel']} | "
                      f"{jit} | {r['wall_s']:.2f} | "
                      f"{r['compile_s']:.2f} | {per * 1e3:.1f} | {pc / per:.0f}x |")
@@ -367,6 +387,7 @@ def markdown(data: dict) -> str:
     if g:
         mean_pc = statistics.mean(r["python_control_s"] for r in g)
         mean_eng = statistics.mean(r["casadi_jit_s"] for r in g)
+        mean_ndf = statistics.mean(r["ndf_s"] for r in g)
         rhs = statistics.mean(r["python_control_rhs_calls"] for r in g)
         rhs0 = single["afosmc"]["python_control_rhs_calls"]
         big = [r for r in data["sweeps"] if r["points"] == 1000 and r["workers"] == 2
@@ -380,11 +401,18 @@ def markdown(data: dict) -> str:
                   f"{min(r['casadi_jit_s'] for r in g) * 1e3:.1f}-"
                   f"{max(r['casadi_jit_s'] for r in g) * 1e3:.1f} ms (mean "
                   f"{mean_eng * 1e3:.1f} ms): {mean_pc / mean_eng:.0f}x a point, against "
-                  f"{single['afosmc']['casadi_jit_ratio']:.0f}x at the default point.  "
+                  f"{single['afosmc']['casadi_jit_ratio']:.0f}x at the default point; the "
+                  f"own BDF in C {min(r['ndf_s'] for r in g) * 1e3:.1f}-"
+                  f"{max(r['ndf_s'] for r in g) * 1e3:.1f} ms (mean {mean_ndf * 1e3:.1f} ms): "
+                  f"{mean_pc / mean_ndf:.0f}x, against {single['afosmc']['ndf_ratio']:.0f}x.  "
                   "Against that mean the 1,000-point sweep on 2 processes is "
-                  + " and ".join(f"{mean_pc / (r['wall_s'] / r['points']):.0f}x "
-                                 f"({'cold' if r['jit'] == 'yes' else 'from the disk cache'})"
-                                 for r in big) + "."]
+                  + ", ".join(f"{mean_pc / (r['wall_s'] / r['points']):.0f}x "
+                              + {"yes": "(cvodes compiled to C, cold)",
+                                 "cached": "(cvodes, from the disk cache)",
+                                 "ndf": "(own BDF, cold)",
+                                 "ndf cached": "(own BDF, from the disk cache)",
+                                 "ndf atol 1e-8": "(own BDF at atol 1e-8, cold)"}[r["jit"]]
+                              for r in big) + "."]
     o = data["overhead"]
     lines += ["", f"**Fixed overhead**: importing the toolbox {o['import_s']:.2f} s; compiling "
               f"the AFOSMC loop for cvodes {o['compile_s']:.2f} s interpreted, "
