@@ -231,9 +231,11 @@ def grid_points(n: int, repeat: int) -> list[dict]:
     baseline a sweep's ratio stands for (python-control: one run each; the engine compiled
     to C: median of ``repeat``)."""
     import numpy as np
+    from fixed_step import _ALLOWED, _errors
 
     from supercav_ctrl import scenarios, simulate
     from supercav_ctrl.studies.design import DesignSpace
+    from supercav_ctrl.studies.metrics import compute_metrics
     from supercav_ctrl.studies.sweep import grid_points as sweep_points
 
     scen = scenarios.step()
@@ -252,12 +254,21 @@ def grid_points(n: int, repeat: int) -> list[dict]:
         t_ndf, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
                                                        engine="casadi", integrator="ndf"),
                                 repeat)
+        # accuracy at the point: every metric against cvodes at rtol 1e-10 / atol 1e-12
+        tight = compute_metrics(simulate(pt.loop, scen, params=pt.params, engine="casadi",
+                                         rtol=1e-10, atol=1e-12))
+        off = {}
+        for label, opts in (("cvodes", {"jit": True}), ("ndf", {"integrator": "ndf"}),
+                            ("ndf atol 1e-8", {"integrator": "ndf", "atol": 1e-8})):
+            err = _errors(compute_metrics(simulate(pt.loop, scen, params=pt.params,
+                                                   engine="casadi", **opts)), tight)
+            off[label] = sorted(k for k, v in err.items() if v > _ALLOWED.get(k, 1e-4))
         rows.append({**point, "python_control_s": t_pc, "casadi_jit_s": t_eng,
                      "ndf_s": t_ndf, "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
-                     "ratio": t_pc / t_eng, "load": _load()})
+                     "metrics_off": off, "ratio": t_pc / t_eng, "load": _load()})
         print(f"grid point {point}: python-control {t_pc:.2f} s, compiled to C "
               f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x), ndf {t_ndf * 1e3:.1f} ms "
-              f"({t_pc / t_ndf:.0f}x)", flush=True)
+              f"({t_pc / t_ndf:.0f}x); off by > 1e-4: {off}", flush=True)
     return rows
 
 
@@ -371,7 +382,7 @@ def markdown(data: dict) -> str:
               f"time of `sweep()` including compilation -- each sweep compiles its own "
               f"simulator; ratio: one python-control run ({pc:.2f} s, above) per point over "
               f"the sweep's time per point):", "",
-              "| points | workers | how | compiled to C | wall [s] "
+              "| points | workers | how | cvodes compiled to C, or the own BDF | wall [s] "
               "| of which compiling (or loading) the simulator [s] | per point [ms] | ratio |",
               "|---|---|---|---|---|---|---|---|"]
     for r in data["sweeps"]:
@@ -412,7 +423,14 @@ def markdown(data: dict) -> str:
                                  "ndf": "(own BDF, cold)",
                                  "ndf cached": "(own BDF, from the disk cache)",
                                  "ndf atol 1e-8": "(own BDF at atol 1e-8, cold)"}[r["jit"]]
-                              for r in big) + "."]
+                              for r in big) + ".  Every metric against cvodes at rtol 1e-10 "
+                  "/ atol 1e-12 at these points (1e-4 relative, chattering 5 %; floors as "
+                  "`benchmarks/fixed_step.py`): "
+                  + "; ".join(f"{label} {sum(bool(r['metrics_off'][label]) for r in g)} of "
+                              f"{len(g)} points with a metric off ("
+                              + (", ".join(sorted({k for r in g for k in r['metrics_off'][label]}))
+                                 or "none") + ")"
+                              for label in g[0]["metrics_off"]) + "."]
     o = data["overhead"]
     lines += ["", f"**Fixed overhead**: importing the toolbox {o['import_s']:.2f} s; compiling "
               f"the AFOSMC loop for cvodes {o['compile_s']:.2f} s interpreted, "
