@@ -75,7 +75,7 @@ def add_tolerances(p: argparse.ArgumentParser) -> None:
                    "of a tight solution, docs/engine.md)".replace("e-0", "e-"))
     g.add_argument("--integrator", choices=("cvodes", "ndf"), default=None,
                    help="what integrates a continuous loop: casadi's cvodes (default), or ndf, "
-                   "the engine's own variable-order BDF in C (the same problem, about twice as "
+                   "the engine's own variable-order BDF in C (the same problem, 1.5-3 times as "
                    "fast; needs a C compiler; docs/engine.md)")
 
 

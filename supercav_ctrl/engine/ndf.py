@@ -129,7 +129,6 @@ class NDFLibrary:
                           ca.Function("ndf_out", yin, [ca.densify(yfun.call(yin)[0])])]
         self.n = x.numel()
         self.ny = self.functions[2].nnz_out(0)
-        self.np_out = yin[2].numel()
         sp = J.sparsity()
         self.colind = np.array(sp.colind(), dtype=np.int64)
         self.row = np.array(sp.row(), dtype=np.int64)
@@ -139,9 +138,7 @@ class NDFLibrary:
         if any(f.sz_iw() for f in self.functions):
             raise RuntimeError("ndf: the generated functions need integer work")
         h = hashlib.sha256()
-        import casadi
-
-        for part in (casadi.__version__, platform.machine(), platform.system(),
+        for part in (ca.__version__, platform.machine(), platform.system(),
                      repr(NDF_FLAGS), SOURCE.read_text()):
             h.update(part.encode())
             h.update(b"\0")
