@@ -196,3 +196,16 @@ def test_bad_integrator_and_no_gradients_are_clear_errors():
     with pytest.raises(InputError, match="has no gradients"):
         sc.tune("afosmc", scenarios.step(duration=1.0), free=("lambda1",), method="ipopt",
                 integrator="ndf")
+
+
+def test_without_a_compiler_the_error_says_so(tmp_path, monkeypatch):
+    """A structure not in the disk cache needs a C compiler: a one-line error naming the way
+    out, not a traceback from the build."""
+    from supercav_ctrl.engine import ndf
+
+    sim = entry.get_simulator(sc.closed_loop(sc.state_feedback()), scenarios.step(duration=1.0))
+    monkeypatch.setenv("SUPERCAV_CTRL_CACHE", str(tmp_path / "empty"))
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(ndf.shutil, "which", lambda name: None)
+    with pytest.raises(InputError, match="needs a C compiler .*use integrator='cvodes'"):
+        NDFLibrary(sim._dae, sim._yfun)

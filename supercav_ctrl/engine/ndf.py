@@ -1,4 +1,4 @@
-"""The engine's own integrator: variable-order BDF in C (``method="ndf"``), for runs and sweeps.
+"""The engine's own integrator: variable-order BDF in C (``integrator="ndf"``), for runs and sweeps.
 
 casadi's cvodes spends most of a compiled run in its machinery -- sparse LU
 with a symbolic search redone at every factorization, vector operations,
@@ -80,8 +80,8 @@ def _compiler() -> str:
     for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cc and shutil.which(cc):
             return cc
-    raise InputError("method='ndf' compiles the loop to C and needs a C compiler (cc, gcc or "
-                     "clang on the PATH, or $CC); use method='cvodes'")
+    raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler (cc, gcc or "
+                     "clang on the PATH, or $CC); use integrator='cvodes'")
 
 
 def lu_pattern(sparsity, n: int):

@@ -12,7 +12,7 @@ continuous                  cvodes (variable-order BDF, Newton iteration with
                             differentiation), restarted at every breakpoint of
                             the scenario (payload changes, disturbance on/off,
                             end of a shaped reference), output on the
-                            scenario's grid; or, with ``method="ndf"``, the
+                            scenario's grid; or, with ``integrator="ndf"``, the
                             same problem by the engine's own variable-order
                             BDF in C (:mod:`~supercav_ctrl.engine.ndf`)
 continuous, ideal ``sign``  sample-and-hold: the loop with its controller
