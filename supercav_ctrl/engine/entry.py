@@ -22,7 +22,7 @@ from ..loop.simulate import SOLVER_DEFAULTS, effective_vehicle, loop_numerics, r
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError
 from .failures import judged_failure
-from .simulator import INTEGRATORS, Simulator, _time_key
+from .simulator import Simulator, _time_key
 
 __all__ = ["simulate_casadi", "get_simulator", "needs_hold", "ENGINE_DEFAULTS", "METHODS"]
 
@@ -86,10 +86,7 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, *, metho
     hold = None
     if loop.sample_time is None and (opts["method"] == "hold" or needs_hold(loop)):
         hold = float(opts["hold"])
-    integrator = opts["integrator"]
-    if integrator not in INTEGRATORS:
-        raise InputError(f"integrator = {integrator!r} is unknown; valid: "
-                         + ", ".join(map(repr, INTEGRATORS)))
+    integrator = opts["integrator"]  # checked by the Simulator
     key = (structure_of(loop, params), hold, opts["substeps"], loop.bounds,
            _time_key(scenario, loop.sample_time is None and hold is None), opts["rtol"],
            opts["atol"], opts["max_num_steps"], opts["linear_solver"], opts["jit"], integrator)

@@ -268,7 +268,6 @@ class NDFRunner:
         self.max_num_steps = int(max_num_steps)  # between two records, as cvodes' mxstep
         self.nx = library.n
         self.blocks = None
-        self.last_stats: dict = {}
         self._local = threading.local()
         # per segment: its start, record times in its own time, grid samples it records
         self._plan = [(a, np.round(np.asarray(tout, dtype=float) - a, 12),
@@ -294,8 +293,8 @@ class NDFRunner:
 
     def run_one(self, x0, p, S, buffers=None):
         """States (nx x T) and all outputs (ny x T) of one point (views of ``buffers`` if
-        given, else of new arrays); raises :class:`NDFFailed` with ``partial`` = (times,
-        states) recorded before it stopped.
+        given, else of new arrays) and the integrator's counts; raises :class:`NDFFailed`
+        with ``partial`` = (times, states) recorded before it stopped.
 
         Mirrors :meth:`.Simulator.chain`: each segment integrated from its own
         time 0 with its scenario numbers ``S[:, i]``, a sample exactly at a
@@ -330,10 +329,10 @@ class NDFRunner:
             if not end_extra and i < last:  # the sample at the breakpoint: the next segment's
                 pidx[k + m - 1] = i + 1
             k += m
-        self.last_stats = dict(zip(("rhs_calls", "jacobian_evaluations", "factorizations",
-                                    "steps"), map(int, counts), strict=True))
         lib.outputs(T, X, Ps, pidx, Y)
-        return X[:T.size].T, Y.T
+        stats = dict(zip(("rhs_calls", "jacobian_evaluations", "factorizations", "steps"),
+                         map(int, counts), strict=True))
+        return X[:T.size].T, Y.T, stats
 
     def run(self, x0s, ps, inputs, threads: int = 1):
         """Outputs of ``n`` points: ``Y`` (n x rows x time), and ``X`` (n x nx x time) first
@@ -346,7 +345,7 @@ class NDFRunner:
         Xs = np.empty((n, self.library.n, self.time.size)) if self.states else None
 
         def one(j):
-            X, Yj = self.run_one(x0s[j], ps[j], inputs[j][0], self._buffers())
+            X, Yj, _stats = self.run_one(x0s[j], ps[j], inputs[j][0], self._buffers())
             Y[j] = Yj[self.idx]
             if Xs is not None:
                 Xs[j] = X

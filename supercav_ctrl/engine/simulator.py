@@ -531,12 +531,11 @@ class Simulator:
         runner = self.runner(states=True)
         if self.integrator == "ndf":
             try:
-                X, Y = runner.run_one(x0, p, extra[0])
+                return runner.run_one(x0, p, extra[0])
             except NDFFailed as exc:
                 err = SimulationFailed(exc.time, str(exc))
                 err.partial = exc.partial
                 raise err from None
-            return X, Y, dict(runner.last_stats)
         try:
             with quiet_casadi():
                 X, Y = runner.run(x0[None, :], np.asarray(p, float)[None, :], [extra])
