@@ -46,6 +46,18 @@ OUT = Path(__file__).resolve().parent / "results"
 BDF_CALL = {"method": "BDF", "rtol": 1e-6, "atol": 1e-6}
 
 
+def _states_call(sim, S):
+    """cvodes alone: the compiled segment chain's states on the grid, as a buffered call of
+    ``(x0, p, S)``."""
+    import casadi as ca
+
+    from supercav_ctrl.engine.runner import BufferedCall
+
+    X0, P, SS = ca.MX.sym("x0", sim.nx), ca.MX.sym("p", sim.np), ca.MX.sym("s", *S.shape)
+    X = ca.densify(ca.horzcat(*[Xk for Xk, _t, _p in sim.chain(X0, P, SS)]))
+    return BufferedCall(ca.Function("states", [X0, P, SS], [X]))
+
+
 def _median_ms(fn, repeat: int = 9) -> float:
     """Median wall time of ``fn`` [ms] after a first call (the one that compiles)."""
     return 1e3 * _median_time(fn, repeat)[0]
@@ -80,10 +92,7 @@ def _cvodes_rows(sc, scenarios, loop):
         sc_dt = scenarios.step(output_dt=dt)
         sim_dt = simulator.Simulator(loop, sc_dt, jit=True)
         S = sim_dt.inputs(sc_dt)[0]
-        X0, P, SS = ca.MX.sym("x0", sim_dt.nx), ca.MX.sym("p", sim_dt.np), ca.MX.sym("s", *S.shape)
-        chain = sim_dt.chain(X0, P, SS)
-        fx = BufferedCall(ca.Function(
-            "states", [X0, P, SS], [ca.densify(ca.horzcat(*[X for X, _t, _p in chain]))]))
+        fx = _states_call(sim_dt, S)
         p = sim_dt.pack()
         rows.append({"what": f"cvodes alone, states on a {dt * 1e3:g}-ms grid "
                              f"({sim_dt.time.size:,} points)",
@@ -131,8 +140,6 @@ def _budget(sc, scenarios, loop, cv) -> dict:
     import statistics
     import tempfile
 
-    import casadi as ca
-
     from supercav_ctrl.engine import entry, simulator
     from supercav_ctrl.engine.runner import BufferedCall
     from supercav_ctrl.studies.batch import METRIC_ROWS
@@ -157,9 +164,7 @@ def _budget(sc, scenarios, loop, cv) -> dict:
             runner = sim.runner(states=True)
             x0, p, inp = loop.initial_state(), sim.pack(), [sim.inputs(scen)]
             S = inp[0][0]
-            X0, P, SS = ca.MX.sym("x0", sim.nx), ca.MX.sym("p", sim.np), ca.MX.sym("s", *S.shape)
-            X = ca.densify(ca.horzcat(*[Xk for Xk, _t, _p in sim.chain(X0, P, SS)]))
-            fx = BufferedCall(ca.Function("states", [X0, P, SS], [X]))
+            fx = _states_call(sim, S)
             ycall = BufferedCall(sim._output_map(list(range(len(sim.rows))), sim.time.size))
             Xn = np.asarray(fx(x0, p, S))
             parts = {"simulate": partial(sc.simulate, loop, scen, engine="casadi", jit=True),

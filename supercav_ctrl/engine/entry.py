@@ -205,8 +205,7 @@ def simulate_casadi(loop, scenario: Scenario, *, params: dict | None = None,
         if sim.held:
             numerics["hold"] = sim.sample_time
     numerics.update(engine="casadi", casadi=ca.__version__, jit=sim.jit,
-                    compiled_from_cache=sim.from_cache if sim.jit or sim.integrator == "ndf"
-                    else None,
+                    compiled_from_cache=sim.from_cache if sim.compiled_to_c else None,
                     rhs_calls=stats.get("rhs_calls"), steps=stats.get("steps"),
                     jacobian_evaluations=stats.get("jacobian_evaluations"),
                     compile_time=compiled_now, run_time=run_time,

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..model.errors import InputError
 from .cache import compile_directory, store
-from .runner import _scenario_inputs
+from .runner import _scenario_inputs, local_times
 
 __all__ = ["NDFLibrary", "NDFRunner", "NDFFailed", "NDF_FLAGS"]
 
@@ -261,7 +261,6 @@ class NDFRunner:
         self.rows = tuple(rows)
         self.idx = list(idx)
         self.states = bool(states)
-        self.segments = segments
         self.time = time
         self.input_spec = input_spec
         self.rtol, self.atol = float(rtol), float(atol)
@@ -270,8 +269,7 @@ class NDFRunner:
         self.blocks = None
         self._local = threading.local()
         # per segment: its start, record times in its own time, grid samples it records
-        self._plan = [(a, np.round(np.asarray(tout, dtype=float) - a, 12),
-                       tout.size - (1 if end_extra else 0), end_extra)
+        self._plan = [(a, local_times(tout, a), tout.size - (1 if end_extra else 0), end_extra)
                       for a, _b, tout, end_extra in segments]
 
     def inputs(self, scenario) -> list[np.ndarray]:
@@ -306,11 +304,11 @@ class NDFRunner:
         X[0] = np.asarray(x0, dtype=float).reshape(-1)
         p = np.asarray(p, dtype=float).reshape(-1)
         pidx = np.zeros(T.size, dtype=np.int32)
-        Ps = np.empty((len(self.segments), p.size + S.shape[0]))
+        Ps = np.empty((len(self._plan), p.size + S.shape[0]))
         Ps[:, :p.size] = p
         Ps[:, p.size:] = np.asarray(S, dtype=float).T
         k = 1  # the next record
-        last = len(self.segments) - 1
+        last = len(self._plan) - 1
         counts = np.zeros(4, dtype=np.int64)
         start = X[0].copy()
         for i, (a, local, m, end_extra) in enumerate(self._plan):

@@ -64,6 +64,12 @@ def _jitted(fn):
                        jit_options())
 
 
+def local_times(times, t0: float) -> np.ndarray:
+    """``times`` from ``t0`` (a segment's own time), rounded to 1e-12 s so that segments
+    with the same grid get the same integrator."""
+    return np.round(np.asarray(times, dtype=float) - t0, 12)
+
+
 def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
     if spec[0] == "segments":
         ref = scenario.reference

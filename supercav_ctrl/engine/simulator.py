@@ -71,6 +71,7 @@ from .runner import (
     _jitted,
     _scenario_inputs,
     jit_options,
+    local_times,
 )
 
 __all__ = ["Simulator", "FREEZE_MARGIN", "held_loop", "INTEGRATORS"]
@@ -105,12 +106,6 @@ def _segments(T: np.ndarray, breakpoints) -> list[tuple[float, float, np.ndarray
             tout = np.append(tout, b)
         segs.append((a, b, tout, extra))
     return segs
-
-
-def _local_times(times, t0: float) -> np.ndarray:
-    """``times`` from ``t0`` (a segment's own time), rounded to 1e-12 s so that segments
-    with the same grid get the same integrator."""
-    return np.round(np.asarray(times, dtype=float) - t0, 12)
 
 
 def _time_key(scenario: Scenario, continuous: bool) -> tuple:
@@ -312,7 +307,7 @@ class Simulator:
         shared: dict = {}
         out = []
         for a, _b, tout, _e in self.segments:
-            local = tuple(_local_times(tout, a))
+            local = tuple(local_times(tout, a))
             if local not in shared:
                 shared[local] = self._integrator(f"segment{len(shared)}", local, opts, jit)
             out.append(shared[local])
@@ -427,6 +422,11 @@ class Simulator:
         runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
                                              self._input_spec, self.time, blob)
         return runner
+
+    @property
+    def compiled_to_c(self) -> bool:
+        """Whether the runs are compiled to C (``jit``, or the own integrator, always)."""
+        return self.jit or self.integrator == "ndf"
 
     def ndf_library(self) -> NDFLibrary:
         """The loop compiled with the own integrator (once; from the disk cache if there)."""
@@ -581,7 +581,7 @@ class Simulator:
                 if good.size:  # the grid before the failure, integrated again
                     dae = integ.oracle()
                     part = ca.integrator("partial", "cvodes", dae, 0.0,
-                                         list(_local_times(good, a)), self._cvodes_opts)
+                                         list(local_times(good, a)), self._cvodes_opts)
                     try:
                         with quiet_casadi():
                             cols.append(part(x0=xa, p=P)["xf"].full())

@@ -333,9 +333,8 @@ def numerics_of(sims) -> list[dict]:
              "breakpoints": list(sim.breakpoints), "jit": sim.jit,
              "output_dt": float(sim.time[1] - sim.time[0]),
              "compile_time": sim.compile_time,
-             "compiled_from_cache": sim.from_cache if sim.jit or sim.integrator == "ndf"
-             else None, "n_states": sim.nx,
-             "n_parameters": sim.np} for sim in sims]
+             "compiled_from_cache": sim.from_cache if sim.compiled_to_c else None,
+             "n_states": sim.nx, "n_parameters": sim.np} for sim in sims]
 
 
 def controller_label(controller) -> str:
