@@ -40,7 +40,7 @@ CASES = (("interconnection, BDF 1e-6", "python-control", {}),
 
 def main() -> None:
     import supercav_ctrl as sc
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     started = time.strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0]

@@ -68,8 +68,8 @@ def _cvodes_rows(sc, scenarios, loop):
 
     import supercav_ctrl.engine.simulator as simulator
     from supercav_ctrl.engine.runner import BufferedCall
-    from supercav_ctrl.studies.batch import METRIC_ROWS
-    from supercav_ctrl.studies.metrics import iae
+    from supercav_ctrl.runs.metrics import METRIC_ROWS
+    from supercav_ctrl.runs.metrics import iae
 
     rows = []
     x0 = loop.initial_state()
@@ -142,7 +142,7 @@ def _budget(sc, scenarios, loop, cv) -> dict:
 
     from supercav_ctrl.engine import entry, simulator
     from supercav_ctrl.engine.runner import BufferedCall
-    from supercav_ctrl.studies.batch import METRIC_ROWS
+    from supercav_ctrl.runs.metrics import METRIC_ROWS
 
     scen = scenarios.step()
     pc = []
@@ -233,7 +233,7 @@ def _compiled_system_rows(sc, scenarios):
 
     from supercav_ctrl.engine.pcsystem import compiled_system, scenario_signals
     from supercav_ctrl.loop import simulate as loop_simulate
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     scen = scenarios.step()
     rows = []

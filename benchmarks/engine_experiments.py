@@ -33,7 +33,7 @@ AGREEMENT = (("step", None), ("mass_change", 0), ("mass_change", 7), ("disturban
 def agreement() -> list[dict]:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     rows = []
     for kind in ("afosmc", "stwsmc", "state_feedback"):
@@ -58,7 +58,7 @@ def agreement() -> list[dict]:
 def beta_sweep() -> dict:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
     from supercav_ctrl.studies.sweep import parse_grid, sweep
 
     name, betas = parse_grid("beta=0.01:0.5:25")
@@ -150,7 +150,7 @@ def main() -> int:
     data["beta"] = beta_sweep()
     print("beta sweep done", flush=True)
     data["tuned"] = tuned()
-    from supercav_ctrl.report.files import json_safe
+    from supercav_ctrl.runs.files import json_safe
 
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "engine_experiments.json").write_text(json.dumps(json_safe(data), indent=2) + "\n")

@@ -57,7 +57,7 @@ from supercav_ctrl.export import (
     verify,
 )
 from supercav_ctrl.export.harness import controller_inputs
-from supercav_ctrl.studies.runs import run_loop
+from supercav_ctrl.runs.simulation import run_loop
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results"

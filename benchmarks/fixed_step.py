@@ -187,7 +187,7 @@ def _median_ms(fn, repeat: int = 7) -> float:
 
 def _metrics_of(reference, rows, Y):
     """The metrics of ``reference`` with its ``rows`` replaced by ``Y``."""
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     resp = copy.copy(reference)
     out = np.array(reference.outputs, copy=True)
@@ -225,7 +225,7 @@ def tight_cases(names):
     scenario, metrics)``."""
     import supercav_ctrl as sc
     from supercav_ctrl import scenarios
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     make = {"step": scenarios.step, "disturbance": scenarios.disturbance,
             "payload": lambda: scenarios.mass_change(2)}
@@ -241,7 +241,7 @@ def main() -> None:
     import supercav_ctrl as sc
     from supercav_ctrl.engine.runner import BufferedCall, jit_options
     from supercav_ctrl.engine.simulator import Simulator
-    from supercav_ctrl.studies.batch import METRIC_ROWS
+    from supercav_ctrl.runs.metrics import METRIC_ROWS
 
     started = time.strftime("%Y-%m-%d %H:%M")
     load = os.getloadavg()[0]

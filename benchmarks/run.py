@@ -79,7 +79,7 @@ PC_REPEAT = 3
 def single_runs(repeat: int) -> list[dict]:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     rows = []
     scen = scenarios.step()
@@ -235,7 +235,7 @@ def grid_points(n: int, repeat: int) -> list[dict]:
 
     from supercav_ctrl import scenarios, simulate
     from supercav_ctrl.studies.design import DesignSpace
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
     from supercav_ctrl.studies.sweep import grid_points as sweep_points
 
     scen = scenarios.step()
@@ -275,7 +275,7 @@ def grid_points(n: int, repeat: int) -> list[dict]:
 def oustaloup_orders(orders) -> list[dict]:
     import supercav_ctrl as sc
     from supercav_ctrl import closed_loop, scenarios, simulate
-    from supercav_ctrl.studies.metrics import compute_metrics
+    from supercav_ctrl.runs.metrics import compute_metrics
 
     scen = scenarios.step()
     rows = []

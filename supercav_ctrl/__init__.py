@@ -61,7 +61,9 @@ from .model import (
 )
 from .model.discretize import discretize
 from .report import plotting
-from .studies import experiments, metrics
+from .runs import metrics
+from .runs.simulation import RunResult, run, simulate
+from .studies import experiments
 from .studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
     BifurcationResult,
@@ -70,7 +72,6 @@ from .studies.bifurcation import (
 )
 from .studies.design import DesignSpace
 from .studies.robust import RobustResult, robust
-from .studies.runs import RunResult, run, simulate
 from .studies.sweep import SweepTable, sweep
 from .studies.tune import TuneResult, tune
 

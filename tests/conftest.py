@@ -31,7 +31,7 @@ def _check_tidy_outputs(out) -> dict:
     import json
     from pathlib import Path
 
-    from supercav_ctrl.report.columns import CONDITIONAL, UNSTATED
+    from supercav_ctrl.runs.columns import CONDITIONAL, UNSTATED
 
     out = Path(out)
 

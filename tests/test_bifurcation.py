@@ -245,7 +245,7 @@ def test_weak_gains_lose_the_vehicle_when_the_equilibrium_reaches_planing():
     runs = {r["mass_kg"]: r for r in res.runs}
     assert runs[30.0]["classification"] == "equilibrium"
     assert runs[42.0]["classification"] == "diverged" and 0 < runs[42.0]["diverged_at_s"] < 8
-    assert "m/s >" in runs[42.0]["diverged_reason"] or "rad/s >" in runs[42.0]["diverged_reason"]
+    assert "(bound " in runs[42.0]["diverged_reason"]
 
 
 def test_heavy_vehicle_rides_the_planing_onset_in_a_stable_limit_cycle():

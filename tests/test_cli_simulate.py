@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from supercav_ctrl.cli.main import main
-from supercav_ctrl.studies.metrics import METRIC_KEYS
+from supercav_ctrl.runs.metrics import METRIC_KEYS
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 

@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 
 import supercav_ctrl as sc
 from supercav_ctrl import SimulationDiverged, closed_loop, scenarios, simulate
-from supercav_ctrl.studies.metrics import compute_metrics, signals
+from supercav_ctrl.runs.metrics import compute_metrics, signals
 
 M = sc.VehicleParams().mass
 CASES = [scenarios.step()] + [scenarios.mass_change(s) for s in (0, 7, 42)] + \
@@ -78,7 +78,7 @@ def test_sliding_variables_with_separate_oustaloup_filters():
 def test_second_method_agrees_on_iae():
     loop = closed_loop(sc.afosmc())
     base = compute_metrics(simulate(loop, scenarios.step()))
-    tight = compute_metrics(simulate(loop, scenarios.step(), method="LSODA", rtol=1e-9,
+    tight = compute_metrics(simulate(loop, scenarios.step(), integrator="LSODA", rtol=1e-9,
                                      atol=1e-11))
     digital = compute_metrics(simulate(closed_loop(sc.afosmc(sample_time=1e-3)),
                                        scenarios.step()))

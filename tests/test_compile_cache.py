@@ -10,7 +10,7 @@ import supercav_ctrl as sc
 from supercav_ctrl import scenarios
 from supercav_ctrl.engine import cache
 from supercav_ctrl.engine.simulator import Simulator
-from supercav_ctrl.studies.batch import METRIC_ROWS
+from supercav_ctrl.runs.metrics import METRIC_ROWS
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
                                 reason="needs a C compiler")

@@ -6,7 +6,7 @@ import pytest
 
 import supercav_ctrl as sc
 from supercav_ctrl import scenarios
-from supercav_ctrl.studies.metrics import compute_metrics
+from supercav_ctrl.runs.metrics import compute_metrics
 
 
 def test_compiled_system_is_a_python_control_system_with_the_loops_signals():
@@ -34,7 +34,7 @@ def test_same_solver_same_results(ctrl):
     loop = sc.closed_loop(ctrl)
     scen = scenarios.step(duration=3.0)
     a = sc.simulate(loop, scen, rtol=1e-8, atol=1e-8)
-    b = sc.simulate(loop, scen, engine="python-control-compiled", method="BDF", rtol=1e-8,
+    b = sc.simulate(loop, scen, engine="python-control-compiled", integrator="BDF", rtol=1e-8,
                     atol=1e-8)
     assert b.numerics["engine"] == "python-control-compiled"
     assert b.output_labels == a.output_labels and b.state_labels == a.state_labels
@@ -58,11 +58,9 @@ def test_the_compiled_systems_jacobian_is_its_right_hand_sides():
     agree to their truncation error at seeded points."""
     loop = sc.closed_loop(sc.stwsmc())
     scen = scenarios.disturbance()
-    from supercav_ctrl.loop.simulate import simulate_python_control
-
     short = scenarios.step(duration=0.2)
     quick = sc.engine.compiled_system(loop, short)
-    simulate_python_control(loop, short, system=quick, method="BDF")
+    ct.input_output_response(quick, short.timepts, 0, 0, solve_ivp_method="BDF")
     assert quick.state_jacobian._evaluator is None  # built only for a solver that asks
     fast = sc.engine.compiled_system(loop, scen)
     rng = np.random.default_rng(5)
@@ -108,9 +106,9 @@ def test_the_default_call_is_lsoda_at_1e8_and_converged(make, shaped):
 def test_bdf_repeats_the_interconnections_call_and_radau_gets_the_jacobian():
     loop = sc.closed_loop(sc.state_feedback())
     scen = scenarios.step(duration=1.0)
-    b = sc.simulate(loop, scen, engine="python-control-compiled", method="BDF", rtol=1e-6,
+    b = sc.simulate(loop, scen, engine="python-control-compiled", integrator="BDF", rtol=1e-6,
                     atol=1e-6)
     assert (b.numerics["solver"], b.numerics["jacobian"]) == ("BDF", "finite differences")
-    r = sc.simulate(loop, scen, engine="python-control-compiled", method="Radau")
+    r = sc.simulate(loop, scen, engine="python-control-compiled", integrator="Radau")
     assert (r.numerics["solver"], r.numerics["jacobian"]) == ("Radau", "exact (compiled)")
     assert compute_metrics(r)["iae"] == pytest.approx(compute_metrics(b)["iae"], rel=1e-5)

@@ -8,7 +8,7 @@ import pytest
 
 import supercav_ctrl as sc
 from supercav_ctrl import scenarios
-from supercav_ctrl.studies.metrics import compute_metrics
+from supercav_ctrl.runs.metrics import compute_metrics
 
 PAYLOADS = list(np.arange(-10.0, 13.0, 1.0))  # kg, every 1 kg
 FORCES = list(np.arange(-1000.0, 561.0, 40.0))  # N, inside -1008 ... +562 N of authority

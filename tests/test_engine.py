@@ -5,9 +5,9 @@ import pytest
 
 import supercav_ctrl as sc
 from supercav_ctrl import DivergenceBounds, SimulationDiverged, closed_loop, scenarios, simulate
-from supercav_ctrl.engine import compile_system, get_simulator, simulate_casadi, structure_of
+from supercav_ctrl.engine import compile_system, get_simulator, structure_of
 from supercav_ctrl.loop.scenarios import ENVIRONMENT_SIGNALS
-from supercav_ctrl.studies.metrics import compute_metrics, signals
+from supercav_ctrl.runs.metrics import compute_metrics, signals
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def test_a_new_beta_is_a_new_parameter_vector_not_a_new_loop():
     p = sim.pack(other)
     assert not np.array_equal(p, sim.pack(base))
     X, Y, _ = sim.trajectory(other.initial_state(), p, scen)
-    ref = simulate_casadi(other, scen)
+    ref = simulate(other, scen, engine="casadi", integrator="cvodes")
     np.testing.assert_allclose(Y[0], ref.outputs[0], rtol=0, atol=1e-12)
     for changed in (sc.afosmc(switching="tanh"),
                     sc.afosmc(oustaloup=sc.CONTROLLER_OUSTALOUP.replace(N=3))):
@@ -165,8 +165,8 @@ def test_bad_inputs():
     scen = scenarios.step(duration=1.0)
     with pytest.raises(TypeError, match="unknown keyword"):
         simulate(loop, scen, engine="casadi", reltol=1e-3)
-    with pytest.raises(ValueError, match="method"):
-        simulate(loop, scen, engine="casadi", method="RK45")
+    with pytest.raises(ValueError, match="integrator = 'RK45' is unknown for engine 'casadi'"):
+        simulate(loop, scen, engine="casadi", integrator="RK45")
     with pytest.raises(ValueError, match="mass"):
         simulate(loop, scen.replace(mass_schedule=((0.0, -1e3),)), engine="casadi")
     with pytest.raises(ValueError, match="initial_state"):

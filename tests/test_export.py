@@ -42,7 +42,7 @@ from supercav_ctrl.export.text import c_identifier
 from supercav_ctrl.fractional import sampled_filter_error
 from supercav_ctrl.loop.assembly import LOOP_SIGNALS, SIGNAL_UNITS
 from supercav_ctrl.model.discretize import discretization_of
-from supercav_ctrl.studies.runs import run_loop
+from supercav_ctrl.runs.simulation import run_loop
 
 TS = 1e-3
 CC = find_compiler()

@@ -9,11 +9,11 @@ import pytest
 
 import supercav_ctrl as sc
 from supercav_ctrl import scenarios
-from supercav_ctrl.engine import entry
+from supercav_ctrl.engine import get_simulator
 from supercav_ctrl.engine.ndf import NDFLibrary, lu_pattern
 from supercav_ctrl.model.domain import SimulationDiverged
 from supercav_ctrl.model.errors import InputError
-from supercav_ctrl.studies.metrics import compute_metrics
+from supercav_ctrl.runs.metrics import compute_metrics
 
 pytestmark = pytest.mark.skipif(not __import__("shutil").which("cc")
                                 and not __import__("shutil").which("gcc"),
@@ -161,7 +161,7 @@ def test_a_run_the_integrator_gives_up_on_is_a_failure_with_its_time():
 def test_threads_pickling_and_the_disk_cache_give_the_same_numbers(tmp_path, monkeypatch):
     loop = sc.closed_loop(sc.state_feedback())
     s = scenarios.step(duration=2.0)
-    sim = entry.get_simulator(loop, s, integrator="ndf")
+    sim = get_simulator(loop, s, integrator="ndf")
     runner = sim.runner(("z", "delta_e"))
     x0, p = loop.initial_state(), sim.pack()
     inputs = [runner.inputs(s)] * 4
@@ -191,7 +191,7 @@ def test_a_sweep_point_is_the_single_run_bit_for_bit():
 
 def test_bad_integrator_and_no_gradients_are_clear_errors():
     loop = sc.closed_loop(sc.state_feedback())
-    with pytest.raises(InputError, match="integrator = 'rk4' is unknown; valid: 'cvodes', 'ndf'"):
+    with pytest.raises(InputError, match="integrator = 'rk4' is unknown for engine 'casadi'; valid: 'ndf', 'cvodes', 'hold'"):
         sc.simulate(loop, scenarios.step(duration=1.0), engine="casadi", integrator="rk4")
     with pytest.raises(InputError, match="has no gradients"):
         sc.tune("afosmc", scenarios.step(duration=1.0), free=("lambda1",), method="ipopt",
@@ -203,9 +203,9 @@ def test_without_a_compiler_the_error_says_so(tmp_path, monkeypatch):
     out, not a traceback from the build."""
     from supercav_ctrl.engine import ndf
 
-    sim = entry.get_simulator(sc.closed_loop(sc.state_feedback()), scenarios.step(duration=1.0))
+    sim = get_simulator(sc.closed_loop(sc.state_feedback()), scenarios.step(duration=1.0))
     monkeypatch.setenv("SUPERCAV_CTRL_CACHE", str(tmp_path / "empty"))
     monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setattr(ndf.shutil, "which", lambda name: None)
+    monkeypatch.setattr(sc.engine.cache.shutil, "which", lambda name: None)
     with pytest.raises(InputError, match="needs a C compiler .*use integrator='cvodes'"):
         NDFLibrary(sim._dae, sim._yfun)

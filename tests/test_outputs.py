@@ -9,15 +9,15 @@ from pathlib import Path
 import pytest
 
 from supercav_ctrl.cli.main import main
-from supercav_ctrl.report import columns
-from supercav_ctrl.report.files import json_safe, write_rows
+from supercav_ctrl.runs import columns
+from supercav_ctrl.runs.files import json_safe, write_rows
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
 def test_docs_outputs_md_is_generated_from_the_column_tables():
     assert (DOCS / "outputs.md").read_text() == columns.outputs_markdown(), \
-        "regenerate: python -m supercav_ctrl.report.columns"
+        "regenerate: python -m supercav_ctrl.runs.columns"
 
 
 def test_every_documented_column_is_known():
@@ -138,7 +138,7 @@ def test_a_built_package_records_the_revision_it_was_built_from(tmp_path, monkey
     import sys
     import types
 
-    from supercav_ctrl.report.files import git_revision
+    from supercav_ctrl.runs.files import git_revision
 
     root = Path(__file__).resolve().parent.parent
     subprocess.run([sys.executable, "setup.py", "-q", "build_py", "--build-lib",

@@ -19,8 +19,9 @@ def test_finished_runs_are_kept_and_not_run_again(tmp_path, monkeypatch):
     first = run_jobs(_jobs(), n_jobs=1, progress=False, store=store)
     assert store.count() == 2
     calls = []
-    real = experiments._run_job
-    monkeypatch.setattr(experiments, "_run_job", lambda job: calls.append(job) or real(job))
+    real = experiments._run_jobs
+    monkeypatch.setattr(experiments, "_run_jobs",
+                        lambda *a: calls.extend(j for _i, j in a[1]) or real(*a))
     again = run_jobs(_jobs(), n_jobs=1, progress=False, store=store)
     assert calls == []  # both taken back from the store
     for a, b in zip(first, again, strict=True):
@@ -35,8 +36,9 @@ def test_a_run_of_another_job_or_a_cut_file_is_run_again(tmp_path, monkeypatch):
     other[1] = Job("stwsmc/step", "stwsmc", scenarios.step(duration=1.0),
                    (("k1", 60.0),), engine="casadi")  # another job at the same place
     calls = []
-    real = experiments._run_job
-    monkeypatch.setattr(experiments, "_run_job", lambda job: calls.append(job) or real(job))
+    real = experiments._run_jobs
+    monkeypatch.setattr(experiments, "_run_jobs",
+                        lambda *a: calls.extend(j for _i, j in a[1]) or real(*a))
     results = run_jobs(other, n_jobs=1, progress=False, store=store)
     assert [j.label for j in calls] == ["afosmc/step", "stwsmc/step"]
     with open(tmp_path / "runs" / "001.pkl", "rb") as fh:

@@ -10,7 +10,7 @@ import pytest
 import supercav_ctrl as sc
 from supercav_ctrl import closed_loop, scenarios, simulate
 from supercav_ctrl.cli.main import main
-from supercav_ctrl.studies.metrics import METRIC_KEYS, compute_metrics
+from supercav_ctrl.runs.metrics import METRIC_KEYS, compute_metrics
 from supercav_ctrl.studies.sweep import axis_names, parse_grid, sweep
 
 SHORT = scenarios.step(duration=2.0)
@@ -87,7 +87,8 @@ def test_diverged_and_failed_points_do_not_stop_the_sweep():
     assert list(table["status"]) == ["diverged", "ok"]
     assert table.rows[0]["error"].startswith("diverged at t = ")
     assert math.isnan(table.rows[0]["iae"]) and table.rows[1]["iae"] > 0
-    failed = sweep("stwsmc", SHORT, {"k1": [50.0, 100.0]}, progress=False, max_num_steps=2)
+    failed = sweep("stwsmc", SHORT, {"k1": [50.0, 100.0]}, progress=False, max_num_steps=2,
+                   integrator="cvodes")
     assert list(failed["status"]) == ["failed", "failed"]
     assert "CV_TOO_MUCH_WORK" in failed.rows[0]["error"]
 
@@ -146,7 +147,7 @@ def test_cli_writes_table_metadata_and_figures(tmp_path, capsys):
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["status"] == "complete" and meta["points"] == 4
     assert meta["space"]["settings"]["switching"] == "tanh"
-    assert meta["numerics"][0]["method"] == "cvodes" and "git" in meta and "versions" in meta
+    assert meta["numerics"][0]["integrator"] == "ndf" and "git" in meta and "versions" in meta
     assert "supercav-ctrl sweep" in meta["command_line"]
     for name in ("iae", "ise", "overshoot"):
         assert (out / f"heatmap_{name}.png").stat().st_size > 1000
@@ -157,15 +158,16 @@ def test_cli_writes_table_metadata_and_figures(tmp_path, capsys):
 
 
 def test_cli_tolerances_reach_the_runs_and_the_signature(tmp_path, capsys):
-    """--atol 1e-8: the runs use it (metadata numerics, a different IAE than the default's),
-    and a resume with the default tolerances is refused: the rows would mix numerics."""
+    """--atol 1e-5: the runs use it (metadata numerics, a different IAE than the default's,
+    1e-8), and a resume with the default tolerances is refused: the rows would mix
+    numerics."""
     args = ["sweep", "--controller", "stwsmc", "--duration", "1", "--grid", "k1=50,100",
             "--quiet"]
-    assert main([*args, "--atol", "1e-8", "--out", str(tmp_path / "tight")]) == 0
+    assert main([*args, "--atol", "1e-5", "--out", str(tmp_path / "tight")]) == 0
     assert main([*args, "--out", str(tmp_path / "default")]) == 0
     meta = json.loads((tmp_path / "tight" / "metadata.json").read_text())
-    assert [n["atol"] for n in meta["numerics"]] == [1e-8]
-    assert meta["sweep"]["engine"] == {"atol": "1e-08"}
+    assert [n["atol"] for n in meta["numerics"]] == [1e-5]
+    assert meta["sweep"]["engine"] == {"atol": "1e-05"}
     tight = list(csv.DictReader(open(tmp_path / "tight" / "sweep.csv")))
     default = list(csv.DictReader(open(tmp_path / "default" / "sweep.csv")))
     assert [r["iae"] for r in tight] != [r["iae"] for r in default]
@@ -181,7 +183,7 @@ def test_parallel_auto_runs_processes_for_a_large_study_where_the_platform_forks
     import multiprocessing
 
     from supercav_ctrl.model.errors import InputError
-    from supercav_ctrl.studies.batch import PROCESS_POINTS, local_mode
+    from supercav_ctrl.runs.batch import PROCESS_POINTS, local_mode
 
     fork = "fork" in multiprocessing.get_all_start_methods()
     assert local_mode("auto", "local", 2, PROCESS_POINTS) == \

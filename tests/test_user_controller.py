@@ -18,7 +18,7 @@ import supercav_ctrl as sc
 from supercav_ctrl import scenarios
 from supercav_ctrl.cli.main import main
 from supercav_ctrl.engine import TraceError, compile_system
-from supercav_ctrl.studies.metrics import compute_metrics, signals
+from supercav_ctrl.runs.metrics import compute_metrics, signals
 
 DESIGNED = scenarios.step(shape="septic", time=1.0, pitch="flight-path")
 INPUTS = ["z", "w", "theta", "q", "z_ref", "z_ref_dot", "theta_ref", "theta_ref_dot"]

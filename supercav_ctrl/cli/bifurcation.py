@@ -31,8 +31,8 @@ from pathlib import Path
 from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
-from ..report.columns import file_entry
-from ..report.files import metadata, write_json, write_rows
+from ..runs.columns import file_entry
+from ..runs.files import metadata, write_json, write_rows
 from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
     MAX_SEEDS,

@@ -63,20 +63,22 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
 
 def add_tolerances(p: argparse.ArgumentParser) -> None:
     """``--rtol`` / ``--atol`` / ``--integrator``: how a study's runs are integrated."""
-    from ..loop.simulate import SOLVER_DEFAULTS
+    from ..runs.backends import BACKENDS, INTEGRATORS
 
+    d = BACKENDS["casadi"].defaults
     g = p.add_argument_group("numerics")
     g.add_argument("--rtol", type=number(1e-14, 1e-2), default=None, metavar="R",
-                   help=f"cvodes relative tolerance [-] (default {SOLVER_DEFAULTS['rtol']:.0e}, "
-                   "the python-control path's)".replace("e-0", "e-"))
+                   help=f"relative tolerance of the engine's integrator [-] (default "
+                   f"{d['rtol']:.0e})".replace("e-0", "e-"))
     g.add_argument("--atol", type=number(1e-14, 1e-2), default=None, metavar="A",
-                   help=f"cvodes absolute tolerance [m, m/s, rad, rad/s: each state's own unit] "
-                   f"(default {SOLVER_DEFAULTS['atol']:.0e}; 1e-8 keeps every metric within 1e-4 "
-                   "of a tight solution, docs/engine.md)".replace("e-0", "e-"))
-    g.add_argument("--integrator", choices=("cvodes", "ndf"), default=None,
-                   help="what integrates a continuous loop: casadi's cvodes (default), or ndf, "
-                   "the engine's own variable-order BDF in C (the same problem, 1.5-3 times as "
-                   "fast; needs a C compiler; docs/engine.md)")
+                   help=f"absolute tolerance [m, m/s, rad, rad/s: each state's own unit] "
+                   f"(default {d['atol']:.0e}: every metric within 1e-4 of a tight solution, "
+                   f"docs/engine.md)".replace("e-0", "e-"))
+    g.add_argument("--integrator", default=None,
+                   choices=[k for k, engines in INTEGRATORS.items() if "casadi" in engines],
+                   help="what integrates a continuous loop: ndf, the engine's own "
+                   "variable-order BDF in C (default where a C compiler exists), casadi's "
+                   "cvodes (default without one), or hold (sample-and-hold)")
 
 
 def tolerances_from(args) -> dict:

@@ -25,8 +25,8 @@ from ..fractional import (
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
 from ..model.errors import InputError
 from ..report.analysis_plots import plot_bode_vs_ideal
-from ..report.columns import file_entry
-from ..report.files import OPTIONAL_COLUMNS, metadata, write_json, write_rows
+from ..runs.columns import file_entry
+from ..runs.files import OPTIONAL_COLUMNS, metadata, write_json, write_rows
 from .common import integer, number, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 

@@ -7,10 +7,12 @@ import re
 import time
 from pathlib import Path
 
-from ..report.columns import file_entry
-from ..report.files import metadata, write_json, write_rows
 from ..report.plotting import figure_paper
 from ..report.study_figures import authority_figure
+from ..runs.columns import file_entry
+from ..runs.files import metadata, write_json, write_rows
+from ..runs.metrics import METRIC_KEYS
+from ..runs.simulation import ENGINES
 from ..studies.experiments import (
     PAPER_TABLE1,
     RunStore,
@@ -24,8 +26,6 @@ from ..studies.experiments import (
     spec_table,
     table1,
 )
-from ..studies.metrics import METRIC_KEYS
-from ..studies.runs import ENGINES
 from .common import integer, number, prepare_out
 from .main import HelpFormatter, RunFailed, UsageError, add_common
 

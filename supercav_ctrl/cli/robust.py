@@ -15,7 +15,7 @@ import argparse
 import math
 import shlex
 
-from ..studies.batch import PARALLEL_MODES, PROCESS_POINTS
+from ..runs.batch import PARALLEL_MODES, PROCESS_POINTS
 from .common import (
     add_controller_option,
     add_scenario_options,
@@ -34,7 +34,7 @@ from .main import HelpFormatter, UsageError, add_common
 
 
 def register(sub) -> None:
-    from ..studies.metrics import METRIC_KEYS
+    from ..runs.metrics import METRIC_KEYS
     from ..studies.robust import MAX_SAMPLES
     from ..studies.uncertainty import INTERVALS, NORMAL_TRUNCATION, SAMPLERS
 
@@ -149,6 +149,9 @@ def run(args) -> int:
                     progress=not args.quiet, jit=args.jit, verify=not args.no_verify,
                     worst_maxiter=args.worst_maxiter,
                     metadata={"command_line": command_line(args)}, **tolerances_from(args))
+    from ..report.study_figures import robust_figures
+
+    robust_figures(result, args.out)
     if not args.quiet:
         s = result.summary
         print(f"{len(result)} samples of {result.controller} on {s['scenario']}: "

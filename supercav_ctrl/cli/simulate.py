@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..controllers.registry import CONTROLLERS
-from ..report.files import metadata, write_json, write_rows
-from ..studies.metrics import METRIC_UNITS
-from ..studies.runs import ENGINES
+from ..runs.files import metadata, write_json, write_rows
+from ..runs.metrics import METRIC_UNITS
+from ..runs.simulation import ENGINES
 from .common import (
     MAX_SAMPLE_TIME,
     add_controller_option,
@@ -86,7 +86,7 @@ def controller_options(args) -> dict:
 def run_command(args) -> int:
     from ..controllers.registry import resolve_controller
     from ..loop.assembly import closed_loop
-    from ..studies.runs import run_loop
+    from ..runs.simulation import run
 
     scenario = scenario_from(args)
     for flag, ts in (("--sample-time", args.sample_time), ("--fallback", args.fallback)):
@@ -102,8 +102,7 @@ def run_command(args) -> int:
     name = spec.name if spec is not None else ctrl.name
     if args.out is not None:
         prepare_out(args.out)
-    result = run_loop(loop, scenario, engine=args.engine, controller=name,
-                      fallback=args.fallback)
+    result = run(loop, scenario, engine=args.engine, fallback=args.fallback)
     if args.out is not None:
         write_outputs(args.out, result, args, {**opts, "sample_time": sample_time})
     if result.status != "ok":
@@ -118,7 +117,7 @@ def run_command(args) -> int:
 
 
 def write_outputs(out: Path, result, args, opts) -> None:
-    from ..report.columns import file_entry
+    from ..runs.columns import file_entry
 
     sig = result.signals
     files = {}

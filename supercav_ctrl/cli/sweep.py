@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import shlex
 
-from ..studies.batch import PARALLEL_MODES, PROCESS_POINTS
+from ..runs.batch import PARALLEL_MODES, PROCESS_POINTS
 from ..studies.sweep import MAX_POINTS
 from .common import (
     add_controller_option,
@@ -122,6 +122,9 @@ def run(args) -> int:
                   parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
                   progress=not args.quiet, jit=args.jit, max_points=args.max_points,
                   metadata={"command_line": command_line(args)}, **tolerances_from(args))
+    from ..report.study_figures import sweep_figures
+
+    sweep_figures(table, args.out)
     if not args.quiet:
         meta = table.metadata
         counts = meta.get("counts", {})

@@ -9,19 +9,17 @@ against the python-control path.
 
 * :func:`compile_system` -- a python-control system as casadi functions;
 * :func:`compiled_system` -- a loop on a scenario as one compiled python-control system;
-* :func:`simulate_casadi` -- what ``simulate(loop, scenario, engine="casadi")`` calls;
 * :class:`Simulator` -- the compiled functions for one loop structure and time grid;
 * :class:`Runner` -- a simulator's compiled runs of many parameter points at once;
 * :mod:`.cache` -- loops compiled to C kept on disk (:func:`cache_dir`, :func:`clear_cache`).
 """
 
-from .cache import cache_dir, clear_cache
+from .cache import c_compiler, cache_dir, clear_cache
 from .compiler import CompiledSystem, TraceError, compile_system, structure_of
-from .entry import ENGINE_DEFAULTS, METHODS, get_simulator, simulate_casadi
 from .pcsystem import compiled_system
 from .runner import Runner
-from .simulator import Simulator
+from .simulator import INTEGRATORS, Simulator, get_simulator
 
-__all__ = ["CompiledSystem", "ENGINE_DEFAULTS", "METHODS", "Runner", "Simulator", "TraceError",
+__all__ = ["CompiledSystem", "INTEGRATORS", "Runner", "Simulator", "TraceError", "c_compiler",
            "cache_dir", "clear_cache", "compile_system", "compiled_system", "get_simulator",
-           "simulate_casadi", "structure_of"]
+           "structure_of"]

@@ -38,13 +38,14 @@ import os
 import platform
 import re
 import secrets
+import shutil
 import stat
 import tempfile
 import zlib
 from pathlib import Path
 
 __all__ = ["cache_dir", "cached", "store", "compress", "decompress", "MAX_ENTRIES",
-           "clear_cache", "compile_directory"]
+           "clear_cache", "compile_directory", "c_compiler"]
 
 #: The files of the cache: casadi functions (:func:`cached`) and other compiled
 #: binaries (:func:`store`: the own integrator's libraries, ``engine/ndf.py``).
@@ -54,6 +55,16 @@ _PATTERNS = ("*.casadi.z", "*.ndf.z")
 MAX_ENTRIES = 64
 
 _OFF = ("0", "off", "no", "false")
+
+
+def c_compiler() -> str | None:
+    """The C compiler every compiled path uses (the engine's own integrator, ``jit``, the
+    exported controller's checks): ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH;
+    None if there is none."""
+    for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cc and shutil.which(cc):
+            return shutil.which(cc)
+    return None
 
 
 def cache_dir() -> Path | None:

@@ -4,11 +4,10 @@
   prints on a failed call off the terminal.  casadi prints a failed
   integration's inputs on the process's stderr (file descriptor 2) even with
   its warnings off; the failure itself still raises ``RuntimeError``;
-* :func:`short_error` -- the informative line of casadi's error message;
-* :func:`judged_failure` -- a solver failure told apart: the state had left
-  the model's domain (:class:`~supercav_ctrl.model.domain.SimulationDiverged`)
-  or the integrator gave up inside it
-  (:class:`~supercav_ctrl.model.domain.SimulationFailed`).
+* :func:`short_error` -- the informative line of casadi's error message.
+
+Whether a failure was a divergence is the domain's verdict
+(:meth:`~supercav_ctrl.model.domain.DivergenceBounds.failure`).
 """
 
 from __future__ import annotations
@@ -18,9 +17,7 @@ import os
 import sys
 import threading
 
-from ..model.domain import SimulationDiverged, SimulationFailed
-
-__all__ = ["quiet_stderr", "quiet_casadi", "short_error", "judged_failure"]
+__all__ = ["quiet_stderr", "quiet_casadi", "short_error"]
 
 _LOCK = threading.RLock()
 _DEPTH = [0]
@@ -72,24 +69,3 @@ def quiet_casadi():
     """Keep casadi's dump of a failed call (its inputs, printed by the C++ layer) off the
     terminal; the failure still raises ``RuntimeError``."""
     return quiet_stderr()
-
-
-def judged_failure(loop, scenario, exc: SimulationFailed, T, X_plant):
-    """A solver failure told apart: the state had left the model's domain before it
-    (:class:`SimulationDiverged`, with the physical reason) or not (the integrator gave up
-    on a non-smooth right-hand side: :class:`SimulationFailed` saying so)."""
-    bad = loop.bounds.verdict(T, X_plant, scenario.reference.depth) if len(T) else None
-    if bad is not None:
-        return SimulationDiverged(bad[1], bad[2])
-    where = ""
-    if len(T):
-        x = X_plant[:, -1]
-        ratio = float(loop.bounds.ratio(list(x), scenario.reference.depth))
-        where = (f" with the state inside the model's domain at t = {T[-1]:.4f} s (largest "
-                 f"|signal|/bound {ratio:.2f}: {loop.bounds.closest(x, scenario.reference.depth)})")
-    out = SimulationFailed(exc.time, f"{exc.message}{where}: the integrator could not step "
-                                     f"across a non-smooth right-hand side (a switching "
-                                     f"surface); simulate(..., fallback=TS) runs the "
-                                     f"sampled-data loop instead")
-    out.inside_domain = bool(len(T))
-    return out

@@ -32,7 +32,6 @@ import ctypes
 import hashlib
 import os
 import platform
-import shutil
 import subprocess
 import tempfile
 import threading
@@ -44,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.errors import InputError
-from .cache import compile_directory, store
+from .cache import c_compiler, compile_directory, store
 from .runner import _scenario_inputs, local_times
 
 __all__ = ["NDFLibrary", "NDFRunner", "NDFFailed", "NDF_FLAGS"]
@@ -77,11 +76,11 @@ class NDFFailed(RuntimeError):
 
 
 def _compiler() -> str:
-    for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cc and shutil.which(cc):
-            return cc
-    raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler (cc, gcc or "
-                     "clang on the PATH, or $CC); use integrator='cvodes'")
+    cc = c_compiler()
+    if cc is None:
+        raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler (cc, "
+                         "gcc or clang on the PATH, or $CC); use integrator='cvodes'")
+    return cc
 
 
 def lu_pattern(sparsity, n: int):

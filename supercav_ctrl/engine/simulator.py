@@ -40,6 +40,7 @@ is :mod:`~supercav_ctrl.engine.entry`'s; how a failed call is reported is
 
 from __future__ import annotations
 
+import collections
 import math
 import time as _time
 import uuid
@@ -51,10 +52,6 @@ import numpy as np
 from ..loop.assembly import ClosedLoop, closed_loop
 from ..loop.reference import reference_signals
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
-from ..loop.simulate import (
-    SOLVER_DEFAULTS,
-    recording_grid,
-)
 from ..model.discretize import check_sample_time, discretize
 from ..model.domain import SimulationFailed
 from ..model.errors import InputError
@@ -74,10 +71,11 @@ from .runner import (
     local_times,
 )
 
-__all__ = ["Simulator", "FREEZE_MARGIN", "held_loop", "INTEGRATORS"]
+__all__ = ["Simulator", "FREEZE_MARGIN", "held_loop", "INTEGRATORS", "get_simulator"]
 
-#: Integrators of a continuous loop: casadi's cvodes, or the engine's own BDF in C.
-INTEGRATORS = ("cvodes", "ndf")
+#: Integrators of a continuous loop: casadi's cvodes, the engine's own BDF in C, or the
+#: sample-and-hold scheme (the controller discretized at ``hold`` s).
+INTEGRATORS = ("cvodes", "ndf", "hold")
 
 #: The engine stops integrating (the state derivative is set to zero) once the
 #: state is this far outside the divergence bounds (margin < -FREEZE_MARGIN,
@@ -187,31 +185,30 @@ class Simulator:
     BLOCK_STEPS = 2000
 
     def __init__(self, loop: ClosedLoop, scenario: Scenario, params: dict | None = None, *,
-                 hold: float | None = None, substeps: int | None = None, rtol: float | None = None,
-                 atol: float | None = None, max_num_steps: int = 10_000,
-                 linear_solver: str = "csparse", jit: bool = False, integrator: str = "cvodes"):
+                 integrator: str = "cvodes", hold: float = 1e-4, substeps: int | None = None,
+                 rtol: float = 1e-6, atol: float = 1e-8, max_num_steps: int = 10_000,
+                 linear_solver: str = "csparse", jit: bool = False):
         import casadi as ca
 
         t_start = _time.perf_counter()
         if not isinstance(loop, ClosedLoop):
             raise TypeError(f"the casadi engine simulates a ClosedLoop from closed_loop(), got "
                             f"{type(loop).__name__}")
+        if integrator not in INTEGRATORS:
+            raise InputError(f"integrator = {integrator!r} is unknown; valid: "
+                             + ", ".join(map(repr, INTEGRATORS)))
         self.loop = loop
-        self.held = hold is not None and loop.sample_time is None
+        self.held = integrator == "hold" and loop.sample_time is None
         self.model_loop = held_loop(loop, hold, substeps) if self.held else loop
         self.compiled = compile_system(self.model_loop, params)
         self.sample_time = self.model_loop.sample_time
         self.substeps = self.model_loop.substeps
         self.method = "cvodes" if self.sample_time is None else "hold"
-        if integrator not in INTEGRATORS:
-            raise InputError(f"integrator = {integrator!r} is unknown; valid: "
-                             + ", ".join(map(repr, INTEGRATORS)))
         # the continuous loop's integrator: cvodes, or the own BDF in C (engine/ndf.py);
         # None for the fixed-step scheme
         self.integrator = integrator if self.method == "cvodes" else None
         self._ndf = None
-        self.rtol = float(SOLVER_DEFAULTS["rtol"] if rtol is None else rtol)
-        self.atol = float(SOLVER_DEFAULTS["atol"] if atol is None else atol)
+        self.rtol, self.atol = float(rtol), float(atol)
         self.max_num_steps = int(max_num_steps)
         self.linear_solver, self.jit = linear_solver, bool(jit)
         self.rows = self.compiled.output_labels
@@ -270,7 +267,7 @@ class Simulator:
                 self.time = scenario.timepts
                 self.every = m
             else:  # a sampled-data loop is recorded at every sample (as python-control does)
-                self.time = recording_grid(loop, scenario)
+                self.time = loop.recording_grid(scenario)
                 self.every = 1
             nrec = self.time.size
             nblocks = max(1, math.ceil(nrec * self.every / self.BLOCK_STEPS))
@@ -594,3 +591,26 @@ class Simulator:
             times.append(tout[:-1] if end_extra else tout)
             cols.append(keep)
         return float(self.time[-1]), np.concatenate(times), np.hstack(cols)
+
+
+_SIMULATORS: collections.OrderedDict = collections.OrderedDict()
+
+
+def get_simulator(loop, scenario: Scenario, params: dict | None = None, **options) -> Simulator:
+    """The :class:`Simulator` of ``loop`` for ``scenario``'s grid with ``options`` (those of
+    :class:`Simulator`), compiled once and kept (the last 32) by the loop's structure: a
+    rebuilt loop of the same structure reuses it."""
+    from .compiler import structure_of
+
+    held = loop.sample_time is None and options.get("integrator") == "hold"
+    key = (structure_of(loop, params), loop.bounds, held and options.get("hold"),
+           _time_key(scenario, loop.sample_time is None and not held),
+           tuple(sorted((k, v) for k, v in options.items() if k != "hold")))
+    sim = _SIMULATORS.get(key)
+    if sim is None:
+        sim = _SIMULATORS[key] = Simulator(loop, scenario, params, **options)
+        while len(_SIMULATORS) > 32:
+            _SIMULATORS.popitem(last=False)
+    else:
+        _SIMULATORS.move_to_end(key)
+    return sim

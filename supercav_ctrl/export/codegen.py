@@ -57,7 +57,7 @@ from ..controllers.registry import describe, resolve_controller
 from ..engine.compiler import compile_system
 from ..model.discretize import METHODS, check_sample_time, discretization_of, discretize
 from ..model.errors import InputError
-from ..report.files import metadata, write_json
+from ..runs.files import metadata, write_json
 from . import text
 from .text import c_identifier, param_groups, unique_identifiers
 

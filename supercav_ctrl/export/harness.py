@@ -44,12 +44,12 @@ import numpy as np
 from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario
-from ..loop.simulate import effective_vehicle, loop_numerics, recording_grid
 from ..model.domain import SimulationDiverged
 from ..model.ops import SCALAR
 from ..model.vehicle import OUTPUTS as PLANT_OUTPUTS
-from ..studies.metrics import METRIC_KEYS, compute_metrics, signals
-from ..studies.runs import RunResult, run_loop
+from ..runs.backends import record
+from ..runs.metrics import METRIC_KEYS, compute_metrics, signals
+from ..runs.simulation import RunResult, run
 from .codegen import STRICT_FLAGS, ExportedController
 
 __all__ = ["find_compiler", "compile_library", "CompileError", "CController", "replay",
@@ -289,7 +289,7 @@ def simulate_c(ctrl: CController, scenario: Scenario | None = None, *, loop=None
                                                     rel_tol=1e-12):
         raise ValueError(f"the loop's sample time {loop.sample_time!r} s is not the export's "
                          f"{e.sample_time!r} s")
-    T = recording_grid(loop, scenario)
+    T = loop.recording_grid(scenario)
     ref_block, env_block, act = loop.syslist[0], loop.syslist[1], loop.syslist[-2]
     plant, pc, p = _plant_functions(loop)
     u_labels = list(plant.input_labels)
@@ -340,14 +340,14 @@ def simulate_c(ctrl: CController, scenario: Scenario | None = None, *, loop=None
     resp = ct.TimeResponseData(T[:reached], Y[:, :reached], X[:, :reached],
                                output_labels=labels, state_labels=list(plant.state_labels),
                                issiso=False, sysname=f"{e.name} (C)")
-    numerics = loop_numerics(loop, scenario)
+    numerics = record(loop, scenario)
     numerics.update(solver=f"fixed-step RK4, {loop.substeps} sub-steps per sample (plant "
                            f"compiled by the engine); controller: exported C",
                     rtol=None, atol=None, max_step=None, engine="c", wall_time=wall,
                     library=str(Path(ctrl.lib._name).name))
     resp.numerics = numerics
     resp.scenario = scenario
-    resp.vehicle_params = effective_vehicle(loop)
+    resp.vehicle_params = loop.params.get("vehicle", loop.vehicle_params)
     resp.variant = loop.plant.variant
     if reached < T.size:
         raise SimulationDiverged(float(T[reached]), reason, resp)
@@ -359,7 +359,7 @@ def simulate_c(ctrl: CController, scenario: Scenario | None = None, *, loop=None
 
 def run_c(ctrl: CController, scenario: Scenario, *, loop=None) -> RunResult:
     """:func:`simulate_c` with every metric (and the undisturbed twin a disturbance needs),
-    as :func:`~supercav_ctrl.studies.runs.run_loop` gives for the Python loop; never raises
+    as :func:`~supercav_ctrl.runs.simulation.run_loop` gives for the Python loop; never raises
     for a diverged run."""
     name = ctrl.exported.name
     try:
@@ -446,7 +446,7 @@ def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = 
     e = ctrl.exported
     loop = loop if loop is not None else closed_loop(e.system)
     if python is None:
-        python = run_loop(loop, scenario, params=e.overrides or None)
+        python = run(loop, scenario, params=e.overrides or None)
     if python.status != "ok":
         raise ValueError(f"the Python digital loop did not complete {scenario.name!r}: "
                          f"{python.message}")

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 from ..loop.assembly import SIGNAL_UNITS
 from ..model.discretize import METHODS, discretization_of
-from ..report.files import git_revision
+from ..runs.files import git_revision
 
 if TYPE_CHECKING:
     from .codegen import ExportedController

@@ -46,7 +46,7 @@ import numpy as np
 
 from ..controllers.common import ActuatorLimits, saturate
 from ..model.discretize import rk4_discretize
-from ..model.domain import DivergenceBounds
+from ..model.domain import DivergenceBounds, SimulationDiverged
 from ..model.errors import InputError
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY, SCALAR
@@ -58,7 +58,7 @@ from .scenarios import ENVIRONMENT_SIGNALS
 from .scenarios import step as step_scenario
 
 __all__ = ["closed_loop", "ClosedLoop", "ScenarioSignals", "LOOP_SIGNALS", "SIGNAL_UNITS",
-           "actuator", "Diverged"]
+           "actuator"]
 
 #: Signals a controller may take as inputs (the plant's outputs, the reference, the
 #: environment).
@@ -157,14 +157,6 @@ def actuator(limits: ActuatorLimits, dt=0) -> LawSystem:
                      numeric=numeric, structure=("actuator",), dt=dt, name="actuator")
 
 
-class Diverged(Exception):
-    """Raised inside a sampled-data loop's plant when the state leaves the domain."""
-
-    def __init__(self, t, reason):
-        super().__init__(reason)
-        self.t, self.reason = t, reason
-
-
 # ----------------------------------------------------------------------------- the loop
 class ClosedLoop(ct.InterconnectedSystem):
     """A closed loop built by :func:`closed_loop`: an ordinary python-control interconnection.
@@ -203,6 +195,17 @@ class ClosedLoop(ct.InterconnectedSystem):
             raise InputError(f"initial_state must have {self.nstates} elements (the loop's "
                              f"states), got {x.size}")
         return x
+
+    def recording_grid(self, scenario) -> np.ndarray:
+        """The times a run on ``scenario`` is recorded at: the scenario's grid, or every
+        sample of a sampled-data loop."""
+        if self.sample_time is None:
+            return scenario.timepts
+        n = int(round(scenario.duration / self.sample_time))
+        if n < 1:
+            raise InputError(f"the sample time {self.sample_time:g} s is longer than the "
+                             f"scenario's duration {scenario.duration:g} s")
+        return np.linspace(0.0, n * self.sample_time, n + 1)
 
     @property
     def vehicle_params(self):
@@ -332,7 +335,7 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
         def check(t, x):  # the depth error is checked by simulate(), which knows the command
             xp = (0.0, *x[1:4])
             if not all(math.isfinite(v) for v in x) or bounds.margin(xp, 0.0) < 0:
-                raise Diverged(t, bounds.violation(xp, 0.0))
+                raise SimulationDiverged(t, bounds.reason(xp, 0.0))
         loop_plant = rk4_discretize(plant, dt, substeps, check=check)
 
     V = plant.vehicle_params.V

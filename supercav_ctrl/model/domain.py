@@ -17,10 +17,19 @@ import numpy as np
 from .errors import InputError
 from .ops import NUMPY, SCALAR
 
-__all__ = ["DivergenceBounds", "SimulationDiverged", "SimulationFailed"]
+__all__ = ["DivergenceBounds", "SimulationError", "SimulationDiverged", "SimulationFailed"]
 
 
-class SimulationDiverged(RuntimeError):
+class SimulationError(RuntimeError):
+    """A simulation that gave no result: the loop left the model's domain, or the solver
+    stopped.  ``time`` is where it ended [s].  The one family of errors of every engine."""
+
+    def __init__(self, message: str, time: float):
+        super().__init__(message)
+        self.time = time
+
+
+class SimulationDiverged(SimulationError):
     """The closed loop left the model's domain of validity.
 
     Parameters
@@ -28,8 +37,8 @@ class SimulationDiverged(RuntimeError):
     time : float
         When the state left the domain [s].
     reason : str
-        Which bound it crossed, in physical terms (e.g. ``"|q| = 21.3 rad/s > 20.0
-        rad/s"``).
+        Which bound it crossed, in physical terms (e.g. ``"|q| = 21.3 rad/s (bound 20
+        rad/s)"``: :meth:`DivergenceBounds.reason`).
     response : control.TimeResponseData, optional
         The trajectory up to ``time``, where there is one.
 
@@ -40,13 +49,12 @@ class SimulationDiverged(RuntimeError):
     """
 
     def __init__(self, time: float, reason: str, response=None):
-        super().__init__(f"diverged at t = {time:.4f} s: {reason}")
-        self.time = time
+        super().__init__(f"diverged at t = {time:.4f} s: {reason}", time)
         self.reason = reason
         self.response = response
 
 
-class SimulationFailed(RuntimeError):
+class SimulationFailed(SimulationError):
     """The integrator stopped before the end (message, time reached).
 
     Parameters
@@ -55,17 +63,21 @@ class SimulationFailed(RuntimeError):
         Time the integrator reached [s].
     message : str
         What the solver reported, and where.
+    inside_domain : bool
+        The state was inside the model's domain when it stopped (a non-smooth
+        right-hand side the solver could not step across: ``simulate(...,
+        fallback=TS)`` applies).
 
     Attributes
     ----------
-    time, message
+    time, message, inside_domain
         As given.
     """
 
-    def __init__(self, time: float, message: str):
-        super().__init__(f"the solver stopped at t = {time:.4f} s: {message}")
-        self.time = time
+    def __init__(self, time: float, message: str, inside_domain: bool = False):
+        super().__init__(f"the solver stopped at t = {time:.4f} s: {message}", time)
         self.message = message
+        self.inside_domain = inside_domain
 
 
 class DivergenceBounds:
@@ -98,29 +110,27 @@ class DivergenceBounds:
     def __hash__(self):
         return hash(tuple(self.as_dict().values()))
 
-    def violation(self, x, z_cmd) -> str | None:
-        """Why the plant state ``x`` = (z, w, theta, q) is outside, or None."""
+    def _ratios(self, x, z_cmd) -> dict:
         z, w, theta, q = x
+        return {"|theta|": (abs(theta), self.theta, "rad"), "|w|": (abs(w), self.w, "m/s"),
+                "|q|": (abs(q), self.q, "rad/s"),
+                "depth error": (abs(z - z_cmd), self.depth_error, "m")}
+
+    def reason(self, x, z_cmd) -> str:
+        """The signal of the plant state ``x`` = (z, w, theta, q) closest to (or furthest
+        beyond) its bound, in the one wording of every engine: ``"|q| = 21.4 rad/s (bound
+        20 rad/s)"``, or ``"the state is not finite"``."""
         if not np.all(np.isfinite(x)):
             return "the state is not finite"
-        if abs(theta) > self.theta:
-            return f"|theta| = {abs(theta):.3g} rad > {self.theta} rad"
-        if abs(w) > self.w:
-            return f"|w| = {abs(w):.3g} m/s > {self.w} m/s"
-        if abs(q) > self.q:
-            return f"|q| = {abs(q):.3g} rad/s > {self.q} rad/s"
-        if abs(z - z_cmd) > self.depth_error:
-            return f"depth error {abs(z - z_cmd):.3g} m > {self.depth_error} m"
-        return None
+        name, (v, b, unit) = max(self._ratios(x, z_cmd).items(),
+                                 key=lambda kv: kv[1][0] / kv[1][1])
+        return f"{name} = {v:.3g} {unit} (bound {b:g} {unit})"
 
-    def closest(self, x, z_cmd) -> str:
-        """Which bound the state is closest to (for a run stopped at the boundary)."""
-        z, w, theta, q = x
-        ratios = {"|theta|": (abs(theta), self.theta, "rad"), "|w|": (abs(w), self.w, "m/s"),
-                  "|q|": (abs(q), self.q, "rad/s"),
-                  "depth error": (abs(z - z_cmd), self.depth_error, "m")}
-        name, (v, b, unit) = max(ratios.items(), key=lambda kv: kv[1][0] / kv[1][1])
-        return f"{name} reached {v:.3g} {unit} (bound {b} {unit})"
+    def violation(self, x, z_cmd) -> str | None:
+        """Why the plant state ``x`` = (z, w, theta, q) is outside (:meth:`reason`), or None."""
+        if np.all(np.isfinite(x)) and self.ratio(list(x), z_cmd) <= 1.0:
+            return None
+        return self.reason(x, z_cmd)
 
     def ratio(self, x, z_cmd, ops=SCALAR):
         """Largest of |theta|, |w|, |q|, |z - z_cmd| relative to its bound (> 1: outside).
@@ -158,5 +168,31 @@ class DivergenceBounds:
             return None
         k = X.shape[1] - 1 if bad is None else bad
         xk = X[:, k]
-        reason = self.violation(xk, z_cmd[k]) or self.closest(xk, z_cmd[k])
-        return k, float(np.asarray(time)[k]), reason
+        return k, float(np.asarray(time)[k]), self.reason(xk, z_cmd[k])
+
+    def judge(self, time, X, z_cmd, *, complete: bool = True, response=None) -> None:
+        """Raise :class:`SimulationDiverged` if the recorded trajectory left the domain (or
+        stopped early, ``complete=False``): the one verdict of every engine.  ``response``
+        (the run's, if any) is kept with the error up to the time it gives."""
+        bad = self.verdict(time, X, z_cmd, complete=complete)
+        if bad is not None:
+            raise SimulationDiverged(bad[1], bad[2], response)
+
+    def failure(self, t: float, message: str, time=(), X=None, z_cmd=0.0) -> SimulationError:
+        """A solver that stopped at ``t`` told apart: the recorded states ``X`` at ``time``
+        (plant rows z, w, theta, q; the last column: the state where it stopped) had left
+        the domain -- :class:`SimulationDiverged` with the physical reason -- or not: the
+        integrator could not step across a non-smooth right-hand side
+        (:class:`SimulationFailed` saying so)."""
+        if len(time):
+            bad = self.verdict(time, X, z_cmd)
+            if bad is not None:
+                return SimulationDiverged(bad[1], bad[2])
+            x = np.asarray(X, dtype=float)[:, -1]
+            message = (f"{message.strip()} with the state inside the model's domain at t = "
+                       f"{float(np.asarray(time)[-1]):.4f} s (largest |signal|/bound "
+                       f"{float(self.ratio(list(x), z_cmd)):.2f}: {self.reason(x, z_cmd)})")
+        return SimulationFailed(t, f"{message}: the integrator could not step across a "
+                                   f"non-smooth right-hand side (a switching surface); "
+                                   f"simulate(..., fallback=TS) runs the sampled-data loop "
+                                   f"instead", inside_domain=bool(len(time)))

@@ -10,8 +10,14 @@ line reports it as one line with exit code 2, and lets any other exception
 
 from __future__ import annotations
 
-__all__ = ["InputError"]
+__all__ = ["InputError", "OutputError"]
 
 
 class InputError(ValueError):
     """Bad input: the message names the parameter and what is allowed."""
+
+
+class OutputError(OSError):
+    """Results could not be written (a full disk, a file that went away): the message names
+    the file, what was kept and how to go on.  The command line reports it as one line
+    with exit code 1."""

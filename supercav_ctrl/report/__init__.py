@@ -6,6 +6,6 @@ robustness, actuator authority), :mod:`.analysis_plots` (Bode against the ideal
 operator, bifurcation).
 """
 
-from . import analysis_plots, files, plotting, study_figures
+from . import analysis_plots, plotting, study_figures
 
-__all__ = ["analysis_plots", "files", "plotting", "study_figures"]
+__all__ = ["analysis_plots", "plotting", "study_figures"]

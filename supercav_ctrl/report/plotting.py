@@ -298,7 +298,7 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
     """
     import control as ct
 
-    from ..studies.metrics import signals as signals_of
+    from ..runs.metrics import signals as signals_of
 
     sig = signals_of(resp)
     panels = response_panels(sig, signals)
@@ -361,7 +361,7 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
 
 def _as_runs(responses) -> tuple[dict, dict, list]:
     """``({label: signals}, {label: numerics}, [scenarios])`` of one response or several."""
-    from ..studies.metrics import signals as signals_of
+    from ..runs.metrics import signals as signals_of
 
     def one(r):
         if isinstance(r, dict):  # a signals dict ("time", "z", ...)

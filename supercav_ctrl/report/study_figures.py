@@ -178,7 +178,7 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
     if req is not None:
         ax.axvline(req["threshold"], color="k", ls="--", lw=1,
                    label=f"requirement {req['test']} {req['threshold']:g}")
-    from ..studies.metrics import METRIC_UNITS
+    from ..runs.metrics import METRIC_UNITS
 
     ax.set_xlabel(f"{metric} [{METRIC_UNITS.get(metric, '-')}]")
     ax.set_ylabel("samples")

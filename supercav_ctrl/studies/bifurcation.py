@@ -399,8 +399,7 @@ def _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset, s):
         "classification": "diverged" if not traj.completed else motion.kind,
         "trend": "" if motion is None else motion.trend,
         "diverged_at_s": math.nan if traj.completed else traj.t_stop,
-        "diverged_reason": "" if traj.completed else (s.bounds.violation(x_end, 0.0)
-                                                       or s.bounds.closest(x_end, 0.0)),
+        "diverged_reason": "" if traj.completed else s.bounds.reason(x_end, 0.0),
         "n_w_extrema": 0 if motion is None else motion.n_extrema,
         "w_extrema": "" if motion is None else _fmt_values(motion.extrema),
         "w_min": math.nan if motion is None else float(traj.x[1, late].min()),

@@ -1,8 +1,8 @@
 """The paper's experiments: the runs of ``reproduce``, Table 1 and the five requirements.
 
 :func:`paper_jobs` lists the runs of ``supercav-ctrl reproduce`` and
-:func:`run_jobs` executes them (in parallel processes, with a progress bar;
-each is :func:`~supercav_ctrl.studies.runs.run`); :func:`table1` and
+:func:`run_jobs` executes them (the batch driver, on worker processes, with a
+progress bar; each is :func:`~supercav_ctrl.runs.simulation.run`); :func:`table1` and
 :func:`spec_table` turn the results into the paper's Table 1 and its five
 design requirements, measured on our model.  :func:`authority_table` flies the
 controllers on the same step against the deflection limit (the compiled engine),
@@ -17,15 +17,15 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import pickle
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from pathlib import Path
 
 import numpy as np
 
 from ..loop import scenarios as scen
 from ..model.errors import InputError
-from .runs import RunResult, run
+from ..runs.batch import run_batch
+from ..runs.metrics import METRIC_KEYS
+from ..runs.simulation import RunResult, run
+from ..runs.store import RunStore
 
 __all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "requirement_met",
            "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
@@ -52,84 +52,38 @@ class Job:
     planing: bool = True
 
 
-def _run_job(job: Job) -> RunResult:
-    return run(job.controller, job.scenario, engine=job.engine, planing=job.planing,
-               label=job.label, **dict(job.options))
+def _run_jobs(_shared, items, _threads) -> list:
+    """The batch's work: each ``(index, job)`` run, kept with its job."""
+    return [(i, (job, run(job.controller, job.scenario, engine=job.engine, planing=job.planing,
+                          label=job.label, settings=dict(job.options))))
+            for i, job in items]
 
 
-class RunStore:
-    """Finished runs kept on disk as they finish (``DIR/NNN.pkl``), so an interrupted batch
-    loses nothing: a run is taken back only if its file describes the same job."""
-
-    def __init__(self, path):
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
-
-    def _file(self, i: int) -> Path:
-        return self.path / f"{i:03d}.pkl"
-
-    def load(self, i: int, job: Job) -> RunResult | None:
-        f = self._file(i)
-        if not f.exists():
-            return None
-        try:
-            with open(f, "rb") as fh:
-                key, result = pickle.load(fh)
-        except Exception:  # noqa: BLE001 -- a file cut by a kill: run that job again
-            return None
-        return result if key == repr(job) else None
-
-    def save(self, i: int, job: Job, result: RunResult) -> None:
-        tmp = self._file(i).with_suffix(".tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump((repr(job), result), fh)
-        os.replace(tmp, self._file(i))  # whole or not at all
-
-    def count(self) -> int:
-        return len(list(self.path.glob("*.pkl")))
+def _lost_job(jobs):
+    def lost(i, reason):
+        job = jobs[i]
+        return job, RunResult(job.label, job.controller, job.scenario, "failed",
+                              dict.fromkeys(METRIC_KEYS, math.nan), {}, {}, reason)
+    return lost
 
 
 def run_jobs(jobs, *, n_jobs: int | None = None, progress: bool = True, desc: str = "runs",
-             store: RunStore | None = None):
-    """Run jobs in ``n_jobs`` processes (default: all cores); results in job order.
+             store: RunStore | None = None) -> list[RunResult]:
+    """Run jobs in ``n_jobs`` worker processes (default: all cores) with the batch driver
+    (:func:`~supercav_ctrl.runs.batch.run_batch`); results in job order.
 
     With ``store``, each finished run is kept on disk as it finishes, and the runs
     the store already holds for the same jobs are not run again (resume).
     """
     jobs = list(jobs)
     n_jobs = n_jobs or os.cpu_count() or 1
-    results = [store.load(i, job) if store is not None else None for i, job in enumerate(jobs)]
-    todo = [i for i, r in enumerate(results) if r is None]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=desc, unit="run")
-
-    def done(i, result):
-        results[i] = result
-        if store is not None:
-            store.save(i, jobs[i], result)
-        if bar:
-            bar.update()
-
-    try:
-        if n_jobs == 1 or len(todo) <= 1:
-            for i in todo:
-                done(i, _run_job(jobs[i]))
-        else:
-            with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-                futures = {pool.submit(_run_job, jobs[i]): i for i in todo}
-                try:
-                    for fut in as_completed(futures):
-                        done(futures[fut], fut.result())
-                finally:
-                    for fut in futures:
-                        fut.cancel()
-    finally:
-        if bar:
-            bar.close()
-    return results
+    kept = {i: r for i, job in enumerate(jobs)
+            if store is not None and (r := store.load(i, job)) is not None}
+    todo = [[(i, job)] for i, job in enumerate(jobs) if i not in kept]
+    done = run_batch(todo, _run_jobs, parallel="processes" if n_jobs > 1 else "threads",
+                     jobs=n_jobs, store=store, lost=_lost_job(jobs),
+                     progress=desc if progress else None, finished=len(kept), total=len(jobs))
+    return [kept[i] if i in kept else done[i][1] for i in range(len(jobs))]
 
 
 def paper_jobs(*, seed: int = 0, disturbance: float = 200.0, betas=(0.01, 0.05, 0.1, 0.2, 0.3),
@@ -211,7 +165,7 @@ def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -
     """Each requirement -- its test and threshold, the metric's unit -- with the measured
     value and ``pass``/``fail``/``n/a`` per controller (a run that did not finish fails;
     ``n/a``: the metric is undefined on the run)."""
-    from .metrics import METRIC_UNITS
+    from ..runs.metrics import METRIC_UNITS
 
     by = {tuple(r.label.split("/")[:2]): r for r in results
           if "/".join(r.label.split("/")[2:]) == suffix}

@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import re
 import time as _time
 from collections.abc import Mapping
@@ -64,25 +63,13 @@ import numpy as np
 from ..loop.scenarios import Scenario
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
-from .batch import (
-    JIT_POINTS,
-    STATUSES,
-    ResultsFile,
-    TableRows,
-    check_parallel,
-    controller_label,
-    evaluate,
-    format_cell,
-    have_compiler,
-    local_mode,
-    numerics_of,
-    parse_cell,
-    plan_tasks,
-    run_tasks,
-)
+from ..runs.batch import executor_of
+from ..runs.columns import Table
+from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
+from ..runs.points import controller_label, evaluate, study
+from ..runs.store import STATUSES, TableRows, format_cell
 from .design import DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
-from .metrics import METRIC_KEYS, METRIC_UNITS
 from .uncertainty import (
     INTERVALS,
     SAMPLERS,
@@ -92,7 +79,12 @@ from .uncertainty import (
     proportion_interval,
 )
 
-__all__ = ["robust", "RobustResult", "MAX_SAMPLES"]
+__all__ = ["robust", "RobustResult", "MAX_SAMPLES", "TABLE"]
+
+#: ``samples.csv``: what a row is and its columns.
+TABLE = Table("robust", "samples.csv", "one sample of the uncertainty box",
+              ["sample", "<each uncertain name>", "<every metric>", "pass_<requirement>",
+               "pass_all", "status", "error"])
 
 #: Largest number of samples a study takes.
 MAX_SAMPLES = 1_000_000
@@ -307,11 +299,11 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
              "metrics": {m: float(res[m]) for m in METRIC_KEYS},
              "search_time": _time.perf_counter() - t0, "verified": None}
     if verify:
-        from .runs import run_loop
+        from ..runs.simulation import run
 
         pt = space.point(values)
         t1 = _time.perf_counter()
-        r = run_loop(pt.loop, pt.scenario, params=pt.params)
+        r = run(pt.loop, pt.scenario, params=pt.params)
         v = float(r.metrics[metric])
         worst["verified"] = {"engine": "python-control", "status": r.status, metric: v,
                              "error": r.message, "wall_time": _time.perf_counter() - t1,
@@ -352,7 +344,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     seed : int
         Seed (>= 0) of the design and of the worst-case search.
     worst : str, optional
-        A metric (:data:`~supercav_ctrl.studies.metrics.METRIC_KEYS`) to find the
+        A metric (:data:`~supercav_ctrl.runs.metrics.METRIC_KEYS`) to find the
         worst case of over the box.
     method : {"sobol", "lhs"}
     interval : {"clopper-pearson", "wilson"}
@@ -404,16 +396,9 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         raise InputError(f"confidence = {confidence!r} must be in (0, 1)")
     if worst is not None and worst not in METRIC_KEYS:
         raise InputError(f"worst = {worst!r} is not a metric; valid: " + ", ".join(METRIC_KEYS))
-    if executor not in ("local", "dask"):
-        raise InputError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
-    check_parallel(parallel)
-    if scheduler is not None and executor != "dask":
-        raise InputError("a scheduler address needs executor='dask'")
+    jobs = executor_of(executor, parallel, scheduler, jobs)
     if worst_maxiter < 1 or worst_popsize < 1:
         raise InputError("worst_maxiter and worst_popsize must be >= 1")
-    jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise InputError(f"jobs = {jobs} must be >= 1")
     if not isinstance(scenario, (str, Scenario)):
         raise TypeError("scenario must be a scenario name or a Scenario")
     requirements = tuple(tuple(r) for r in (REQUIREMENTS if requirements is None
@@ -434,7 +419,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     drawn = draw(unc, samples, seed, method)
     values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
     pass_cols = [f"pass_{r[0]}" for r in requirements] + ["pass_all"]
-    columns = ["sample", *names, *METRIC_KEYS, *pass_cols, "status", "error"]
+    columns = TABLE.names(names, pass_cols[:-1])
     keys = [(str(i), *(format_cell(v[n]) for n in names)) for i, v in enumerate(values)]
     signature = {"controller": controller_label(controller),
                  "scenario": space.scenario.as_dict(),
@@ -444,46 +429,25 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                  "vehicle": space.vehicle}
     if engine_options:  # numerics other than the defaults (recorded only then)
         signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
-    output = ResultsFile(out, signature, columns, ("sample", *names), resume,
-                         table="samples.csv", command="robust",
-                         text=("status", "error", *pass_cols)) if out is not None else None
-    done = output.done(keys) if output is not None else {}
-    todo = [i for i, k in enumerate(keys) if k not in done]
-    if jit is None:
-        jit = len(todo) >= JIT_POINTS and have_compiler()
-    parallel, chunk = local_mode(parallel, executor, jobs, len(todo), chunk)
-    engine_options = {**engine_options, "jit": bool(jit)}
-    tasks, runners, sims = plan_tasks(space, [(i, values[i]) for i in todo], chunk=chunk,
-                                      engine_options=engine_options)
-    meta = dict(space=space.describe(), controller=space.controller_name,
-                uncertain={u.name: u.as_dict() for u in unc}, samples=samples, seed=seed,
-                method=method, numerics=numerics_of(sims), engine="casadi",
-                executor=executor, parallel=parallel if executor == "local" else None,
-                jobs=jobs, jit=jit, columns={"metrics": list(METRIC_KEYS),
-                                             "status": list(STATUSES)}, **dict(metadata or {}))
-    if output is not None:
-        output.start(keys, done, **meta)
 
     def row(index, res):
         return {"sample": index, **values[index], **{m: res[m] for m in METRIC_KEYS},
                 **{f"pass_{k}": v for k, v in judge(res, requirements).items()},
                 "status": res["status"], "error": res["error"]}
 
-    results = run_tasks(tasks, runners, executor=executor, parallel=parallel,
-                        scheduler=scheduler, jobs=jobs, row=row, output=output, meta=meta,
-                        finished=samples - len(todo), total=samples,
-                        progress=f"robust {space.controller_name}/{space.scenario.name}"
-                        if progress else None, callback=callback)
-    text = {"status", "error", *pass_cols}
-    rows = []
-    for i, k in enumerate(keys):
-        if i in results:
-            rows.append({c: (results[i][c] if c in text else float(results[i][c]))
-                         for c in columns})
-        else:
-            rows.append({c: (done[k][c] if c in text else parse_cell(c, done[k][c]))
-                         for c in columns})
-        rows[-1]["sample"] = i
+    engine_options = dict(engine_options)
+    rows, meta, output = study(
+        space, values, table=TABLE, names=("sample", *names), columns=columns, row=row,
+        keys=keys, text=("status", "error", *pass_cols), signature=signature, out=out,
+        resume=resume, jobs=jobs, executor=executor, parallel=parallel, scheduler=scheduler,
+        chunk=chunk, jit=jit, callback=callback,
+        progress=f"robust {space.controller_name}/{space.scenario.name}" if progress else None,
+        metadata={"uncertain": {u.name: u.as_dict() for u in unc}, "samples": samples,
+                  "seed": seed, "method": method, **dict(metadata or {})},
+        engine_options=engine_options)
+    for i, r in enumerate(rows):
+        r["sample"] = i
+    engine_options["jit"] = meta["jit"]
     sample_time = _time.perf_counter() - t_start
     reqs, every = _summarize_requirements(rows, requirements, space.scenario, confidence,
                                           interval)
@@ -506,28 +470,21 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         "method": method, "interval": interval, "confidence": confidence, "counts": counts,
         "requirements": reqs, "all": every, "metrics": _metric_summary(rows),
         "worst_samples": worst_samples, "worst": worst_case,
-        "sample_time": sample_time, "simulated": len(todo),
+        "sample_time": sample_time, "simulated": meta["simulated"],
         "note": "each requirement is judged on this study's scenario ('measured_on'); "
                 "'paper_scenario' is the experiment of the paper it comes from; a sample that "
                 "did not finish fails every requirement",
     }
     result = RobustResult(controller_label(controller), space.scenario, unc, seed, method,
                           tuple(columns), rows, reqs, worst_case, summary)
+    summary["wall_time"] = _time.perf_counter() - t_start
     if output is not None:
-        from ..report.files import write_json
-        from ..report.study_figures import robust_figures
+        from ..runs.files import write_json
 
-        output.finish([[format_cell(results[i][c]) for c in columns] if i in results
-                       else [done[k][c] for c in columns] for i, k in enumerate(keys)])
-        wall = _time.perf_counter() - t_start
-        summary["wall_time"] = wall
         write_json(output.out / "summary.json", summary)
         result.path = output.out
         result.metadata = output.metadata(
-            status="complete", counts=counts, wall_time=wall, sample_time=sample_time,
-            simulated=len(todo), rate=len(todo) / sample_time if sample_time > 0 else None,
-            **meta)
-        robust_figures(result, output.out)
-    else:
-        summary["wall_time"] = _time.perf_counter() - t_start
+            status="complete", counts=counts, wall_time=summary["wall_time"],
+            sample_time=sample_time,
+            rate=meta["simulated"] / sample_time if sample_time > 0 else None, **meta)
     return result

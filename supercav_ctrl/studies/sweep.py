@@ -2,7 +2,7 @@
 
 :func:`sweep` evaluates a controller on a scenario over the Cartesian product
 of parameter grids and returns a :class:`SweepTable` (one row per point: the
-parameters, every metric of :mod:`supercav_ctrl.studies.metrics`, a status
+parameters, every metric of :mod:`supercav_ctrl.runs.metrics`, a status
 and the error text of a diverged or failed point).  With ``out=DIR`` it also
 writes ``DIR/sweep.csv`` (row by row, as points finish), ``DIR/metadata.json``
 and figures (a metric against one axis; heat maps for two).
@@ -17,7 +17,7 @@ Every point of a structure runs through one compiled simulator with a new
 parameter vector (a new gain, vehicle speed or beta is new numbers, not a
 new compilation).  Locally (``executor="local"``) the points run on worker
 processes, or on threads by casadi's map (``parallel="auto"`` chooses processes
-from :data:`~supercav_ctrl.studies.batch.PROCESS_POINTS` points where the
+from :data:`~supercav_ctrl.runs.batch.PROCESS_POINTS` points where the
 platform forks: measured 1.2x faster); ``executor="dask"`` sends chunks of
 points to a Dask cluster.
 ``docs/engine.md`` gives the measured throughput.
@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import time as _time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -41,27 +40,19 @@ import numpy as np
 
 from ..loop.scenarios import Scenario
 from ..model.errors import InputError
-from .batch import (
-    JIT_POINTS,
-    METRIC_ROWS,
-    STATUSES,
-    ResultsFile,
-    TableRows,
-    check_parallel,
-    controller_label,
-    format_cell,
-    have_compiler,
-    local_mode,
-    numerics_of,
-    parse_cell,
-    plan_tasks,
-    run_tasks,
-)
+from ..runs.batch import executor_of
+from ..runs.columns import Table
+from ..runs.metrics import METRIC_KEYS
+from ..runs.points import controller_label, study
+from ..runs.store import STATUSES, TableRows
 from .design import INTEGER_AXES, DesignSpace
-from .metrics import METRIC_KEYS
 
-__all__ = ["sweep", "SweepTable", "parse_grid", "axis_names", "grid_points", "STATUSES",
-           "METRIC_ROWS", "MAX_POINTS", "MAX_VALUE"]
+__all__ = ["sweep", "SweepTable", "parse_grid", "axis_names", "grid_points", "MAX_POINTS",
+           "MAX_VALUE", "TABLE"]
+
+#: ``sweep.csv``: what a row is and its columns.
+TABLE = Table("sweep", "sweep.csv", "one grid point",
+              ["<each grid name>", "<every metric>", "status", "error"])
 
 
 # ----------------------------------------------------------------------------- axes
@@ -286,7 +277,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     executor : {"local", "dask"}
     parallel : {"auto", "threads", "processes"}
         How ``executor="local"`` uses the cores (default ``"auto"``: worker
-        processes from :data:`~supercav_ctrl.studies.batch.PROCESS_POINTS`
+        processes from :data:`~supercav_ctrl.runs.batch.PROCESS_POINTS`
         points where the platform forks, else threads; recorded resolved in
         ``metadata.json``).
     scheduler : str, optional
@@ -298,7 +289,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         Show a progress bar (points done and the rate).
     jit : bool, optional
         Compile the simulator to C (default: when a C compiler is found and
-        there are at least :data:`~supercav_ctrl.studies.batch.JIT_POINTS` points to run).
+        there are at least :data:`~supercav_ctrl.runs.batch.JIT_POINTS` points to run).
     chunk : int, optional
         Points per task (default: 4 per thread; 16 per process or Dask task).
     callback : callable, optional
@@ -321,23 +312,14 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         For a bad grid, setting or executor (one line naming it).
     """
     t_start = _time.perf_counter()
-    if executor not in ("local", "dask"):
-        raise InputError(f"executor = {executor!r} is unknown; valid: 'local', 'dask'")
-    check_parallel(parallel)
-    if scheduler is not None and executor != "dask":
-        raise InputError("a scheduler address needs executor='dask'")
-    jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise InputError(f"jobs = {jobs} must be >= 1")
+    jobs = executor_of(executor, parallel, scheduler, jobs)
     if not isinstance(scenario, (str, Scenario)):
         raise TypeError("scenario must be a scenario name or a Scenario")
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle,
                         planing=planing)
     grid = _normalize_grid(grid, space)
     names = tuple(grid)
-    values = grid_points(grid, max_points)
-    keys = [tuple(format_cell(x) for x in v) for v in values]
-    columns = [*names, *METRIC_KEYS, "status", "error"]
+    values = [dict(zip(names, v, strict=True)) for v in grid_points(grid, max_points)]
     signature = {"controller": controller_label(controller),
                  "scenario": space.scenario.as_dict(), "grid": grid,
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
@@ -346,50 +328,19 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
     if not planing:  # recorded only when off, so that earlier sweeps still resume
         signature["planing"] = False
-    output = ResultsFile(out, signature, columns, names, resume) if out is not None else None
-    done = output.done(keys) if output is not None else {}
-    todo = [i for i, k in enumerate(keys) if k not in done]
-    if jit is None:
-        jit = len(todo) >= JIT_POINTS and have_compiler()
-    # Threads: one casadi map call of 4 points per thread; processes and Dask: 16 points
-    # per task (fewer round trips; still small enough to balance and to keep on resume).
-    parallel, chunk = local_mode(parallel, executor, jobs, len(todo), chunk)
-    tasks, runners, sims = plan_tasks(
-        space, [(i, dict(zip(names, values[i], strict=True))) for i in todo], chunk=chunk,
-        engine_options={**engine_options, "jit": bool(jit)})
-    meta = dict(space=space.describe(), controller=space.controller_name, grid=grid,
-                points=len(values), numerics=numerics_of(sims), engine="casadi",
-                executor=executor, parallel=parallel if executor == "local" else None,
-                jobs=jobs, jit=jit, columns={"metrics": list(METRIC_KEYS),
-                                             "status": list(STATUSES)}, **dict(metadata or {}))
-    if output is not None:
-        output.start(keys, done, **meta)
-    results = run_tasks(
-        tasks, runners, executor=executor, parallel=parallel, scheduler=scheduler, jobs=jobs,
-        row=lambda index, res: {**dict(zip(names, values[index], strict=True)), **res},
-        output=output, meta=meta, finished=len(values) - len(todo), total=len(values),
+    rows, meta, store = study(
+        space, values, table=TABLE, names=names, columns=TABLE.names(names),
+        row=lambda i, res: {**values[i], **res}, signature=signature, out=out, resume=resume,
+        jobs=jobs, executor=executor, parallel=parallel, scheduler=scheduler, chunk=chunk,
+        jit=jit, callback=callback,
         progress=f"sweep {space.controller_name}/{space.scenario.name}" if progress else None,
-        callback=callback)
-    rows = []
-    for i, k in enumerate(keys):
-        if i in results:
-            res = results[i]
-            rows.append({**dict(zip(names, values[i], strict=True)),
-                         **{m: float(res[m]) for m in METRIC_KEYS}, "status": res["status"],
-                         "error": res["error"]})
-        else:
-            rows.append({c: parse_cell(c, done[k][c]) for c in columns})
-    wall = _time.perf_counter() - t_start
-    table = SweepTable(names, rows, output.csv if output is not None else None)
-    if output is not None:
-        output.finish([[format_cell(results[i][c]) for c in columns] if i in results
-                       else [done[k][c] for c in columns] for i, k in enumerate(keys)])
+        metadata={"grid": grid, "points": len(values), **dict(metadata or {})},
+        engine_options=engine_options)
+    table = SweepTable(names, rows, store.path if store is not None else None)
+    if store is not None:
+        wall = _time.perf_counter() - t_start
         counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-        table.metadata = output.metadata(
-            status="complete", counts=counts, wall_time=wall, simulated=len(todo),
-            rate=len(todo) / wall if wall > 0 else None, **meta)
-        from ..report.study_figures import sweep_figures
-
-        sweep_figures(table, output.out)
+        table.metadata = store.metadata(status="complete", counts=counts, wall_time=wall,
+                                        rate=meta["simulated"] / wall if wall > 0 else None,
+                                        **meta)
     return table
-

@@ -4,7 +4,7 @@
 beta, boundary layers, Oustaloup band, any python-control parameter of a
 user's controller, the design model's ``nominal.FIELD`` (the names of
 :class:`~supercav_ctrl.studies.design.DesignSpace`) -- that minimize a cost
-of :mod:`supercav_ctrl.studies.metrics`
+of :mod:`supercav_ctrl.runs.metrics`
 (``iae``, ``ise``, ``itae``) on a scenario, subject to constraints on any
 metric (``"overshoot<=0"``, ``"settling_time<=2"``,
 ``"disturbance_attenuation>=70"``), then simulates the optimum -- and the
@@ -39,13 +39,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine.cache import c_compiler
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
-from .batch import JIT_POINTS, controller_label, evaluate, have_compiler
+from ..runs.metrics import METRIC_KEYS
+from ..runs.points import JIT_POINTS, controller_label, evaluate
+from ..runs.simulation import run
 from .design import DesignSpace
-from .metrics import METRIC_KEYS
-from .runs import run_loop
 
 __all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "METHODS",
            "default_bounds", "tuning_problem", "TuningProblem", "MAX_EVALUATIONS"]
@@ -167,7 +168,7 @@ class TuneResult:
         """A ``pandas.DataFrame`` of ``"history"`` (every evaluation, the columns of
         ``history.csv``) or ``"report"`` (the rows of ``report.csv``); needs pandas
         (the ``analysis`` extra: ``pip install "supercav_ctrl[analysis]"``)."""
-        from ..report.files import require_pandas
+        from ..runs.files import require_pandas
 
         pd = require_pandas()
         if table == "history":
@@ -349,7 +350,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     **engine_options
         Options of the compiled casadi engine for every evaluation (``jit``, ``hold``
         [s], ``substeps``, ...; ``jit`` defaults to compiling to C for a search of at
-        least :data:`~supercav_ctrl.studies.batch.JIT_POINTS` points when a C compiler
+        least :data:`~supercav_ctrl.runs.batch.JIT_POINTS` points when a C compiler
         is found).
 
     Returns
@@ -377,7 +378,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
         engine_options["jit"] = (method == "de" and maxiter * popsize * len(free) >= JIT_POINTS
-                                 and have_compiler())
+                                 and c_compiler() is not None)
     ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
     if method == "de":
         x_best, message = _differential_evolution(ev, box, x_start, seed, maxiter, popsize,
@@ -395,7 +396,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         for label, pt in (("start", start_pt), ("tuned", best_pt)):
             for engine in ("casadi", "python-control") if verify else ("casadi",):
                 t0 = _time.perf_counter()
-                r = run_loop(pt.loop, rs, engine=engine, params=pt.params,
+                r = run(pt.loop, rs, engine=engine, params=pt.params,
                              **(opts if engine == "casadi" else {}))
                 report.append({"scenario": rs.name, "gains": label, "engine": engine,
                                "status": r.status, **r.metrics, "error": r.message,
@@ -405,11 +406,11 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
                 if verify and label == "tuned" and engine == "python-control" and rs == scen:
                     verified = dict(r.metrics)
     if verify and verified is None:
-        verified = dict(run_loop(best_pt.loop, scen, params=best_pt.params).metrics)
+        verified = dict(run(best_pt.loop, scen, params=best_pt.params).metrics)
     if len(traces) < 2:
         for label, pt in (("start", start_pt), ("tuned", best_pt)):
             if label not in traces:
-                traces[label] = run_loop(pt.loop, scen, engine="casadi", params=pt.params,
+                traces[label] = run(pt.loop, scen, engine="casadi", params=pt.params,
                                          **opts).signals
     return TuneResult(
         controller=controller_label(controller), scenario=scen, objective=objective,
@@ -474,7 +475,8 @@ def _ipopt(ev, box, x_start, cons, maxiter):
     """nlpsol/Ipopt with the cvodes simulation inside (smooth loops)."""
     import casadi as ca
 
-    from ..engine.entry import get_simulator
+    from ..engine.simulator import get_simulator
+    from ..runs.backends import BACKENDS
 
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
@@ -486,12 +488,15 @@ def _ipopt(ev, box, x_start, cons, maxiter):
         if space.kind(n) != "param":
             raise InputError(f"method 'ipopt' cannot differentiate with respect to {n!r} (not "
                              f"a python-control parameter of the controller); use method 'de'")
-    if ev.engine_options.get("integrator", "cvodes") != "cvodes":
+    if ev.engine_options.get("integrator") not in (None, "cvodes"):
         raise InputError("method 'ipopt' differentiates through cvodes: integrator = "
                          f"{ev.engine_options['integrator']!r} has no gradients; use method 'de'")
     pt = space.point(ev.values(x_start))
-    sim = get_simulator(pt.loop, pt.scenario, pt.params,
-                        **{k: v for k, v in ev.engine_options.items() if k != "jit"})
+    options, _chosen = BACKENDS["casadi"].engine_options(pt.loop,
+                                                         {**ev.engine_options, "jit": False})
+    if options["integrator"] == "ndf":  # the gradients are cvodes' sensitivities
+        options["integrator"] = "cvodes"
+    sim = get_simulator(pt.loop, pt.scenario, pt.params, **options)
     if sim.method != "cvodes":
         raise InputError("method 'ipopt' needs a continuous loop with a boundary layer "
                          "(cvodes); use method 'de'")
@@ -534,9 +539,9 @@ def _ipopt(ev, box, x_start, cons, maxiter):
 
 def write_result(result: TuneResult, out, *, command_line: str | None = None) -> list[Path]:
     """``tune.json``, ``report.csv``, ``history.csv``, ``metadata.json`` and ``response.png``."""
-    from ..report.columns import file_entry
-    from ..report.files import metadata, write_json, write_rows
     from ..report.study_figures import tune_figure
+    from ..runs.columns import file_entry
+    from ..runs.files import metadata, write_json, write_rows
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
 """Performance criteria of a depth manoeuvre (paper Sec. 4 and Table 1, made precise).
 
 All criteria are computed from a recorded trajectory -- a ``TimeResponseData``
-from :func:`~supercav_ctrl.closed_loop.simulate` or the casadi engine, or a
+from :func:`~supercav_ctrl.closed_runs.backends` or the casadi engine, or a
 mapping of arrays -- so both engines share one definition.  The depth error is
 measured against the *command* (the step the operator asked for), not against
 the shaped reference: reference shaping is part of the design and its lag is
@@ -29,9 +29,9 @@ from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity
 
-__all__ = ["METRIC_KEYS", "METRIC_UNITS", "METRIC_DEFINITIONS", "compute_metrics", "signals",
-           "iae", "ise", "itae", "settling_time", "rise_time", "overshoot", "chattering_index",
-           "disturbance_attenuation"]
+__all__ = ["METRIC_KEYS", "METRIC_UNITS", "METRIC_DEFINITIONS", "METRIC_ROWS", "compute_metrics",
+           "signals", "iae", "ise", "itae", "settling_time", "rise_time", "overshoot",
+           "chattering_index", "disturbance_attenuation"]
 
 #: Every criterion: key -> (unit, definition); the one list the tables, the CSV column
 #: descriptions and ``docs/outputs.md`` are made from.
@@ -58,6 +58,10 @@ METRIC_DEFINITIONS = {
 }
 METRIC_UNITS = {k: unit for k, (unit, _) in METRIC_DEFINITIONS.items()}
 METRIC_KEYS = tuple(METRIC_UNITS)
+
+#: The loop outputs :func:`compute_metrics` reads (what a study records per point).
+METRIC_ROWS = ("z", "w", "theta", "q", "planing_force", "delta_e", "delta_c", "delta_e_cmd",
+               "delta_c_cmd", "z_cmd", "z_ref")
 
 
 def _metric_table() -> str:
