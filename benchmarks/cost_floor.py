@@ -68,8 +68,7 @@ def _cvodes_rows(sc, scenarios, loop):
 
     import supercav_ctrl.engine.simulator as simulator
     from supercav_ctrl.engine.runner import BufferedCall
-    from supercav_ctrl.runs.metrics import METRIC_ROWS
-    from supercav_ctrl.runs.metrics import iae
+    from supercav_ctrl.runs.metrics import METRIC_ROWS, iae
 
     rows = []
     x0 = loop.initial_state()

@@ -234,8 +234,8 @@ def grid_points(n: int, repeat: int) -> list[dict]:
     from fixed_step import _ALLOWED, _errors
 
     from supercav_ctrl import scenarios, simulate
-    from supercav_ctrl.studies.design import DesignSpace
     from supercav_ctrl.runs.metrics import compute_metrics
+    from supercav_ctrl.studies.design import DesignSpace
     from supercav_ctrl.studies.sweep import grid_points as sweep_points
 
     scen = scenarios.step()

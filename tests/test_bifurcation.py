@@ -122,11 +122,11 @@ def test_shooting_refuses_an_equilibrium():
 
 
 # ----------------------------------------------------------------------------- vehicle loop
-@pytest.mark.parametrize("limits", ["default", None])
-def test_closed_loop_flow_is_the_python_control_loop(rng, limits):
+@pytest.mark.parametrize("delta_max", ["default", None])
+def test_closed_loop_flow_is_the_python_control_loop(rng, delta_max):
     """The flow is the one loop compiled: its right-hand side is the interconnection's, and
     both of its back ends (casadi symbols, floats) give it."""
-    flow = closed_loop_flow(limits=limits)
+    flow = closed_loop_flow(delta_max=delta_max)
     import casadi as ca
 
     x, p = ca.SX.sym("x", 4), ca.SX.sym("p", 1)
@@ -177,8 +177,8 @@ def test_solver_and_step_size_do_not_change_the_trajectory():
     flow = closed_loop_flow()
     x0 = [0.1, 2.5, 0.0, -0.5]  # w_c = 3.05 m/s: the tail starts planing
     a = simulate_flow(flow, x0, 3.0, [4.0])
-    b = simulate_flow(flow, x0, 3.0, [4.0], method="LSODA")
-    c = simulate_flow(flow, x0, 3.0, [4.0], method="Radau", rtol=1e-11, atol=1e-13)
+    b = simulate_flow(flow, x0, 3.0, [4.0], integrator="LSODA")
+    c = simulate_flow(flow, x0, 3.0, [4.0], integrator="Radau", rtol=1e-11, atol=1e-13)
     assert np.max(np.abs(a.x - c.x)) < 1e-5 and np.max(np.abs(b.x - c.x)) < 1e-5
 
 
@@ -187,7 +187,7 @@ def test_cvodes_stops_a_diverging_run_at_the_first_sample_outside_the_bounds():
     bounds = BifurcationSettings().bounds
     x0 = [0.0, 6.0, 0.0, 0.0]  # beyond the edge of the basin with +-0.35 rad limits
     a = simulate_flow(flow, x0, 2.0, [0.0], stop=_DomainStop(bounds))
-    b = simulate_flow(flow, x0, 2.0, [0.0], method="LSODA", stop=_DomainStop(bounds))
+    b = simulate_flow(flow, x0, 2.0, [0.0], integrator="LSODA", stop=_DomainStop(bounds))
     assert not a.completed and not b.completed
     assert b.t_stop <= a.t_stop < b.t_stop + 1e-3 + 1e-9  # sample resolution
     assert bounds.violation(a.x[:, -1], 0.0) is not None
@@ -320,7 +320,7 @@ def test_cli_writes_tables_figure_and_metadata(tmp_path):
 @pytest.mark.parametrize("extra, text", [
     (["--mass", "35:15:3"], "mass range"),
     (["--param", "mass=3"], "--param"),
-    (["--limits", "wide"], "--limits"),
+    (["--delta-max", "wide"], "--delta-max"),
     (["--transient", "7"], "transient"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, extra, text):

@@ -84,7 +84,7 @@ def test_physical_values_state_their_unit(command):
     physical = {"--duration", "--reference-time", "--disturbance", "--sample-time",
                 "--fallback", "--delta-max", "--mass-change", "--mass", "--band",
                 "--signal-band", "--window", "--transient", "--output-dt", "--ic-box",
-                "--edge-w0-max", "--limits", "--atol"}
+                "--edge-w0-max", "--atol"}
     for action in _options(subs[command]):
         if action.option_strings[0] in physical:
             assert units.search(action.help), f"{command} {action.option_strings[0]}"

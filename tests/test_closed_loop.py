@@ -36,7 +36,7 @@ def test_default_controllers_reach_and_hold_3m(loops, name, scenario):
 
 def _reaching_error(derivative):
     """Sliding variables of the simulated loop against an independent integration."""
-    ctrl = sc.afosmc(gamma1=0.0, gamma2=0.0, limits=None, derivative=derivative)
+    ctrl = sc.afosmc(gamma1=0.0, gamma2=0.0, delta_max=None, derivative=derivative)
     loop = closed_loop(ctrl, sc.supercav_plant(planing=False))
     scen = scenarios.step(depth=0.0, duration=1.0)
     x0 = loop.initial_state()
@@ -115,7 +115,7 @@ def test_the_adaptation_satisfies_its_lyapunov_function():
     a_star = (M + dm) / M
     gam, k, phi = (0.5, 0.5), (100.0, 400.0), (0.2, 0.8)
     ctrl = sc.afosmc(eta1=0.0, eta2=0.0, gamma1=gam[0], gamma2=gam[1],
-                     derivative="consistent", limits=None)
+                     derivative="consistent", delta_max=None)
     loop = closed_loop(ctrl, sc.supercav_plant(planing=False))
     scen = scenarios.step(shape="septic", time=1.0, pitch="flight-path",
                           duration=4.0).replace(mass_schedule=((0.0, dm),))
@@ -151,7 +151,7 @@ def test_response_records_its_numerics():
     resp = simulate(closed_loop(sc.state_feedback()), scenarios.step(duration=1.0))
     n = resp.numerics
     assert n["solver"] == "BDF" and n["rtol"] == 1e-6 and n["atol"] == 1e-6
-    assert n["actuator_limits"] == [0.35, 0.35] and n["rhs_calls"] > 0
+    assert n["actuator_delta_max"] == [0.35, 0.35] and n["rhs_calls"] > 0
     resp = simulate(closed_loop(sc.afosmc(sample_time=1e-3)), scenarios.step(duration=0.5))
     n = resp.numerics
     assert n["sample_time"] == 1e-3 and n["substeps"] == 10 and n["switching"] == "sat"

@@ -106,7 +106,7 @@ def test_control_laws_agree_on_scalar_numpy_and_casadi(rng, law):
     f = ca.SX.sym("f", 6)
     a = ca.SX.sym("a", 2)
     direct = (700.0, 0.0, 0.7)
-    kw = dict(switching="sat", allocation="pitch-priority", limits=st.limits)
+    kw = dict(switching="sat", allocation="pitch-priority", limits=st.delta_max)
     if law == "afosmc":
         def ev(xv, rv, fv, av, o):
             return afosmc_law(xv, rv, fv, av, st, MODEL, direct, o, **kw)
@@ -140,7 +140,7 @@ def test_afosmc_io_system_signals():
     assert bank.nstates == 6 * 11  # six Oustaloup filters of order N = 5
     assert np.all(bank.D == 0)  # feedthrough applied in the core
     assert c.settings.beta == 0.05 and c.settings.lambda1 == 16 and c.settings.gamma2 == 0.005
-    assert core.params["lambda1"] == 16 and core.params["delta_e_max"] == 0.35
+    assert core.params["lambda1"] == 16 and core.params["allocation_delta_e_max"] == 0.35
     # At rest at the zero state (python-control's default): the correction factors are 1.
     y = dict(zip(c.output_labels, c.output(0.0, np.zeros(c.nstates), np.zeros(10)),
                  strict=True))
@@ -177,7 +177,7 @@ def test_state_feedback_gain_stabilizes_the_linearization():
     (sc.afosmc, {"adaptation": "magic"}, r"adaptation"),
     (sc.afosmc, {"alpha_min": 1.5}, r"alpha bounds"),
     (sc.afosmc, {"allocation": "random"}, r"allocation"),
-    (sc.afosmc, {"limits": -0.1}, r"delta_e_max = -0\.1"),
+    (sc.afosmc, {"delta_max": -0.1}, r"delta_e_max = -0\.1"),
     (sc.afosmc, {"derivative": "exact"}, r"derivative"),
     (sc.stwsmc, {"ki1": -5.0}, r"ki1 = -5\.0"),
     (sc.stwsmc, {"phi2": -1.0}, r"phi2"),

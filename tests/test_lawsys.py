@@ -17,9 +17,9 @@ def _counted_decay():
     """x' = -a x + u, y = (x, x + 2u): a continuous law that counts its evaluations."""
     calls = [0]
 
-    def law(t, x, u, q, ops):
+    def law(t, x, u, p, ops):
         calls[0] += 1
-        return [-q["a"] * x[0] + u[0]], [x[0], x[0] + 2 * u[0]]
+        return [-p["a"] * x[0] + u[0]], [x[0], x[0] + 2 * u[0]]
 
     sys = sc.lawsys(law, inputs=["u"], outputs=["y", "yu"], states=["x"], params={"a": 3.0},
                     name="decay")

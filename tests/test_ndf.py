@@ -191,17 +191,17 @@ def test_a_sweep_point_is_the_single_run_bit_for_bit():
 
 def test_bad_integrator_and_no_gradients_are_clear_errors():
     loop = sc.closed_loop(sc.state_feedback())
-    with pytest.raises(InputError, match="integrator = 'rk4' is unknown for engine 'casadi'; valid: 'ndf', 'cvodes', 'hold'"):
+    with pytest.raises(InputError, match="integrator = 'rk4' is unknown for engine 'casadi'; "
+                                         "valid: 'ndf', 'cvodes', 'hold'"):
         sc.simulate(loop, scenarios.step(duration=1.0), engine="casadi", integrator="rk4")
     with pytest.raises(InputError, match="has no gradients"):
-        sc.tune("afosmc", scenarios.step(duration=1.0), free=("lambda1",), method="ipopt",
+        sc.tune("afosmc", scenarios.step(duration=1.0), free=("lambda1",), search="ipopt",
                 integrator="ndf")
 
 
 def test_without_a_compiler_the_error_says_so(tmp_path, monkeypatch):
     """A structure not in the disk cache needs a C compiler: a one-line error naming the way
     out, not a traceback from the build."""
-    from supercav_ctrl.engine import ndf
 
     sim = get_simulator(sc.closed_loop(sc.state_feedback()), scenarios.step(duration=1.0))
     monkeypatch.setenv("SUPERCAV_CTRL_CACHE", str(tmp_path / "empty"))

@@ -81,7 +81,7 @@ def test_proportion_interval_is_scipys():
         ci = binomtest(k, n).proportion_ci(0.95, method="exact")
         assert proportion_interval(k, n) == pytest.approx((ci.low, ci.high))
         ci = binomtest(k, n).proportion_ci(0.95, method="wilson")
-        assert proportion_interval(k, n, method="wilson") == pytest.approx((ci.low, ci.high))
+        assert proportion_interval(k, n, interval="wilson") == pytest.approx((ci.low, ci.high))
 
 
 # ----------------------------------------------------------------------------- known answer
@@ -94,7 +94,7 @@ def test_interval_covers_the_known_probability():
     half = [("half", "IAE below the 3 m step's", "step", "iae", "<", middle)]
     for method, interval in (("sobol", "clopper-pearson"), ("lhs", "wilson")):
         res = robust("state-feedback", SHORT, {"depth": (2.0, 4.0)}, samples=64, seed=3,
-                     requirements=half, method=method, interval=interval, progress=False)
+                     requirements=half, sampler=method, interval=interval, progress=False)
         depth, iae = res["depth"], res["iae"]
         order = np.argsort(depth)
         assert np.all(np.diff(iae[order]) > 0)  # monotone: the pass region is depth < 3
@@ -226,7 +226,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, args,
 def test_python_api_refuses_bad_input_before_any_work():
     for kw, message in ((dict(samples=0), "samples"), (dict(seed=-3), "seed"),
                         (dict(seed=1.5), "seed"), (dict(worst="nope"), "not a metric"),
-                        (dict(method="halton"), "method"), (dict(interval="x"), "interval")):
+                        (dict(sampler="halton"), "sampler"), (dict(interval="x"), "interval")):
         with pytest.raises(ValueError, match=message):
             robust("stwsmc", SHORT, {"vehicle.V": (70, 80)}, progress=False, **kw)
     with pytest.raises(ValueError, match="at least one"):

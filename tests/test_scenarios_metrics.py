@@ -119,7 +119,7 @@ def _first_order(tau=0.2, T=10.0, n=200001, depth=3.0):
 
 def test_metrics_of_a_first_order_response_by_hand():
     tau, T = 0.2, 10.0
-    m = metrics.compute_metrics(_first_order(tau, T), scenario=scenarios.step(), params=P)
+    m = metrics.compute_metrics(_first_order(tau, T), scenario=scenarios.step(), vehicle=P)
     assert m["iae"] == pytest.approx(3 * tau, rel=1e-6)
     assert m["ise"] == pytest.approx(9 * tau / 2, rel=1e-6)
     assert m["itae"] == pytest.approx(3 * tau**2, rel=1e-6)
@@ -137,7 +137,7 @@ def test_overshoot_and_chattering_by_hand():
     sig, wd = 1.5, 5.0 * math.sqrt(1 - 0.3**2)  # second order, zeta = 0.3, omega_n = 5
     d["z"] = 3 * (1 - np.exp(-sig * t) * (np.cos(wd * t) + sig / wd * np.sin(wd * t)))
     d["delta_e"] = 0.01 * np.sign(np.sin(2 * np.pi * 10 * t))  # 10 Hz square wave
-    m = metrics.compute_metrics(d, scenario=scenarios.step(), params=P)
+    m = metrics.compute_metrics(d, scenario=scenarios.step(), vehicle=P)
     assert m["overshoot"] == pytest.approx(100 * math.exp(-math.pi * sig / wd), rel=1e-6)
     # total variation 2 x 0.01 per half period, 20 half periods per second
     assert m["chattering"] == pytest.approx(0.4, rel=1e-2)
@@ -157,17 +157,17 @@ def test_disturbance_attenuation_definition():
 def test_settling_never_reached_is_inf():
     d = _first_order(tau=5.0, T=2.0, n=2001)
     assert math.isinf(metrics.compute_metrics(d, scenario=scenarios.step(),
-                                              params=P)["settling_time"])
+                                              vehicle=P)["settling_time"])
 
 
 def test_metrics_of_signals_need_the_vehicle_and_use_its_immersion_speed():
     """No vehicle is assumed behind the caller's back; w_c is the model variant's."""
     d = _first_order()
     d["w"], d["q"] = np.full_like(d["time"], 1.0), np.full_like(d["time"], 2.0)
-    with pytest.raises(TypeError, match="params=VehicleParams"):
+    with pytest.raises(TypeError, match="vehicle=VehicleParams"):
         metrics.compute_metrics(d, scenario=scenarios.step())
-    dk = metrics.compute_metrics(d, scenario=scenarios.step(), params=P)
+    dk = metrics.compute_metrics(d, scenario=scenarios.step(), vehicle=P)
     assert dk["peak_immersion_speed"] == pytest.approx(abs(1.0 - P.Lc * 2.0), rel=1e-12)
-    printed = metrics.compute_metrics(d, scenario=scenarios.step(), params=P,
+    printed = metrics.compute_metrics(d, scenario=scenarios.step(), vehicle=P,
                                       variant="appendix-a")
     assert printed["peak_immersion_speed"] == pytest.approx(1.0, rel=1e-12)  # w_c = w there

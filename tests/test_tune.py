@@ -74,7 +74,7 @@ def test_tune_command_line(tmp_path, capsys):
 @pytest.mark.slow
 def test_ipopt_through_cvodes_sensitivities():
     scen = scenarios.step(duration=1.0)
-    result = tune("afosmc", scen, objective="ise", free=("lambda1",), method="ipopt",
+    result = tune("afosmc", scen, objective="ise", free=("lambda1",), search="ipopt",
                   maxiter=3, settings={"switching": "tanh"}, verify=False,
                   report_scenarios=(), progress=False)
     assert result.message.startswith("ipopt")

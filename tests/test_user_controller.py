@@ -24,9 +24,9 @@ DESIGNED = scenarios.step(shape="septic", time=1.0, pitch="flight-path")
 INPUTS = ["z", "w", "theta", "q", "z_ref", "z_ref_dot", "theta_ref", "theta_ref_dot"]
 
 
-def lqr_controller(params=None, gain=1.0):
+def lqr_controller(vehicle=None, gain=1.0):
     """An LQR with trim feed-forward and a tanh limiter; ``gain`` scales the feedback."""
-    vp = params or sc.VehicleParams()
+    vp = vehicle or sc.VehicleParams()
     lin = sc.linearize(vp, planing=False)
     Q = np.diag([1 / 0.1**2, 1 / 0.5**2, 1 / 0.02**2, 1 / 0.5**2])
     K, _, _ = ct.lqr(lin.A, lin.B[:, :2], Q, np.eye(2) / 0.1**2)
@@ -193,7 +193,7 @@ def test_untraceable_blocks_are_named_and_a_lawsys_declares_them():
         with pytest.raises(TraceError, match="block 'bang'.*lawsys"):
             compile_system(sc.closed_loop(ctrl))
 
-    def law(t, x, u, q, ops):  # the same switch, declared over the ops namespace
+    def law(t, x, u, p, ops):  # the same switch, declared over the ops namespace
         return (), (ops.if_else(u[0] > 1.0, 0.1, 0.0), ops.if_else(u[0] > 1.0, 0.0, 0.1))
 
     ctrl = sc.lawsys(law, inputs=["z"], outputs=["delta_e", "delta_c"], name="bang")

@@ -40,7 +40,7 @@ from ..studies.bifurcation import (
     bifurcation,
     parse_mass_range,
 )
-from ..studies.dynamics import SIMULATION_METHODS
+from ..studies.dynamics import FLOW_INTEGRATORS
 from .common import integer, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 
@@ -72,7 +72,7 @@ def register(sub) -> None:
                    help="gain set(s) of the state feedback: "
                    + ", ".join(map(repr, BIFURCATION_GAIN_SETS))
                    + " (LQR weights, docs/bifurcation.md); default: 'default'")
-    p.add_argument("--limits", default="default", metavar="default|none|RAD",
+    p.add_argument("--delta-max", "--limits", default="default", metavar="default|none|RAD",
                    help="deflection limits: 'default' (the default: +-0.35 rad, "
                    "pitch-priority allocation), 'none' (unlimited) or RAD, one limit for both "
                    "surfaces [rad]")
@@ -92,7 +92,8 @@ def register(sub) -> None:
     p.add_argument("--ic-box", type=float, nargs=4, default=list(_DEFAULTS.ic_box),
                    metavar=("Z", "W", "THETA", "Q"),
                    help="half-widths of the initial-condition draws [m, m/s, rad, rad/s]")
-    p.add_argument("--method", default=_DEFAULTS.method, choices=SIMULATION_METHODS,
+    p.add_argument("--integrator", "--method", default=_DEFAULTS.integrator,
+                   choices=FLOW_INTEGRATORS,
                    help="integrator: casadi's cvodes, or a scipy solve_ivp method")
     p.add_argument("--rtol", type=float, default=_DEFAULTS.rtol,
                    help="relative tolerance of the integrator [-]")
@@ -121,10 +122,10 @@ def _limits(text: str):
     try:
         value = float(text)
     except ValueError:
-        raise UsageError(f"--limits {text!r} is invalid: 'default', 'none' or a number "
+        raise UsageError(f"--delta-max {text!r} is invalid: 'default', 'none' or a number "
                          "of rad") from None
     if not value > 0:
-        raise UsageError(f"--limits {text!r} is invalid: a limit must be > 0 rad")
+        raise UsageError(f"--delta-max {text!r} is invalid: a limit must be > 0 rad")
     return value
 
 
@@ -146,12 +147,12 @@ def _params(items: list[str]) -> VehicleParams:
 def command_line(args) -> str:
     """The command that reproduces this run (recorded in ``metadata.json``)."""
     parts = ["supercav-ctrl", "bifurcation", "--mass", args.mass, "--controller",
-             args.controller, "--gain-set", *args.gain_set, "--limits", args.limits]
+             args.controller, "--gain-set", *args.gain_set, "--delta-max", args.delta_max]
     for item in args.param:
         parts += ["--param", item]
     parts += ["--variant", args.variant, "--duration", repr(args.duration), "--transient",
               repr(args.transient), "--seeds", str(args.seeds), "--seed", str(args.seed),
-              "--ic-box", *map(repr, args.ic_box), "--method", args.method,
+              "--ic-box", *map(repr, args.ic_box), "--integrator", args.integrator,
               "--rtol", repr(args.rtol), "--atol", repr(args.atol),
               "--output-dt", repr(args.output_dt)]
     parts += ["--edge-w0-max", repr(args.edge_w0_max)]
@@ -172,7 +173,7 @@ def write_figure(path: Path, results: dict) -> None:
     axes = fig.subplots(3, ncol, sharex=True, squeeze=False, height_ratios=[3, 2, 1.4])
     for col, (name, res) in enumerate(results.items()):
         K = res.gain
-        lim = res.limits.as_tuple()
+        lim = res.delta_max.as_tuple()
         lim_text = "no limits" if math.isinf(lim[0]) else f"limits +-{lim[0]:g} rad"
         res.plot(axes[:, col], label=f"gain set '{name}' ({lim_text})\n"
                  f"K(delta_e) = [{', '.join(f'{v:.3g}' for v in K[0])}]\n"
@@ -212,16 +213,16 @@ def run(args) -> int:
         masses = parse_mass_range(args.mass)
     except InputError as exc:
         raise UsageError(f"--mass: {exc}") from None
-    limits = _limits(args.limits)
+    delta_max = _limits(args.delta_max)
     params = _params(args.param)
     numerics = BifurcationSettings(
         duration=args.duration, transient=args.transient, seeds=args.seeds, seed=args.seed,
-        ic_box=tuple(args.ic_box), output_dt=args.output_dt, method=args.method,
+        ic_box=tuple(args.ic_box), output_dt=args.output_dt, integrator=args.integrator,
         rtol=args.rtol, atol=args.atol, shooting=not args.no_shooting,
         edge_tracking=not args.no_edge_tracking, edge_w0_max=args.edge_w0_max)
     gain_sets = list(dict.fromkeys(args.gain_set))
     out = prepare_out(args.out)
-    results = {name: bifurcation(masses, gain_set=name, limits=limits, params=params,
+    results = {name: bifurcation(masses, gain_set=name, delta_max=delta_max, vehicle=params,
                                  variant=args.variant, numerics=numerics,
                                  progress=not args.quiet)
                for name in gain_sets}
@@ -246,7 +247,7 @@ def run(args) -> int:
         command_line=command_line(args),
         inputs={"mass": args.mass, "masses_kg": masses.tolist(),
                 "controller": args.controller, "gain_sets": gain_sets,
-                "limits": args.limits, "params": dict(p.split("=", 1) for p in args.param),
+                "delta_max": args.delta_max, "params": dict(p.split("=", 1) for p in args.param),
                 "variant": args.variant, "reference": "hold depth 0, level pitch"},
         gain_sets={n: r.metadata() for n, r in results.items()},
         numerics={

@@ -174,11 +174,11 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
                    help="disturbance force from t = 3 s of the disturbance scenario [N]")
 
 
-def scenario_from(args, params=None):
+def scenario_from(args, vehicle=None):
     """The :class:`~supercav_ctrl.scenarios.Scenario` of the scenario flags."""
     try:
         return make_scenario(args.scenario, seed=args.seed, disturbance_size=args.disturbance,
-                             params=params, shape=args.reference_shape,
+                             vehicle=vehicle, shape=args.reference_shape,
                              time=args.reference_time, pitch=args.pitch,
                              duration=args.duration)
     except ValueError as exc:

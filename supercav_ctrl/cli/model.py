@@ -28,12 +28,12 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def format_report(params: VehicleParams, variant: str, mass_change: float) -> str:
-    lin = linearize(params, variant=variant, mass_change=mass_change)
+def format_report(vehicle: VehicleParams, variant: str, mass_change: float) -> str:
+    lin = linearize(vehicle, variant=variant, mass_change=mass_change)
     tr = lin.trim
     lines = [f"supercav_ctrl vehicle model, variant {variant!r}", ""]
     lines.append(f"{'quantity':<22}{'value':>14}  {'unit':<8}meaning")
-    for name, value, unit, meaning in params.table():
+    for name, value, unit, meaning in vehicle.table():
         lines.append(f"{name:<22}{value:>14.6g}  {unit:<8}{meaning}")
     lines += [
         "",

@@ -61,7 +61,7 @@ def register(sub) -> None:
     p.add_argument("--samples", type=integer(1, MAX_SAMPLES), default=256, metavar="N",
                    help=f"number of samples, 1 to {MAX_SAMPLES:,} (a power of 2 keeps Sobol "
                    "balanced)")
-    p.add_argument("--method", default="sobol", choices=SAMPLERS,
+    p.add_argument("--sampler", "--method", default="sobol", choices=SAMPLERS,
                    help="scrambled Sobol sequence or Latin hypercube (scipy.stats.qmc)")
     p.add_argument("--interval", default="clopper-pearson", choices=INTERVALS,
                    help="95 %% interval of each probability")
@@ -103,7 +103,7 @@ def command_line(args) -> str:
                             "duration", "seed", "disturbance")]
     for u in args.uncertain:
         parts += ["--uncertain", u]
-    parts += ["--samples", str(args.samples), "--method", args.method]
+    parts += ["--samples", str(args.samples), "--sampler", args.sampler]
     if args.worst:
         parts += ["--worst", args.worst]
     for s in args.fixed:
@@ -143,7 +143,7 @@ def run(args) -> int:
             check_scheduler(args.scheduler)
     prepare_out(args.out)
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,
-                    worst=args.worst, method=args.method, interval=args.interval,
+                    worst=args.worst, sampler=args.sampler, interval=args.interval,
                     settings=fixed, out=args.out, jobs=args.jobs, executor=args.executor,
                     parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
                     progress=not args.quiet, jit=args.jit, verify=not args.no_verify,

@@ -77,7 +77,7 @@ def controller_options(args) -> dict:
             raise UsageError("--switching applies to the sliding-mode controllers only")
         opts["switching"] = args.switching
     if args.delta_max is not None:
-        opts["limits"] = args.delta_max
+        opts["delta_max"] = args.delta_max
     if args.sample_time is not None:
         opts["sample_time"] = args.sample_time
     return opts
@@ -96,9 +96,9 @@ def run_command(args) -> int:
     opts = controller_options(args)
     controller = controller_from(args)
     sample_time = opts.pop("sample_time", None)
-    limits = opts.pop("limits", None) if controller not in CONTROLLERS else None
+    delta_max = opts.pop("delta_max", None) if controller not in CONTROLLERS else None
     ctrl, spec, _ = resolve_controller(controller, sample_time=sample_time, settings=opts)
-    loop = closed_loop(ctrl, limits=limits)
+    loop = closed_loop(ctrl, delta_max=delta_max)
     name = spec.name if spec is not None else ctrl.name
     if args.out is not None:
         prepare_out(args.out)

@@ -54,7 +54,7 @@ def register(sub) -> None:
                    "repeat for more axes (the last varies fastest)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a fixed built-in controller setting for every point (e.g. "
-                   "switching=tanh, limits=0.5, sample_time=0.001)")
+                   "switching=tanh, delta_max=0.5, sample_time=0.001)")
     p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
                    help="threads, processes or local Dask workers (default: all cores)")
     p.add_argument("--max-points", type=integer(1, 100_000_000), default=MAX_POINTS,

@@ -52,7 +52,7 @@ def register(sub) -> None:
     p.add_argument("--constraint", action="append", default=[], metavar="METRIC<=VALUE",
                    help="a constraint on a metric, METRIC<=VALUE or METRIC>=VALUE, VALUE in the "
                    "metric's unit (overshoot<=1: 1 %%, settling_time<=2: 2 s); repeat for more")
-    p.add_argument("--method", default="de", choices=("de", "ipopt"),
+    p.add_argument("--search", "--method", default="de", choices=("de", "ipopt"),
                    help="differential evolution + Nelder-Mead, or Ipopt through cvodes "
                    "sensitivities (smooth loops only)")
     p.add_argument("--maxiter", type=integer(1, 10_000), default=30,
@@ -87,7 +87,7 @@ def _command_line(args) -> str:
         parts += ["--constraint", c]
     for s in args.fixed:
         parts += ["--set", s]
-    parts += ["--method", args.method, "--maxiter", str(args.maxiter), "--popsize",
+    parts += ["--search", args.search, "--maxiter", str(args.maxiter), "--popsize",
               str(args.popsize), "--seed", str(args.seed), "--report", args.report]
     if args.no_verify:
         parts.append("--no-verify")
@@ -111,11 +111,11 @@ def run(args) -> int:
     controller = controller_from(args)
     # Every name, bound and constraint is checked before the output directory is made.
     tuning_problem(controller, scenario_from(args), objective=args.objective, free=free,
-                   bounds=bounds, constraints=args.constraint, method=args.method,
+                   bounds=bounds, constraints=args.constraint, search=args.search,
                    seed=args.seed, maxiter=args.maxiter, popsize=args.popsize, settings=fixed)
     prepare_out(args.out, "--out")
     result = tune(controller, scenario_from(args), objective=args.objective, free=free,
-                  bounds=bounds, constraints=args.constraint, method=args.method,
+                  bounds=bounds, constraints=args.constraint, search=args.search,
                   seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
                   jobs=args.jobs, settings=fixed, verify=not args.no_verify,
                   report_scenarios=report, progress=not args.quiet)

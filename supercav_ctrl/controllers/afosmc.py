@@ -41,6 +41,7 @@ import control as ct
 import numpy as np
 
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
+from ..model.deprecation import renamed
 from ..model.discretize import discretize
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
@@ -60,6 +61,7 @@ from .common import (
     law_params,
     law_settings,
     limits_from,
+    settings_class,
     switch,
     tracking_errors,
     with_overrides,
@@ -110,6 +112,7 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
     return bank, direct
 
 
+@settings_class
 @document_fields
 @dataclasses.dataclass(frozen=True)
 class AFOSMCSettings(SettingsMixin):
@@ -162,7 +165,7 @@ class AFOSMCSettings(SettingsMixin):
     """Lower projection bound of the correction factors alpha_i [-] (0 < alpha_min <= 1)."""
     alpha_max: float = 2.0
     """Upper projection bound of the correction factors alpha_i [-] (>= 1)."""
-    limits: ActuatorLimits = ActuatorLimits()
+    delta_max: ActuatorLimits = ActuatorLimits()
     """Deflection limits the allocation respects [rad] (+-0.35 rad on both surfaces); a
     number (both surfaces), a pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
@@ -256,8 +259,9 @@ AFOSMC_GAINS = ("lambda1", "lambda2", "eta1", "eta2", "gamma1", "gamma2", "k1", 
 AFOSMC_OUTPUTS = ("delta_e", "delta_c", "s1", "s2", "e1", "e2", "alpha1", "alpha2")
 
 
+@renamed(params="vehicle")
 def afosmc(
-    params: VehicleParams | None = None,
+    vehicle: VehicleParams | None = None,
     *,
     variant: str = "dk",
     settings: AFOSMCSettings | None = None,
@@ -269,7 +273,7 @@ def afosmc(
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle the nominal (design) model is built from (default parameters).
     variant : {"dk", "appendix-a"}
         Model variant of the nominal model (use the plant's).
@@ -315,30 +319,30 @@ def afosmc(
     (0.1, ['delta_e', 'delta_c'])
     """
     settings = with_overrides(settings, AFOSMCSettings, gains, "afosmc")
-    model = NominalModel(params, variant)
+    model = NominalModel(vehicle, variant)
     check_allocation_matrix(model.B, settings.allocation)
     bank, direct = fractional_bank(settings, f"{name}_fractional")
-    limited = settings.limits.limited
+    limited = settings.delta_max.limited
     kw = dict(switching=settings.switching, adaptation=settings.adaptation,
               allocation=settings.allocation)
 
-    def numeric(p):
-        st = law_settings(settings, AFOSMC_GAINS, p)
-        q = law_params(st, AFOSMC_GAINS)
-        q["direct"] = direct  # the filters' feedthrough: numbers of this beta and band
-        return q
+    def numeric(params):
+        st = law_settings(settings, AFOSMC_GAINS, params)
+        numbers = law_params(st, AFOSMC_GAINS)
+        numbers["direct"] = direct  # the filters' feedthrough: numbers of this beta and band
+        return numbers
 
-    def law(t, x, u, q, ops):
+    def law(t, x, u, p, ops):
         alpha_hat = (1.0 + x[0], 1.0 + x[1])
-        delta, s, e, rates = afosmc_law(u[0:4], u[4:10], u[10:16], alpha_hat, Gains(q), model,
-                                        q["direct"], ops, limits=limits_from(q, limited), **kw)
+        delta, s, e, rates = afosmc_law(u[0:4], u[4:10], u[10:16], alpha_hat, Gains(p), model,
+                                        p["direct"], ops, limits=limits_from(p, limited), **kw)
         return rates, (*delta, *s, *e, *alpha_hat)
 
     core = LawSystem(
         law, inputs=[*CONTROLLER_INPUTS, *AFOSMC_FRACTIONAL_SIGNALS], outputs=AFOSMC_OUTPUTS,
         states=["dalpha1", "dalpha2"], params=law_params(settings, AFOSMC_GAINS),
         numeric=numeric, structure=("afosmc-core", tuple(kw.values()), limited,
-                                    model.params, model.variant),
+                                    model.vehicle, model.variant),
         name=f"{name}_core")
     # The controller's states are named as its own (python-control would prefix the block
     # names, ``afosmc_core_dalpha1``, and a loop or an enclosing interconnection the

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..model.deprecation import renamed, warn
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
@@ -101,17 +102,17 @@ class NominalModel:
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         The design vehicle (default: ``VehicleParams()``).
     variant : {"dk", "appendix-a"}
         Model variant (:func:`~supercav_ctrl.supercav_plant`).
 
     Attributes
     ----------
-    params, variant
+    vehicle, variant
         As given.
     c : Coefficients
-        ``params.coefficients``.
+        ``vehicle.coefficients``.
     B : numpy.ndarray
         B_s, 2 x 2: (z'' [m/s^2], theta'' [rad/s^2]) per rad of (delta_e, delta_c).
     Binv : numpy.ndarray
@@ -125,12 +126,12 @@ class NominalModel:
         If B_s is singular (both surfaces must act on depth and pitch independently).
     """
 
-    def __init__(self, params: VehicleParams | None = None, variant: str = "dk"):
-        self.params = params or VehicleParams()
-        if not isinstance(self.params, VehicleParams):
-            raise TypeError(f"params must be a VehicleParams, got {type(self.params).__name__}")
+    def __init__(self, vehicle: VehicleParams | None = None, variant: str = "dk"):
+        self.vehicle = vehicle or VehicleParams()
+        if not isinstance(self.vehicle, VehicleParams):
+            raise TypeError(f"vehicle must be a VehicleParams, got {type(self.vehicle).__name__}")
         self.variant = check_variant(variant)
-        self.c = self.params.coefficients
+        self.c = self.vehicle.coefficients
         self._c_mass = self.c._replace(g=0.0)  # the part that scales with 1/mass
         x0 = np.zeros(4)
         a0 = np.array(self.mass_accel(x0, 0.0, 0.0), dtype=float)
@@ -151,6 +152,13 @@ class NominalModel:
         return depth_rate(d[1], d[2], self._c_mass), d[3]
 
 
+def settings_class(cls):
+    """A controller's settings dataclass that still takes 0.2's ``limits=`` (now
+    ``delta_max=``), with a warning."""
+    cls.__init__ = renamed(limits="delta_max")(cls.__init__)
+    return cls
+
+
 class SettingsMixin:
     """``replace``, ``as_dict`` and validation helpers shared by the controllers' settings."""
 
@@ -162,7 +170,7 @@ class SettingsMixin:
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        d["limits"] = list(self.limits.as_tuple())
+        d["delta_max"] = list(self.delta_max.as_tuple())
         return d
 
     def _check(self, *, positive=(), nonnegative=(), choices=None):
@@ -182,14 +190,17 @@ class SettingsMixin:
             if v not in valid:
                 raise InputError(f"{self._label} {name} = {v!r} is unknown; valid: "
                                  + ", ".join(map(repr, valid)))
-        if not isinstance(self.limits, ActuatorLimits):
-            object.__setattr__(self, "limits", ActuatorLimits.coerce(self.limits))
+        if not isinstance(self.delta_max, ActuatorLimits):
+            object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
 
 
 def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     """``settings`` (default ``settings_cls()``) with keyword overrides; unknown names are a
     ``TypeError``, as in python-control."""
     settings = settings or settings_cls()
+    if "limits" in overrides:  # 0.2's name
+        warn(f"{factory}(limits=...)", "delta_max=")
+        overrides["delta_max"] = overrides.pop("limits")
     unknown = set(overrides) - {f.name for f in dataclasses.fields(settings_cls)}
     if unknown:
         raise TypeError(f"{factory}() got unknown keyword argument(s): "
@@ -198,32 +209,38 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
 
 
 class Gains:
-    """Attribute access to a law's numbers ``q`` (floats or casadi symbols)."""
+    """Attribute access to a law's numbers ``p`` (floats or casadi symbols)."""
 
-    def __init__(self, q):
-        self.__dict__.update(q)
+    def __init__(self, p):
+        self.__dict__.update(p)
 
 
 def law_params(settings, names) -> dict:
     """python-control parameters of a controller law: the numeric settings ``names`` and the
     allocation limits (:func:`limits_params`)."""
-    return {**{n: float(getattr(settings, n)) for n in names}, **limits_params(settings.limits)}
+    return {**{n: float(getattr(settings, n)) for n in names},
+            **limits_params(settings.delta_max)}
 
 
 def law_settings(settings, names, params):
     """``settings`` with the fields ``names`` and the limits taken from ``params`` (validated:
     a bad value raises the settings' ``ValueError`` naming it)."""
-    missing = [n for n in (*names, "delta_e_max", "delta_c_max") if n not in params]
+    missing = [n for n in (*names, *ALLOCATION_PARAMS) if n not in params]
     if missing:
         raise InputError(f"{settings._label}: parameter(s) {', '.join(missing)} missing")
     changes = {n: params[n] for n in names}
-    changes["limits"] = ActuatorLimits(params["delta_e_max"], params["delta_c_max"])
+    changes["delta_max"] = ActuatorLimits(*(params[k] for k in ALLOCATION_PARAMS))
     return settings.replace(**changes)
 
 
-def limits_params(limits: ActuatorLimits) -> dict:
-    """The allocation limits as python-control parameters ``delta_e_max``, ``delta_c_max``."""
-    return {"delta_e_max": limits.delta_e_max, "delta_c_max": limits.delta_c_max}
+#: The python-control parameters of a controller's allocation limits [rad] (qualified: the
+#: loop's actuator has its own, ``actuator_delta_e_max``, ``actuator_delta_c_max``).
+ALLOCATION_PARAMS = ("allocation_delta_e_max", "allocation_delta_c_max")
+
+
+def limits_params(delta_max: ActuatorLimits) -> dict:
+    """The allocation limits as python-control parameters (:data:`ALLOCATION_PARAMS`)."""
+    return dict(zip(ALLOCATION_PARAMS, delta_max.as_tuple(), strict=True))
 
 
 class _LimitsView:
@@ -237,11 +254,11 @@ class _LimitsView:
         return self._lim
 
 
-def limits_from(q, limited: bool):
+def limits_from(p, limited: bool):
     """Allocation limits read from a law's numbers ``q`` (keys of :func:`limits_params`);
     ``limited`` (whether any limit was finite when the controller was built) selects the
     code path, which is part of the law's structure."""
-    return _LimitsView(limited, q["delta_e_max"], q["delta_c_max"])
+    return _LimitsView(limited, *(p[k] for k in ALLOCATION_PARAMS))
 
 
 # ----------------------------------------------------------------------------- laws

@@ -19,12 +19,14 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.util
+import inspect
 import math
 from collections.abc import Callable
 from pathlib import Path
 
 import control as ct
 
+from ..model.deprecation import renamed, warn
 from ..model.errors import InputError
 from .afosmc import AFOSMCSettings, afosmc
 from .common import ActuatorLimits
@@ -64,7 +66,7 @@ class ControllerSpec:
         """Settings that change the equations (set once per study, not swept)."""
         numeric = set(self.numeric())
         return tuple(f.name for f in dataclasses.fields(self.settings)
-                     if f.name not in numeric and f.name not in ("limits", "oustaloup"))
+                     if f.name not in numeric and f.name not in ("delta_max", "oustaloup"))
 
     def setting(self, settings, name):
         """The value of setting ``name`` (``wb``, ``wh``, ``N`` from the Oustaloup settings)."""
@@ -80,8 +82,8 @@ class ControllerSpec:
             rest["oustaloup"] = settings.oustaloup.replace(**o)
         return settings.replace(**rest) if rest else settings
 
-    def build(self, params=None, *, variant="dk", settings=None, sample_time=None, **kw):
-        return self.factory(params, variant=variant, settings=settings,
+    def build(self, vehicle=None, *, variant="dk", settings=None, sample_time=None, **kw):
+        return self.factory(vehicle, variant=variant, settings=settings,
                             sample_time=sample_time, **kw)
 
 
@@ -110,7 +112,8 @@ def spec_of(controller) -> ControllerSpec | None:
     return None
 
 
-def make_controller(kind: str, params=None, *, variant: str = "dk",
+@renamed(params="vehicle")
+def make_controller(kind: str, vehicle=None, *, variant: str = "dk",
                     sample_time: float | None = None, **options):
     """Controller IO system by name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``).
 
@@ -118,7 +121,7 @@ def make_controller(kind: str, params=None, *, variant: str = "dk",
     ----------
     kind : str
         A name of :data:`CONTROLLERS`.
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle the controller is designed for (default parameters).
     variant : {"dk", "appendix-a"}
         Model variant of the design model.
@@ -146,7 +149,7 @@ def make_controller(kind: str, params=None, *, variant: str = "dk",
     >>> make_controller("stwsmc", k1=150.0).settings.k1
     150.0
     """
-    return controller_spec(kind).factory(params, variant=variant, sample_time=sample_time,
+    return controller_spec(kind).factory(vehicle, variant=variant, sample_time=sample_time,
                                          **options)
 
 
@@ -157,7 +160,7 @@ def load_factory(text: str) -> Callable:
     """A controller factory from ``"FILE.py:FACTORY"`` or ``"module:FACTORY"``.
 
     The factory is a callable returning a python-control system (it may take
-    ``params=`` -- the design :class:`~supercav_ctrl.VehicleParams` -- for
+    ``vehicle=`` -- the design :class:`~supercav_ctrl.VehicleParams` -- for
     ``nominal.FIELD`` studies).  A file is imported once per process.  Raises
     ``ValueError`` naming what is wrong.
     """
@@ -191,24 +194,49 @@ def load_factory(text: str) -> Callable:
     return factory
 
 
-def resolve_controller(controller, *, params=None, variant: str = "dk",
+@renamed(params="vehicle")
+def takes_vehicle(factory) -> str | None:
+    """The keyword a user's controller factory takes its design vehicle by: ``vehicle``,
+    ``params`` (0.2's name, deprecated), or None if it takes neither."""
+    try:
+        names = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return None
+    return next((k for k in ("vehicle", "params") if k in names), None)
+
+
+def call_factory(factory, vehicle=None):
+    """A controller factory called with the design ``vehicle`` if it takes one (and one
+    is given), else with no arguments."""
+    if getattr(factory, "_builtin", False):
+        return factory(vehicle)
+    key = takes_vehicle(factory) if vehicle is not None else None
+    if key == "params":
+        warn(f"a controller factory's params= argument ({factory.__name__})", "vehicle=")
+    return factory(**{key: vehicle}) if key else factory()
+
+
+def resolve_controller(controller, *, vehicle=None, variant: str = "dk",
                        sample_time: float | None = None, settings: dict | None = None):
     """``(system, spec, factory)`` for a controller given by name, factory or system.
 
     ``spec`` is the :class:`ControllerSpec` of a built-in controller (None for
-    a user's), ``factory`` a callable that rebuilds the controller for a design
-    model (``factory(params=VehicleParams)``) or None when there is none.
+    a user's), ``factory`` a callable that rebuilds the controller (for a design
+    model with :func:`call_factory`) or None when there is none.  A user's factory
+    gets ``vehicle`` only if it takes one (:func:`takes_vehicle`).
     """
     settings = dict(settings or {})
     if isinstance(controller, str) and controller in CONTROLLERS:
         spec = CONTROLLERS[controller]
         try:
-            system = spec.factory(params, variant=variant, sample_time=sample_time, **settings)
+            system = spec.factory(vehicle, variant=variant, sample_time=sample_time, **settings)
         except TypeError as exc:
             raise InputError(f"settings: {exc}") from None
 
-        def factory(params=None, _spec=spec, _s=system.settings):
-            return _spec.factory(params, variant=variant, settings=_s, sample_time=sample_time)
+        def factory(vehicle=None, _spec=spec, _s=system.settings):
+            return _spec.factory(vehicle, variant=variant, settings=_s, sample_time=sample_time)
+
+        factory._builtin = True
 
         return system, spec, factory
     if isinstance(controller, str):
@@ -221,7 +249,7 @@ def resolve_controller(controller, *, params=None, variant: str = "dk",
     elif callable(controller):
         factory = controller
         try:
-            system = factory(params=params) if params is not None else factory()
+            system = call_factory(factory, vehicle)
         except TypeError as exc:
             raise InputError(f"controller factory {getattr(factory, '__name__', factory)!r}: "
                              f"{exc}") from None
@@ -251,7 +279,7 @@ def describe(controller) -> dict:
     osets = getattr(s, "oustaloup", None)
     if osets is not None:
         out["oustaloup"] = osets.as_dict()
-    if s is not None and hasattr(s, "limits") and isinstance(s.limits, ActuatorLimits):
-        lim = s.limits.as_tuple()
-        out["allocation_limits"] = [v if math.isfinite(v) else "inf" for v in lim]
+    if s is not None and isinstance(getattr(s, "delta_max", None), ActuatorLimits):
+        lim = s.delta_max.as_tuple()
+        out["allocation_delta_max"] = [v if math.isfinite(v) else "inf" for v in lim]
     return out

@@ -23,6 +23,7 @@ import dataclasses
 import control as ct
 import numpy as np
 
+from ..model.deprecation import renamed
 from ..model.discretize import discretize
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
@@ -31,6 +32,7 @@ from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import linearize, trim
 from .common import (
+    ALLOCATION_PARAMS,
     ALLOCATIONS,
     CONTROLLER_INPUTS,
     ActuatorLimits,
@@ -41,6 +43,7 @@ from .common import (
     law_settings,
     limits_from,
     limits_params,
+    settings_class,
     with_overrides,
 )
 
@@ -48,6 +51,7 @@ __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr
            "STATE_FEEDBACK_GAIN_SETS"]
 
 
+@settings_class
 @document_fields
 @dataclasses.dataclass(frozen=True)
 class StateFeedbackSettings(SettingsMixin):
@@ -68,7 +72,7 @@ class StateFeedbackSettings(SettingsMixin):
     """Acceptable pitch-rate excursion [rad/s]."""
     delta_scale: float = 0.1
     """Acceptable deflection from trim, both surfaces [rad]."""
-    limits: ActuatorLimits = ActuatorLimits()
+    delta_max: ActuatorLimits = ActuatorLimits()
     """Deflection limits [rad] (+-0.35 rad on both surfaces); a number (both surfaces), a
     pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
@@ -91,11 +95,12 @@ STATE_FEEDBACK_GAIN_SETS = {
 }
 
 
-def lqr_gain(params: VehicleParams | None = None, settings: StateFeedbackSettings | None = None,
+@renamed(params="vehicle")
+def lqr_gain(vehicle: VehicleParams | None = None, settings: StateFeedbackSettings | None = None,
              *, variant: str = "dk") -> np.ndarray:
     """LQR gain K (2 x 4, deflections from z, w, theta, q) at the nominal trim."""
     s = settings or StateFeedbackSettings()
-    lin = linearize(params, variant=variant, planing=False)
+    lin = linearize(vehicle, variant=variant, planing=False)
     A = lin.A
     B = lin.B[:, :2]
     Q = np.diag([1 / s.z_scale**2, 1 / s.w_scale**2, 1 / s.theta_scale**2, 1 / s.q_scale**2])
@@ -115,8 +120,9 @@ def state_feedback_law(x, ref, K, delta_trim, V, limits, model: NominalModel, op
     return allocate(demand, B, model.Binv, limits, ops, allocation)
 
 
+@renamed(params="vehicle")
 def state_feedback(
-    params: VehicleParams | None = None,
+    vehicle: VehicleParams | None = None,
     *,
     variant: str = "dk",
     settings: StateFeedbackSettings | None = None,
@@ -129,7 +135,7 @@ def state_feedback(
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle the gain and the trim are designed for (default parameters).
     variant : {"dk", "appendix-a"}
         Model variant the gain and the trim are designed on (use the plant's).
@@ -162,39 +168,39 @@ def state_feedback(
         For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
     settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
-    params = params or VehicleParams()
-    K = lqr_gain(params, settings, variant=variant) if gain is None else np.asarray(gain, float)
+    vehicle = vehicle or VehicleParams()
+    K = lqr_gain(vehicle, settings, variant=variant) if gain is None else np.asarray(gain, float)
     if K.shape != (2, 4) or not np.all(np.isfinite(K)):
         raise InputError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
-    tr = trim(params, variant=variant)
-    model = NominalModel(params, variant)
+    tr = trim(vehicle, variant=variant)
+    model = NominalModel(vehicle, variant)
     check_allocation_matrix(model.B, settings.allocation)
-    limited = settings.limits.limited
+    limited = settings.delta_max.limited
     allocation = settings.allocation
 
-    def numeric(p):
-        law_settings(settings, (), p)  # validates the limits
-        K = np.asarray(p.get("gain"), dtype=float)
-        trim_d = np.asarray(p.get("delta_trim"), dtype=float)
+    def numeric(params):
+        law_settings(settings, (), params)  # validates the limits
+        K = np.asarray(params.get("gain"), dtype=float)
+        trim_d = np.asarray(params.get("delta_trim"), dtype=float)
         if K.shape != (2, 4) or not np.all(np.isfinite(K)):
             raise InputError(f"state feedback parameter gain must be a finite 2 x 4 matrix, "
                              f"got shape {K.shape}")
         if trim_d.shape != (2,) or not np.all(np.isfinite(trim_d)):
             raise InputError("state feedback parameter delta_trim must be 2 finite numbers")
-        return {"gain": K, "delta_trim": trim_d, "delta_e_max": float(p["delta_e_max"]),
-                "delta_c_max": float(p["delta_c_max"])}
+        return {"gain": K, "delta_trim": trim_d,
+                **{k: float(params[k]) for k in ALLOCATION_PARAMS}}
 
-    def law(t, x, u, q, ops):
+    def law(t, x, u, p, ops):
         xp, ref = u[0:4], u[4:10]
-        delta = state_feedback_law(xp, ref, q["gain"], q["delta_trim"], model.c.V,
-                                   limits_from(q, limited), model, ops, allocation)
+        delta = state_feedback_law(xp, ref, p["gain"], p["delta_trim"], model.c.V,
+                                   limits_from(p, limited), model, ops, allocation)
         return (), (*delta, xp[0] - ref[0], xp[2] - ref[3])
 
     sys = LawSystem(law, inputs=CONTROLLER_INPUTS, outputs=["delta_e", "delta_c", "e1", "e2"],
                     params={"gain": K.copy(), "delta_trim": np.array([tr.delta_e, tr.delta_c]),
-                            **limits_params(settings.limits)},
+                            **limits_params(settings.delta_max)},
                     numeric=numeric,
-                    structure=("state-feedback", allocation, limited, model.params,
+                    structure=("state-feedback", allocation, limited, model.vehicle,
                                model.variant),
                     name=name)
     if sample_time is not None:

@@ -18,6 +18,7 @@ import dataclasses
 
 import control as ct
 
+from ..model.deprecation import renamed
 from ..model.discretize import discretize
 from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
@@ -36,6 +37,7 @@ from .common import (
     law_params,
     law_settings,
     limits_from,
+    settings_class,
     switch,
     tracking_errors,
     with_overrides,
@@ -47,6 +49,7 @@ __all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS", "ANTI_WINDU
 ANTI_WINDUP = ("back-calculation", "conditional", "off")
 
 
+@settings_class
 @document_fields
 @dataclasses.dataclass(frozen=True)
 class STWSMCSettings(SettingsMixin):
@@ -86,7 +89,7 @@ class STWSMCSettings(SettingsMixin):
     """Boundary-layer width of the depth surface s1 for ``"sat"``/``"tanh"`` [m/s]."""
     phi2: float = 0.8
     """Boundary-layer width of the pitch surface s2 for ``"sat"``/``"tanh"`` [rad/s]."""
-    limits: ActuatorLimits = ActuatorLimits()
+    delta_max: ActuatorLimits = ActuatorLimits()
     """Deflection limits the allocation respects [rad] (+-0.35 rad on both surfaces); a
     number (both surfaces), a pair or None (unlimited) is converted."""
     allocation: str = "pitch-priority"
@@ -155,8 +158,9 @@ def stwsmc_law(x, ref, nu, g, model: NominalModel, ops=NUMPY, *, switching="sat"
 STWSMC_GAINS = ("lambda1", "lambda2", "k1", "k2", "ki1", "ki2", "phi1", "phi2", "kaw")
 
 
+@renamed(params="vehicle")
 def stwsmc(
-    params: VehicleParams | None = None,
+    vehicle: VehicleParams | None = None,
     *,
     variant: str = "dk",
     settings: STWSMCSettings | None = None,
@@ -172,7 +176,7 @@ def stwsmc(
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle the nominal (design) model is built from (default parameters).
     variant : {"dk", "appendix-a"}
         Model variant of the nominal model (use the plant's).
@@ -214,25 +218,25 @@ def stwsmc(
     (['nu1', 'nu2'], 150.0)
     """
     settings = with_overrides(settings, STWSMCSettings, gains, "stwsmc")
-    model = NominalModel(params, variant)
+    model = NominalModel(vehicle, variant)
     check_allocation_matrix(model.B, settings.allocation)
-    limited = settings.limits.limited
+    limited = settings.delta_max.limited
     kw = dict(switching=settings.switching, allocation=settings.allocation,
               anti_windup=settings.anti_windup)
 
-    def numeric(p):
-        return law_params(law_settings(settings, STWSMC_GAINS, p), STWSMC_GAINS)
+    def numeric(params):
+        return law_params(law_settings(settings, STWSMC_GAINS, params), STWSMC_GAINS)
 
-    def law(t, x, u, q, ops):
-        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, Gains(q), model, ops,
-                                        limits=limits_from(q, limited), **kw)
+    def law(t, x, u, p, ops):
+        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, Gains(p), model, ops,
+                                        limits=limits_from(p, limited), **kw)
         return rates, (*delta, *s, *e)
 
     sys = LawSystem(law, inputs=CONTROLLER_INPUTS,
                     outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2"],
                     states=["nu1", "nu2"], params=law_params(settings, STWSMC_GAINS),
                     numeric=numeric,
-                    structure=("stwsmc", tuple(kw.values()), limited, model.params,
+                    structure=("stwsmc", tuple(kw.values()), limited, model.vehicle,
                                model.variant),
                     name=name)
     if sample_time is not None:

@@ -117,7 +117,7 @@ def held_loop(loop: ClosedLoop, hold: float, substeps: int | None = None) -> Clo
     """The sampled-data version of a continuous loop: its controller discretized at ``hold``
     s (:func:`~supercav_ctrl.model.discretize.discretize`), the plant by RK4 sub-steps."""
     hold = check_sample_time(hold, "hold")
-    return closed_loop(discretize(loop.controller, hold), loop.plant, limits=loop.limits,
+    return closed_loop(discretize(loop.controller, hold), loop.plant, delta_max=loop.delta_max,
                        substeps=10 if substeps is None else substeps, bounds=loop.bounds,
                        name=loop.name)
 
@@ -164,7 +164,9 @@ class Simulator:
 
     Attributes
     ----------
-    method : {"cvodes", "hold"}
+    fixed_step : bool
+        Whether the loop is stepped at its (or the hold's) sample time, not integrated
+        by :attr:`integrator`.
     model_loop : ClosedLoop
         The loop compiled (the held version of ``loop`` if ``hold``).
     compiled : CompiledSystem
@@ -203,10 +205,10 @@ class Simulator:
         self.compiled = compile_system(self.model_loop, params)
         self.sample_time = self.model_loop.sample_time
         self.substeps = self.model_loop.substeps
-        self.method = "cvodes" if self.sample_time is None else "hold"
+        self.fixed_step = self.sample_time is not None
         # the continuous loop's integrator: cvodes, or the own BDF in C (engine/ndf.py);
         # None for the fixed-step scheme
-        self.integrator = integrator if self.method == "cvodes" else None
+        self.integrator = None if self.fixed_step else integrator
         self._ndf = None
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_num_steps = int(max_num_steps)
@@ -215,12 +217,12 @@ class Simulator:
         self.nx, self.np = self.compiled.nx, self.compiled.np
         self.bounds = loop.bounds
         self.V = _reference_source(self.model_loop).V
-        self.breakpoints = scenario.breakpoints if self.method == "cvodes" else ()
+        self.breakpoints = scenario.breakpoints if not self.fixed_step else ()
         self._key = self.time_key(scenario)
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
         self._ps = self.model_loop.plant_states
         c = self.compiled
-        if self.method == "cvodes":
+        if not self.fixed_step:
             self.time = scenario.timepts
             t = ca.SX.sym("t")
             x = ca.SX.sym("x", self.nx)
@@ -361,7 +363,7 @@ class Simulator:
     # ------------------------------------------------------------------ scenario data
     def time_key(self, scenario: Scenario) -> tuple:
         """What a scenario must share with this simulator's (grid, breakpoints, shape)."""
-        return _time_key(scenario, self.method == "cvodes")
+        return _time_key(scenario, not self.fixed_step)
 
     def check_scenario(self, scenario: Scenario, vehicle=None) -> None:
         """Raise ``ValueError`` unless ``scenario`` fits this simulator (and the mass of
@@ -414,7 +416,7 @@ class Simulator:
             self.compile_time += _time.perf_counter() - t0
         else:
             fn = self._run_function(idx, states, False)
-        blocks = None if self.method == "cvodes" else \
+        blocks = None if not self.fixed_step else \
             (self.nblocks, self.block_steps, self.time.size)
         runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
                                              self._input_spec, self.time, blob)
@@ -440,7 +442,7 @@ class Simulator:
 
         x0 = ca.MX.sym("x0", self.nx)
         p = ca.MX.sym("p", self.np)
-        if self.method == "cvodes":
+        if not self.fixed_step:
             S = ca.MX.sym("s", len(_SEGMENT_ROWS), len(self.segments))
             integrators = self.integrators if jit else self._plain_integrators
             Xs, Ys = [], []
@@ -542,7 +544,7 @@ class Simulator:
             err.partial = (T, Xp)
             raise err from None
         stats = {"rhs_calls": None, "steps": None, "jacobian_evaluations": None}
-        if self.method == "hold":
+        if self.fixed_step:
             stats["steps"] = (self.time.size - 1) * self.every
             stats["rhs_calls"] = stats["steps"] * (self.substeps or 0) * 4
         return X[0], Y[0], stats
@@ -555,7 +557,7 @@ class Simulator:
         """
         import casadi as ca
 
-        if self.method != "cvodes":
+        if self.fixed_step:
             return float("nan"), self.time[:1], np.asarray(x0, float)[:, None]
         S = extra[0]
         xa = np.asarray(x0, float)

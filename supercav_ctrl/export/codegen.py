@@ -55,7 +55,7 @@ import numpy as np
 
 from ..controllers.registry import describe, resolve_controller
 from ..engine.compiler import compile_system
-from ..model.discretize import METHODS, check_sample_time, discretization_of, discretize
+from ..model.discretize import DISCRETIZATIONS, check_sample_time, discretization_of, discretize
 from ..model.errors import InputError
 from ..runs.files import metadata, write_json
 from . import text
@@ -384,7 +384,7 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
         command=command, export={"name": cname, "sample_time": Ts,
                                  "files": [p.name for p in paths.values()]},
         controller=describe(system), discretization=[
-            {"block": b, "method": m, "how": METHODS[m]}
+            {"block": b, "method": m, "how": DISCRETIZATIONS[m]}
             for b, m in discretization_of(continuous if continuous is not None else system)],
         settings=getattr(getattr(system, "settings", None), "as_dict", dict)(),
         parameter_overrides=params or {},

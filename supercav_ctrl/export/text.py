@@ -19,7 +19,7 @@ import re
 from typing import TYPE_CHECKING
 
 from ..loop.assembly import SIGNAL_UNITS
-from ..model.discretize import METHODS, discretization_of
+from ..model.discretize import DISCRETIZATIONS, discretization_of
 from ..runs.files import git_revision
 
 if TYPE_CHECKING:
@@ -276,7 +276,7 @@ def readme(e: ExportedController, stamp: str, errors: list[dict]) -> str:
                              f"`{base}[...]`", f"{len(idx)} entries"))
         else:
             par_rows.append((i, f"`{c}`", f"`{pname}`", _c_double(float(e.defaults[i]))))
-    disc_rows = [(f"`{b}`", METHODS[m]) for b, m in discretization_of(src)]
+    disc_rows = [(f"`{b}`", DISCRETIZATIONS[m]) for b, m in discretization_of(src)]
     sizes = e.struct_bytes()
     fractional = ""
     if errors:

@@ -45,6 +45,7 @@ import control as ct
 import numpy as np
 
 from ..controllers.common import ActuatorLimits, saturate
+from ..model.deprecation import renamed, warn
 from ..model.discretize import rk4_discretize
 from ..model.domain import DivergenceBounds, SimulationDiverged
 from ..model.errors import InputError
@@ -139,21 +140,21 @@ class ScenarioSignals(ct.NonlinearIOSystem):
         return scenario.environment_signals(t, ops)
 
 
-def actuator(limits: ActuatorLimits, dt=0) -> LawSystem:
-    """The actuators: commands clipped surface by surface at ``limits`` [rad].
+def actuator(delta_max: ActuatorLimits, dt=0) -> LawSystem:
+    """The actuators: commands clipped surface by surface at ``delta_max`` [rad].
 
     python-control parameters ``actuator_delta_e_max``, ``actuator_delta_c_max``.
     """
-    def numeric(p):
-        lim = ActuatorLimits(p["actuator_delta_e_max"], p["actuator_delta_c_max"])
-        return {"limits": lim.as_tuple()}
+    def numeric(params):
+        lim = ActuatorLimits(params["actuator_delta_e_max"], params["actuator_delta_c_max"])
+        return {"delta_max": lim.as_tuple()}
 
-    def law(t, x, u, q, ops):
-        return (), saturate(u, q["limits"], ops)
+    def law(t, x, u, p, ops):
+        return (), saturate(u, p["delta_max"], ops)
 
     return LawSystem(law, inputs=["delta_e_cmd", "delta_c_cmd"], outputs=["delta_e", "delta_c"],
-                     params={"actuator_delta_e_max": limits.delta_e_max,
-                             "actuator_delta_c_max": limits.delta_c_max},
+                     params={"actuator_delta_e_max": delta_max.delta_e_max,
+                             "actuator_delta_c_max": delta_max.delta_c_max},
                      numeric=numeric, structure=("actuator",), dt=dt, name="actuator")
 
 
@@ -169,7 +170,7 @@ class ClosedLoop(ct.InterconnectedSystem):
     ----------
     controller : the controller system as given
     plant : VehiclePlant (continuous; discretized inside a sampled-data loop)
-    limits : ActuatorLimits of the actuator block
+    delta_max : ActuatorLimits of the actuator block
     bounds : DivergenceBounds (domain of validity)
     sample_time : float or None (None: continuous time)
     substeps : int or None (RK4 steps of the plant per sample)
@@ -206,6 +207,12 @@ class ClosedLoop(ct.InterconnectedSystem):
             raise InputError(f"the sample time {self.sample_time:g} s is longer than the "
                              f"scenario's duration {scenario.duration:g} s")
         return np.linspace(0.0, n * self.sample_time, n + 1)
+
+    @property
+    def limits(self):
+        """Deprecated (0.2): :attr:`delta_max`."""
+        warn("ClosedLoop.limits", "ClosedLoop.delta_max")
+        return self.delta_max
 
     @property
     def vehicle_params(self):
@@ -261,7 +268,8 @@ def _state_labels(controller, tail) -> list[str]:
     return labels
 
 
-def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
+@renamed(limits="delta_max")
+def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
                 bounds: DivergenceBounds | None = None, name: str = "closed_loop") -> ClosedLoop:
     """Wire reference, environment, controller, actuator limits and plant by signal names.
 
@@ -272,9 +280,9 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
         delta_c`` [rad] (commands); continuous or discrete time.
     plant : VehiclePlant, optional
         Default :func:`~supercav_ctrl.supercav_plant` (planing on).
-    limits : ActuatorLimits, float, pair or None, optional
-        Actuator deflection limits [rad]; default: the controller's own
-        (``controller.settings.limits`` of a built-in controller), else +-0.35 rad.
+    delta_max : ActuatorLimits, float, pair or None, optional
+        The actuators' deflection limits [rad]; default: the controller's own
+        (``controller.settings.delta_max`` of a built-in controller), else +-0.35 rad.
     substeps : int
         RK4 steps per sample period of the plant in a sampled-data loop.
     bounds : DivergenceBounds, optional
@@ -322,10 +330,10 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
         raise InputError("closed_loop: the controller is discrete with an unspecified "
                          "sample time (dt=True); give it dt = Ts")
     dt = None if controller.dt in (0, None) else float(controller.dt)
-    if limits is None:
-        own = getattr(getattr(controller, "settings", None), "limits", None)
-        limits = own if isinstance(own, ActuatorLimits) else ActuatorLimits()
-    limits = ActuatorLimits.coerce(limits)
+    if delta_max is None:
+        own = getattr(getattr(controller, "settings", None), "delta_max", None)
+        delta_max = own if isinstance(own, ActuatorLimits) else ActuatorLimits()
+    delta_max = ActuatorLimits.coerce(delta_max)
     bounds = bounds or DivergenceBounds()
     if int(substeps) != substeps or substeps < 1:
         raise InputError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
@@ -348,7 +356,7 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
         ctrl_blocks = [controller]
     else:
         ctrl_blocks = flat[0]
-    tail = [actuator(limits, sys_dt), loop_plant]
+    tail = [actuator(delta_max, sys_dt), loop_plant]
     blocks = [*head, *ctrl_blocks, *tail]
     index = {id(b): i for i, b in enumerate(blocks)}
     i_ref, i_env = 0, 1
@@ -395,7 +403,7 @@ def closed_loop(controller, plant=None, *, limits=None, substeps: int = 10,
                       dt=sys_dt)
     loop.controller = controller
     loop.plant = plant
-    loop.limits = limits
+    loop.delta_max = delta_max
     loop.bounds = bounds
     loop.sample_time = dt
     loop.substeps = int(substeps) if dt is not None else None

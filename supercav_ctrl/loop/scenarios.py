@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..model.deprecation import renamed
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
@@ -215,8 +216,9 @@ def step(*, depth: float = 3.0, shape: str = "step", time: float = 1.0,
     return Scenario(name=kwargs.pop("name", "step"), reference=ref, duration=duration, **kwargs)
 
 
+@renamed(params="vehicle")
 def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
-                interval: float = 0.5, params: VehicleParams | None = None,
+                interval: float = 0.5, vehicle: VehicleParams | None = None,
                 **kwargs) -> Scenario:
     """The step plus random payload changes around the nominal mass (paper Fig. 7b).
 
@@ -240,7 +242,7 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
         of the nominal mass [-] in [0, 1) (default 0.25).
     interval : float
         Time between redraws [s] (default 0.5).
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         The vehicle flown, whose nominal mass the fractions are of.
     **kwargs
         ``depth``, ``shape``, ``time``, ``pitch``, ``duration`` as in :func:`step`, and
@@ -262,7 +264,7 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     >>> s.mass_schedule[0][0], len(s.mass_schedule)
     (0.5, 19)
     """
-    mass = (params if params is not None else VehicleParams()).mass
+    mass = (vehicle if vehicle is not None else VehicleParams()).mass
     if not 0 <= small < 1 or not 0 <= large < 1:
         raise InputError(f"mass_change: small = {small!r} and large = {large!r} must be "
                          f"fractions of the mass in [0, 1)")
@@ -352,8 +354,9 @@ def beta_sweep(betas=(0.01, 0.05, 0.1, 0.2, 0.3), **kwargs) -> BetaSweep:
     return BetaSweep(scenario=step(**kwargs), betas=betas)
 
 
+@renamed(params="vehicle")
 def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = None,
-                  params: VehicleParams | None = None, **kwargs) -> Scenario:
+                  vehicle: VehicleParams | None = None, **kwargs) -> Scenario:
     """Scenario by name (``"step"``, ``"mass_change"``, ``"disturbance"``).
 
     Parameters
@@ -364,7 +367,7 @@ def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = 
         Seed of the payload changes of ``"mass_change"`` (default 0).
     disturbance_size : float, optional
         Force of ``"disturbance"`` [N] (default 200).
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         The vehicle flown: the payload changes of ``"mass_change"`` are fractions of
         ``params.mass``.
     **kwargs
@@ -383,7 +386,7 @@ def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = 
     if name == "step":
         return step(**kwargs)
     if name == "mass_change":
-        return mass_change(seed, params=params, **kwargs)
+        return mass_change(seed, vehicle=vehicle, **kwargs)
     if name == "disturbance":
         return disturbance(200.0 if disturbance_size is None else disturbance_size, **kwargs)
     raise InputError(f"scenario = {name!r} is unknown; valid: " + ", ".join(map(repr, SCENARIOS)))

@@ -25,14 +25,15 @@ def renamed(**names):
     old names (with a warning) for one release."""
 
     def decorate(fn):
+        name = fn.__qualname__.replace(".__init__", "")
+
         @functools.wraps(fn)
         def wrapper(*args, **kwargs):
             for old, new in names.items():
                 if old in kwargs:
                     if new in kwargs:
-                        raise TypeError(f"{fn.__name__}() got both {old}= (deprecated) and "
-                                        f"{new}=")
-                    warn(f"{fn.__name__}({old}=...)", f"{new}=")
+                        raise TypeError(f"{name}() got both {old}= (deprecated) and {new}=")
+                    warn(f"{name}({old}=...)", f"{new}=")
                     kwargs[new] = kwargs.pop(old)
             return fn(*args, **kwargs)
 

@@ -32,10 +32,10 @@ from .errors import InputError
 from .lawsys import LawSystem
 
 __all__ = ["discretize", "discretization_of", "rk4_discretize", "rk4", "check_sample_time",
-           "METHODS"]
+           "DISCRETIZATIONS"]
 
 #: What :func:`discretize` does to a block, by :func:`_rule` (the record of a result).
-METHODS = {
+DISCRETIZATIONS = {
     "zoh": "zero-order hold of its matrices (ct.sample_system, method 'zoh')",
     "euler": "forward Euler of its update function, x+ = x + Ts f(t, x, u)",
     "static": "no states: the same outputs, evaluated at the samples",
@@ -59,7 +59,7 @@ def _is_continuous(sys) -> bool:
 
 
 def _rule(sys) -> str:
-    """The key of :data:`METHODS` for a block that is not an interconnection."""
+    """The key of :data:`DISCRETIZATIONS` for a block that is not an interconnection."""
     if not _is_continuous(sys):
         return "discrete"
     if isinstance(sys, ct.StateSpace):
@@ -68,7 +68,7 @@ def _rule(sys) -> str:
 
 
 def discretization_of(sys) -> list[tuple[str, str]]:
-    """``[(block name, key of METHODS)]``: how :func:`discretize` treats each block of
+    """``[(block name, key of DISCRETIZATIONS)]``: how :func:`discretize` treats each block of
     ``sys`` (an interconnection block by block, its blocks in order)."""
     if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
         return [row for s in sys.syslist for row in discretization_of(s)]
@@ -147,7 +147,7 @@ def _copy_law(sys: LawSystem, law, structure, Ts, guard=None) -> LawSystem:
     """``sys`` with the discrete-time ``law`` at ``Ts``; its outputs stay the continuous
     law's at the sample instant, so python-control asks for them without the update."""
     inner = sys.law
-    output_law = sys.output_law or (lambda t, x, u, q, ops: inner(t, x, u, q, ops)[1])
+    output_law = sys.output_law or (lambda t, x, u, p, ops: inner(t, x, u, p, ops)[1])
     out = LawSystem(law, inputs=sys.input_labels, outputs=sys.output_labels,
                     states=sys.state_labels, params=sys.params, numeric=sys.numeric,
                     structure=structure, guard=guard or sys.guard, dt=Ts, name=sys.name,
@@ -163,8 +163,8 @@ def _euler_law(sys: LawSystem, Ts: float) -> LawSystem:
         return _copy_law(sys, sys.law, sys.structure, Ts)
     inner = sys.law
 
-    def law(t, x, u, q, ops):
-        rates, out = inner(t, x, u, q, ops)
+    def law(t, x, u, p, ops):
+        rates, out = inner(t, x, u, p, ops)
         return [x[i] + Ts * rates[i] for i in range(len(x))], out
 
     return _copy_law(sys, law, ("euler", Ts, sys.structure), Ts)
@@ -230,15 +230,15 @@ def rk4_discretize(sys: LawSystem, dt: float, substeps: int = 10, check=None) ->
     h = dt / n
     inner = sys.law
 
-    def law(t, x, u, q, ops):
-        k1, out = inner(t, x, u, q, ops)
-        return rk4(lambda ti, xi: inner(ti, xi, u, q, ops)[0], t, x, h, n, k1=k1), out
+    def law(t, x, u, p, ops):
+        k1, out = inner(t, x, u, p, ops)
+        return rk4(lambda ti, xi: inner(ti, xi, u, p, ops)[0], t, x, h, n, k1=k1), out
 
     guard = sys.guard
     if check is not None:
-        def guard(t, x, u, q, _inner=sys.guard):
+        def guard(t, x, u, p, _inner=sys.guard):
             if _inner is not None:
-                _inner(t, x, u, q)
+                _inner(t, x, u, p)
             check(t, x)
 
     return _copy_law(sys, law, ("rk4", dt, n, sys.structure), dt, guard=guard)

@@ -3,7 +3,7 @@
 A :class:`LawSystem` is an ordinary python-control ``NonlinearIOSystem``
 whose update and output functions come from one *law*,
 
-    law(t, x, u, q, ops) -> (update, output),
+    law(t, x, u, p, ops) -> (update, output),
 
 plain arithmetic over a math namespace (:mod:`supercav_ctrl.model.ops`).
 python-control evaluates it with floats (``SCALAR``); the casadi engine
@@ -11,7 +11,7 @@ python-control evaluates it with floats (``SCALAR``); the casadi engine
 symbols.  ``update`` is the state derivative (continuous time) or the next
 state (discrete time); ``output`` the outputs.
 
-``q`` are the numbers the law reads, computed from the system's python-control
+``p`` are the numbers the law reads, computed from the system's python-control
 ``params`` by ``numeric(params)``: a dict whose values are numbers, numeric
 arrays or (named) tuples of numbers.  The engine turns every one of them into
 a run-time parameter of the compiled loop, so changing a parameter -- a gain,
@@ -47,8 +47,8 @@ class LawSystem(ct.NonlinearIOSystem):
 
     Parameters
     ----------
-    law : callable ``law(t, x, u, q, ops) -> (update, output)``
-        ``x`` and ``u`` are sequences (floats or casadi symbols), ``q`` the
+    law : callable ``law(t, x, u, p, ops) -> (update, output)``
+        ``x`` and ``u`` are sequences (floats or casadi symbols), ``p`` the
         dict ``numeric(params)``; ``update`` has ``nstates`` entries, ``output``
         ``noutputs``.
     inputs, outputs, states : list of str
@@ -59,14 +59,14 @@ class LawSystem(ct.NonlinearIOSystem):
         The numbers the law reads, from the parameters (default: the parameters).
         It may validate them and raise ``ValueError`` naming the parameter.
     structure : hashable
-        Everything the law depends on besides ``q`` (default: the law itself).
-    guard : callable ``guard(t, x, u, q)``, optional
+        Everything the law depends on besides ``p`` (default: the law itself).
+    guard : callable ``guard(t, x, u, p)``, optional
         Checked before each evaluation by python-control only (it may raise,
         e.g. for a mass that left the model's domain); never traced.
     dt : 0 or float
         0 for continuous time, the sample time for a discrete-time system.
     name : str
-    output_law : callable ``output_law(t, x, u, q, ops) -> output``, optional
+    output_law : callable ``output_law(t, x, u, p, ops) -> output``, optional
         The outputs alone, equal to ``law(...)[1]``, for python-control to call
         where it asks for outputs only (it does several times per step, with
         trial inputs) and the update is costly -- a discretized plant's whole
@@ -81,23 +81,23 @@ class LawSystem(ct.NonlinearIOSystem):
         self.structure = ("law", law) if structure is None else structure
         self.guard = guard
         states = list(states)
-        cache = {"key": None, "value": None, "params": None, "q": None,
+        cache = {"key": None, "value": None, "params": None, "p": None,
                  "out_key": None, "out": None}
 
         def numbers(params):
             if params is not cache["params"]:  # python-control keeps one dict per run
-                cache["params"], cache["q"] = params, self.numeric(params)
+                cache["params"], cache["p"] = params, self.numeric(params)
                 cache["key"] = cache["out_key"] = None
-            return cache["q"]
+            return cache["p"]
 
         def evaluate(t, x, u, params):
-            q = numbers(params)
+            p = numbers(params)
             key = (t, x.tobytes(), u.tobytes())
             if cache["key"] != key:
                 xl, ul = x.tolist(), u.tolist()
                 if self.guard is not None:
-                    self.guard(t, xl, ul, q)
-                upd, out = self.law(t, xl, ul, q, SCALAR)
+                    self.guard(t, xl, ul, p)
+                upd, out = self.law(t, xl, ul, p, SCALAR)
                 cache["value"] = (np.array(upd, dtype=float), np.array(out, dtype=float))
                 cache["key"] = key
             return cache["value"]
@@ -108,12 +108,12 @@ class LawSystem(ct.NonlinearIOSystem):
         def outfcn(t, x, u, params):
             if self.output_law is None:
                 return evaluate(t, x, u, params)[1]
-            q = numbers(params)
+            p = numbers(params)
             key = (t, x.tobytes(), u.tobytes())
             if cache["key"] == key:
                 return cache["value"][1]
             if cache["out_key"] != key:
-                cache["out"] = np.array(self.output_law(t, x.tolist(), u.tolist(), q, SCALAR),
+                cache["out"] = np.array(self.output_law(t, x.tolist(), u.tolist(), p, SCALAR),
                                         dtype=float)
                 cache["out_key"] = key
             return cache["out"]
@@ -135,10 +135,10 @@ def lawsys(law, *, inputs, outputs, states=(), params=None, numeric=None, struct
 
     Parameters
     ----------
-    law : callable ``law(t, x, u, q, ops) -> (update, output)``
+    law : callable ``law(t, x, u, p, ops) -> (update, output)``
         The system's one law, written over the math namespace ``ops`` (``ops.if_else``,
         ``ops.fmax``, ...) so that python-control evaluates it with floats and the
-        casadi engine with symbols; ``q`` is ``numeric(params)``.
+        casadi engine with symbols; ``p`` is ``numeric(params)``.
     inputs, outputs, states : list of str
         Signal names (``states`` may be empty: a static system).
     params : dict, optional
@@ -147,7 +147,7 @@ def lawsys(law, *, inputs, outputs, states=(), params=None, numeric=None, struct
     numeric : callable ``numeric(params) -> dict``, optional
         The numbers the law reads, from the parameters (default: the parameters).
     structure : hashable, optional
-        Everything the law depends on besides ``q`` (default: the law itself).
+        Everything the law depends on besides ``p`` (default: the law itself).
     dt : 0 or float
         0 (default) for continuous time, the sample time [s] for discrete time.
     name : str, optional
@@ -163,8 +163,8 @@ def lawsys(law, *, inputs, outputs, states=(), params=None, numeric=None, struct
     parameter:
 
     >>> import supercav_ctrl as sc
-    >>> def law(t, x, u, q, ops):
-    ...     return (), [ops.fmax(-1.0, ops.fmin(1.0, q["k"] * u[0]))]
+    >>> def law(t, x, u, p, ops):
+    ...     return (), [ops.fmax(-1.0, ops.fmin(1.0, p["k"] * u[0]))]
     >>> sat = sc.lawsys(law, inputs=["e"], outputs=["v"], params={"k": 2.0}, name="sat")
     >>> float(sat.output(0.0, [], [0.3])[0])
     0.6

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import control as ct
 import numpy as np
 
+from .deprecation import renamed
 from .errors import InputError
 from .fielddoc import document_fields
 from .lawsys import LawSystem
@@ -167,7 +168,8 @@ def vehicle_outputs(x, c: Coefficients, ops=NUMPY, *, variant: str = "dk", plani
     return x[0], x[1], x[2], x[3], f_p
 
 
-def planing_force(w_c, params: VehicleParams | None = None):
+@renamed(params="vehicle")
+def planing_force(w_c, vehicle: VehicleParams | None = None):
     """Planing force F_p = Cp F'p(w_c) [N] at immersion velocity ``w_c`` [m/s].
 
     The force on the transom where it touches the cavity wall (paper A5, A7, A8;
@@ -180,7 +182,7 @@ def planing_force(w_c, params: VehicleParams | None = None):
     w_c : float or array_like
         Velocity that immerses the transom [m/s] (:func:`planing_velocity`: w - Lc q
         in the default model, w in ``"appendix-a"``).
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle parameters (default: ``VehicleParams()``).
 
     Returns
@@ -196,7 +198,7 @@ def planing_force(w_c, params: VehicleParams | None = None):
     >>> planing_force(1.0) == 0.0  # inside the cavity
     True
     """
-    c = (params or VehicleParams()).coefficients
+    c = (vehicle or VehicleParams()).coefficients
     v = np.asarray(w_c, dtype=float)
     f = c.Cp * planing_force_prime(v, c, NUMPY)
     return float(f) if f.ndim == 0 else f
@@ -245,8 +247,9 @@ def vehicle_coefficients(params) -> dict:
     return {"c": vp.coefficients}
 
 
+@renamed(params="vehicle")
 def supercav_plant(
-    params: VehicleParams | None = None,
+    vehicle: VehicleParams | None = None,
     *,
     variant: str = "dk",
     planing: bool = True,
@@ -256,7 +259,7 @@ def supercav_plant(
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle parameters (default: ``VehicleParams()``), the system's
         python-control parameter ``"vehicle"``.
     variant : {"dk", "appendix-a"}
@@ -297,27 +300,27 @@ def supercav_plant(
     >>> plant.state_labels
     ['z', 'w', 'theta', 'q']
     """
-    params = params or VehicleParams()
-    if not isinstance(params, VehicleParams):
-        raise TypeError(f"params must be a VehicleParams, got {type(params).__name__}")
+    vehicle = vehicle or VehicleParams()
+    if not isinstance(vehicle, VehicleParams):
+        raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
     check_variant(variant)
 
-    def law(t, x, u, q, ops):
-        c = q["c"]
+    def law(t, x, u, p, ops):
+        c = p["c"]
         return (vehicle_rhs(x, u, c, ops, variant=variant, planing=planing),
                 vehicle_outputs(x, c, ops, variant=variant, planing=planing))
 
-    def guard(t, x, u, q):
+    def guard(t, x, u, p):
         if len(x) != 4:
             raise InputError(f"state must have 4 elements (z, w, theta, q), got {len(x)}")
         if len(u) != 5:
             raise InputError(f"input must have 5 elements ({', '.join(INPUTS)}), got {len(u)}")
-        c = q["c"]
+        c = p["c"]
         if not c.M + u[4] > 0:
             raise mass_change_error(float(u[4]), c)
 
     return VehiclePlant(law, inputs=INPUTS, outputs=OUTPUTS, states=STATES,
-                        params={"vehicle": params}, numeric=vehicle_coefficients,
+                        params={"vehicle": vehicle}, numeric=vehicle_coefficients,
                         structure=("supercav_plant", variant, bool(planing)), guard=guard,
                         name=name)
 
@@ -342,8 +345,9 @@ class Trim(NamedTuple):
         return float(self.inputs[1])
 
 
+@renamed(params="vehicle")
 def trim(
-    params: VehicleParams | None = None,
+    vehicle: VehicleParams | None = None,
     *,
     variant: str = "dk",
     mass_change: float = 0.0,
@@ -358,7 +362,7 @@ def trim(
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle parameters (default: ``VehicleParams()``).
     variant : {"dk", "appendix-a"}
         Model variant (:func:`supercav_plant`).
@@ -385,9 +389,9 @@ def trim(
     >>> round(tr.delta_e, 6), round(tr.delta_c, 6)
     (0.099326, -0.032135)
     """
-    params = params or VehicleParams()
+    vehicle = vehicle or VehicleParams()
     check_variant(variant)
-    c = params.coefficients
+    c = vehicle.coefficients
     if not c.M + mass_change > 0:
         raise mass_change_error(mass_change, c)
     x0 = np.array([depth, 0.0, 0.0, 0.0])
@@ -403,8 +407,9 @@ def trim(
     return Trim(state=x0, inputs=u0, mass=c.M + mass_change)
 
 
+@renamed(params="vehicle")
 def linearize(
-    params: VehicleParams | None = None,
+    vehicle: VehicleParams | None = None,
     *,
     variant: str = "dk",
     mass_change: float = 0.0,
@@ -420,7 +425,7 @@ def linearize(
 
     Parameters
     ----------
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         Vehicle parameters (default: ``VehicleParams()``).
     variant : {"dk", "appendix-a"}
         Model variant (:func:`supercav_plant`).
@@ -453,10 +458,10 @@ def linearize(
     """
     import casadi as ca
 
-    params = params or VehicleParams()
+    vehicle = vehicle or VehicleParams()
     check_variant(variant)
-    tr = trim(params, variant=variant, mass_change=mass_change)
-    c = params.coefficients
+    tr = trim(vehicle, variant=variant, mass_change=mass_change)
+    c = vehicle.coefficients
     ops = casadi_ops()
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u", 5)

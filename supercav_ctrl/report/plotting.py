@@ -132,7 +132,7 @@ def numerics_caption(numerics: dict) -> str:
     o = numerics.get("oustaloup")
     if o:
         parts.append(oustaloup_caption(o))
-    lim = numerics.get("actuator_limits")
+    lim = numerics.get("actuator_delta_max")
     if lim:
         parts.append(f"limits ±{lim[0]:g}/±{lim[1]:g} rad, {numerics.get('allocation')}")
     return "; ".join(parts)

@@ -86,7 +86,7 @@ def record(loop, scenario, **solver) -> dict:
     out.update({
         "sample_time": loop.sample_time,
         "substeps": loop.substeps,
-        "actuator_limits": list(loop.limits.as_tuple()),
+        "actuator_delta_max": list(loop.delta_max.as_tuple()),
         "output_dt": scenario.output_dt,
         "divergence_bounds": loop.bounds.as_dict(),
         "variant": loop.plant.variant,
@@ -308,7 +308,7 @@ class Casadi(Backend):
         out = {"engine": "casadi", "casadi": ca.__version__, "solver": solver,
                "integrator": sim.integrator or "hold", "jit": sim.jit,
                "compiled_from_cache": sim.from_cache if sim.compiled_to_c else None}
-        if sim.method == "cvodes":
+        if not sim.fixed_step:
             out.update(rtol=sim.rtol, atol=sim.atol, max_step=None,
                        jacobian="exact (automatic differentiation, sparse)",
                        integration="piecewise between the scenario's breakpoints "

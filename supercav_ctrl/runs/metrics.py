@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.deprecation import renamed
 from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity
@@ -158,9 +159,10 @@ def disturbance_attenuation(t, z, z_undisturbed, force, start, mass, window=1.0)
     return 100.0 * (1.0 - deviation / drift)
 
 
-def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehicleParams | None = None,
+@renamed(params="vehicle", limits="delta_max")
+def compute_metrics(resp, *, undisturbed=None, scenario=None, vehicle: VehicleParams | None = None,
                     variant: str | None = None, steady_start: float = 4.0,
-                    attenuation_window: float = 1.0, limits=None) -> dict:
+                    attenuation_window: float = 1.0, delta_max=None) -> dict:
     """Every criterion of the module table, as a dict keyed by :data:`METRIC_KEYS`.
 
     Parameters
@@ -179,15 +181,15 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
         Start of the steady-state window t_ss [s] (default 4 s: after the
         default manoeuvres have settled, before the large payload changes at
         5 and 7 s of the mass-change scenario).
-    limits : ActuatorLimits or pair, optional
-        For ``time_saturated`` (default ``resp.numerics['actuator_limits']``).
+    delta_max : ActuatorLimits or pair, optional
+        For ``time_saturated`` (default ``resp.numerics['actuator_delta_max']``).
     """
     sig = signals(resp)
     scenario = scenario if scenario is not None else getattr(resp, "scenario", None)
-    params = params if params is not None else getattr(resp, "vehicle_params", None)
+    vehicle = vehicle if vehicle is not None else getattr(resp, "vehicle_params", None)
     variant = check_variant(variant or getattr(resp, "variant", None) or "dk")
-    if not isinstance(params, VehicleParams):
-        raise TypeError("compute_metrics: give params=VehicleParams of the vehicle flown (a "
+    if not isinstance(vehicle, VehicleParams):
+        raise TypeError("compute_metrics: give vehicle=VehicleParams of the vehicle flown (a "
                         "response from supercav_ctrl.simulate carries its own)")
     t, z = sig["time"], sig["z"]
     z_cmd = sig["z_cmd"]
@@ -207,10 +209,10 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
         if m.any() else float("nan")
     out["final_error"] = float(abs(e[-1]))
     out["chattering"] = chattering_index(t, sig["delta_e"], sig["delta_c"], start=steady_start)
-    if limits is None and hasattr(resp, "numerics"):
-        limits = resp.numerics.get("actuator_limits")
-    if limits is not None and "delta_e_cmd" in sig:
-        lim = limits.as_tuple() if hasattr(limits, "as_tuple") else tuple(limits)
+    if delta_max is None and hasattr(resp, "numerics"):
+        delta_max = resp.numerics.get("actuator_delta_max")
+    if delta_max is not None and "delta_e_cmd" in sig:
+        lim = delta_max.as_tuple() if hasattr(delta_max, "as_tuple") else tuple(delta_max)
         at_limit = (np.abs(sig["delta_e_cmd"]) >= lim[0] * (1 - 1e-9)) | \
                    (np.abs(sig["delta_c_cmd"]) >= lim[1] * (1 - 1e-9))
         dt = np.diff(t, append=t[-1])
@@ -218,7 +220,7 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
     else:
         out["time_saturated"] = float("nan")
     out["peak_planing_force"] = float(np.max(np.abs(sig["planing_force"])))
-    w_c = planing_velocity(sig["w"], sig["q"], params.coefficients, variant)
+    w_c = planing_velocity(sig["w"], sig["q"], vehicle.coefficients, variant)
     out["peak_immersion_speed"] = float(np.max(np.abs(w_c)))
     out["max_deflection"] = float(max(np.max(np.abs(sig["delta_e"])),
                                       np.max(np.abs(sig["delta_c"]))))
@@ -226,7 +228,7 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, params: VehiclePar
         und = signals(undisturbed)
         if und["time"].shape != t.shape or not np.allclose(und["time"], t):
             raise InputError("undisturbed response must be recorded on the same time grid")
-        mass = params.mass + (scenario.initial_mass_change if scenario else 0.0)
+        mass = vehicle.mass + (scenario.initial_mass_change if scenario else 0.0)
         out["disturbance_attenuation"] = disturbance_attenuation(
             t, z, und["z"], scenario.dist_force, scenario.dist_start, mass,
             attenuation_window)

@@ -77,7 +77,7 @@ def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
             where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
             raise InputError(f"point {where}: {exc}") from None
         g["items"].append((index, (g["id"], pt.loop.initial_state(), pvec, pt.scenario,
-                                   pt.limits, pt.loop.bounds, pt.vehicle,
+                                   pt.delta_max, pt.loop.bounds, pt.vehicle,
                                    pt.loop.plant.variant)))
     unique = {g["id"]: g for g in groups.values()}
     runners = {k: g["sim"].runner(rows) for k, g in unique.items()}
@@ -135,7 +135,7 @@ def evaluate_chunk(runners, items, threads: int = 1) -> list[tuple[int, dict]]:
 
         res = dict.fromkeys(METRIC_KEYS, math.nan)
         try:
-            res.update(measure(fly, scen, limits=lim, params=vehicle, variant=variant),
+            res.update(measure(fly, scen, delta_max=lim, vehicle=vehicle, variant=variant),
                        status="ok", error="")
         except SimulationDiverged as exc:
             res.update(status="diverged", error=str(exc))

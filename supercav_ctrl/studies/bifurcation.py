@@ -49,14 +49,15 @@ from ..controllers.state_feedback import (
 )
 from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
+from ..model.deprecation import renamed
 from ..model.domain import DivergenceBounds
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
 from .dynamics import (
+    FLOW_INTEGRATORS,
     MOTION_KINDS,
-    SIMULATION_METHODS,
     Flow,
     classify_motion,
     cluster,
@@ -119,9 +120,10 @@ def _resolve_settings(gain_set, settings):
     return BIFURCATION_GAIN_SETS[gain_set]
 
 
-def closed_loop_flow(params: VehicleParams | None = None, *, gain_set: str = "default",
+@renamed(params="vehicle", limits="delta_max")
+def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "default",
                      settings: StateFeedbackSettings | None = None, gain=None,
-                     limits="default", variant: str = "dk", planing: bool = True) -> Flow:
+                     delta_max="default", variant: str = "dk", planing: bool = True) -> Flow:
     """The vehicle under the nominal state feedback, holding depth 0, as a :class:`Flow`.
 
     The loop is :func:`~supercav_ctrl.closed_loop` of the state feedback and
@@ -133,7 +135,7 @@ def closed_loop_flow(params: VehicleParams | None = None, *, gain_set: str = "de
 
     Parameters
     ----------
-    limits : "default", None, float, pair or ActuatorLimits
+    delta_max : "default", None, float, pair or ActuatorLimits
         ``"default"``: the settings' limits (+-0.35 rad, pitch-priority
         allocation); None: unlimited deflections.
 
@@ -141,21 +143,21 @@ def closed_loop_flow(params: VehicleParams | None = None, *, gain_set: str = "de
     -------
     Flow
         States: the loop's (the plant's ``z, w, theta, q``).  Attributes
-        ``gain`` (K, 2 x 4), ``settings``, ``limits``, ``delta_trim``,
+        ``gain`` (K, 2 x 4), ``settings``, ``delta_max``, ``delta_trim``,
         ``params``, ``variant``, ``planing``, ``loop`` and ``deflections(x)``.
     """
     import casadi as ca
 
-    params = params or VehicleParams()
-    if not isinstance(params, VehicleParams):
-        raise TypeError(f"params must be a VehicleParams, got {type(params).__name__}")
+    vehicle = vehicle or VehicleParams()
+    if not isinstance(vehicle, VehicleParams):
+        raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
     check_variant(variant)
     s = _resolve_settings(gain_set, settings)
-    lim = s.limits if isinstance(limits, str) and limits == "default" else \
-        ActuatorLimits.coerce(limits)
-    ctrl = state_feedback(params, variant=variant, settings=s.replace(limits=lim), gain=gain)
-    loop = closed_loop(ctrl, supercav_plant(params, variant=variant, planing=planing),
-                       limits=lim)
+    lim = s.delta_max if isinstance(delta_max, str) and delta_max == "default" else \
+        ActuatorLimits.coerce(delta_max)
+    ctrl = state_feedback(vehicle, variant=variant, settings=s.replace(delta_max=lim), gain=gain)
+    loop = closed_loop(ctrl, supercav_plant(vehicle, variant=variant, planing=planing),
+                       delta_max=lim)
     compiled = compile_system(loop)
     p0 = compiled.pack(loop)
     x = ca.SX.sym("x", compiled.nx)
@@ -171,9 +173,9 @@ def closed_loop_flow(params: VehicleParams | None = None, *, gain_set: str = "de
     g = ca.Function("deflections", [x, dm],
                     [ca.vertcat(y[rows.index("delta_e")], y[rows.index("delta_c")])])
     flow = Flow.from_casadi(f, state_names=tuple(loop.state_labels))
-    flow.gain, flow.settings, flow.limits = ctrl.gain, s, lim
+    flow.gain, flow.settings, flow.delta_max = ctrl.gain, s, lim
     flow.delta_trim = (ctrl.trim.delta_e, ctrl.trim.delta_c)
-    flow.params, flow.variant, flow.planing, flow.loop = params, variant, planing, loop
+    flow.vehicle, flow.variant, flow.planing, flow.loop = vehicle, variant, planing, loop
     flow.deflections = lambda x, dm=0.0: tuple(
         float(v) for v in np.array(g(np.asarray(x, float), dm)).ravel())
     return flow
@@ -204,8 +206,8 @@ class BifurcationSettings:
     with the tail planing."""
     output_dt: float = 1e-3
     """Sampling of the simulated response [s]."""
-    method: str = "cvodes"
-    """Integrator (:data:`SIMULATION_METHODS`): casadi's cvodes, or a ``solve_ivp`` method."""
+    integrator: str = "cvodes"
+    """Integrator (:data:`FLOW_INTEGRATORS`): casadi's cvodes, or a ``solve_ivp`` method."""
     rtol: float = 1e-8
     """Relative tolerance of the integrator [-]."""
     atol: float = 1e-10
@@ -256,9 +258,9 @@ class BifurcationSettings:
         if int(self.edge_bisections) != self.edge_bisections or self.edge_bisections < 1:
             raise InputError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
                              " must be an integer >= 1")
-        if self.method not in SIMULATION_METHODS:
-            raise InputError(f"BifurcationSettings.method = {self.method!r} is unknown; "
-                             "valid: " + ", ".join(SIMULATION_METHODS))
+        if self.integrator not in FLOW_INTEGRATORS:
+            raise InputError(f"BifurcationSettings.integrator = {self.integrator!r} is unknown; "
+                             "valid: " + ", ".join(FLOW_INTEGRATORS))
 
     def replace(self, **changes) -> BifurcationSettings:
         return dataclasses.replace(self, **changes)
@@ -340,7 +342,7 @@ class BifurcationResult:
     theta [rad], q [rad/s])."""
     settings: StateFeedbackSettings
     """The LQR weights and limits the gain was designed with."""
-    limits: ActuatorLimits
+    delta_max: ActuatorLimits
     """The deflection limits flown [rad]."""
     numerics: BifurcationSettings
     """The numerics and initial conditions used."""
@@ -370,7 +372,7 @@ class BifurcationResult:
             "gain_K_rows": ["delta_e", "delta_c"],
             "gain_K_columns": list(STATES),
             "state_feedback_settings": self.settings.as_dict(),
-            "actuator_limits": list(self.limits.as_tuple()),
+            "actuator_delta_max": list(self.delta_max.as_tuple()),
             "nominal_mass_kg": self.nominal_mass,
             "masses_kg": self.masses.tolist(),
             "numerics": self.numerics.as_dict(),
@@ -429,7 +431,7 @@ def _equilibrium_columns(flow, mass, dm, eq, c, onset):
     x = eq.state
     wc = float(planing_velocity(x[1], x[3], c, flow.variant))
     de, dc = (float(v) for v in flow.deflections(x))
-    lim = flow.limits.as_tuple()
+    lim = flow.delta_max.as_tuple()
     row = {"mass_kg": float(mass), "mass_change_kg": float(dm),
            "converged": eq.converged, "residual": eq.residual,
            "z_eq": x[0], "w_eq": x[1], "theta_eq": x[2], "q_eq": x[3], "wc_eq": wc,
@@ -448,7 +450,7 @@ def _equilibrium_columns(flow, mass, dm, eq, c, onset):
 
 def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
     """Edge of the basin along w0 and the periodic orbit on it (one row of ``orbits``)."""
-    sim = {"output_dt": s.output_dt, "method": s.method, "rtol": s.rtol, "atol": s.atol}
+    sim = {"output_dt": s.output_dt, "integrator": s.integrator, "rtol": s.rtol, "atol": s.atol}
     edge = track_edge(flow, lambda a: np.array([0.0, a, 0.0, 0.0]), 0.0, s.edge_w0_max, [dm],
                       stop=stop, horizon=s.edge_horizon, bisections=s.edge_bisections, **sim)
     orbit, how = None, ""
@@ -479,7 +481,7 @@ def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
         ext.extend(v)
     ext = cluster(ext, 1e-4 * amp + s.eq_tol)
     de, dc = np.array([flow.deflections(xi) for xi in x.T]).T
-    lim = flow.limits.as_tuple()
+    lim = flow.delta_max.as_tuple()
     at_limit = (np.abs(de) >= lim[0] - 1e-9) | (np.abs(dc) >= lim[1] - 1e-9)
     row.update({
         "period_s": orbit.period, "frequency_hz": 1.0 / orbit.period,
@@ -526,9 +528,10 @@ def _continued_equilibrium(flow, guess, dm, max_solves: int = 400) -> Equilibriu
     return eq
 
 
+@renamed(params="vehicle", limits="delta_max")
 def bifurcation(masses, *, gain_set: str = "default",
-                settings: StateFeedbackSettings | None = None, gain=None, limits="default",
-                params: VehicleParams | None = None, variant: str = "dk",
+                settings: StateFeedbackSettings | None = None, gain=None, delta_max="default",
+                vehicle: VehicleParams | None = None, variant: str = "dk",
                 numerics: BifurcationSettings | None = None, progress=False,
                 **numerics_changes) -> BifurcationResult:
     """Brute-force bifurcation diagram of the state-feedback loop against the total mass.
@@ -544,10 +547,10 @@ def bifurcation(masses, *, gain_set: str = "default",
         LQR weights and limits of the controller.
     gain : array (2, 4), optional
         Use this K instead of the LQR gain.
-    limits : "default", None, float or pair
+    delta_max : "default", None, float or pair
         Deflection limits: ``"default"`` the settings' (+-0.35 rad,
         pitch-priority allocation); None: unlimited.
-    params : VehicleParams, optional
+    vehicle : VehicleParams, optional
         The nominal vehicle (default ``VehicleParams()``): the gain is designed at its
         trim, and its mass is the nominal mass.
     variant : {"dk", "appendix-a"}
@@ -577,7 +580,7 @@ def bifurcation(masses, *, gain_set: str = "default",
     from the casadi Jacobian (one-sided at the planing onset or at a
     deflection limit: ``kink_margin`` and ``at_limit`` say how close it is).
     Every initial condition is simulated for ``duration`` s by
-    ``numerics.method`` (casadi's cvodes by default, or a ``solve_ivp``
+    ``numerics.integrator`` (casadi's cvodes by default, or a ``solve_ivp``
     method; runs leaving ``numerics.bounds`` are ``"diverged"``, with the
     time); the w signal after ``transient`` s is classified by
     :func:`classify_motion`, and a periodic one is refined by
@@ -589,8 +592,8 @@ def bifurcation(masses, *, gain_set: str = "default",
     masses = np.atleast_1d(np.asarray(masses, float))
     if masses.ndim != 1 or masses.size == 0 or not np.all(np.isfinite(masses)):
         raise InputError("bifurcation: masses must be a non-empty 1-D array of finite values")
-    params = params or VehicleParams()
-    nominal = params.mass
+    vehicle = vehicle or VehicleParams()
+    nominal = vehicle.mass
     if np.any(masses <= 0):
         raise InputError(f"bifurcation: every total mass must be > 0 kg, got {masses.min():g}")
     s = numerics or BifurcationSettings()
@@ -600,10 +603,10 @@ def bifurcation(masses, *, gain_set: str = "default",
             raise TypeError("bifurcation() got unknown keyword argument(s): "
                             + ", ".join(sorted(unknown)))
         s = s.replace(**numerics_changes)
-    flow = closed_loop_flow(params, gain_set=gain_set, settings=settings, gain=gain,
-                            limits=limits, variant=variant)
-    c = params.coefficients
-    onset = params.planing_onset_speed
+    flow = closed_loop_flow(vehicle, gain_set=gain_set, settings=settings, gain=gain,
+                            delta_max=delta_max, variant=variant)
+    c = vehicle.coefficients
+    onset = vehicle.planing_onset_speed
     ics = s.initial_conditions()
     bounds = s.bounds
 
@@ -632,7 +635,7 @@ def bifurcation(masses, *, gain_set: str = "default",
                 orbits.append(row)
             for k, x0 in enumerate(ics):
                 traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
-                                     method=s.method, rtol=s.rtol, atol=s.atol, stop=stop)
+                                     integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
                 motion = orbit = None
                 if traj.completed:
                     late = traj.t >= s.transient
@@ -663,5 +666,5 @@ def bifurcation(masses, *, gain_set: str = "default",
         gain_set="custom" if settings is not None or gain is not None else gain_set,
         masses=masses, runs=runs, equilibria=equilibria, extrema=extrema, orbits=orbits,
         gain=flow.gain,
-        settings=flow.settings, limits=flow.limits, numerics=s, nominal_mass=nominal,
+        settings=flow.settings, delta_max=flow.delta_max, numerics=s, nominal_mass=nominal,
         wall_time=_time.perf_counter() - t_start)

@@ -39,10 +39,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ..controllers.common import ActuatorLimits
-from ..controllers.registry import OUSTALOUP_AXES, resolve_controller
+from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
+from ..controllers.registry import OUSTALOUP_AXES, call_factory, resolve_controller, takes_vehicle
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario, make_scenario
+from ..model.deprecation import renamed
 from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant
@@ -64,7 +65,7 @@ class Point:
     loop: object  #: the ClosedLoop
     params: dict  #: python-control parameter overrides
     scenario: Scenario
-    limits: ActuatorLimits  #: the actuator limits of the point
+    delta_max: ActuatorLimits  #: the actuators' deflection limits at the point
     vehicle: VehicleParams  #: the vehicle flown
 
 
@@ -87,11 +88,11 @@ class DesignSpace:
     controller : str, callable or python-control system
         A built-in name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``),
         ``"FILE.py:FACTORY"`` / ``"module:FACTORY"``, a factory (a callable
-        returning the controller; it may take ``params=`` for
+        returning the controller; it may take ``vehicle=`` for
         ``nominal.FIELD``) or a system.
     scenario : str or Scenario
     settings : dict, optional
-        Built-in controller settings (``{"switching": "tanh", "limits": 0.5}``)
+        Built-in controller settings (``{"switching": "tanh", "delta_max": 0.5}``)
         and ``sample_time``.
     vehicle : VehicleParams, optional
         The vehicle flown and, by default, designed for.
@@ -99,7 +100,7 @@ class DesignSpace:
         The controller's design model (default: ``vehicle``).
     variant, planing
         Plant model variant and planing force.
-    limits : actuator limits, optional
+    delta_max : deflection limits, optional
         Default: the controller's own (built-in) or +-0.35 rad.
     seed : int
         Seed of a named ``mass_change`` scenario.
@@ -109,8 +110,9 @@ class DesignSpace:
         Force of a named ``disturbance`` scenario [N] (default 200).
     """
 
+    @renamed(limits="delta_max")
     def __init__(self, controller="afosmc", scenario="step", *, settings=None, vehicle=None,
-                 nominal=None, variant: str = "dk", planing: bool = True, limits=None,
+                 nominal=None, variant: str = "dk", planing: bool = True, delta_max=None,
                  seed: int = 0, bounds=None, disturbance: float | None = None):
         settings = dict(settings or {})
         self.sample_time = settings.pop("sample_time", None)
@@ -120,23 +122,30 @@ class DesignSpace:
         self.nominal = nominal if nominal is not None else self.vehicle
         self.variant, self.planing = variant, planing
         self.system, self.spec, self.factory = resolve_controller(
-            controller, params=self.nominal, variant=variant, sample_time=self.sample_time,
+            controller, vehicle=self.nominal, variant=variant, sample_time=self.sample_time,
             settings=settings)
         self.base_settings = getattr(self.system, "settings", None) if self.spec else None
         if isinstance(scenario, str):
             scenario = make_scenario(scenario, seed=seed, disturbance_size=disturbance,
-                                     params=self.vehicle)
+                                     vehicle=self.vehicle)
         if not isinstance(scenario, Scenario):
             raise TypeError("scenario must be a scenario name or a Scenario")
         self.scenario = scenario
         self.plant = supercav_plant(self.vehicle, variant=variant, planing=planing)
         self.bounds = bounds
-        self.loop = closed_loop(self.system, self.plant, limits=limits, bounds=bounds)
-        self.limits = self.loop.limits
+        self.loop = closed_loop(self.system, self.plant, delta_max=delta_max, bounds=bounds)
+        self.delta_max = self.loop.delta_max
         self._params = _param_keys(self.system)
         self._loops = {}
 
     # ------------------------------------------------------------------ names
+    @property
+    def _redesigns(self) -> bool:
+        """Whether the controller can be rebuilt for another design model (``nominal.*``):
+        a built-in one, or a factory that takes ``vehicle=``."""
+        return self.spec is not None or (self.factory is not None
+                                          and takes_vehicle(self.factory) is not None)
+
     @property
     def controller_name(self) -> str:
         return self.spec.name if self.spec else self.system.name
@@ -147,10 +156,10 @@ class DesignSpace:
         if self.spec is not None:
             names += list(self.spec.numeric())
         names += sorted(k for k in self._params if k not in names
-                        and k not in ("delta_e_max", "delta_c_max"))
+                        and k not in ALLOCATION_PARAMS)
         names += list(LIMIT_AXES)
         names += [f"vehicle.{f}" for f in VEHICLE_FIELDS]
-        if self.spec is not None or self.factory is not None:
+        if self._redesigns:
             names += [f"nominal.{f}" for f in VEHICLE_FIELDS]
         names += list(SCENARIO_AXES)
         return tuple(names)
@@ -162,14 +171,14 @@ class DesignSpace:
             return "scenario"
         if name in LIMIT_AXES:
             return "limit"
-        if name in self._params and name not in ("delta_e_max", "delta_c_max"):
+        if name in self._params and name not in ALLOCATION_PARAMS:
             return "param"
         if self.spec is not None and name in self.spec.numeric():
             return "setting"
         head, _, field = name.partition(".")
         if head == "vehicle" and field in VEHICLE_FIELDS:
             return "vehicle"
-        if head == "nominal" and field in VEHICLE_FIELDS and (self.spec or self.factory):
+        if head == "nominal" and field in VEHICLE_FIELDS and self._redesigns:
             return "nominal"
         raise InputError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
                          + ", ".join(self.axis_names()))
@@ -185,7 +194,7 @@ class DesignSpace:
             return float(getattr(self.vehicle if kind == "vehicle" else self.nominal,
                                  name.partition(".")[2]))
         if kind == "limit":
-            lim = self.limits
+            lim = self.delta_max
             return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
         return {"mass_change": 0.0, "disturbance": self.scenario.dist_force,
                 "depth": self.scenario.reference.depth}[name]
@@ -204,7 +213,7 @@ class DesignSpace:
 
     def _point(self, values: dict) -> Point:
         settings, nominal, params, vehicle = {}, {}, {}, {}
-        lim = self.limits
+        lim = self.delta_max
         scen = self.scenario
         for name, v in values.items():
             kind = self.kind(name)
@@ -236,12 +245,12 @@ class DesignSpace:
                     raise InputError(f"{k} takes integer values, got {v!r}")
                 settings[k] = int(round(v))
         loop = self._loop(settings, nominal)
-        if lim != self.limits:
+        if lim != self.delta_max:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
                 raise InputError("deflection limits in a study must be finite")
             params["actuator_delta_e_max"], params["actuator_delta_c_max"] = lim.as_tuple()
-            if "delta_e_max" in self._params:  # the controller allocates within its limits
-                params["delta_e_max"], params["delta_c_max"] = lim.as_tuple()
+            if ALLOCATION_PARAMS[0] in self._params:  # the controller allocates within them
+                params.update(zip(ALLOCATION_PARAMS, lim.as_tuple(), strict=True))
         flown = self.vehicle.replace(**vehicle) if vehicle else self.vehicle
         if vehicle:
             params["vehicle"] = flown
@@ -260,16 +269,12 @@ class DesignSpace:
                 ctrl = self.spec.factory(design, variant=self.variant, settings=st,
                                          sample_time=self.sample_time)
             else:
-                try:
-                    ctrl = self.factory(params=design)
-                except TypeError as exc:
-                    raise InputError(f"nominal.*: the controller factory does not take "
-                                     f"params= ({exc})") from None
+                ctrl = call_factory(self.factory, design)
                 if self.sample_time is not None:
                     from ..model.discretize import discretize
 
                     ctrl = discretize(ctrl, self.sample_time)
-            loop = closed_loop(ctrl, self.plant, limits=self.limits, bounds=self.bounds)
+            loop = closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds)
             if len(self._loops) > 256:
                 self._loops.clear()
             self._loops[key] = loop
@@ -304,5 +309,5 @@ class DesignSpace:
                 "controller_class": type(self.system).__name__,
                 "settings": self.base_settings, "sample_time": self.sample_time,
                 "vehicle": self.vehicle, "nominal": self.nominal, "variant": self.variant,
-                "planing": self.planing, "limits": list(self.limits.as_tuple()),
+                "planing": self.planing, "delta_max": list(self.delta_max.as_tuple()),
                 "scenario": self.scenario.as_dict()}

@@ -29,10 +29,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from ..engine.failures import quiet_stderr
+from ..model.deprecation import renamed
 from ..model.errors import InputError
 from ..model.ops import SCALAR, casadi_ops
 
-__all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "SIMULATION_METHODS",
+__all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "FLOW_INTEGRATORS",
            "simulate_flow", "classify_motion", "local_extrema", "cluster"]
 
 #: Classes of the motion after the transient; a run that leaves the domain is recorded as
@@ -209,7 +210,7 @@ class Trajectory:
 
 #: Integrators of :func:`simulate_flow`: casadi's cvodes (compiled, the default) and
 #: scipy's ``solve_ivp`` methods.
-SIMULATION_METHODS = ("cvodes", "LSODA", "BDF", "Radau", "RK45", "DOP853")
+FLOW_INTEGRATORS = ("cvodes", "LSODA", "BDF", "Radau", "RK45", "DOP853")
 
 _CHUNK = 250  # samples per cvodes call: the stop condition is checked between calls
 
@@ -224,14 +225,15 @@ def _first_violation(stop, t, X):
     return None
 
 
+@renamed(method="integrator")
 def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float = 1e-3,
-                  method: str = "cvodes", rtol: float = 1e-8, atol: float = 1e-10,
+                  integrator: str = "cvodes", rtol: float = 1e-8, atol: float = 1e-10,
                   stop: Callable | None = None) -> Trajectory:
     """Integrate ``flow`` from ``x0`` over ``[0, duration]``, sampled every ``output_dt``.
 
     Parameters
     ----------
-    method : str
+    integrator : str
         ``"cvodes"`` (default): casadi's variable-order BDF on the compiled
         right-hand side, called on chunks of samples; a chunk cvodes fails on
         is redone by scipy's LSODA.  Otherwise a ``solve_ivp`` method, given
@@ -251,20 +253,20 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
     if not duration > 0 or not output_dt > 0:
         raise InputError(f"simulate_flow: duration = {duration!r} and output_dt = "
                          f"{output_dt!r} s must be > 0")
-    if method not in SIMULATION_METHODS:
-        raise InputError(f"simulate_flow: method = {method!r} is unknown; valid: "
-                         + ", ".join(SIMULATION_METHODS))
+    if integrator not in FLOW_INTEGRATORS:
+        raise InputError(f"simulate_flow: integrator = {integrator!r} is unknown; valid: "
+                         + ", ".join(FLOW_INTEGRATORS))
     n = int(round(duration / output_dt))
     t_eval = np.linspace(0.0, n * output_dt, n + 1)
     x0 = np.asarray(x0, float)
     t0 = _time.perf_counter()
-    if method == "cvodes":
+    if integrator == "cvodes":
         return _simulate_cvodes(flow, x0, t_eval, output_dt, p, rtol, atol, stop, t0)
     from scipy.integrate import solve_ivp
 
     fun = flow.ivp_fun(p)
     kw = {"rtol": rtol, "atol": atol, "t_eval": t_eval}
-    if method in ("LSODA", "BDF", "Radau"):
+    if integrator in ("LSODA", "BDF", "Radau"):
         pl = flow._p(p)
         kw["jac"] = lambda t, x: flow.jacobian(x, pl)
     if stop is not None:
@@ -273,7 +275,7 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
 
         event.terminal = True
         kw["events"] = event
-    sol = solve_ivp(fun, (0.0, t_eval[-1]), x0, method=method, **kw)
+    sol = solve_ivp(fun, (0.0, t_eval[-1]), x0, method=integrator, **kw)
     wall = _time.perf_counter() - t0
     stopped = stop is not None and sol.status == 1
     if sol.status == -1:

@@ -228,7 +228,7 @@ def authority_jobs(limits=AUTHORITY_VERIFY, controllers=("afosmc", "stwsmc"), *,
                    engine: str = "python-control") -> list[Job]:
     """python-control runs of a few rows of :func:`authority_table` (labels
     ``CONTROLLER/authority/delta_max=D``), to check the engine there."""
-    return [Job(f"{c}/authority/delta_max={d:g}", c, scen.step(), (("limits", float(d)),),
+    return [Job(f"{c}/authority/delta_max={d:g}", c, scen.step(), (("delta_max", float(d)),),
                 engine) for c in controllers for d in limits]
 
 

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from ..model.deprecation import renamed
 from ..model.discretize import rk4
 from ..model.errors import InputError
 from ..model.ops import SCALAR, casadi_ops
@@ -44,7 +45,7 @@ class Manoeuvre:
     verify_error: float  #: max defect of the optimizer's intervals against scipy's integration
     status: str  #: Ipopt's return status
     settings: dict  #: depth, delta_max, theta_max, N, substeps, planing, variant
-    params: VehicleParams  #: the vehicle
+    vehicle: VehicleParams  #: the vehicle
 
     @property
     def max_theta(self) -> float:
@@ -53,13 +54,14 @@ class Manoeuvre:
     @property
     def max_immersion_speed(self) -> float:
         """max |w_c| along the manoeuvre [m/s] (the transom's immersion speed)."""
-        w_c = planing_velocity(self.states[1], self.states[3], self.params.coefficients,
+        w_c = planing_velocity(self.states[1], self.states[3], self.vehicle.coefficients,
                                self.settings["variant"])
         return float(np.max(np.abs(w_c)))
 
 
+@renamed(params="vehicle")
 def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
-                           theta_max: float | None = None, params: VehicleParams | None = None,
+                           theta_max: float | None = None, vehicle: VehicleParams | None = None,
                            variant: str = "dk", planing: bool = True, N: int = 60,
                            substeps: int = 4, guess: float = 1.0,
                            max_iter: int = 3000) -> Manoeuvre:
@@ -94,9 +96,9 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
         raise InputError(f"N = {N!r} must be an integer >= 4 and substeps = {substeps!r} >= 1")
     if not 0 < abs(depth) < 100:
         raise InputError(f"depth = {depth!r} m is invalid: 0 < |depth| < 100 m")
-    params = params or VehicleParams()
+    vehicle = vehicle or VehicleParams()
     check_variant(variant)
-    c = params.coefficients
+    c = vehicle.coefficients
     ops = casadi_ops()
     xs, us = ca.SX.sym("x", 4), ca.SX.sym("u", 2)
     f = ca.Function("vehicle", [xs, us], [ca.vertcat(*vehicle_rhs(
@@ -119,7 +121,7 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
     opti.subject_to(opti.bounded(-25.0, X[1, :], 25.0))
     opti.subject_to(opti.bounded(0.02, T, 20.0))
     opti.minimize(T)
-    tr = trim(params, variant=variant)
+    tr = trim(vehicle, variant=variant)
     opti.set_initial(T, guess)
     opti.set_initial(X[0, :], np.linspace(0.0, depth, N + 1))
     opti.set_initial(U[0, :], float(np.clip(tr.delta_e, -delta_max, delta_max)))
@@ -152,4 +154,4 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
                      status=str(opti.stats()["return_status"]),
                      settings={"depth": depth, "delta_max": delta_max, "theta_max": theta_max,
                                "N": N, "substeps": substeps, "planing": planing,
-                               "variant": variant}, params=params)
+                               "variant": variant}, vehicle=vehicle)

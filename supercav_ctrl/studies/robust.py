@@ -61,6 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from ..loop.scenarios import Scenario
+from ..model.deprecation import renamed
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..runs.batch import executor_of
@@ -109,7 +110,7 @@ class RobustResult(TableRows):
     uncertain: tuple  #: the :class:`~.uncertainty.Uncertain` names
     seed: int
     """Seed of the samples' draw."""
-    method: str  #: ``"sobol"`` or ``"lhs"``
+    sampler: str  #: ``"sobol"`` or ``"lhs"``
     columns: tuple  #: columns of ``samples.csv``
     rows: list  #: one dict per sample, in sample order (floats; text for pass/status/error)
     requirements: list  #: per requirement: probability, interval, n, counts (summary.json)
@@ -315,8 +316,9 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
 
 
 # ----------------------------------------------------------------------------- the study
+@renamed(method="sampler")
 def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int = 256,
-           seed: int = 0, worst: str | None = None, method: str = "sobol",
+           seed: int = 0, worst: str | None = None, sampler: str = "sobol",
            interval: str = "clopper-pearson", confidence: float = 0.95, requirements=None,
            settings: Mapping | None = None, vehicle=None, out=None, jobs: int | None = None,
            executor: str = "local", parallel: str = "auto", scheduler: str | None = None,
@@ -346,7 +348,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     worst : str, optional
         A metric (:data:`~supercav_ctrl.runs.metrics.METRIC_KEYS`) to find the
         worst case of over the box.
-    method : {"sobol", "lhs"}
+    sampler : {"sobol", "lhs"}
     interval : {"clopper-pearson", "wilson"}
     confidence : float
         Level of the intervals (default 0.95).
@@ -388,8 +390,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed = {seed!r} must be an integer >= 0")
     seed = int(seed)
-    if method not in SAMPLERS:
-        raise InputError(f"method = {method!r} is unknown; valid: " + ", ".join(SAMPLERS))
+    if sampler not in SAMPLERS:
+        raise InputError(f"sampler = {sampler!r} is unknown; valid: " + ", ".join(SAMPLERS))
     if interval not in INTERVALS:
         raise InputError(f"interval = {interval!r} is unknown; valid: " + ", ".join(INTERVALS))
     if not 0 < confidence < 1:
@@ -416,7 +418,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     names = tuple(u.name for u in unc)
     for corner in ({u.name: u.box[0] for u in unc}, {u.name: u.box[1] for u in unc}):
         space.point(corner)  # a box outside a field's or setting's range: one line, no work
-    drawn = draw(unc, samples, seed, method)
+    drawn = draw(unc, samples, seed, sampler)
     values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
     pass_cols = [f"pass_{r[0]}" for r in requirements] + ["pass_all"]
     columns = TABLE.names(names, pass_cols[:-1])
@@ -424,7 +426,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     signature = {"controller": controller_label(controller),
                  "scenario": space.scenario.as_dict(),
                  "uncertain": [u.spec for u in unc], "samples": samples, "seed": seed,
-                 "method": method, "requirements": [list(r) for r in requirements],
+                 "sampler": sampler, "requirements": [list(r) for r in requirements],
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
                  "vehicle": space.vehicle}
     if engine_options:  # numerics other than the defaults (recorded only then)
@@ -443,7 +445,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         chunk=chunk, jit=jit, callback=callback,
         progress=f"robust {space.controller_name}/{space.scenario.name}" if progress else None,
         metadata={"uncertain": {u.name: u.as_dict() for u in unc}, "samples": samples,
-                  "seed": seed, "method": method, **dict(metadata or {})},
+                  "seed": seed, "sampler": sampler, **dict(metadata or {})},
         engine_options=engine_options)
     for i, r in enumerate(rows):
         r["sample"] = i
@@ -467,7 +469,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         "controller": space.controller_name, "scenario": space.scenario.name,
         "scenario_definition": space.scenario.as_dict(),
         "uncertain": {u.name: u.as_dict() for u in unc}, "samples": samples, "seed": seed,
-        "method": method, "interval": interval, "confidence": confidence, "counts": counts,
+        "sampler": sampler, "interval": interval, "confidence": confidence, "counts": counts,
         "requirements": reqs, "all": every, "metrics": _metric_summary(rows),
         "worst_samples": worst_samples, "worst": worst_case,
         "sample_time": sample_time, "simulated": meta["simulated"],
@@ -475,7 +477,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                 "'paper_scenario' is the experiment of the paper it comes from; a sample that "
                 "did not finish fails every requirement",
     }
-    result = RobustResult(controller_label(controller), space.scenario, unc, seed, method,
+    result = RobustResult(controller_label(controller), space.scenario, unc, seed, sampler,
                           tuple(columns), rows, reqs, worst_case, summary)
     summary["wall_time"] = _time.perf_counter() - t_start
     if output is not None:

@@ -10,7 +10,7 @@ metric (``"overshoot<=0"``, ``"settling_time<=2"``,
 ``"disturbance_attenuation>=70"``), then simulates the optimum -- and the
 starting (paper) gains -- with both engines on every report scenario.
 
-Two methods:
+Two searches (``search=``):
 
 * ``"de"`` (default): differential evolution (``scipy.optimize``) whose whole
   population is simulated at once by the compiled loop mapped over the cores,
@@ -41,6 +41,7 @@ import numpy as np
 
 from ..engine.cache import c_compiler
 from ..loop.scenarios import Scenario, make_scenario
+from ..model.deprecation import renamed
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..runs.metrics import METRIC_KEYS
@@ -48,13 +49,13 @@ from ..runs.points import JIT_POINTS, controller_label, evaluate
 from ..runs.simulation import run
 from .design import DesignSpace
 
-__all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "METHODS",
+__all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "SEARCHES",
            "default_bounds", "tuning_problem", "TuningProblem", "MAX_EVALUATIONS"]
 
 #: Costs :func:`tune` minimizes.
 OBJECTIVES = ("iae", "ise", "itae")
-#: Optimization methods.
-METHODS = ("de", "ipopt")
+#: Searches :func:`tune` runs: differential evolution, or Ipopt through cvodes' sensitivities.
+SEARCHES = ("de", "ipopt")
 
 #: Default search box of the parameters whose range is not "a factor 4 around the default".
 _BOUNDS = {"beta": (0.01, 0.6), "gamma1": (0.0, 0.1), "gamma2": (0.0, 0.05),
@@ -130,7 +131,7 @@ class TuneResult:
     """The search box, name -> (lo, hi), in each name's unit."""
     constraints: tuple
     """The constraints, as ``"METRIC<=VALUE"`` / ``"METRIC>=VALUE"`` in the metric's unit."""
-    method: str
+    search: str
     """``"de"`` (differential evolution, then Nelder-Mead) or ``"ipopt"``."""
     start: dict  #: the free names' starting values
     best: dict  #: the tuned values
@@ -156,7 +157,7 @@ class TuneResult:
 
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("controller", "objective", "free", "bounds",
-                                          "constraints", "method", "start", "best", "cost",
+                                          "constraints", "search", "start", "best", "cost",
                                           "feasible", "metrics", "verified", "report",
                                           "evaluations", "wall_time", "message")}
         d["scenario"] = self.scenario.as_dict()
@@ -244,10 +245,11 @@ class TuningProblem:
     x_start: np.ndarray
 
 
+@renamed(method="search")
 def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "iae",
                    free: Sequence[str] = ("beta", "lambda1", "lambda2"),
                    bounds: Mapping | None = None, constraints: Sequence[str] = (),
-                   method: str = "de", seed: int = 0, maxiter: int = 30, popsize: int = 10,
+                   search: str = "de", seed: int = 0, maxiter: int = 30, popsize: int = 10,
                    settings: Mapping | None = None, vehicle=None) -> TuningProblem:
     """Check a tuning problem before any work (names, box, constraints, sizes): the
     arguments of :func:`tune`; ``InputError`` naming what is wrong."""
@@ -255,15 +257,16 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
         raise InputError(f"maxiter = {maxiter!r} must be an integer >= 1 and popsize = "
                          f"{popsize!r} an integer >= 2")
     n_eval = int(maxiter) * int(popsize) * max(1, len(tuple(free)))
-    if method == "de" and n_eval > MAX_EVALUATIONS:
+    if search == "de" and n_eval > MAX_EVALUATIONS:
         raise InputError(f"maxiter x popsize x free = {maxiter} x {popsize} x {len(tuple(free))}"
                          f" = {n_eval} evaluations, more than {MAX_EVALUATIONS}: lower "
                          f"--maxiter or --popsize")
     if objective not in OBJECTIVES:
         raise InputError(f"objective = {objective!r} is unknown; valid: "
                          + ", ".join(map(repr, OBJECTIVES)))
-    if method not in METHODS:
-        raise InputError(f"method = {method!r} is unknown; valid: " + ", ".join(map(repr, METHODS)))
+    if search not in SEARCHES:
+        raise InputError(f"search = {search!r} is unknown; valid: "
+                         + ", ".join(map(repr, SEARCHES)))
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
     tunable = _tunable(space)
     free = tuple(free)
@@ -299,9 +302,10 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
     return TuningProblem(space, free, box, cons, start, x_start)
 
 
+@renamed(method="search")
 def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
          free: Sequence[str] = ("beta", "lambda1", "lambda2"), bounds: Mapping | None = None,
-         constraints: Sequence[str] = (), method: str = "de", seed: int = 0,
+         constraints: Sequence[str] = (), search: str = "de", seed: int = 0,
          maxiter: int = 30, popsize: int = 10, polish: bool = True, jobs: int | None = None,
          settings: Mapping | None = None, vehicle=None, verify: bool = True,
          report_scenarios: Sequence = ("step", "mass_change", "disturbance"),
@@ -324,7 +328,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         Search box (default :func:`default_bounds`).
     constraints : sequence of str
         ``"METRIC<=VALUE"`` / ``"METRIC>=VALUE"`` on any metric.
-    method : {"de", "ipopt"}
+    search : {"de", "ipopt"}
         Differential evolution (then Nelder-Mead, ``polish``), or Ipopt through cvodes
         sensitivities (smooth loops only).
     seed : int
@@ -362,14 +366,14 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     Raises
     ------
     ValueError
-        For a bad objective, method, free name, bound, constraint or setting, or a
+        For a bad objective, search, free name, bound, constraint or setting, or a
         search too large (the message names it), before any simulation.
     """
     import os
 
     t_start = _time.perf_counter()
     problem = tuning_problem(controller, scenario, objective=objective, free=free,
-                             bounds=bounds, constraints=constraints, method=method, seed=seed,
+                             bounds=bounds, constraints=constraints, search=search, seed=seed,
                              maxiter=maxiter, popsize=popsize, settings=settings,
                              vehicle=vehicle)
     space, free, box, cons = problem.space, problem.free, problem.box, problem.constraints
@@ -377,10 +381,10 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
-        engine_options["jit"] = (method == "de" and maxiter * popsize * len(free) >= JIT_POINTS
+        engine_options["jit"] = (search == "de" and maxiter * popsize * len(free) >= JIT_POINTS
                                  and c_compiler() is not None)
     ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
-    if method == "de":
+    if search == "de":
         x_best, message = _differential_evolution(ev, box, x_start, seed, maxiter, popsize,
                                                   polish, progress)
     else:
@@ -389,7 +393,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     best = dict(zip(free, map(float, x_best), strict=True))
     start_pt, best_pt = space.point({}), space.point(best)
     report, verified, traces = [], None, {}
-    reports = [(make_scenario(s, seed=seed, params=space.vehicle) if isinstance(s, str) else s)
+    reports = [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
                for s in report_scenarios]
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
     for rs in reports:
@@ -415,7 +419,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     return TuneResult(
         controller=controller_label(controller), scenario=scen, objective=objective,
         free=free, bounds=box, constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons),
-        method=method, start=start, best=best, settings=space.settings_of(best),
+        search=search, start=start, best=best, settings=space.settings_of(best),
         start_settings=space.base_settings, params=best_pt.params, cost=ev.cost(res),
         feasible=ev.feasible(res), metrics={k: res[k] for k in METRIC_KEYS},
         verified=verified, report=report, evaluations=len(ev.history), history=ev.history,
@@ -480,26 +484,26 @@ def _ipopt(ev, box, x_start, cons, maxiter):
 
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
-            raise InputError(f"method 'ipopt' takes only overshoot<=VALUE constraints, not "
-                             f"{name}{op}; use method 'de'")
+            raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, not "
+                             f"{name}{op}; use search 'de'")
     space = ev.space
     names = ev.free
     for n in names:
         if space.kind(n) != "param":
-            raise InputError(f"method 'ipopt' cannot differentiate with respect to {n!r} (not "
-                             f"a python-control parameter of the controller); use method 'de'")
+            raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} (not "
+                             f"a python-control parameter of the controller); use search 'de'")
     if ev.engine_options.get("integrator") not in (None, "cvodes"):
-        raise InputError("method 'ipopt' differentiates through cvodes: integrator = "
-                         f"{ev.engine_options['integrator']!r} has no gradients; use method 'de'")
+        raise InputError("search 'ipopt' differentiates through cvodes: integrator = "
+                         f"{ev.engine_options['integrator']!r} has no gradients; use search 'de'")
     pt = space.point(ev.values(x_start))
     options, _chosen = BACKENDS["casadi"].engine_options(pt.loop,
                                                          {**ev.engine_options, "jit": False})
     if options["integrator"] == "ndf":  # the gradients are cvodes' sensitivities
         options["integrator"] = "cvodes"
     sim = get_simulator(pt.loop, pt.scenario, pt.params, **options)
-    if sim.method != "cvodes":
-        raise InputError("method 'ipopt' needs a continuous loop with a boundary layer "
-                         "(cvodes); use method 'de'")
+    if sim.fixed_step:
+        raise InputError("search 'ipopt' needs a continuous loop with a boundary layer "
+                         "(cvodes); use search 'de'")
     u = ca.MX.sym("u", len(names))  # scaled to [0, 1]
     lo = np.array([box[n][0] for n in names])
     hi = np.array([box[n][1] for n in names])
@@ -555,7 +559,7 @@ def write_result(result: TuneResult, out, *, command_line: str | None = None) ->
     write_json(out / "metadata.json", metadata(
         command="tune", controller=result.controller, scenario=result.scenario,
         objective=result.objective, free=list(result.free), bounds=result.bounds,
-        constraints=list(result.constraints), method=result.method,
+        constraints=list(result.constraints), search=result.search,
         evaluations=result.evaluations, wall_time=result.wall_time, message=result.message,
         tuned_settings=result.settings, tuned_params=result.as_dict()["params"],
         command_line=command_line,

@@ -185,7 +185,7 @@ def _normalize_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]
 
 
 def draw(uncertain: Sequence[Uncertain], samples: int, seed: int,
-         method: str = "sobol") -> np.ndarray:
+         sampler: str = "sobol") -> np.ndarray:
     """``(samples, len(uncertain))`` values: a scrambled, seeded QMC design mapped through
     each name's distribution.
 
@@ -195,29 +195,29 @@ def draw(uncertain: Sequence[Uncertain], samples: int, seed: int,
     """
     from scipy.stats import qmc
 
-    if method not in SAMPLERS:
-        raise InputError(f"method = {method!r} is unknown; valid: " + ", ".join(SAMPLERS))
-    cls = qmc.Sobol if method == "sobol" else qmc.LatinHypercube
+    if sampler not in SAMPLERS:
+        raise InputError(f"sampler = {sampler!r} is unknown; valid: " + ", ".join(SAMPLERS))
+    cls = qmc.Sobol if sampler == "sobol" else qmc.LatinHypercube
     try:
-        sampler = cls(len(uncertain), scramble=True, rng=seed)
+        design = cls(len(uncertain), scramble=True, rng=seed)
     except TypeError:  # scipy < 1.15 calls it seed
-        sampler = cls(len(uncertain), scramble=True, seed=seed)
+        design = cls(len(uncertain), scramble=True, seed=seed)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*balance properties.*")
-        u = sampler.random(samples)
+        u = design.random(samples)
     return np.column_stack([unc.ppf(u[:, j]) for j, unc in enumerate(uncertain)])
 
 
 def proportion_interval(passed: int, n: int, confidence: float = 0.95,
-                        method: str = "clopper-pearson") -> tuple[float, float]:
+                        interval: str = "clopper-pearson") -> tuple[float, float]:
     """Interval of a proportion ``passed / n`` at ``confidence`` (scipy's ``binomtest``):
     ``"clopper-pearson"`` (exact, conservative) or ``"wilson"`` (score)."""
     from scipy.stats import binomtest
 
-    if method not in INTERVALS:
-        raise InputError(f"interval = {method!r} is unknown; valid: " + ", ".join(INTERVALS))
+    if interval not in INTERVALS:
+        raise InputError(f"interval = {interval!r} is unknown; valid: " + ", ".join(INTERVALS))
     ci = binomtest(int(passed), int(n)).proportion_ci(
-        confidence_level=confidence, method="exact" if method == "clopper-pearson" else "wilson")
+        confidence_level=confidence, method="exact" if interval == "clopper-pearson" else "wilson")
     return float(ci.low), float(ci.high)
 
 
