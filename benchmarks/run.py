@@ -7,12 +7,14 @@ replaces the generated part of the speed section of ``docs/engine.md``:
 1. one 10-s scenario (AFOSMC, STWSMC and state feedback, raw 3 m step) through
    the python-control interconnection, through python-control on the loop
    compiled into one system (``engine="python-control-compiled"``) and through
-   the casadi engine (compile time apart, then the median of repeated runs;
-   cvodes with and without compiling to C, and the engine's own BDF in C,
-   ``integrator="ndf"``), and the ratios;
+   the casadi engine (compile time apart, then the median of repeated runs): on its
+   defaults (the engine's own BDF in C at atol 1e-8, where a C compiler exists), and
+   cvodes with and without compiling to C and the own BDF at 0.2's atol 1e-6 beside
+   them; and the ratios;
 2. sweep throughput for 1, 10, 100 and 1,000 points of the 10-s step, with 1
-   and 2 threads, 2 processes and 2 Dask workers, and the ratio to one
-   python-control run per point (wall time including compilation);
+   and 2 threads, 2 processes and 2 Dask workers, on the defaults (no integrator
+   option) and with cvodes, and the ratio to one python-control run per point
+   (wall time including compilation);
 3. the fixed overhead: importing the toolbox, compiling, writing figures; and
    both paths on seeded points of the 1,000-point sweep's grid (what a point
    of the sweep costs each);
@@ -75,6 +77,14 @@ def _median_time(fn, repeat):
 #: the baseline of every ratio).
 PC_REPEAT = 3
 
+#: The engine's runs of :func:`single_runs`: its defaults (what ``simulate(loop, scenario,
+#: engine="casadi")`` does), and 0.2's choices beside them (cvodes at atol 1e-6, its default
+#: then, interpreted and compiled to C; the own BDF at that tolerance).
+VARIANTS = (("default", {}),
+            ("cvodes", {"integrator": "cvodes", "atol": 1e-6}),
+            ("cvodes_jit", {"integrator": "cvodes", "atol": 1e-6, "jit": True}),
+            ("ndf_1e6", {"integrator": "ndf", "atol": 1e-6}))
+
 
 def single_runs(repeat: int) -> list[dict]:
     import supercav_ctrl as sc
@@ -104,8 +114,7 @@ def single_runs(repeat: int) -> list[dict]:
                "python_control_compiled_s": t_pcc, "compiled_ratio": t_pc / t_pcc,
                "iae_python_control": iae_pc,
                "iae_python_control_compiled": compute_metrics(comp)["iae"]}
-        for key, opts in (("casadi", {"jit": False}), ("casadi_jit", {"jit": True}),
-                          ("ndf", {"integrator": "ndf"})):
+        for key, opts in VARIANTS:
             first = time.perf_counter()
             simulate(loop, scen, engine="casadi", **opts)
             first = time.perf_counter() - first
@@ -117,10 +126,9 @@ def single_runs(repeat: int) -> list[dict]:
         row["load"] = [load0, _load()]
         rows.append(row)
         print(f"{kind}: python-control {t_pc:.2f} s, compiled system {t_pcc:.3f} s "
-              f"({row['compiled_ratio']:.1f}x), casadi {row['casadi_s'] * 1e3:.1f} ms "
-              f"({row['casadi_ratio']:.0f}x), compiled to C {row['casadi_jit_s'] * 1e3:.1f} ms "
-              f"({row['casadi_jit_ratio']:.0f}x), ndf {row['ndf_s'] * 1e3:.1f} ms "
-              f"({row['ndf_ratio']:.0f}x)", flush=True)
+              f"({row['compiled_ratio']:.1f}x), "
+              + ", ".join(f"{key} {row[f'{key}_s'] * 1e3:.1f} ms ({row[f'{key}_ratio']:.0f}x)"
+                          for key, _ in VARIANTS), flush=True)
     return rows
 
 
@@ -140,7 +148,8 @@ def overhead() -> dict:
     res = {"import_s": statistics.median(imp)}
     for key in ("compile_s", "compile_jit_s", "load_jit_s"):  # the last: from the disk cache
         t0 = time.perf_counter()
-        Simulator(loop, scenarios.step(), jit=key != "compile_s").runner()
+        Simulator(loop, scenarios.step(), integrator="cvodes",
+                  jit=key != "compile_s").runner()
         res[key] = time.perf_counter() - t0
     table = sweep("stwsmc", scenarios.step(duration=2.0), {"k1": [50.0, 100.0],
                                                           "ki1": [500.0, 1000.0]},
@@ -174,7 +183,7 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
     run again on the disk cache the first one filled ("cached": what every later sweep of
     the same structure and grid costs)."""
     from supercav_ctrl import scenarios
-    from supercav_ctrl.engine import entry
+    from supercav_ctrl.engine import simulator
     from supercav_ctrl.studies.sweep import sweep
 
     scen = scenarios.step()
@@ -189,27 +198,25 @@ def sweeps(sizes, jit_sizes) -> list[dict]:
                     continue
                 if parallel == "processes" and n < 10:
                     continue
-                modes = ["no"]
+                modes = ["default"]
                 if n in jit_sizes:
-                    modes += ["yes", "cached"] if jobs == 2 and executor == "local" else ["yes"]
-                    if executor == "local":  # the engine's own BDF in C
-                        modes += ["ndf", "ndf cached"] if jobs == 2 else ["ndf"]
-                        if parallel == "processes":  # every metric within 1e-4
-                            modes.append("ndf atol 1e-8")
+                    if jobs == 2 and executor == "local":
+                        modes.append("default cached")
+                    modes += ["cvodes", "cvodes jit"]
+                    if jobs == 2 and executor == "local":
+                        modes.append("cvodes jit cached")
                 for jit in modes:
                     if "cached" not in jit:  # cold: a cache nobody has filled
                         os.environ["SUPERCAV_CTRL_CACHE"] = str(Path(tmp) / f"{n}-{k}-{jit}")
                     load0 = _load()
-                    entry._SIMULATORS.clear()
-                    opts = {"integrator": "ndf"} if jit.startswith("ndf") else \
-                        {"jit": jit != "no"}
-                    if jit == "ndf atol 1e-8":
-                        opts["atol"] = 1e-8
+                    simulator._SIMULATORS.clear()
+                    opts = {} if jit.startswith("default") else \
+                        {"integrator": "cvodes", "atol": 1e-6, "jit": "jit" in jit}
                     t0 = time.perf_counter()
                     table = sweep("afosmc", scen, _grid(n), jobs=jobs, parallel=parallel,
                                   executor=executor, progress=False, **opts)
                     wall = time.perf_counter() - t0
-                    compile_s = sum(sim.compile_time for sim in entry._SIMULATORS.values())
+                    compile_s = sum(sim.compile_time for sim in simulator._SIMULATORS.values())
                     ok = sum(r["status"] == "ok" for r in table.rows)
                     label = "dask workers" if executor == "dask" else parallel
                     rows.append({"points": n, "parallel": label, "workers": jobs, "jit": jit,
@@ -250,24 +257,25 @@ def grid_points(n: int, repeat: int) -> list[dict]:
         ref = simulate(pt.loop, scen, params=pt.params)
         t_pc = time.perf_counter() - t0
         t_eng, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
-                                                       engine="casadi", jit=True), repeat)
+                                                       engine="casadi", integrator="cvodes",
+                                                       atol=1e-6, jit=True), repeat)
         t_ndf, _ = _median_time(lambda pt=pt: simulate(pt.loop, scen, params=pt.params,
-                                                       engine="casadi", integrator="ndf"),
-                                repeat)
+                                                       engine="casadi"), repeat)
         # accuracy at the point: every metric against cvodes at rtol 1e-10 / atol 1e-12
         tight = compute_metrics(simulate(pt.loop, scen, params=pt.params, engine="casadi",
                                          rtol=1e-10, atol=1e-12))
         off = {}
-        for label, opts in (("cvodes", {"jit": True}), ("ndf", {"integrator": "ndf"}),
-                            ("ndf atol 1e-8", {"integrator": "ndf", "atol": 1e-8})):
+        for label, opts in (("defaults", {}),
+                            ("cvodes at atol 1e-6", {"integrator": "cvodes", "atol": 1e-6}),
+                            ("ndf at atol 1e-6", {"integrator": "ndf", "atol": 1e-6})):
             err = _errors(compute_metrics(simulate(pt.loop, scen, params=pt.params,
                                                    engine="casadi", **opts)), tight)
             off[label] = sorted(k for k, v in err.items() if v > _ALLOWED.get(k, 1e-4))
         rows.append({**point, "python_control_s": t_pc, "casadi_jit_s": t_eng,
                      "ndf_s": t_ndf, "python_control_rhs_calls": ref.numerics.get("rhs_calls"),
                      "metrics_off": off, "ratio": t_pc / t_eng, "load": _load()})
-        print(f"grid point {point}: python-control {t_pc:.2f} s, compiled to C "
-              f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x), ndf {t_ndf * 1e3:.1f} ms "
+        print(f"grid point {point}: python-control {t_pc:.2f} s, cvodes compiled to C "
+              f"{t_eng * 1e3:.1f} ms ({t_pc / t_eng:.0f}x), defaults {t_ndf * 1e3:.1f} ms "
               f"({t_pc / t_ndf:.0f}x); off by > 1e-4: {off}", flush=True)
     return rows
 
@@ -359,40 +367,41 @@ def markdown(data: dict) -> str:
              f"its own).  Ratios are measured side by side in this run.", "",
              "**One 10-s scenario** (raw 3 m step; python-control: median of "
              f"{PC_REPEAT} runs; engines: median of repeated runs after the "
-             "first, which compiles):", "",
+             "first, which compiles; *defaults*: `simulate(loop, scenario, engine=\"casadi\")`"
+             ", the engine's own BDF in C at atol 1e-8; beside it 0.2's choices at its "
+             "atol 1e-6):", "",
              "| controller | python-control interconnection (median; range) "
-             "| python-control, compiled system "
-             "| casadi engine | compiled to C (`jit=True`) "
-             "| own BDF in C (`integrator=\"ndf\"`) | first call (compiles): casadi / C / ndf "
-             "| IAE: interconnection / compiled system / casadi / C / ndf |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| python-control, compiled system | casadi engine, defaults "
+             "| cvodes (atol 1e-6) | cvodes compiled to C | own BDF at atol 1e-6 "
+             "| first call (compiles): defaults / cvodes / C "
+             "| IAE: interconnection / compiled system / defaults / cvodes |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in data["single"]:
         lines.append(
             f"| {r['controller']} | {r['python_control_s']:.2f} s "
             f"({min(r['python_control_runs_s']):.2f}-{max(r['python_control_runs_s']):.2f}) "
-            f"| {r['python_control_compiled_s']:.2f} s ({r['compiled_ratio']:.1f}x) "
-            f"| {r['casadi_s'] * 1e3:.1f} ms ({r['casadi_ratio']:.0f}x) "
-            f"| {r['casadi_jit_s'] * 1e3:.1f} ms ({r['casadi_jit_ratio']:.0f}x) "
-            f"| {r['ndf_s'] * 1e3:.1f} ms ({r['ndf_ratio']:.0f}x) "
-            f"| {r['casadi_first_call_s']:.2f} s / {r['casadi_jit_first_call_s']:.1f} s / "
-            f"{r['ndf_first_call_s']:.1f} s "
+            f"| {r['python_control_compiled_s']:.2f} s ({r['compiled_ratio']:.1f}x) | "
+            + " | ".join(f"{r[f'{key}_s'] * 1e3:.1f} ms ({r[f'{key}_ratio']:.0f}x)"
+                         for key, _ in VARIANTS)
+            + f" | {r['default_first_call_s']:.2f} s / {r['cvodes_first_call_s']:.2f} s / "
+            f"{r['cvodes_jit_first_call_s']:.1f} s "
             f"| {r['iae_python_control']:.6f} / {r['iae_python_control_compiled']:.6f} / "
-            f"{r['iae_casadi']:.6f} / {r['iae_casadi_jit']:.6f} / {r['iae_ndf']:.6f} |")
+            f"{r['iae_default']:.6f} / {r['iae_cvodes']:.6f} |")
     lines += ["", f"**Sweep throughput** (AFOSMC on the 10-s step, beta x lambda1 grids; wall "
               f"time of `sweep()` including compilation -- each sweep compiles its own "
               f"simulator; ratio: one python-control run ({pc:.2f} s, above) per point over "
               f"the sweep's time per point):", "",
-              "| points | workers | how | cvodes compiled to C, or the own BDF | wall [s] "
+              "| points | workers | how | integration | wall [s] "
               "| of which compiling (or loading) the simulator [s] | per point [ms] | ratio |",
               "|---|---|---|---|---|---|---|---|"]
+    how = {"default": "defaults (own BDF in C, atol 1e-8)",
+           "default cached": "defaults, loaded from the disk cache",
+           "cvodes": "cvodes, atol 1e-6", "cvodes jit": "cvodes compiled to C, atol 1e-6",
+           "cvodes jit cached": "cvodes compiled to C, from the disk cache"}
     for r in data["sweeps"]:
         per = r["wall_s"] / r["points"]
-        jit = {"no": "no", "yes": "yes", "cached": "yes, loaded from the disk cache",
-               "ndf": "own BDF in C (`integrator=\"ndf\"`)",
-               "ndf cached": "own BDF, loaded from the disk cache",
-               "ndf atol 1e-8": "own BDF, atol 1e-8 (every metric within 1e-4)"}[r["jit"]]
         lines.append(f"| {r['points']} | {r['workers']} | {r['parallel']} | "
-                     f"{jit} | {r['wall_s']:.2f} | "
+                     f"{how[r['jit']]} | {r['wall_s']:.2f} | "
                      f"{r['compile_s']:.2f} | {per * 1e3:.1f} | {pc / per:.0f}x |")
     g = data.get("grid_points") or []
     if g:
@@ -402,27 +411,21 @@ def markdown(data: dict) -> str:
         rhs = statistics.mean(r["python_control_rhs_calls"] for r in g)
         rhs0 = single["afosmc"]["python_control_rhs_calls"]
         big = [r for r in data["sweeps"] if r["points"] == 1000 and r["workers"] == 2
-               and r["parallel"] == "processes" and r["jit"] != "no"]
+               and r["parallel"] == "processes"]
         lines += ["", f"**At the sweep's own points** ({len(g)} seeded points of the "
                   f"1,000-point grid, one run each side by side): python-control "
                   f"{min(r['python_control_s'] for r in g):.2f}-"
                   f"{max(r['python_control_s'] for r in g):.2f} s (mean {mean_pc:.2f} s; "
                   f"{rhs:.0f} right-hand-side calls on average against {rhs0} at the "
-                  f"default point), the engine compiled to C "
-                  f"{min(r['casadi_jit_s'] for r in g) * 1e3:.1f}-"
-                  f"{max(r['casadi_jit_s'] for r in g) * 1e3:.1f} ms (mean "
-                  f"{mean_eng * 1e3:.1f} ms): {mean_pc / mean_eng:.0f}x a point, against "
-                  f"{single['afosmc']['casadi_jit_ratio']:.0f}x at the default point; the "
-                  f"own BDF in C {min(r['ndf_s'] for r in g) * 1e3:.1f}-"
+                  f"default point); the engine on its defaults "
+                  f"{min(r['ndf_s'] for r in g) * 1e3:.1f}-"
                   f"{max(r['ndf_s'] for r in g) * 1e3:.1f} ms (mean {mean_ndf * 1e3:.1f} ms): "
-                  f"{mean_pc / mean_ndf:.0f}x, against {single['afosmc']['ndf_ratio']:.0f}x.  "
-                  "Against that mean the 1,000-point sweep on 2 processes is "
-                  + ", ".join(f"{mean_pc / (r['wall_s'] / r['points']):.0f}x "
-                              + {"yes": "(cvodes compiled to C, cold)",
-                                 "cached": "(cvodes, from the disk cache)",
-                                 "ndf": "(own BDF, cold)",
-                                 "ndf cached": "(own BDF, from the disk cache)",
-                                 "ndf atol 1e-8": "(own BDF at atol 1e-8, cold)"}[r["jit"]]
+                  f"{mean_pc / mean_ndf:.0f}x a point, against "
+                  f"{single['afosmc']['default_ratio']:.0f}x at the default point; cvodes "
+                  f"compiled to C at atol 1e-6 {mean_eng * 1e3:.1f} ms "
+                  f"({mean_pc / mean_eng:.0f}x).  Against that mean the 1,000-point sweep on "
+                  "2 processes is "
+                  + ", ".join(f"{mean_pc / (r['wall_s'] / r['points']):.0f}x ({how[r['jit']]})"
                               for r in big) + ".  Every metric against cvodes at rtol 1e-10 "
                   "/ atol 1e-12 at these points (1e-4 relative, chattering 5 %; floors as "
                   "`benchmarks/fixed_step.py`): "
@@ -437,7 +440,8 @@ def markdown(data: dict) -> str:
               f"{o['compile_jit_s']:.1f} s to C, {o['load_jit_s']:.2f} s to load it "
               f"compiled from the disk cache; the heat maps of a two-axis sweep "
               f"{o['figures_s']:.2f} s.", "",
-              "**Cost against the Oustaloup order N** (AFOSMC, 10-s step, interpreted):", "",
+              "**Cost against the Oustaloup order N** (AFOSMC, 10-s step, the engine on its "
+              "defaults):", "",
               "| N | loop states | python-control [s] | casadi [ms] | ratio | IAE python-control "
               "| IAE casadi | overshoot [%] |", "|---|---|---|---|---|---|---|---|"]
     for r in data["orders"]:

@@ -22,7 +22,9 @@ def loops():
 @pytest.mark.parametrize("scenario", CASES, ids=lambda s: f"{s.name}-{s.seed}-{s.dist_force:g}")
 @pytest.mark.parametrize("name", ["afosmc", "stwsmc"])
 def test_default_controllers_reach_and_hold_3m(loops, name, scenario):
-    resp = simulate(loops[name], scenario)
+    """On the engine, which tests/test_engine.py holds to python-control on these scenarios
+    (IAE within 1e-4): the same physics in a hundredth of the time."""
+    resp = simulate(loops[name], scenario, engine="casadi")
     sig = signals(resp)
     last = sig["time"] >= 8.0
     assert abs(sig["z"][-1] - 3.0) < 0.03  # within 1 % at the end

@@ -370,8 +370,10 @@ class _Builder:
         A, B, C, D = mats
         xv = ca.vertcat(*x) if x else ca.SX(0, 1)
         uv = ca.vertcat(*u) if u else ca.SX(0, 1)
-        upd = A @ xv + B @ uv if sys.nstates else ca.SX(0, 1)
-        out = C @ xv + D @ uv
+        # dense: an all-zero row of a matrix (a fin-only feed-forward D = [[k], [0]]) would
+        # leave a structural zero that casadi cannot substitute into the blocks it feeds
+        upd = ca.densify(A @ xv + B @ uv) if sys.nstates else ca.SX(0, 1)
+        out = ca.densify(C @ xv + D @ uv)
         return ([upd[i] for i in range(sys.nstates)], [out[i] for i in range(sys.noutputs)])
 
     def _traced(self, sys, path, x, u, eff):
@@ -430,7 +432,7 @@ class _Builder:
                     acc = acc + float(cmap[k, j]) * Y[j]
                 for e in np.flatnonzero(imap[k]):
                     acc = acc + float(imap[k, e]) * u[e]
-                vals.append(ca.SX(acc) if not isinstance(acc, ca.SX) else acc)
+                vals.append(ca.densify(acc if isinstance(acc, ca.SX) else ca.SX(acc)))
             return vals
 
         state = ["new"] * len(subs)

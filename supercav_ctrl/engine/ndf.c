@@ -129,18 +129,20 @@ static void change_D(int n, double *D, int order, double factor) {
     }
 }
 
-/* The step's interpolating polynomial (scipy's BdfDenseOutput) at t. */
-static void dense(int n, double t_new, double h, int order, const double *D, double t,
-                  double *x) {
+/* The step's interpolating polynomial (scipy's BdfDenseOutput) at t.  Each state's sum in
+ * a register, in scipy's order (j = 0, 1, ...): one store per state, not one per order --
+ * the record of every grid time is a third of the integrator's own work. */
+static void dense(int n, double t_new, double h, int order, const double *restrict D,
+                  double t, double *restrict x) {
     double p[MAX_ORDER + 1], acc = 1.0;
     for (int j = 0; j < order; j++) {
         acc *= (t - (t_new - h * j)) / (h * (j + 1));
         p[j] = acc;
     }
-    for (int m = 0; m < n; m++) x[m] = D[m];
-    for (int j = 0; j < order; j++) {
-        const double pj = p[j], *Dj = D + (j + 1) * n;
-        for (int m = 0; m < n; m++) x[m] += Dj[m] * pj;
+    for (int m = 0; m < n; m++) {
+        double s = D[m];
+        for (int j = 0; j < order; j++) s += D[(j + 1) * n + m] * p[j];
+        x[m] = s;
     }
 }
 

@@ -605,9 +605,12 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
     from .compiler import structure_of
 
     held = loop.sample_time is None and options.get("integrator") == "hold"
-    key = (structure_of(loop, params), loop.bounds, held and options.get("hold"),
-           _time_key(scenario, loop.sample_time is None and not held),
+    run = (held and options.get("hold"), _time_key(scenario, loop.sample_time is None and not held),
            tuple(sorted((k, v) for k, v in options.items() if k != "hold")))
+    mine = loop.__dict__.setdefault("_simulators", {}) if not params else {}
+    if run in mine and mine[run] in _SIMULATORS.values():  # this loop's own, still kept
+        return mine[run]
+    key = (structure_of(loop, params), loop.bounds, *run)
     sim = _SIMULATORS.get(key)
     if sim is None:
         sim = _SIMULATORS[key] = Simulator(loop, scenario, params, **options)
@@ -615,4 +618,6 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
             _SIMULATORS.popitem(last=False)
     else:
         _SIMULATORS.move_to_end(key)
+    if not params:
+        mine[run] = sim
     return sim

@@ -227,8 +227,8 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     t = 5 s to +-``large`` of the nominal mass and at t = 7 s to the opposite
     sign (each jump scaled by a factor drawn uniformly from [0.8, 1], with a
     random common sign).  ``seed`` selects the draw (numpy ``default_rng``).
-    The fractions are of ``params.mass``, the nominal mass of the vehicle
-    flown (``params`` default: the paper's vehicle, ``VehicleParams()``).
+    The fractions are of ``vehicle.mass``, the nominal mass of the vehicle
+    flown (``vehicle`` default: the paper's vehicle, ``VehicleParams()``).
 
     Parameters
     ----------
@@ -256,7 +256,8 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     Raises
     ------
     ValueError
-        For ``small`` or ``large`` outside [0, 1), or ``interval`` <= 0.
+        For a ``seed`` that is not an integer >= 0, ``small`` or ``large`` outside
+        [0, 1), or ``interval`` <= 0.
 
     Examples
     --------
@@ -265,6 +266,8 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     (0.5, 19)
     """
     mass = (vehicle if vehicle is not None else VehicleParams()).mass
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"mass_change: seed = {seed!r} is invalid: must be an integer >= 0")
     if not 0 <= small < 1 or not 0 <= large < 1:
         raise InputError(f"mass_change: small = {small!r} and large = {large!r} must be "
                          f"fractions of the mass in [0, 1)")

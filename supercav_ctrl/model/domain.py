@@ -163,7 +163,7 @@ class DivergenceBounds:
         """
         X = np.asarray(X, dtype=float)
         z_cmd = np.broadcast_to(np.asarray(z_cmd, dtype=float), (X.shape[1],))
-        bad = self.first_violation(X - np.vstack([z_cmd, np.zeros((3, X.shape[1]))]), 0.0)
+        bad = self.first_violation(X, z_cmd)
         if bad is None and complete:
             return None
         k = X.shape[1] - 1 if bad is None else bad

@@ -99,12 +99,16 @@ def record(loop, scenario, **solver) -> dict:
 def respond(loop, scenario, time, outputs, states, numerics, params) -> LoopResponse:
     """The :class:`LoopResponse` of a run: the loop's outputs and states at ``time``, with
     ``numerics``, ``scenario``, ``vehicle_params`` (the vehicle flown) and ``variant``."""
-    n = len(time)
-    resp = LoopResponse(time, outputs, states=states, inputs=np.zeros((0, n)), issiso=False,
-                        input_labels=[], output_labels=list(loop.output_labels),
+    # python-control checks (and copies) one sample; the run's arrays are then taken as
+    # they are -- fresh memory of each run, 8 MB for the AFOSMC's 10-s run, whose copy
+    # cost a third of a compiled run
+    resp = LoopResponse(time[:1], outputs[:, :1], states=states[:, :1], inputs=np.zeros((0, 1)),
+                        issiso=False, input_labels=[], output_labels=list(loop.output_labels),
                         state_labels=list(loop.state_labels), sysname=loop.name,
                         params={"scenario": scenario, **params}, plot_inputs=False,
                         title=f"Input/output response for {loop.name}")
+    resp.t, resp.y, resp.x = np.asarray(time), outputs, states
+    resp.u = np.zeros((0, len(time)))
     resp.numerics = numerics
     resp.scenario = scenario
     resp.vehicle_params = params.get("vehicle", loop.params.get("vehicle", loop.vehicle_params))
@@ -287,11 +291,17 @@ class Casadi(Backend):
             chosen = "given"
         elif loop.sample_time is None and needs_hold(loop):
             opts["integrator"], chosen = "hold", "default for the ideal sign"
-        elif c_compiler() is not None:
+        elif self.compiler() is not None:
             opts["integrator"], chosen = "ndf", "default (a C compiler was found)"
         else:
             opts["integrator"], chosen = "cvodes", "default (no C compiler was found)"
         return opts, chosen
+
+    def compiler(self):
+        """The C compiler (:func:`~supercav_ctrl.engine.cache.c_compiler`), looked up once."""
+        if not hasattr(self, "_compiler"):
+            self._compiler = c_compiler()
+        return self._compiler
 
     @staticmethod
     def solver_record(sim) -> dict:

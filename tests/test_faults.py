@@ -1,0 +1,186 @@
+"""Faults and rough edges: a dying worker, a full disk, degenerate blocks, bad numerics --
+nothing finished is lost, and every failure is one clear line."""
+
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import control as ct
+import numpy as np
+import pytest
+
+import supercav_ctrl as sc
+from supercav_ctrl import scenarios
+from supercav_ctrl.runs.batch import run_batch
+from supercav_ctrl.runs.metrics import compute_metrics
+
+SHORT = scenarios.step(duration=0.5)
+
+
+# ----------------------------------------------------------------------------- lost workers
+def _square_or_die(marks, items, _threads):
+    """Squares; item 7 kills its worker (the first time only if ``marks`` names a file)."""
+    for _key, v in items:
+        if v == 7 and (marks is None or not os.path.exists(marks)):
+            if marks is not None:
+                open(marks, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+    return [(key, v * v) for key, v in items]
+
+
+def _chunks(n=24, size=3):
+    items = [(i, i) for i in range(n)]
+    return [items[i:i + size] for i in range(0, n, size)]
+
+
+def test_a_killed_worker_costs_a_retry_not_the_batch(tmp_path):
+    """The chunk a worker died in runs again in a fresh worker: every result is there."""
+    out = run_batch(_chunks(), _square_or_die, str(tmp_path / "killed-once"),
+                    parallel="processes", jobs=2)
+    assert out == {i: i * i for i in range(24)}
+    assert (tmp_path / "killed-once").exists()  # the worker did die once
+
+
+def test_a_point_that_kills_its_worker_every_time_is_lost_alone():
+    """Run again alone, then point by point: only the culprit is lost, with the reason."""
+    lost = []
+    out = run_batch(_chunks(), _square_or_die, None, parallel="processes", jobs=2,
+                    lost=lambda key, why: lost.append((key, why)) or "lost")
+    assert lost == [(7, "worker died: signal 9")]
+    assert out == {i: ("lost" if i == 7 else i * i) for i in range(24)}
+
+
+def _children(pid):
+    with open(f"/proc/{pid}/task/{pid}/children") as fh:
+        return [int(c) for c in fh.read().split()]
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="needs Linux /proc")
+def test_a_sweep_whose_worker_is_killed_completes_to_the_clean_table(tmp_path):
+    """kill -9 of a worker in the middle of a 2-process sweep: exit 0, the clean table."""
+    args = [sys.executable, "-m", "supercav_ctrl", "sweep", "--controller", "state-feedback",
+            "--duration", "0.5", "--grid", "vehicle.V=70:80:400", "--jobs", "2",
+            "--parallel", "processes", "--quiet"]
+    clean = tmp_path / "clean"
+    subprocess.run([*args, "--out", str(clean)], check=True, timeout=600)
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([*args, "--out", str(killed)])
+    victim = None
+    for _ in range(6000):  # until rows are written and a worker runs
+        time.sleep(0.01)
+        workers = [c for c in _children(proc.pid)
+                   if "supercav_ctrl" in open(f"/proc/{c}/cmdline").read()]
+        if workers and (killed / "sweep.csv").exists() and \
+                (killed / "sweep.csv").read_text().count("\n") > 20:
+            victim = workers[0]
+            os.kill(victim, signal.SIGKILL)
+            break
+    assert proc.wait(timeout=600) == 0 and victim is not None
+    assert (killed / "sweep.csv").read_text() == (clean / "sweep.csv").read_text()
+
+
+# ----------------------------------------------------------------------------- degenerate blocks
+def _feedforward_controller():
+    """An LQR plus a fin-only depth feed-forward, D = [[k], [0]]: an all-zero output row;
+    and a block with an all-zero input column."""
+    lin = sc.linearize(planing=False)
+    K, _, _ = ct.lqr(lin.A, lin.B[:, :2], np.diag([100, 4, 2500, 4]), 100 * np.eye(2))
+    inputs = ["z", "w", "theta", "q", "z_ref", "z_ref_dot", "theta_ref", "theta_ref_dot"]
+
+    def law(t, x, u, params):
+        x_ref = np.array([u[4], u[5] + 75.0 * u[6], u[6], u[7]])
+        return 0.35 * np.tanh((lin.trim.inputs[:2] - K @ (u[:4] - x_ref)) / 0.35)
+
+    fb = ct.nlsys(None, law, inputs=inputs, outputs=["fb_e", "fb_c"], name="fb")
+    ff = ct.ss([], [], [], [[0.05, 0.0], [0.0, 0.0]], inputs=["z_ref", "q"],
+               outputs=["ff_e", "ff_c"], name="ff")
+    lag = ct.ss([[-50.0]], [[50.0, 0.0]], [[1.0], [0.0]], [[0.0, 0.0], [0.0, 0.0]],
+                inputs=["ff_e", "ff_c"], outputs=["lag_e", "lag_c"], name="lag")
+    se = ct.summing_junction(inputs=["fb_e", "lag_e"], output="delta_e", name="se")
+    sc_ = ct.summing_junction(inputs=["fb_c", "lag_c"], output="delta_c", name="sc_")
+    return ct.interconnect([fb, ff, lag, se, sc_], inputs=inputs,
+                           outputs=["delta_e", "delta_c"], name="ffctrl")
+
+
+def test_all_zero_rows_and_columns_compile_and_every_engine_agrees():
+    loop = sc.closed_loop(_feedforward_controller())
+    scn = scenarios.step(shape="septic", time=1.0, pitch="flight-path", duration=2.0)
+    ref = compute_metrics(sc.simulate(loop, scn, rtol=1e-9, atol=1e-9))
+    for engine, opts in (("python-control-compiled", {}), ("casadi", {"integrator": "ndf"}),
+                         ("casadi", {"integrator": "cvodes"})):
+        m = compute_metrics(sc.simulate(loop, scn, engine=engine, **opts))
+        assert m["iae"] == pytest.approx(ref["iae"], rel=1e-5), (engine, opts)
+        assert m["max_deflection"] == pytest.approx(ref["max_deflection"], rel=1e-5)
+    table = sc.sweep(_feedforward_controller(), scn, {"vehicle.V": [75.0]}, progress=False)
+    assert table.rows[0]["iae"] == pytest.approx(ref["iae"], rel=1e-5)
+
+
+# ----------------------------------------------------------------------------- bad numerics
+@pytest.mark.parametrize("options, name", [
+    ({"atol": -1}, "atol = -1"), ({"rtol": 0.0}, "rtol = 0.0"), ({"atol": math.nan}, "atol"),
+    ({"hold": -1e-3}, "hold"), ({"max_num_steps": 0}, "max_num_steps"),
+    ({"substeps": 2.5}, "substeps")])
+def test_numerics_options_are_checked_naming_them(options, name):
+    loop = sc.closed_loop(sc.state_feedback())
+    with pytest.raises(ValueError, match=name):
+        sc.simulate(loop, SHORT, engine="casadi", **options)
+
+
+def test_a_bad_seed_names_seed():
+    for bad in (-1, 0.5):
+        with pytest.raises(ValueError, match=f"seed = {bad!r} is invalid"):
+            scenarios.mass_change(seed=bad)
+
+
+def test_a_divergence_is_worded_the_same_on_every_engine():
+    """python-control locates the crossing exactly, the engine on the grid: the numbers
+    differ, the words do not."""
+    loop = sc.closed_loop(sc.stwsmc())
+    lost = scenarios.disturbance(4000.0, duration=4.0)
+    reasons = []
+    for engine in ("python-control", "casadi"):
+        with pytest.raises(sc.SimulationDiverged) as exc:
+            sc.simulate(loop, lost, engine=engine)
+        reasons.append(exc.value.reason)
+        assert str(exc.value).startswith("diverged at t = ")
+    words = [r.split(" = ")[0] + " (bound" + r.split("(bound")[1] for r in reasons]
+    assert words[0] == words[1] and "(bound " in reasons[0]
+
+
+# ----------------------------------------------------------------------------- a full disk
+def test_a_full_disk_stops_the_sweep_keeping_what_finished_and_resume_completes(tmp_path,
+                                                                                  monkeypatch):
+    import errno
+
+    from supercav_ctrl.model.errors import OutputError
+    from supercav_ctrl.runs.store import TableStore
+
+    grid = {"vehicle.V": list(np.linspace(70.0, 80.0, 24))}
+    clean = sc.sweep("state-feedback", SHORT, grid, out=tmp_path / "clean", progress=False,
+                     parallel="threads", jobs=1, chunk=4)
+    real, calls = TableStore.append, []
+
+    def append(self, chunk):
+        calls.append(len(chunk))
+        if len(calls) == 3:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(self, chunk)
+
+    monkeypatch.setattr(TableStore, "append", append)
+    out = tmp_path / "full"
+    with pytest.raises(OutputError) as exc:
+        sc.sweep("state-feedback", SHORT, grid, out=out, progress=False, parallel="threads",
+                 jobs=1, chunk=4)
+    message = str(exc.value)
+    assert str(out / "sweep.csv") in message and "No space left on device" in message
+    assert "8 points are saved" in message and "--resume" in message
+    with open(out / "sweep.csv", newline="") as fh:
+        assert len(list(csv.reader(fh))) == 1 + 8  # what finished is on disk
+    monkeypatch.setattr(TableStore, "append", real)
+    sc.sweep("state-feedback", SHORT, grid, out=out, progress=False, resume=True)
+    assert (out / "sweep.csv").read_text() == (tmp_path / "clean" / "sweep.csv").read_text()
+    assert len(clean) == 24
