@@ -6,12 +6,13 @@ For the AFOSMC, the STWSMC, the state feedback and a user's controller
 1. **agreement** on every scenario at TS = 1 ms: the C controller against the
    Python digital controller (``closed_loop(discretize(ctrl, Ts))`` through
    python-control): outputs on the Python loop's recorded inputs, metrics of
-   the C loop against the Python loop's;
-2. **cost**: a C ``main`` times each ``NAME_step`` (``clock_gettime``) over the
-   inputs of a 10-s mass-change run; median, 99th percentile and maximum, the
-   mean of an untimed pass; bytes of the source, of the object (``size``),
-   ``sizeof`` the state struct (parameters included), stack of ``step``
-   (``-fstack-usage``);
+   the C loop (``closed_loop(c_system(ctrl))``, the same sampled-data loop through
+   the same ``run``) against the Python loop's;
+2. **cost**: a C ``main`` (:func:`timing_program`) times each ``NAME_step``
+   (``clock_gettime``) over the inputs of a 10-s mass-change run; median, 99th
+   percentile and maximum, the mean of an untimed pass; bytes of the source, of
+   the object (``size``), ``sizeof`` the state struct (parameters included),
+   stack of ``step`` (``-fstack-usage``);
 3. **discretization**: the continuous loop (python-control, BDF) against the
    digital loop at 1 ms and 5 ms on every scenario; the default step at 1-10 ms
    (the bound on TS);
@@ -21,7 +22,7 @@ For the AFOSMC, the STWSMC, the state feedback and a user's controller
    (its direct terms Tustin's too) in closed loop, for comparison;
 5. **boundary layer**: the AFOSMC with wider boundary layers at 2-5 ms.
 
-Run: ``python benchmarks/export_c.py`` (about 6 minutes on 2 cores; writes
+Run: ``python benchmarks/export_c.py`` (about 10 minutes on 2 cores; writes
 ``benchmarks/results/export_c.{json,md}``).  Timings on a shared machine are
 noisy: the maximum of a step is the operating system's as much as the code's.
 """
@@ -46,18 +47,17 @@ import numpy as np
 import supercav_ctrl as sc
 import supercav_ctrl.fractional as fr
 from supercav_ctrl.controllers.registry import resolve_controller
+from supercav_ctrl.engine import c_compiler
 from supercav_ctrl.export import (
     STRICT_FLAGS,
     CController,
+    ExportedController,
+    c_system,
     compile_library,
     export_c,
-    find_compiler,
-    run_c,
-    timing_program,
     verify,
 )
 from supercav_ctrl.export.harness import controller_inputs
-from supercav_ctrl.runs.simulation import run_loop
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results"
@@ -79,6 +79,11 @@ def exported(label: str, Ts: float, work: Path):
     return e, CController(e, compile_library(e))
 
 
+def fly_c(ctrl: CController, scen):
+    """The C controller flying the plant: ``run`` of ``closed_loop(c_system(ctrl))``."""
+    return sc.run(sc.closed_loop(c_system(ctrl)), scen)
+
+
 def fmt(v, digits=4):
     if isinstance(v, str):
         return v
@@ -97,9 +102,13 @@ def agreement(work: Path) -> list[dict]:
         for name in sc.scenarios.SCENARIOS:
             t0 = time.perf_counter()
             a = verify(ctrl, scenario(name, label))
+            floored = a.metric_errors(1e-9, 1e-12)
+            worst = max(floored, key=floored.get)
             rows.append({"controller": label, "scenario": name, "samples": a.samples,
                          "output_error": a.max_output_error,
                          "metric_error": a.max_metric_error,
+                         "metric_error_floored": floored[worst],
+                         "worst_metric": worst if floored[worst] > 0 else "none",
                          "metrics_agree_1e-9": a.metrics_agree(1e-9, 1e-12),
                          "iae_python": a.python.metrics["iae"], "iae_c": a.c.metrics["iae"],
                          "wall_python_and_c": time.perf_counter() - t0})
@@ -108,6 +117,80 @@ def agreement(work: Path) -> list[dict]:
 
 
 # ----------------------------------------------------------------------------- 2. cost
+def timing_program(e: ExportedController, path) -> Path:
+    """Write a C ``main`` that runs ``NAME_step`` on recorded inputs and times every step.
+
+    Usage: ``prog INPUTS OUTPUTS TIMES`` -- ``INPUTS`` raw doubles (samples x
+    ``NAME_N_IN``), ``OUTPUTS`` receives the outputs, ``TIMES`` the wall time of
+    each step [ns] as doubles; it prints the struct sizes and the mean step over
+    an untimed second pass.
+    """
+    n, up = e.name, e.name.upper()
+    text = f"""/* Timing of {n}_step on recorded inputs (benchmark; not part of the export). */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "{n}.h"
+
+static {n}_state state;
+
+static double now_ns(void) {{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
+}}
+
+int main(int argc, char **argv) {{
+    FILE *f;
+    long n, i;
+    double *in, *out, *dt, t0, t1;
+    if (argc != 4) {{ fprintf(stderr, "usage: %s INPUTS OUTPUTS TIMES\\n", argv[0]); return 2; }}
+    f = fopen(argv[1], "rb");
+    if (!f) return 2;
+    fseek(f, 0, SEEK_END);
+    n = ftell(f) / (long)(sizeof(double) * {up}_N_IN);
+    fseek(f, 0, SEEK_SET);
+    in = malloc(sizeof(double) * (size_t)(n * {up}_N_IN + 1));
+    out = malloc(sizeof(double) * (size_t)(n * {up}_N_OUT + 1));
+    dt = malloc(sizeof(double) * (size_t)(n + 1));
+    if (!in || !out || !dt) return 2;
+    if (fread(in, sizeof(double), (size_t)(n * {up}_N_IN), f) != (size_t)(n * {up}_N_IN))
+        return 2;
+    fclose(f);
+    {n}_init(&state);
+    for (i = 0; i < n; ++i) {{
+        t0 = now_ns();
+        if ({n}_step(&state, in + i * {up}_N_IN, out + i * {up}_N_OUT)) return 1;
+        t1 = now_ns();
+        dt[i] = t1 - t0;
+    }}
+    f = fopen(argv[2], "wb");
+    if (!f) return 2;
+    fwrite(out, sizeof(double), (size_t)(n * {up}_N_OUT), f);
+    fclose(f);
+    f = fopen(argv[3], "wb");
+    if (!f) return 2;
+    fwrite(dt, sizeof(double), (size_t)n, f);
+    fclose(f);
+    {n}_init(&state);
+    t0 = now_ns();
+    for (i = 0; i < n; ++i) {n}_step(&state, in + i * {up}_N_IN, out + i * {up}_N_OUT);
+    t1 = now_ns();
+    t0 = (t1 - t0) / (double)n;
+    t1 = now_ns() - now_ns();
+    printf("samples %ld\\nsizeof_state %lu\\nsizeof_params %lu\\nmean_untimed_ns %.1f\\n"
+           "clock_overhead_ns %.1f\\n", n, (unsigned long)sizeof({n}_state),
+           (unsigned long)sizeof({n}_params), t0, -t1);
+    free(in); free(out); free(dt);
+    return 0;
+}}
+"""
+    path = Path(path)
+    path.write_text(text)
+    return path
+
+
 def _stack(su_file: Path, name: str) -> dict:
     usage = {}
     for line in su_file.read_text().splitlines():
@@ -124,7 +207,7 @@ def cost(work: Path, cc: str) -> list[dict]:
     rows = []
     for label in CONTROLLERS:
         e, ctrl = exported(label, 1e-3, work)
-        res = run_c(ctrl, scenario("mass_change", label))
+        res = fly_c(ctrl, scenario("mass_change", label))
         U = controller_inputs(e, res.signals)
         build = work / f"timing_{e.name}"
         build.mkdir(exist_ok=True)
@@ -172,12 +255,12 @@ def discretization(work: Path) -> list[dict]:
         for name in sc.scenarios.SCENARIOS:
             scen = scenario(name, label)
             t0 = time.perf_counter()
-            cont = run_loop(sc.closed_loop(ctrl), scen)
+            cont = sc.run(sc.closed_loop(ctrl), scen)
             row = {"controller": label, "scenario": name, "continuous_status": cont.status,
                    "continuous_wall": time.perf_counter() - t0,
                    "continuous": {k: cont.metrics[k] for k in KEYS}}
             for Ts, lib in libs.items():
-                dig = run_c(lib, scen)
+                dig = fly_c(lib, scen)
                 row[f"{Ts:g}"] = {"status": dig.status, "message": dig.message,
                                   **{k: dig.metrics[k] for k in KEYS}}
             rows.append(row)
@@ -190,7 +273,7 @@ def sample_time_bound(work: Path) -> list[dict]:
     for label in CONTROLLERS:
         for Ts in (1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 7e-3, 1e-2):
             _, lib = exported(label, Ts, work)
-            res = run_c(lib, scenario("step", label))
+            res = fly_c(lib, scenario("step", label))
             rows.append({"controller": label, "sample_time": Ts, "status": res.status,
                          "message": res.message, "iae": res.metrics["iae"],
                          "chattering": res.metrics["chattering"],
@@ -255,7 +338,7 @@ def tustin_closed_loop(work: Path) -> list[dict]:
             e = export_c(ctrl, Ts, work / f"afosmc_{variant}_{Ts:g}", name=f"afosmc_{variant}")
             lib = CController(e, compile_library(e))
             for name in ("step", "mass_change"):
-                res = run_c(lib, sc.scenarios.make_scenario(name))
+                res = fly_c(lib, sc.scenarios.make_scenario(name))
                 rows.append({"bank": variant, "sample_time": Ts, "scenario": name,
                              "status": res.status, "iae": res.metrics["iae"],
                              "chattering": res.metrics["chattering"]})
@@ -269,7 +352,7 @@ def boundary_layer(work: Path) -> list[dict]:
     for Ts, factor in ((2e-3, 1), (2e-3, 2), (3e-3, 2), (4e-3, 2), (4e-3, 4), (5e-3, 4)):
         e = export_c("afosmc", Ts, work / f"phi_{Ts:g}_{factor}", name="afosmc_phi",
                      settings={"phi1": 0.2 * factor, "phi2": 0.8 * factor})
-        res = run_c(CController(e, compile_library(e)), sc.scenarios.step())
+        res = fly_c(CController(e, compile_library(e)), sc.scenarios.step())
         rows.append({"sample_time": Ts, "phi_factor": factor,
                      "ts_k_over_phi": Ts * 100.0 / (0.2 * factor), "status": res.status,
                      "iae": res.metrics["iae"], "chattering": res.metrics["chattering"]})
@@ -284,11 +367,13 @@ def markdown(data: dict) -> str:
              f"{m['cc']}, {m['date']}", "",
              "## Agreement with the Python digital controller (TS = 1 ms)", "",
              "| controller | scenario | samples | outputs (max, rel. to max(1, \\|y\\|)) | "
-             "metrics (max rel.) | within 1e-9 | IAE Python | IAE C |",
-             "|---|---|---|---|---|---|---|---|"]
+             "metrics (max rel.) | with a floor of 1e-12 (largest) | within 1e-9 | IAE Python | "
+             "IAE C |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in data["agreement"]:
         lines.append(f"| {r['controller']} | {r['scenario']} | {r['samples']} | "
                      f"{r['output_error']:.1e} | {r['metric_error']:.1e} | "
+                     f"{r['metric_error_floored']:.1e} ({r['worst_metric']}) | "
                      f"{'yes' if r['metrics_agree_1e-9'] else 'NO'} | {r['iae_python']:.10g} | "
                      f"{r['iae_c']:.10g} |")
     lines += ["", "## Cost per step, size, memory (TS = 1 ms, inputs of a 10-s mass-change run, "
@@ -369,7 +454,7 @@ def markdown(data: dict) -> str:
 
 
 def main() -> int:
-    cc = find_compiler()
+    cc = c_compiler()
     if cc is None:
         print("no C compiler: install gcc or clang, or set CC", file=sys.stderr)
         return 2

@@ -7,13 +7,16 @@ controller (``lqr_controller`` of ``test_user_controller.py``, a plain numpy
 controller (``closed_loop(discretize(ctrl, Ts))`` through python-control, one
 10-s run per controller): the outputs of the C controller fed the Python
 loop's recorded inputs agree to 1e-12 at every one of the 10,001 samples, and
-the C controller flying the plant gives the same metrics to 1e-9.
+the C controller flying the plant -- ``closed_loop(c_system(ctrl))``, the same
+sampled-data loop, run by the same ``run`` -- gives the same metrics to 1e-9.
 """
 
+import importlib.util
 import re
 import shutil
 import subprocess
 import time
+from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -22,18 +25,19 @@ from test_user_controller import DESIGNED, lqr_controller
 
 import supercav_ctrl as sc
 from supercav_ctrl import scenarios
+from supercav_ctrl.cli.export import metrics_summary
 from supercav_ctrl.cli.main import main
 from supercav_ctrl.controllers.registry import CONTROLLERS
+from supercav_ctrl.engine.cache import c_compiler
 from supercav_ctrl.export import (
     MAX_SAMPLE_TIME,
     STRICT_FLAGS,
+    Agreement,
     CController,
+    c_system,
     compile_library,
     export_c,
-    find_compiler,
     replay,
-    run_c,
-    timing_program,
     verify,
 )
 from supercav_ctrl.export.codegen import void_unused_parameters
@@ -42,10 +46,12 @@ from supercav_ctrl.export.text import c_identifier
 from supercav_ctrl.fractional import sampled_filter_error
 from supercav_ctrl.loop.assembly import LOOP_SIGNALS, SIGNAL_UNITS
 from supercav_ctrl.model.discretize import discretization_of
-from supercav_ctrl.runs.simulation import run_loop
+from supercav_ctrl.runs.metrics import METRIC_KEYS
+from supercav_ctrl.runs.simulation import RunResult, run
 
 TS = 1e-3
-CC = find_compiler()
+CC = c_compiler()
+USER = f"{Path(__file__).with_name('test_user_controller.py')}:lqr_controller"
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler on the PATH (cc, gcc or clang; "
                               "or set CC): the exported code cannot be compiled")
 #: The controllers, with the scenario each flies (the user's LQR has no integral action and
@@ -65,7 +71,7 @@ def built(tmp_path_factory):
             controller, scenario = CASES[case]
             e = export_c(controller, TS, tmp_path_factory.mktemp(f"export_{case}"))
             ctrl = CController(e, compile_library(e))
-            python = run_loop(sc.closed_loop(e.system), scenario)
+            python = run(sc.closed_loop(e.system), scenario)
             assert python.status == "ok", python.message
             cache[case] = (e, ctrl, python)
         return cache[case]
@@ -81,12 +87,44 @@ def test_c_equals_the_python_digital_controller_on_a_10s_scenario(built, case):
     agreement = verify(ctrl, CASES[case][1], python=python)
     assert agreement.samples == 10_001  # 10 s at 1 ms, every sample recorded
     assert agreement.max_output_error <= 1e-12, agreement.output_error
-    assert agreement.c.status == "ok"
-    assert agreement.metrics_agree(rtol=1e-9, atol=1e-12), agreement.metric_error
-    assert agreement.c.metrics["iae"] == pytest.approx(python.metrics["iae"], rel=1e-12)
+    c = agreement.c
+    assert c.status == "ok" and c.signals["time"].size == 10_001
+    assert abs(c.signals["z"][-1] - 3.0) < 0.05 and c.metrics["max_deflection"] <= 0.35 + 1e-12
+    assert agreement.metrics_agree(rtol=1e-9, atol=1e-12), agreement.metric_errors()
+    assert c.metrics["iae"] == pytest.approx(python.metrics["iae"], rel=1e-12)
+    # the two loops are one loop but for the controller: their trajectories and records agree
+    assert np.max(np.abs(c.signals["z"] - python.signals["z"])) < 1e-9
+    assert c.label == f"{e.name} (C)/step" and c.controller == python.controller
+    assert c.numerics["exported_c"]["library"].startswith(f"lib{e.name}_")
+    same = ("controller", "engine", "solver", "sample_time", "substeps", "actuator_delta_max",
+            "divergence_bounds")
+    assert {k: c.numerics[k] for k in same} == {k: python.numerics[k] for k in same}
+    assert c.numerics["sample_time"] == TS
     # the controller moved: its outputs span a real range, so the agreement means something
     assert agreement.output_scale["delta_e"] > 0.05
 
+
+@needs_cc
+def test_c_system_is_the_digital_controller_as_a_function_of_t_x_u(built, rng):
+    """Its outputs and next state are the Python digital controller's at any (t, x, u), in
+    any order of calls (python-control asks for outputs several times per sample), and the
+    loop it closes is the Python loop's but for the controller block."""
+    e, ctrl, _ = built("stwsmc")
+    sys = c_system(ctrl)
+    assert (sys.dt, sys.name, sys.settings) == (TS, e.system.name, e.system.settings)
+    assert (sys.input_labels, sys.output_labels, sys.state_labels) == (
+        e.system.input_labels, e.system.output_labels, e.system.state_labels)
+    points = [(k * TS, rng.normal(size=e.nx), rng.normal(size=e.nin)) for k in (7, 0, 4321)]
+    for t, x, u in [*points, *points[::-1]]:
+        y, x_next = sys._out(t, x, u), sys._rhs(t, x, u)
+        np.testing.assert_allclose(y, e.system._out(t, x, u), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(x_next, e.system._rhs(t, x, u), rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(sys._out(t, x, u), y)  # the same answer again
+        assert ctrl.k == round(t / TS) + 1  # NAME_step ran at sample k = t / TS
+    c_loop, py_loop = sc.closed_loop(sys), sc.closed_loop(e.system)
+    assert c_loop.state_labels == py_loop.state_labels
+    assert c_loop.output_labels == py_loop.output_labels
+    assert (c_loop.sample_time, c_loop.delta_max) == (py_loop.sample_time, py_loop.delta_max)
 
 @needs_cc
 def test_replay_is_the_recorded_controller_of_the_loop(built):
@@ -130,27 +168,57 @@ def test_a_parameter_changed_at_run_time_is_the_python_controller_with_it(built,
 
 @needs_cc
 def test_the_c_loop_flies_every_scenario(built):
-    """The harness closes the loop on the three scenarios (the undisturbed twin included)."""
+    """``run`` flies the C loop on the scenarios (the step: above); on the disturbance
+    (shortened to the attenuation's window, 3-4 s) both loops fly it and its undisturbed
+    twin, and agree."""
     e, ctrl, _ = built("afosmc")
-    for scenario in (scenarios.step(), scenarios.mass_change(seed=3), scenarios.disturbance()):
-        res = run_c(ctrl, scenario)
+    loop = sc.closed_loop(c_system(ctrl))
+    agreement = verify(ctrl, scenarios.disturbance(duration=4.0))
+    assert agreement.max_output_error <= 1e-12
+    assert agreement.metrics_agree(rtol=1e-9, atol=1e-12), agreement.metric_errors()
+    assert agreement.c.metrics["disturbance_attenuation"] == pytest.approx(
+        agreement.python.metrics["disturbance_attenuation"], rel=1e-9)
+    mass = run(loop, scenarios.mass_change(seed=3))
+    for res in (mass, agreement.c):
         assert res.status == "ok", res.message
         assert abs(res.signals["z"][-1] - 3.0) < 0.05
         assert res.metrics["max_deflection"] <= 0.35 + 1e-12
-        if scenario.dist_force:
-            assert 50 < res.metrics["disturbance_attenuation"] <= 100  # percent
+    assert 50 < agreement.c.metrics["disturbance_attenuation"] <= 100  # percent
+    assert np.isnan(mass.metrics["disturbance_attenuation"])  # no disturbance, no twin
+    assert np.ptp(mass.signals["mass_change"]) > 12  # the payload jumps were flown [kg]
 
 
-@needs_cc
-@pytest.mark.slow
-def test_c_equals_python_on_the_disturbance_scenario(built):
-    """Metrics with a disturbance and its undisturbed twin, both loops (slow: two Python runs)."""
-    e, ctrl, _ = built("afosmc")
-    agreement = verify(ctrl, scenarios.disturbance())
-    assert agreement.max_output_error <= 1e-12
-    assert agreement.metrics_agree(rtol=1e-9, atol=1e-12), agreement.metric_error
-    assert np.isfinite(agreement.c.metrics["disturbance_attenuation"])
+def _agreement(c_chattering, c_iae=2.0):
+    """An Agreement of two made-up runs that differ in the chattering and the IAE only."""
+    scenario = scenarios.step()
+    metrics = {k: 1.0 for k in METRIC_KEYS} | {"chattering": 4.07e-11, "iae": 2.0,
+                                                "steady_state_error": float("nan")}
+    py = RunResult("p", "lqr", scenario, "ok", metrics, {}, {})
+    c = RunResult("c", "lqr", scenario, "ok", metrics | {"chattering": c_chattering,
+                                                         "iae": c_iae}, {}, {})
+    relative = {k: abs(c.metrics[k] - v) / abs(v) if v == v else 0.0 for k, v in metrics.items()}
+    return Agreement("lqr", "step", TS, 10_001, {}, {}, relative, py, c)
 
+
+def test_metric_agreement_has_the_absolute_floor_and_names_the_worst_metric():
+    """(Issue 23.6) Chattering at rest, 4.06e-11 against 4.07e-11 rad/s, is 2.5e-3 apart
+    relative but 1e-13 absolute: within the 1e-12 floor; the summary says so and names it."""
+    noise = _agreement(4.06e-11)
+    assert noise.max_metric_error == pytest.approx(2.457e-3, rel=1e-3)  # the plain relative
+    errors = noise.metric_errors(rtol=1e-9, atol=1e-12)
+    assert errors["chattering"] == pytest.approx(1e-13 / (4.07e-11 + 1e-3), rel=1e-6)
+    assert errors["steady_state_error"] == 0.0  # both NaN
+    assert noise.metrics_agree() and max(errors.values()) < 1.1e-10
+    assert metrics_summary(noise) == ("within 1.0e-10 (relative, absolute floor 1e-12 in each "
+                                      "metric's unit; largest: chattering)")
+    real = _agreement(4.06e-11, c_iae=2.0 * (1 + 3e-9))  # a real 3e-9 difference in the IAE
+    assert not real.metrics_agree()
+    assert real.metric_errors()["iae"] == pytest.approx(3e-9 * 2 / (2 + 1e-3), rel=1e-6)
+    assert metrics_summary(real).startswith("within 3.0e-09 (relative")
+    assert metrics_summary(real).endswith("largest: iae)")
+    diverged = _agreement(4.06e-11)
+    diverged.c.status = "diverged"
+    assert not diverged.metrics_agree() and set(diverged.metric_errors().values()) == {np.inf}
 
 # ----------------------------------------------------------------------------- the code
 @needs_cc
@@ -263,10 +331,19 @@ def test_every_loop_signal_and_builtin_output_has_a_unit():
         assert set(spec.factory().output_labels) <= set(SIGNAL_UNITS), spec.name
 
 
+def _benchmark():
+    """``benchmarks/export_c.py`` as a module (its timing program is checked here)."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "export_c.py"
+    spec = importlib.util.spec_from_file_location("export_c_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @needs_cc
-def test_timing_program_runs_the_step_as_the_library_does(built, tmp_path):
+def test_the_benchmarks_timing_program_runs_the_step_as_the_library_does(built, tmp_path):
     e, ctrl, python = built("state-feedback")
-    prog = timing_program(e, tmp_path / "timing.c")
+    prog = _benchmark().timing_program(e, tmp_path / "timing.c")
     exe = tmp_path / "timing"
     proc = subprocess.run([CC, *STRICT_FLAGS, "-O2", "-I", str(e.directory), "-o", str(exe),
                            str(prog), str(e.source), "-lm"], capture_output=True, text=True)
@@ -296,6 +373,34 @@ def test_command_exports_with_settings_and_verifies(tmp_path, capsys):
     assert {p.name for p in out.iterdir()} >= {"stw.c", "stw.h", "README.md", "metadata.json"}
     h = (out / "stw.h").read_text()
     assert "#define STW_SAMPLE_TIME 0.002" in h and "stwsmc.lambda1 = 18.0" in h
+    assert re.search(r"closed-loop metrics within \d\.\de[+-]\d\d \(relative, absolute floor "
+                     r"1e-12 in each metric's unit(; largest: \w+)?\)", text), text
+
+
+@needs_cc
+def test_command_verify_of_a_loop_that_diverges_names_the_reference_options(tmp_path, capsys):
+    """(Issue 23.5) The user's LQR loses the vehicle on the raw step at 0.082 s: exit 1, one
+    line naming the flags that shape the reference; with them it verifies."""
+    words = ["export", "--controller", USER, "--sample-time", "0.001", "--verify",
+             "--duration", "1"]
+    assert main([*words, "--out", str(tmp_path / "raw")]) == 1
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in captured.err, err
+    assert re.search(r"the Python digital loop did not complete 'step': diverged at "
+                     r"t = 0\.08\d+ s", err), err
+    assert "--reference-shape septic --pitch flight-path" in err and "--reference-time" in err
+    rc = main([*words, "--out", str(tmp_path / "shaped"), "--reference-shape", "septic",
+               "--pitch", "flight-path"])
+    assert rc == 0, capsys.readouterr().err
+    assert "verified on step (1001 samples)" in capsys.readouterr().out
+
+
+def test_find_compiler_is_the_deprecated_name_of_c_compiler():
+    from supercav_ctrl.export import find_compiler
+
+    with pytest.warns(DeprecationWarning, match=r"use supercav_ctrl\.engine\.c_compiler\(\)"):
+        assert find_compiler() == c_compiler()
 
 
 @needs_cc
@@ -305,7 +410,7 @@ def test_parameter_overrides_are_the_structs_defaults(tmp_path):
     agreement = verify(CController(e, compile_library(e)), scenarios.step(duration=1.0))
     assert agreement.python.numerics["controller"] == "stwsmc"
     assert agreement.max_output_error <= 1e-12 and agreement.metrics_agree()
-    default = run_loop(sc.closed_loop(e.system), scenarios.step(duration=1.0))
+    default = run(sc.closed_loop(e.system), scenarios.step(duration=1.0))
     assert default.metrics["iae"] != pytest.approx(agreement.c.metrics["iae"], rel=1e-6)
 
 

@@ -51,7 +51,8 @@ def register(sub) -> None:
                    "own): the default of its entry in the parameter struct")
     p.add_argument("--verify", action="store_true",
                    help="compile the export and compare it with the Python digital controller "
-                   "on the scenario below (needs a C compiler; the Python loop takes 10-15 s)")
+                   "on the scenario below (needs a C compiler; the Python and the C loop take "
+                   "4-10 s each for 10 s)")
     add_scenario_options(p)
     add_common(p)
     p.set_defaults(func=run_command)
@@ -86,9 +87,9 @@ def run_command(args) -> int:
     scenario = scenario_from(args)
     cc = None
     if args.verify:
-        from ..export.harness import find_compiler
+        from ..engine.cache import c_compiler
 
-        cc = find_compiler()
+        cc = c_compiler()
         if cc is None:
             raise UsageError("--verify needs a C compiler: install gcc or clang, or set CC")
     command = {k: (str(v) if k == "out" else v) for k, v in vars(args).items() if k != "func"}
@@ -114,17 +115,32 @@ def _verify(exported, scenario, cc, quiet: bool) -> int:
     try:
         agreement = verify(CController(exported, lib), scenario)
     except ValueError as exc:  # the Python digital loop itself did not complete
-        raise RunFailed(str(exc)) from None
+        hint = ("; a controller designed for a shaped reference flies it with "
+                "--reference-shape septic --pitch flight-path (over --reference-time, "
+                "default 1 s)" if scenario.reference.shape == "step" else "")
+        raise RunFailed(f"{exc}{hint}") from None
     outputs_ok = agreement.max_output_error <= OUTPUT_TOLERANCE
     metrics_ok = agreement.metrics_agree(METRIC_RTOL, METRIC_ATOL)
     if not quiet:
         print(f"verified on {scenario.name} ({agreement.samples} samples): outputs within "
               f"{agreement.max_output_error:.1e} of the Python digital controller (relative to "
-              f"max(1, |output|)); closed-loop metrics within {agreement.max_metric_error:.1e} "
-              f"(relative); IAE {agreement.c.metrics['iae']:.9g} m s (C), "
+              f"max(1, |output|)); closed-loop metrics {metrics_summary(agreement)}; IAE "
+              f"{agreement.c.metrics['iae']:.9g} m s (C), "
               f"{agreement.python.metrics['iae']:.9g} m s (Python)")
     if not (outputs_ok and metrics_ok):
         raise RunFailed(f"the C controller disagrees with the Python digital controller on "
                         f"{scenario.name}: outputs {agreement.max_output_error:.2e} (tolerance "
-                        f"{OUTPUT_TOLERANCE:g}), metrics {agreement.max_metric_error:.2e}")
+                        f"{OUTPUT_TOLERANCE:g}), metrics {metrics_summary(agreement)} "
+                        f"(tolerance {METRIC_RTOL:g})")
     return 0
+
+
+def metrics_summary(agreement) -> str:
+    """``within E (relative, absolute floor A; largest: METRIC)``: the largest difference of
+    the closed-loop metrics relative to max(|C|, |Python|) + A / R, the floor that
+    :meth:`~supercav_ctrl.export.Agreement.metrics_agree` allows (R, A: the tolerances)."""
+    errors = agreement.metric_errors(METRIC_RTOL, METRIC_ATOL)
+    worst = max(errors, key=errors.get)
+    which = f"; largest: {worst}" if errors[worst] > 0 else ""
+    return (f"within {errors[worst]:.1e} (relative, absolute floor {METRIC_ATOL:g} in each "
+            f"metric's unit{which})")

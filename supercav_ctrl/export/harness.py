@@ -1,9 +1,9 @@
 """The exported C controller, compiled and loaded, in the loop against the plant.
 
-:func:`compile_library` compiles an export (with the system's C compiler and
-the flags the code is checked with, ``-std=c99 -Wall -Wextra -Werror``) into a
-shared library together with a small glue file (the struct layout, a replay
-loop); :class:`CController` loads it with ``ctypes``:
+:func:`compile_library` compiles an export (with the system's C compiler,
+:func:`~supercav_ctrl.engine.cache.c_compiler`, and the flags the code is checked with,
+``-std=c99 -Wall -Wextra -Werror``) into a shared library together with a small glue
+file (the struct layout, a replay loop); :class:`CController` loads it with ``ctypes``:
 
 >>> lib = CController(exported, compile_library(exported))     # doctest: +SKIP
 >>> lib.init(); y = lib.step(u); lib.params[lib.index("lambda1")] = 20.0
@@ -14,16 +14,13 @@ Two ways to check it against the Python digital controller, the one
 * :func:`replay` -- open loop: the Python loop's recorded controller inputs fed
   to ``NAME_step``; its outputs compared sample by sample (no feedback to
   amplify rounding);
-* :func:`simulate_c` -- closed loop: the C controller flies the plant on a
-  scenario.  The loop's own blocks are used: the reference and environment
-  (the scenario's signals at each sample), the actuator limits, and the plant
-  discretized by RK4 at the sample time (``rk4_discretize``, compiled by the
-  engine); the result is a ``TimeResponseData`` with the Python loop's output
-  labels, so :func:`~supercav_ctrl.metrics.compute_metrics` takes it as it is.
+* closed loop: :func:`c_system` is the C controller as a python-control
+  discrete-time system, so ``closed_loop(c_system(ctrl))`` is an ordinary
+  sampled-data loop -- the loop's own reference, environment, actuator limits and
+  RK4 plant -- and :func:`~supercav_ctrl.runs.simulation.run` flies it with every
+  metric, the undisturbed twin and the verdict, as it flies the Python loop.
 
 :func:`verify` does both on one scenario and returns the :class:`Agreement`.
-:func:`timing_program` writes a C ``main`` that times every step (the
-benchmark's).
 """
 
 from __future__ import annotations
@@ -33,27 +30,21 @@ import dataclasses
 import hashlib
 import math
 import os
-import shutil
 import subprocess
-import time as _time
 from pathlib import Path
 
 import control as ct
 import numpy as np
 
-from ..engine.compiler import compile_system
+from ..engine.cache import c_compiler
 from ..loop.assembly import closed_loop
 from ..loop.scenarios import Scenario
-from ..model.domain import SimulationDiverged
-from ..model.ops import SCALAR
-from ..model.vehicle import OUTPUTS as PLANT_OUTPUTS
-from ..runs.backends import record
-from ..runs.metrics import METRIC_KEYS, compute_metrics, signals
+from ..runs.metrics import METRIC_KEYS, signals
 from ..runs.simulation import RunResult, run
 from .codegen import STRICT_FLAGS, ExportedController
 
-__all__ = ["find_compiler", "compile_library", "CompileError", "CController", "replay",
-           "simulate_c", "run_c", "verify", "Agreement", "timing_program", "OPT_FLAGS"]
+__all__ = ["compile_library", "CompileError", "CController", "replay", "c_system", "verify",
+           "Agreement", "OPT_FLAGS"]
 
 #: Optimization flags of the harness's builds (contraction stays off under -std=c99).
 OPT_FLAGS = ("-O2",)
@@ -61,18 +52,6 @@ OPT_FLAGS = ("-O2",)
 
 class CompileError(RuntimeError):
     """The C compiler refused the exported code (the message holds its output)."""
-
-
-def find_compiler() -> str | None:
-    """The C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH (None if none)."""
-    cc = os.environ.get("CC")
-    if cc and shutil.which(cc):
-        return shutil.which(cc)
-    for name in ("cc", "gcc", "clang"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
 
 
 def _glue(e: ExportedController) -> str:
@@ -125,7 +104,7 @@ def compile_library(e: ExportedController, build_dir=None, *, cc: str | None = N
     carries a hash of the sources, so a new export is never confused with a
     library already loaded in the process.
     """
-    cc = cc or find_compiler()
+    cc = cc or c_compiler()
     if cc is None:
         raise CompileError("no C compiler found: install gcc or clang, or set CC")
     build = Path(build_dir) if build_dir is not None else e.directory / "build"
@@ -257,137 +236,56 @@ def replay(ctrl: CController, recorded: dict) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- closed loop
-def _plant_functions(loop):
-    """The loop's discretized plant compiled, with its parameter vector."""
-    plant = loop.syslist[-1]
-    compiled = compile_system(plant)
-    p = compiled.pack(plant)
-    deflections = [plant.input_labels.index(s) for s in ("delta_e", "delta_c")]
-    dep = np.asarray(compiled.output.which_depends("r", ["y"], 1, False), dtype=bool).ravel()
-    if dep[deflections].any():
-        raise ValueError("the plant's outputs depend on the deflections: the harness needs a "
-                         "plant without direct feedthrough")
-    return plant, compiled, p
+def c_system(ctrl: CController) -> ct.NonlinearIOSystem:
+    """The C controller as a python-control discrete-time system, for :func:`closed_loop`.
 
+    Parameters
+    ----------
+    ctrl : CController
+        The loaded export.
 
-def simulate_c(ctrl: CController, scenario: Scenario | None = None, *, loop=None):
-    """The C controller in closed loop with the plant on ``scenario``.
+    Returns
+    -------
+    NonlinearIOSystem
+        ``dt`` the export's sample time; the inputs, outputs, states, name and ``settings``
+        of the exported controller's ``system`` (so that ``closed_loop(c_system(ctrl))``
+        has the Python digital loop's signals, state labels and actuator limits); no
+        parameters (the C struct's ``ctrl.params`` are).  Its update and output call
+        ``NAME_step`` with the struct's ``x`` and ``k`` set from the state and the time
+        (``k = t / TS``), so that each is a function of ``(t, x, u)`` alone, as
+        python-control asks (it evaluates the outputs several times per sample).  The
+        calls share ``ctrl``'s struct: one simulation at a time per ``CController``.
 
-    ``loop`` (default ``closed_loop(ctrl.exported.system)``, the Python digital
-    loop) supplies the blocks: reference, environment, actuator limits, the RK4
-    plant and the domain of validity.  Returns a ``TimeResponseData`` recorded
-    at every sample with the loop's output labels, ``numerics``, ``scenario``,
-    ``vehicle_params`` and ``variant``; raises ``SimulationDiverged`` as
-    :func:`~supercav_ctrl.simulate` does.
+    Examples
+    --------
+    >>> r = run(closed_loop(c_system(ctrl)), scenarios.step())   # doctest: +SKIP
     """
-    from ..loop.scenarios import step as step_scenario
-
     e = ctrl.exported
-    scenario = scenario if scenario is not None else step_scenario()
-    loop = loop if loop is not None else closed_loop(e.system)
-    if loop.sample_time is None or not math.isclose(loop.sample_time, e.sample_time,
-                                                    rel_tol=1e-12):
-        raise ValueError(f"the loop's sample time {loop.sample_time!r} s is not the export's "
-                         f"{e.sample_time!r} s")
-    T = loop.recording_grid(scenario)
-    ref_block, env_block, act = loop.syslist[0], loop.syslist[1], loop.syslist[-2]
-    plant, pc, p = _plant_functions(loop)
-    u_labels = list(plant.input_labels)
-    env_into_plant = [(u_labels.index(s), k) for k, s in enumerate(env_block.output_labels)
-                      if s in u_labels]
-    i_de, i_dc = (u_labels.index("delta_e"), u_labels.index("delta_c"))
-    o_de, o_dc = e.outputs.index("delta_e"), e.outputs.index("delta_c")
-    labels = list(loop.output_labels)
-    col = {name: i for i, name in enumerate(labels)}
-    Y = np.full((len(labels), T.size), np.nan)
-    X = np.zeros((plant.nstates, T.size))
-    xp = np.zeros(plant.nstates)
-    up = np.zeros(len(u_labels))
-    signal = {}
-    no_state = np.zeros(0)
-    in_index = list(e.inputs)
-    out_cols = [col[_loop_name(s)] for s in e.outputs]
-    t_start = _time.perf_counter()
-    ctrl.init()
-    reached = T.size
-    for k, t in enumerate(T):
-        ref = ref_block.signals(float(t), scenario, SCALAR)
-        env = env_block.signals(float(t), scenario, SCALAR)
-        up[:] = 0.0
-        for i, j in env_into_plant:
-            up[i] = env[j]
-        yp = np.asarray(pc.output(t, xp, up, p)).ravel()
-        signal.update(zip(PLANT_OUTPUTS, yp.tolist(), strict=True))
-        signal.update(zip(ref_block.output_labels, ref, strict=True))
-        signal.update(zip(env_block.output_labels, env, strict=True))
-        yc = ctrl.step([signal[s] for s in in_index])
-        applied = act.outfcn(t, no_state, np.array([yc[o_de], yc[o_dc]]), act.params)
-        signal["delta_e"], signal["delta_c"] = float(applied[0]), float(applied[1])
-        for c, v in zip(out_cols, yc, strict=True):
-            Y[c, k] = v
-        for name in (*PLANT_OUTPUTS, *ref_block.output_labels, *env_block.output_labels,
-                     "delta_e", "delta_c"):
-            Y[col[name], k] = signal[name]
-        X[:, k] = xp
-        if k + 1 < T.size:
-            up[i_de], up[i_dc] = signal["delta_e"], signal["delta_c"]
-            xp = np.asarray(pc.update(t, xp, up, p)).ravel()
-            reason = loop.bounds.violation((0.0, *xp[1:4]), 0.0)
-            if reason is not None:
-                reached = k + 1
-                break
-    wall = _time.perf_counter() - t_start
-    resp = ct.TimeResponseData(T[:reached], Y[:, :reached], X[:, :reached],
-                               output_labels=labels, state_labels=list(plant.state_labels),
-                               issiso=False, sysname=f"{e.name} (C)")
-    numerics = record(loop, scenario)
-    numerics.update(solver=f"fixed-step RK4, {loop.substeps} sub-steps per sample (plant "
-                           f"compiled by the engine); controller: exported C",
-                    rtol=None, atol=None, max_step=None, engine="c", wall_time=wall,
-                    library=str(Path(ctrl.lib._name).name))
-    resp.numerics = numerics
-    resp.scenario = scenario
-    resp.vehicle_params = loop.params.get("vehicle", loop.vehicle_params)
-    resp.variant = loop.plant.variant
-    if reached < T.size:
-        raise SimulationDiverged(float(T[reached]), reason, resp)
-    bad = loop.bounds.verdict(resp.time, X, scenario.reference.depth, complete=True)
-    if bad is not None:
-        raise SimulationDiverged(bad[1], bad[2], resp)
-    return resp
 
+    def step(t, x, u):
+        ctrl.x[:] = x
+        ctrl.state.k = round(t / e.sample_time)
+        return ctrl.step(u)
 
-def run_c(ctrl: CController, scenario: Scenario, *, loop=None) -> RunResult:
-    """:func:`simulate_c` with every metric (and the undisturbed twin a disturbance needs),
-    as :func:`~supercav_ctrl.runs.simulation.run_loop` gives for the Python loop; never raises
-    for a diverged run."""
-    name = ctrl.exported.name
-    try:
-        resp = simulate_c(ctrl, scenario, loop=loop)
-    except SimulationDiverged as exc:
-        part = signals(exc.response) if exc.response is not None else {}
-        return RunResult(f"{name} (C)/{scenario.name}", name, scenario, "diverged",
-                         dict.fromkeys(METRIC_KEYS, math.nan),
-                         getattr(exc.response, "numerics", {}), part, str(exc), exc.time)
-    twin = scenario.undisturbed()
-    undisturbed = None
-    if twin is not None:
-        try:
-            undisturbed = simulate_c(ctrl, twin, loop=loop)
-        except SimulationDiverged:
-            undisturbed = None
-    return RunResult(f"{name} (C)/{scenario.name}", name, scenario, "ok",
-                     compute_metrics(resp, undisturbed=undisturbed), resp.numerics,
-                     signals(resp), "", float(resp.time[-1]))
+    def update(t, x, u, params):
+        step(t, x, u)
+        return ctrl.x.copy()
+
+    system = ct.nlsys(update, lambda t, x, u, params: step(t, x, u), inputs=list(e.inputs),
+                      outputs=list(e.outputs), states=list(e.states), dt=e.sample_time,
+                      name=e.system.name)
+    system.settings = getattr(e.system, "settings", None)
+    return system
 
 
 # ----------------------------------------------------------------------------- agreement
-def _relative(a: float, b: float) -> float:
+def _relative(a: float, b: float, floor: float = 0.0) -> float:
+    """|a - b| relative to max(|a|, |b|) + ``floor``; 0 where both are equal or NaN."""
     if (math.isnan(a) and math.isnan(b)) or a == b:
         return 0.0
     if not (math.isfinite(a) and math.isfinite(b)):
         return math.inf
-    return abs(a - b) / max(abs(a), abs(b))
+    return abs(a - b) / (max(abs(a), abs(b)) + floor)
 
 
 @dataclasses.dataclass
@@ -420,28 +318,52 @@ class Agreement:
     def max_metric_error(self) -> float:
         return max(self.metric_error.values(), default=0.0)
 
-    def metrics_agree(self, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
-        """Every metric within ``rtol`` (relative) or ``atol`` (in its unit) of Python's:
-        the absolute floor is for criteria that are rounding noise on both sides (the
-        chattering of a loop at rest is 1e-11 rad/s)."""
+    def metric_errors(self, rtol: float = 1e-9, atol: float = 1e-12) -> dict:
+        """Each metric's |C - Python| relative to max(|C|, |Python|) + ``atol / rtol``: the
+        relative difference with the absolute floor ``atol`` (in the metric's unit) for
+        criteria that are rounding noise on both sides (the chattering of a loop at rest is
+        1e-11 rad/s).  A metric is within ``rtol`` (relative) or ``atol`` of Python's when
+        its entry is at most ``rtol``; inf for all if the two runs' statuses differ."""
         if self.c.status != self.python.status:
-            return False
-        for k in METRIC_KEYS:
-            a, b = float(self.c.metrics[k]), float(self.python.metrics[k])
-            if (math.isnan(a) and math.isnan(b)) or a == b:
-                continue
-            if not abs(a - b) <= rtol * max(abs(a), abs(b)) + atol:
-                return False
-        return True
+            return dict.fromkeys(METRIC_KEYS, math.inf)
+        return {k: _relative(float(self.c.metrics[k]), float(self.python.metrics[k]),
+                             atol / rtol) for k in METRIC_KEYS}
+
+    def metrics_agree(self, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
+        """Every metric within ``rtol`` (relative) or ``atol`` (in its unit) of Python's
+        (:meth:`metric_errors`)."""
+        return max(self.metric_errors(rtol, atol).values()) <= rtol
 
 
 def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = None,
            loop=None) -> Agreement:
-    """Replay and closed loop on ``scenario`` against the Python digital loop.
+    """The C controller against the Python digital loop on ``scenario``: open loop (the
+    :func:`replay` of the Python loop's recorded controller inputs) and closed loop
+    (:func:`~supercav_ctrl.runs.simulation.run` of both loops, every metric).
 
-    ``python`` is the Python loop's :class:`RunResult` on the scenario (default:
-    ``run_loop(closed_loop(exported.system), scenario)``, python-control's path, with the
-    parameter overrides the export was made with).
+    Parameters
+    ----------
+    ctrl : CController
+        The loaded export.
+    scenario : Scenario
+        The scenario both loops fly.
+    python : RunResult, optional
+        The Python digital loop's run on ``scenario`` (default: ``run(loop, scenario)``,
+        python-control's path, with the parameter overrides the export was made with).
+    loop : ClosedLoop, optional
+        The Python digital loop (default ``closed_loop(exported.system)``); the C loop,
+        ``closed_loop(c_system(ctrl))``, gets its plant, actuator limits, RK4 sub-steps
+        and domain.
+
+    Returns
+    -------
+    Agreement
+        The C run's numerics record the exported code (``numerics["exported_c"]``).
+
+    Raises
+    ------
+    ValueError
+        If the Python digital loop does not complete ``scenario`` (the message says why).
     """
     e = ctrl.exported
     loop = loop if loop is not None else closed_loop(e.system)
@@ -455,84 +377,12 @@ def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = 
     Yp = controller_outputs(e, sig)
     err = {s: float(np.max(np.abs(Yc[:, i] - Yp[:, i]))) for i, s in enumerate(e.outputs)}
     scale = {s: float(np.max(np.abs(Yp[:, i]))) for i, s in enumerate(e.outputs)}
-    c = run_c(ctrl, scenario, loop=loop)
+    c_loop = closed_loop(c_system(ctrl), loop.plant, delta_max=loop.delta_max,
+                         substeps=loop.substeps, bounds=loop.bounds)
+    c = run(c_loop, scenario, label=f"{e.name} (C)/{scenario.name}")
+    c.numerics["exported_c"] = {"step": f"{e.name}_step", "library": Path(ctrl.lib._name).name}
     metric_error = {k: _relative(float(c.metrics[k]), float(python.metrics[k]))
                     for k in METRIC_KEYS} if c.status == "ok" else dict.fromkeys(METRIC_KEYS,
                                                                                  math.inf)
     return Agreement(e.name, scenario.name, e.sample_time, int(sig["time"].size), err, scale,
                      metric_error, python, c)
-
-
-# ----------------------------------------------------------------------------- timing
-def timing_program(e: ExportedController, path) -> Path:
-    """Write a C ``main`` that runs ``NAME_step`` on recorded inputs and times every step.
-
-    Usage: ``prog INPUTS OUTPUTS TIMES`` -- ``INPUTS`` raw doubles (samples x
-    ``NAME_N_IN``), ``OUTPUTS`` receives the outputs, ``TIMES`` the wall time of
-    each step [ns] as doubles; it prints the struct sizes and the mean step over
-    an untimed second pass.
-    """
-    n, up = e.name, e.name.upper()
-    text = f"""/* Timing of {n}_step on recorded inputs (benchmark; not part of the export). */
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "{n}.h"
-
-static {n}_state state;
-
-static double now_ns(void) {{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
-}}
-
-int main(int argc, char **argv) {{
-    FILE *f;
-    long n, i;
-    double *in, *out, *dt, t0, t1;
-    if (argc != 4) {{ fprintf(stderr, "usage: %s INPUTS OUTPUTS TIMES\\n", argv[0]); return 2; }}
-    f = fopen(argv[1], "rb");
-    if (!f) return 2;
-    fseek(f, 0, SEEK_END);
-    n = ftell(f) / (long)(sizeof(double) * {up}_N_IN);
-    fseek(f, 0, SEEK_SET);
-    in = malloc(sizeof(double) * (size_t)(n * {up}_N_IN + 1));
-    out = malloc(sizeof(double) * (size_t)(n * {up}_N_OUT + 1));
-    dt = malloc(sizeof(double) * (size_t)(n + 1));
-    if (!in || !out || !dt) return 2;
-    if (fread(in, sizeof(double), (size_t)(n * {up}_N_IN), f) != (size_t)(n * {up}_N_IN))
-        return 2;
-    fclose(f);
-    {n}_init(&state);
-    for (i = 0; i < n; ++i) {{
-        t0 = now_ns();
-        if ({n}_step(&state, in + i * {up}_N_IN, out + i * {up}_N_OUT)) return 1;
-        t1 = now_ns();
-        dt[i] = t1 - t0;
-    }}
-    f = fopen(argv[2], "wb");
-    if (!f) return 2;
-    fwrite(out, sizeof(double), (size_t)(n * {up}_N_OUT), f);
-    fclose(f);
-    f = fopen(argv[3], "wb");
-    if (!f) return 2;
-    fwrite(dt, sizeof(double), (size_t)n, f);
-    fclose(f);
-    {n}_init(&state);
-    t0 = now_ns();
-    for (i = 0; i < n; ++i) {n}_step(&state, in + i * {up}_N_IN, out + i * {up}_N_OUT);
-    t1 = now_ns();
-    t0 = (t1 - t0) / (double)n;
-    t1 = now_ns() - now_ns();
-    printf("samples %ld\\nsizeof_state %lu\\nsizeof_params %lu\\nmean_untimed_ns %.1f\\n"
-           "clock_overhead_ns %.1f\\n", n, (unsigned long)sizeof({n}_state),
-           (unsigned long)sizeof({n}_params), t0, -t1);
-    free(in); free(out); free(dt);
-    return 0;
-}}
-"""
-    path = Path(path)
-    path.write_text(text)
-    return path
