@@ -184,3 +184,8 @@ def test_a_full_disk_stops_the_sweep_keeping_what_finished_and_resume_completes(
     sc.sweep("state-feedback", SHORT, grid, out=out, progress=False, resume=True)
     assert (out / "sweep.csv").read_text() == (tmp_path / "clean" / "sweep.csv").read_text()
     assert len(clean) == 24
+
+
+def test_a_run_that_ends_before_its_disturbance_has_no_attenuation():
+    r = sc.run("state-feedback", scenarios.disturbance(200.0, duration=0.5), engine="casadi")
+    assert r.status == "ok" and math.isnan(r.metrics["disturbance_attenuation"])

@@ -150,10 +150,10 @@ def chattering_index(t, *deltas, start=0.0) -> float:
 
 def disturbance_attenuation(t, z, z_undisturbed, force, start, mass, window=1.0) -> float:
     """Disturbance attenuation in percent: 100 (1 - largest depth deviation in the window
-    / free-body drift F T_w^2/(2M)); NaN without a force."""
-    if force == 0:
-        return float("nan")
+    / free-body drift F T_w^2/(2M)); NaN without a force or before it starts."""
     m = (t >= start) & (t <= start + window)
+    if force == 0 or not m.any():  # no force, or the run ends before it starts
+        return float("nan")
     deviation = float(np.max(np.abs(z[m] - z_undisturbed[m])))
     drift = abs(force) * window**2 / (2.0 * mass)
     return 100.0 * (1.0 - deviation / drift)
