@@ -24,14 +24,16 @@ def rng():
 
 def _check_tidy_outputs(out) -> dict:
     """What every command's output directory must satisfy (docs/outputs.md): each CSV is
-    described in metadata.json (every column with a stated unit and a meaning), no column
-    is empty in every row, numbers are in shortest round-trip form with non-finite values
+    declared (:data:`~supercav_ctrl.runs.columns.TABLES`) and described in metadata.json
+    (every column with a stated unit and a meaning), no column is empty in every row (but
+    a declared sparse one), numbers are in shortest round-trip form with non-finite values
     written nan/inf, and the JSON files hold no bare NaN/Infinity.  Returns the tables."""
     import csv
     import json
     from pathlib import Path
 
-    from supercav_ctrl.runs.columns import CONDITIONAL, UNSTATED
+    import supercav_ctrl.report.outputs  # noqa: F401 -- imports every table's declaration
+    from supercav_ctrl.runs.columns import TABLES, UNSTATED
 
     out = Path(out)
 
@@ -50,6 +52,11 @@ def _check_tidy_outputs(out) -> dict:
         header, body = rows[0], rows[1:]
         entry = meta["files"][path.name]
         assert list(entry["columns"]) == header, path.name
+        table = TABLES[(meta["command"], path.name)]  # the file's declaration
+        assert entry["rows"] == table.row
+        named = [c for c in table.columns if "<" not in c]  # all but the families
+        assert [c for c in header if c in named] == [c for c in named if c in header]
+        assert set(named) - set(header) <= set(table.optional), path.name
         assert entry["rows"]
         for name, col in entry["columns"].items():
             assert col["unit"] and col["unit"] != UNSTATED, (path.name, name, col)
@@ -57,7 +64,7 @@ def _check_tidy_outputs(out) -> dict:
                 (path.name, name)
         for j, name in enumerate(header):
             cells = [r[j] for r in body]
-            assert not body or name in CONDITIONAL or any(c != "" for c in cells), \
+            assert not body or name in table.sparse or any(c != "" for c in cells), \
                 f"{path.name}: {name} is empty in every row"
             for c in cells:
                 try:

@@ -1,10 +1,10 @@
 """The folders form a stack and no module imports itself round a circle (imports inside
 functions count; the lazy ``.plot()`` of a result is the one way up)."""
 
-import tomllib
 from pathlib import Path
 
 import grimp
+import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]

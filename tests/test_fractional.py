@@ -27,9 +27,9 @@ from supercav_ctrl.fractional import (
     oustaloup_accuracy,
     oustaloup_bank,
     oustaloup_zpk,
-    plot_bode_vs_ideal,
     zpk_frequency_response,
 )
+from supercav_ctrl.report.plotting import plot_bode_vs_ideal
 
 EPS = np.finfo(float).eps
 ALPHAS = np.round(np.linspace(-0.95, 0.95, 39), 10)  # step 0.05, includes 0
@@ -483,7 +483,7 @@ def test_docs_accuracy_table_is_what_the_subcommand_prints():
     bounded only, its last digits depend on the platform's rounding)."""
     from pathlib import Path
 
-    from supercav_ctrl.cli.fractional import summary_table
+    from supercav_ctrl.report.fractional import summary_table
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "fractional.md").read_text()
     start = text.index("<!-- accuracy-table")

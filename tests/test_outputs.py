@@ -4,29 +4,85 @@ the same description."""
 import csv
 import json
 import math
+import shlex
 from pathlib import Path
 
 import pytest
 
 from supercav_ctrl.cli.main import main
+from supercav_ctrl.loop.signals import SIGNALS
+from supercav_ctrl.report import outputs
 from supercav_ctrl.runs import columns
 from supercav_ctrl.runs.files import json_safe, write_rows
+from supercav_ctrl.runs.metrics import METRIC_KEYS
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
-def test_docs_outputs_md_is_generated_from_the_column_tables():
-    assert (DOCS / "outputs.md").read_text() == columns.outputs_markdown(), \
-        "regenerate: python -m supercav_ctrl.runs.columns"
+def test_docs_outputs_md_is_generated_from_the_table_declarations():
+    assert (DOCS / "outputs.md").read_text() == outputs.outputs_markdown(), \
+        "regenerate: python -m supercav_ctrl.report.outputs"
 
 
-def test_every_documented_column_is_known():
-    for command, files in columns.OUTPUT_FILES.items():
-        for name, (_row, cols) in files.items():
-            for c in cols:
-                if "<" not in c:
-                    entry = columns.describe(c)
-                    assert entry["unit"] and entry["meaning"], (command, name, c)
+def test_every_column_of_every_declared_table_has_a_unit_and_a_meaning():
+    from supercav_ctrl.cli.main import SUBCOMMANDS
+
+    assert {t.command for t in columns.TABLES.values()} <= set(SUBCOMMANDS)
+    assert len(columns.TABLES) == 16  # every CSV a command writes
+    for (command, name), table in columns.TABLES.items():
+        assert table.row and table.columns, (command, name)
+        for column, unit, meaning in outputs.columns_of(table):
+            assert unit and unit != columns.UNSTATED and meaning, (command, name, column)
+            assert "not a built-in name" not in meaning, (command, name, column)
+
+
+def test_a_table_is_written_with_its_declared_columns_only(tmp_path):
+    table = columns.Table("test", "t.csv", "one test row", ["status", "<every metric>"])
+    try:
+        entry = table.write(tmp_path, [{"status": "ok", "iae": 1.5}])
+        header, row = list(csv.reader(open(tmp_path / "t.csv")))
+        assert header == ["status", *METRIC_KEYS] == list(entry["columns"])
+        assert row[:3] == ["ok", "1.5", "nan"]  # a missing number is nan
+        assert entry["columns"]["iae"] == {"unit": "m s", "meaning": columns.describe("iae")[
+            "meaning"]}
+        with pytest.raises(ValueError, match="surprise"):
+            table.write(tmp_path, [{"status": "ok", "surprise": 1.0}])
+    finally:
+        del columns.TABLES[("test", "t.csv")]
+
+
+def test_the_signal_table_covers_the_loop_and_shows_angles_in_degrees():
+    from supercav_ctrl.controllers.registry import CONTROLLERS
+    from supercav_ctrl.loop.assembly import LOOP_SIGNALS, SIGNAL_UNITS
+
+    assert set(LOOP_SIGNALS) <= set(SIGNAL_UNITS) and "time" not in SIGNAL_UNITS
+    for spec in CONTROLLERS.values():
+        assert set(spec.factory().output_labels) <= set(SIGNALS), spec.name
+    assert list(SIGNALS)[0] == "time"
+    assert SIGNAL_UNITS["theta"] == ("rad", SIGNALS["theta"].meaning)
+    assert (SIGNALS["theta"].axis, SIGNALS["q"].axis) == ("pitch θ [deg]", "pitch rate q [deg/s]")
+    assert SIGNALS["theta"].scale == pytest.approx(180 / math.pi) and SIGNALS["z"].scale == 1
+
+
+def test_families_and_shared_names_are_described():
+    from supercav_ctrl.report.reproduce import AUTHORITY, AUTHORITY_BETA
+    from supercav_ctrl.studies.bifurcation import EQUILIBRIA_TABLE, EXTREMA_TABLE
+    from supercav_ctrl.studies.robust import TABLE as SAMPLES
+
+    assert AUTHORITY.describe("iae_python_control")["unit"] == "m s"
+    assert AUTHORITY.describe("paper_iae")["unit"] == "m s"  # table1.csv's, same command
+    assert AUTHORITY_BETA.describe("overshoot_beta=0.05") == {
+        "unit": "%", "meaning": AUTHORITY_BETA.own["<metric>_beta=<beta>"][1]
+        .replace("<metric>", "overshoot").replace("<beta>", "0.05")}
+    assert AUTHORITY_BETA.describe("rise_time_beta=0.3")["unit"] == "s"
+    assert EQUILIBRIA_TABLE.describe("eig2_imag")["unit"] == "1/s"
+    assert "imag part of eigenvalue 2" in EQUILIBRIA_TABLE.describe("eig2_imag")["meaning"]
+    assert SAMPLES.describe("pass_settling")["meaning"].startswith("requirement settling:")
+    assert SAMPLES.describe("pass_all")["meaning"].startswith("all requirements")
+    assert EXTREMA_TABLE.describe("mass_kg")["unit"] == "kg"  # bifurcation.csv's
+    assert EXTREMA_TABLE.describe("w")["meaning"] != columns.describe("w")["meaning"]
+    for name in ("vehicle.V", "status", "k1", "z"):
+        assert SAMPLES.describe(name) == columns.describe(name)
 
 
 def test_every_built_in_gain_states_its_unit():
@@ -44,10 +100,10 @@ def test_the_same_gain_name_is_described_per_controller():
     assert columns.describe("k1", settings=AFOSMCSettings)["unit"] == "m/s^2"
     assert columns.describe("k1", settings=STWSMCSettings)["unit"] != "m/s^2"
     assert columns.describe("vehicle.V")["unit"] == "m/s"
-    assert columns.describe("iae_python_control")["unit"] == "m s"
-    assert columns.describe("overshoot_beta=0.05")["unit"] == "%"
     with pytest.raises(KeyError):
         columns.describe("no_such_column")
+    with pytest.raises(KeyError):  # a table's own column is not a shared name
+        columns.describe("iae_python_control")
 
 
 def test_cells_nan_inf_and_optional_columns(tmp_path):
@@ -71,7 +127,11 @@ def test_simulate_outputs_are_tidy(tmp_path, tidy_outputs):
     assert header[0] == "time" and {"z", "delta_e", "alpha1"} <= set(header)
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["files"]["response.csv"]["columns"]["z"] == {
-        "unit": "m", "meaning": columns.SIGNALS["z"][1]}
+        "unit": "m", "meaning": SIGNALS["z"].meaning}
+    assert meta["command"] == "simulate"
+    assert meta["command_line"] == shlex.join(["supercav-ctrl", "simulate", "--engine",
+                                               "casadi", "--duration", "2", "--quiet",
+                                               "--out", str(out)])
 
 
 def test_sweep_outputs_are_tidy_and_attenuation_is_a_percentage(tmp_path, tidy_outputs):

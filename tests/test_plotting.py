@@ -147,11 +147,11 @@ def test_figures_made_without_axes_are_pyplot_figures_a_notebook_shows():
     from supercav_ctrl import fractional
     from supercav_ctrl.report import analysis_plots, plotting, study_figures
 
-    assert fractional.plot_bode_vs_ideal is analysis_plots.plot_bode_vs_ideal  # moved, still there
+    assert not hasattr(fractional, "plot_bode_vs_ideal")  # figures are drawn in report only
     for module in (analysis_plots, study_figures):  # sc.plotting holds every figure
         assert all(getattr(sc.plotting, name) is getattr(module, name) for name in module.__all__)
     assert set(analysis_plots.__all__) | set(study_figures.__all__) <= set(plotting.__all__)
-    lines = fractional.plot_bode_vs_ideal(sc.oustaloup(0.95), 0.95, label="N = 5")
+    lines = sc.plotting.plot_bode_vs_ideal(sc.oustaloup(0.95), 0.95, label="N = 5")
     fig = lines[0].figure
     assert plt.gcf() is fig and len(fig.axes) == 4
     assert [a.get_ylabel() for a in fig.axes] == ["magnitude [dB]", "phase [deg]",

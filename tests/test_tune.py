@@ -7,7 +7,8 @@ import pytest
 
 from supercav_ctrl import scenarios
 from supercav_ctrl.cli.main import main
-from supercav_ctrl.studies.tune import parse_bounds, parse_constraint, tune, write_result
+from supercav_ctrl.report.tune import write_result
+from supercav_ctrl.studies.tune import parse_bounds, parse_constraint, tune
 
 SHORT = scenarios.step(duration=2.0)
 

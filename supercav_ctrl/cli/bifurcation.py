@@ -17,22 +17,17 @@ Writes, for one or more gain sets of the nominal state feedback:
 * ``DIR/metadata.json`` -- inputs, gains K, numerics, versions, git revision and
   the command line that reproduces the run.
 
-Columns are documented in ``docs/bifurcation.md``.
+Columns are declared in :mod:`supercav_ctrl.studies.bifurcation` (``docs/outputs.md``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import datetime
-import math
-import shlex
-from pathlib import Path
 
 from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
-from ..runs.columns import file_entry
-from ..runs.files import metadata, write_json, write_rows
+from ..report.bifurcation import summary_table, write_bifurcation
 from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
     MAX_SEEDS,
@@ -41,7 +36,7 @@ from ..studies.bifurcation import (
     parse_mass_range,
 )
 from ..studies.dynamics import FLOW_INTEGRATORS
-from .common import integer, prepare_out
+from .common import add_out_option, integer, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 
 _DEFAULTS = BifurcationSettings()
@@ -109,7 +104,7 @@ def register(sub) -> None:
                    "basin of attraction")
     p.add_argument("--edge-w0-max", type=float, default=_DEFAULTS.edge_w0_max, metavar="W",
                    help="largest initial heave velocity of the edge bisection [m/s]")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_out_option(p)
     add_common(p)
     p.set_defaults(func=run)
 
@@ -144,70 +139,6 @@ def _params(items: list[str]) -> VehicleParams:
     return VehicleParams(**changes)
 
 
-def command_line(args) -> str:
-    """The command that reproduces this run (recorded in ``metadata.json``)."""
-    parts = ["supercav-ctrl", "bifurcation", "--mass", args.mass, "--controller",
-             args.controller, "--gain-set", *args.gain_set, "--delta-max", args.delta_max]
-    for item in args.param:
-        parts += ["--param", item]
-    parts += ["--variant", args.variant, "--duration", repr(args.duration), "--transient",
-              repr(args.transient), "--seeds", str(args.seeds), "--seed", str(args.seed),
-              "--ic-box", *map(repr, args.ic_box), "--integrator", args.integrator,
-              "--rtol", repr(args.rtol), "--atol", repr(args.atol),
-              "--output-dt", repr(args.output_dt)]
-    parts += ["--edge-w0-max", repr(args.edge_w0_max)]
-    if args.no_shooting:
-        parts.append("--no-shooting")
-    if args.no_edge_tracking:
-        parts.append("--no-edge-tracking")
-    parts += ["--out", str(args.out)]
-    return shlex.join(parts)
-
-
-def write_figure(path: Path, results: dict) -> None:
-    """One column per gain set: w extrema, eigenvalues/Floquet, outcome counts."""
-    from matplotlib.figure import Figure  # no pyplot: no display, Agg canvas on save
-
-    ncol = len(results)
-    fig = Figure(figsize=(5.5 * ncol, 9.5), layout="constrained")
-    axes = fig.subplots(3, ncol, sharex=True, squeeze=False, height_ratios=[3, 2, 1.4])
-    for col, (name, res) in enumerate(results.items()):
-        K = res.gain
-        lim = res.delta_max.as_tuple()
-        lim_text = "no limits" if math.isinf(lim[0]) else f"limits +-{lim[0]:g} rad"
-        res.plot(axes[:, col], label=f"gain set '{name}' ({lim_text})\n"
-                 f"K(delta_e) = [{', '.join(f'{v:.3g}' for v in K[0])}]\n"
-                 f"K(delta_c) = [{', '.join(f'{v:.3g}' for v in K[1])}]")
-    fig.savefig(path, dpi=120)
-
-
-def summary_table(results: dict) -> str:
-    """Markdown table: consecutive masses with the same outcome merged into one row."""
-    head = ("| gain set | masses [kg] | equilibrium | periodic | other | diverged | "
-            "w_eq [m/s] | max Re(eig) [1/s] | tail in cavity |")
-    lines = [head, "|" + "---|" * 9]
-    for name, res in results.items():
-        groups = []
-        for row, eq in zip(res.summary(), res.equilibria, strict=True):
-            key = (row["n_equilibrium"], row["n_periodic"], row["n_other"], row["n_diverged"],
-                   eq["stable"], eq["tail_in_cavity"])
-            if groups and groups[-1][0] == key:
-                groups[-1][1].append((row, eq))
-            else:
-                groups.append((key, [(row, eq)]))
-        for key, members in groups:
-            m = [r["mass_kg"] for r, _ in members]
-            w = [e["w_eq"] for _, e in members]
-            re = [e["max_real_eig"] for _, e in members]
-            n = res.numerics.seeds
-            span = f"{m[0]:.4g}" if len(m) == 1 else f"{m[0]:.4g}-{m[-1]:.4g}"
-            lines.append(
-                f"| {name} | {span} | {key[0]}/{n} | {key[1]}/{n} | {key[2]}/{n} | "
-                f"{key[3]}/{n} | {min(w):+.4f} .. {max(w):+.4f} | "
-                f"{min(re):+.3g} .. {max(re):+.3g} | {'yes' if key[5] else 'no'} |")
-    return "\n".join(lines)
-
-
 def run(args) -> int:
     try:
         masses = parse_mass_range(args.mass)
@@ -226,53 +157,11 @@ def run(args) -> int:
                                  variant=args.variant, numerics=numerics,
                                  progress=not args.quiet)
                for name in gain_sets}
-    files = {
-        "bifurcation.csv": write_rows(out / "bifurcation.csv", [
-            {"gain_set": n, **row} for n, r in results.items() for row in r.runs]),
-        "extrema.csv": write_rows(out / "extrema.csv", [
-            {"gain_set": n, **row} for n, r in results.items() for row in r.extrema],
-            fieldnames=["gain_set", "mass_kg", "seed", "classification", "w"]),
-        "eigenvalues.csv": write_rows(out / "eigenvalues.csv", [
-            {"gain_set": n, **row} for n, r in results.items() for row in r.equilibria]),
-    }
-    outputs = ["bifurcation.csv", "extrema.csv", "eigenvalues.csv", "bifurcation.png",
-               "metadata.json"]
-    orbits = [{"gain_set": n, **row} for n, r in results.items() for row in r.orbits]
-    if orbits:
-        files["orbits.csv"] = write_rows(out / "orbits.csv", orbits)
-        outputs.insert(3, "orbits.csv")
-    write_figure(out / "bifurcation.png", results)
-    meta = metadata(
-        command="bifurcation",
-        command_line=command_line(args),
-        inputs={"mass": args.mass, "masses_kg": masses.tolist(),
-                "controller": args.controller, "gain_sets": gain_sets,
-                "delta_max": args.delta_max, "params": dict(p.split("=", 1) for p in args.param),
-                "variant": args.variant, "reference": "hold depth 0, level pitch"},
-        gain_sets={n: r.metadata() for n, r in results.items()},
-        numerics={
-            **numerics.as_dict(),
-            "integrator": "casadi cvodes on 250-sample chunks (bounds checked at the "
-                          "samples; a failed chunk redone by LSODA), or scipy solve_ivp "
-                          "with the casadi Jacobian",
-            "equilibrium": "scipy.optimize.root (hybr) with the casadi Jacobian, continued "
-                           "in mass; eigenvalues of the casadi Jacobian (one-sided at a kink)",
-            "shooting": "single shooting, Newton with halving on (x0, T), phase plane "
-                        "through the guess; monodromy by cvodes forward sensitivities "
-                        "(abstol = reltol = 1e-11)",
-            "edge_tracking": "bisection of w0 (level flight, z = theta = q = 0) between "
-                             "recovery within edge_horizon and divergence; shooting from the "
-                             "oscillation the last recovering run lingers in, or continued "
-                             "from the previous mass",
-            "classifier": "classify_motion(eq_tol, rel_tol, max 16 maxima per period, "
-                          "3 repeats, decay_tol 0.05)",
-        },
-        outputs=outputs,
-        files={name: file_entry("bifurcation", name, columns)
-               for name, columns in files.items()},
-        created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-    )
-    write_json(out / "metadata.json", meta)
+    inputs = {"mass": args.mass, "masses_kg": masses.tolist(), "controller": args.controller,
+              "gain_sets": gain_sets, "delta_max": args.delta_max,
+              "params": dict(p.split("=", 1) for p in args.param), "variant": args.variant,
+              "reference": "hold depth 0, level pitch"}
+    outputs = write_bifurcation(out, results, inputs=inputs, command_line=args.command_line)
     if not args.quiet:
         print(summary_table(results))
         print("\nwrote " + ", ".join(str(out / f) for f in outputs))

@@ -1,4 +1,5 @@
-"""What several subcommands share: the controller and the scenario options, ``--set``."""
+"""What several subcommands share: the controller, its settings and the scenario options,
+the batch options of the studies (``sweep``, ``robust``), ``--out``, argument types."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ from ..loop.reference import PITCH_MODES, REFERENCE_SHAPES
 from ..loop.scenarios import SCENARIOS, make_scenario
 from .main import UsageError
 
-__all__ = ["add_controller_option", "add_scenario_options", "scenario_from", "parse_setting",
-           "settings_from", "controller_from", "command_words", "integer", "number",
-           "prepare_out", "check_dask", "check_scheduler", "MAX_DURATION", "MAX_SAMPLE_TIME"]
+__all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
+           "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
+           "scenario_from", "parse_setting", "settings_from", "controller_from", "batch_from",
+           "integer", "number", "prepare_out", "check_dask", "check_scheduler",
+           "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
 #: Longest scenario the command line simulates [s] (a 10-s run records 10,001 samples).
 MAX_DURATION = 600.0
@@ -87,6 +90,59 @@ def tolerances_from(args) -> dict:
             if getattr(args, k, None) is not None}
 
 
+def add_out_option(p: argparse.ArgumentParser) -> None:
+    """``--out DIR``, required: where a command writes its files."""
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+
+
+def add_jobs_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--jobs J``: ``what`` runs at once (threads, processes, ...), all cores by default."""
+    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
+                   help=f"{what} (default: all cores)")
+
+
+def add_batch_options(p: argparse.ArgumentParser, *, points: str, table: str) -> None:
+    """Where a study run by the batch driver runs (``--jobs``, ``--executor``,
+    ``--parallel``, ``--scheduler``), ``--resume`` (the ``points`` already in ``table``),
+    ``--jit``, the numerics and ``--out``: the options of ``sweep`` and ``robust``."""
+    from ..runs.batch import PARALLEL_MODES, PROCESS_POINTS
+    from ..runs.points import JIT_POINTS
+
+    g = p.add_argument_group("batch")
+    add_jobs_option(g, "threads, processes or local Dask workers")
+    g.add_argument("--executor", default="local", choices=("local", "dask"),
+                   help="run on this machine, or on a Dask cluster")
+    g.add_argument("--parallel", default="auto", choices=PARALLEL_MODES,
+                   help="how --executor local uses the cores (auto: worker processes from "
+                   f"{PROCESS_POINTS} points where the platform forks, else threads)")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler (tcp://host:port); default with "
+                   "--executor dask: a local cluster on 127.0.0.1")
+    g.add_argument("--resume", action="store_true",
+                   help=f"continue the study in DIR, skipping the {points} already in {table}")
+    g.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
+                   help=f"compile the simulator to C (default: if a C compiler is found and "
+                   f"there are >= {JIT_POINTS} {points} to run)")
+    add_tolerances(p)
+    add_out_option(p)
+
+
+def batch_from(args) -> dict:
+    """The batch options as keyword arguments of :func:`~supercav_ctrl.sweep` and
+    :func:`~supercav_ctrl.robust` (the command line recorded in the metadata), after the
+    checks that fail before any work: Dask installed, the scheduler answering, ``--out``
+    writable."""
+    if args.executor == "dask":
+        check_dask()
+        if args.scheduler:
+            check_scheduler(args.scheduler)
+    prepare_out(args.out)
+    return dict(out=args.out, jobs=args.jobs, executor=args.executor, parallel=args.parallel,
+                scheduler=args.scheduler, resume=args.resume, jit=args.jit,
+                progress=not args.quiet, metadata={"command_line": args.command_line},
+                **tolerances_from(args))
+
+
 def prepare_out(path, flag: str = "--out") -> Path:
     """The output directory, created (with its parents) and checked writable -- before any
     work; a path that is a file, or where no directory can be made or written, is a one-line
@@ -135,6 +191,23 @@ def add_controller_option(p: argparse.ArgumentParser, default: str = "afosmc") -
                    "python-control controller from your code: FILE.py:FACTORY or "
                    "module:FACTORY, a callable returning the system (inputs among the loop "
                    "signals, outputs including delta_e, delta_c [rad])")
+
+
+def add_engine_option(p: argparse.ArgumentParser) -> None:
+    """``--engine``: what simulates a run (:data:`~supercav_ctrl.runs.simulation.ENGINES`)."""
+    from ..runs.simulation import ENGINES
+
+    p.add_argument("--engine", choices=ENGINES, default="python-control",
+                   help="python-control's input_output_response (the reference), the loop "
+                   "compiled into one python-control system, or the casadi engine")
+
+
+def add_settings_option(p: argparse.ArgumentParser) -> None:
+    """``--set NAME=VALUE``, repeatable: a built-in controller's settings
+    (:func:`settings_from`)."""
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
+                   help="a built-in controller setting, for every run (e.g. switching=tanh, "
+                   "lambda1=20, delta_max=0.5, sample_time=0.001); repeat for more")
 
 
 def controller_from(args) -> str:
@@ -205,14 +278,3 @@ def parse_setting(text: str) -> tuple[str, object]:
 
 def settings_from(args) -> dict:
     return dict(parse_setting(s) for s in getattr(args, "fixed", []) or [])
-
-
-def command_words(args, *names) -> list[str]:
-    """``--flag value`` words of the shared options, for the recorded command line."""
-    words = []
-    for name in names:
-        v = getattr(args, name, None)
-        if v is None:
-            continue
-        words += [f"--{name.replace('_', '-')}", str(v)]
-    return words

@@ -1,19 +1,15 @@
 """``supercav-ctrl fractional``: Bode figure and accuracy table of Oustaloup filters.
 
 Writes ``DIR/bode.png`` (magnitude, phase and their errors against the ideal
-(j omega)^alpha), ``DIR/accuracy.csv`` (one row per alpha, method and order;
-columns documented in :func:`supercav_ctrl.fractional.oustaloup_accuracy`) and
-``DIR/metadata.json`` (inputs, versions, git revision).
+(j omega)^alpha), ``DIR/accuracy.csv`` (one row per alpha, method and order: the
+columns of :func:`supercav_ctrl.fractional.oustaloup_accuracy`, declared in
+:mod:`supercav_ctrl.report.fractional`) and ``DIR/metadata.json`` (inputs, versions,
+git revision, the command line).
 """
 
 from __future__ import annotations
 
-import datetime
 import math
-import shlex
-from pathlib import Path
-
-import numpy as np
 
 from ..fractional import (
     FORMS,
@@ -24,34 +20,9 @@ from ..fractional import (
 )
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
 from ..model.errors import InputError
-from ..report.analysis_plots import plot_bode_vs_ideal
-from ..runs.columns import file_entry
-from ..runs.files import OPTIONAL_COLUMNS, metadata, write_json, write_rows
-from .common import integer, number, prepare_out
+from ..report.fractional import summary_table, write_accuracy
+from .common import add_out_option, integer, number, prepare_out
 from .main import HelpFormatter, UsageError, add_common
-
-#: Columns of the summary printed on stdout (a Markdown table).
-SUMMARY = (
-    ("alpha", "alpha", "{:g}"),
-    ("method", "method", "{}"),
-    ("N", "N", "{}"),
-    ("n_states", "states", "{}"),
-    ("max_mag_err_db_centre", "centre dB", "{:.2g}"),
-    ("max_phase_err_deg_centre", "centre deg", "{:.2g}"),
-    ("max_mag_err_db_inner", "inner dB", "{:.2g}"),
-    ("max_phase_err_deg_inner", "inner deg", "{:.2g}"),
-    ("step_rel_err", "step rel", "{:.2g}"),
-    ("ramp_rel_err", "ramp rel", "{:.2g}"),
-    ("realization_rel_err", "ss vs zpk", "{:.1e}"),
-    ("hf_gain", "HF gain", "{:.4g}"),
-    ("slowest_pole", "slowest pole", "{:.2g}"),
-    ("fastest_pole", "fastest pole", "{:.3g}"),
-)
-#: Extra summary columns when ``--signal-band`` is given.
-SUMMARY_SIGNAL = (
-    ("max_mag_err_db_signal", "signal dB", "{:.2g}"),
-    ("max_phase_err_deg_signal", "signal deg", "{:.2g}"),
-)
 
 
 def register(sub) -> None:
@@ -84,64 +55,9 @@ def register(sub) -> None:
                    "[0.1, 1]/sqrt(WB WH)")
     p.add_argument("--points-per-decade", type=integer(10, 10_000), default=200, metavar="P",
                    help="density of the frequency and time grids")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_out_option(p)
     add_common(p)
     p.set_defaults(func=run)
-
-
-def summary_table(rows: list[dict]) -> str:
-    """Markdown table of the main accuracy columns (what ``docs/fractional.md`` quotes)."""
-    cols = SUMMARY
-    if rows and "max_mag_err_db_signal" in rows[0]:
-        cols = SUMMARY[:8] + SUMMARY_SIGNAL + SUMMARY[8:]
-    head = "| " + " | ".join(title for _, title, _ in cols) + " |"
-    rule = "|" + "|".join("---" for _ in cols) + "|"
-    lines = [head, rule]
-    for row in rows:
-        cells = []
-        for key, _, fmt in cols:
-            value = row[key]
-            cells.append("nan" if isinstance(value, float) and math.isnan(value)
-                         else fmt.format(value))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def command_line(args) -> str:
-    """The command that reproduces this run (recorded in ``metadata.json``)."""
-    parts = ["supercav-ctrl", "fractional", "--alpha", *map(repr, args.alpha),
-             "--band", *map(repr, args.band), "--order", *map(str, args.order),
-             "--method", *args.method, "--form", args.form]
-    if "refined" in args.method:
-        parts += ["--b", repr(args.b), "--d", repr(args.d)]
-    if args.signal_band is not None:
-        parts += ["--signal-band", *map(repr, args.signal_band)]
-    if args.window is not None:
-        parts += ["--window", *map(repr, args.window)]
-    parts += ["--points-per-decade", str(args.points_per_decade), "--out", str(args.out)]
-    return shlex.join(parts)
-
-
-def write_figure(path: Path, args, filters) -> None:
-    """Bode panels (columns: alphas) of every filter against the ideal."""
-    from matplotlib.figure import Figure  # no pyplot: no display, Agg canvas on save
-
-    ncol = len(args.alpha)
-    wb, wh = args.band
-    omega = np.logspace(math.log10(wb) - 2, math.log10(wh) + 2,
-                        int(20 * (math.log10(wh / wb) + 4)) + 1)
-    fig = Figure(figsize=(5.5 * ncol, 10), layout="constrained")
-    axes = fig.subplots(4, ncol, sharex=True, squeeze=False)
-    for col, alpha in enumerate(args.alpha):
-        ax = axes[:, col]
-        for i, (method, N, sys) in enumerate(filters[alpha]):
-            last = i == len(filters[alpha]) - 1  # mark the band (and zoom) once, at the end
-            plot_bode_vs_ideal(sys, alpha, omega, axes=ax, label=f"{method}, N={N}",
-                               ideal=(i == 0), band=(wb, wh) if last else (),
-                               color=f"C{i}", lw=1.2)
-        ax[0].set_title(f"alpha = {alpha:g}, band [{args.band[0]:g}, {args.band[1]:g}] rad/s")
-        ax[0].legend(fontsize="small")
-    fig.savefig(path, dpi=120)
 
 
 def run(args) -> int:
@@ -178,28 +94,11 @@ def run(args) -> int:
                 filters[alpha].append((method, N, oustaloup(
                     alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form)))
 
-    # b and d belong to the refined method: nan on the classical rows, left out if none
-    rows = [{**r, **{k: math.nan for k in ("b", "d") if r.get(k) is None}} for r in rows]
-    columns = write_rows(out / "accuracy.csv", rows, list(rows[0]),
-                         optional=("b", "d", *OPTIONAL_COLUMNS))
-    write_figure(out / "bode.png", args, filters)
-    write_json(out / "metadata.json", metadata(
-        command="fractional", command_line=command_line(args),
-        inputs={
-            "alpha": args.alpha, "band": [wb, wh], "order": args.order, "method": args.method,
-            "form": args.form, "b": args.b, "d": args.d, "signal_band": args.signal_band,
-            "window": args.window, "points_per_decade": args.points_per_decade,
-        },
-        numerics={
-            "inner_band": "[10 wb, wh/10]",
-            "centre_band": "[wc/10, 10 wc], wc = sqrt(wb wh)",
-            "default_window": "[0.1/wc, 1/wc] s",
-            "frequency_response": "exact zpk product vs. control.StateSpace evaluated at j w",
-        },
-        outputs=["accuracy.csv", "bode.png", "metadata.json"],
-        created_utc=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        files={"accuracy.csv": file_entry("fractional", "accuracy.csv", columns)}))
+    inputs = {"alpha": args.alpha, "band": [wb, wh], "order": args.order, "method": args.method,
+              "form": args.form, "b": args.b, "d": args.d, "signal_band": args.signal_band,
+              "window": args.window, "points_per_decade": args.points_per_decade}
+    outputs = write_accuracy(out, rows, filters, inputs=inputs, command_line=args.command_line)
     if not args.quiet:
         print(summary_table(rows))
-        print(f"\nwrote {out / 'bode.png'}, {out / 'accuracy.csv'}, {out / 'metadata.json'}")
+        print("\nwrote " + ", ".join(str(out / name) for name in outputs))
     return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import shlex
 import sys
 
 from .._version import __version__
@@ -80,7 +81,12 @@ def add_common(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (tests call this directly)."""
+    """Run the command line; returns the exit code (tests call this directly).
+
+    The command line as typed is ``args.command_line``: every command records it in its
+    ``metadata.json``.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -89,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    args.command_line = shlex.join(["supercav-ctrl", *argv])
     try:
         return int(args.func(args) or 0)
     except InputError as exc:  # bad input only: anything else is a bug and keeps its traceback

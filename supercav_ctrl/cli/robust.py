@@ -11,24 +11,18 @@ figures.  See :func:`supercav_ctrl.robust`.
 
 from __future__ import annotations
 
-import argparse
 import math
-import shlex
 
-from ..runs.batch import PARALLEL_MODES, PROCESS_POINTS
 from .common import (
+    add_batch_options,
     add_controller_option,
     add_scenario_options,
-    add_tolerances,
-    check_dask,
-    check_scheduler,
-    command_words,
+    add_settings_option,
+    batch_from,
     controller_from,
     integer,
-    prepare_out,
     scenario_from,
     settings_from,
-    tolerances_from,
 )
 from .main import HelpFormatter, UsageError, add_common
 
@@ -72,48 +66,10 @@ def register(sub) -> None:
                    help="generations of the worst-case differential evolution")
     p.add_argument("--no-verify", action="store_true",
                    help="do not fly the worst case again with python-control")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
-                   help="a fixed built-in controller setting (e.g. switching=tanh, "
-                   "sample_time=0.001)")
-    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
-                   help="threads, processes or local Dask workers (default: all cores)")
-    p.add_argument("--executor", default="local", choices=("local", "dask"),
-                   help="run on this machine, or on a Dask cluster")
-    p.add_argument("--parallel", default="auto", choices=PARALLEL_MODES,
-                   help="how --executor local uses the cores (auto: worker processes from "
-                   f"{PROCESS_POINTS} points where the platform forks, else threads)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="address of a running Dask scheduler (tcp://host:port); default with "
-                   "--executor dask: a local cluster on 127.0.0.1")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the study in DIR, skipping the samples already in "
-                   "samples.csv")
-    p.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
-                   help="compile the simulator to C (default: if a C compiler is found and "
-                   "there are >= 500 samples)")
-    add_tolerances(p)
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_settings_option(p)
+    add_batch_options(p, points="samples", table="samples.csv")
     add_common(p)
     p.set_defaults(func=run)
-
-
-def command_line(args) -> str:
-    parts = ["supercav-ctrl", "robust", "--controller", args.controller,
-             *command_words(args, "scenario", "reference_shape", "reference_time", "pitch",
-                            "duration", "seed", "disturbance")]
-    for u in args.uncertain:
-        parts += ["--uncertain", u]
-    parts += ["--samples", str(args.samples), "--sampler", args.sampler]
-    if args.worst:
-        parts += ["--worst", args.worst]
-    for s in args.fixed:
-        parts += ["--set", s]
-    parts += ["--executor", args.executor]
-    if args.jobs is not None:
-        parts += ["--jobs", str(args.jobs)]
-    if args.scheduler:
-        parts += ["--scheduler", args.scheduler]
-    return shlex.join([*parts, "--out", str(args.out)])
 
 
 def _fmt(v, nd=3) -> str:
@@ -137,18 +93,10 @@ def run(args) -> int:
         raise UsageError(f"--uncertain: {', '.join(dup)} given twice")
     for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):
         space.point(corner)  # a box outside a field's or setting's range, before any output
-    if args.executor == "dask":
-        check_dask()
-        if args.scheduler:
-            check_scheduler(args.scheduler)
-    prepare_out(args.out)
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,
                     worst=args.worst, sampler=args.sampler, interval=args.interval,
-                    settings=fixed, out=args.out, jobs=args.jobs, executor=args.executor,
-                    parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
-                    progress=not args.quiet, jit=args.jit, verify=not args.no_verify,
-                    worst_maxiter=args.worst_maxiter,
-                    metadata={"command_line": command_line(args)}, **tolerances_from(args))
+                    settings=fixed, verify=not args.no_verify, worst_maxiter=args.worst_maxiter,
+                    **batch_from(args))
     from ..report.study_figures import robust_figures
 
     robust_figures(result, args.out)

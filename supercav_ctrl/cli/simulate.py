@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..controllers.registry import CONTROLLERS
-from ..runs.files import metadata, write_json, write_rows
 from ..runs.metrics import METRIC_UNITS
-from ..runs.simulation import ENGINES
 from .common import (
     MAX_SAMPLE_TIME,
     add_controller_option,
+    add_engine_option,
     add_scenario_options,
+    add_settings_option,
     controller_from,
     number,
     prepare_out,
@@ -19,12 +19,6 @@ from .common import (
     settings_from,
 )
 from .main import HelpFormatter, RunFailed, UsageError, add_common
-
-#: Columns of response.csv, in order (those a run has).
-RESPONSE_COLUMNS = ("time", "z", "w", "theta", "q", "delta_e", "delta_c", "delta_e_cmd",
-                    "delta_c_cmd", "z_cmd", "z_ref", "z_ref_dot", "z_ref_ddot", "theta_ref",
-                    "theta_ref_dot", "theta_ref_ddot", "s1", "s2", "e1", "e2", "alpha1",
-                    "alpha2", "planing_force", "mass_change", "dist_force", "dist_moment")
 
 
 def register(sub) -> None:
@@ -40,9 +34,7 @@ def register(sub) -> None:
     add_controller_option(p)
     p.add_argument("--beta", type=float, default=None,
                    help="AFOSMC fractional order beta, 0 < beta < 1 (default: the paper's 0.05)")
-    p.add_argument("--engine", choices=ENGINES, default="python-control",
-                   help="python-control's input_output_response (the reference) or the "
-                   "compiled casadi engine")
+    add_engine_option(p)
     p.add_argument("--sample-time", type=number(0.0, MAX_SAMPLE_TIME, open_lo=True), default=None,
                    metavar="TS", help="digital controller with this sample time [s], at most "
                    f"{MAX_SAMPLE_TIME:g} s (default: continuous)")
@@ -51,8 +43,7 @@ def register(sub) -> None:
     p.add_argument("--delta-max", type=float, default=None, metavar="RAD",
                    help="deflection limit of both surfaces [rad] (default: the controller's, "
                    "0.35)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
-                   help="a built-in controller setting (e.g. lambda1=20, allocation=clip)")
+    add_settings_option(p)
     p.add_argument("--fallback", type=number(0.0, MAX_SAMPLE_TIME, open_lo=True), default=None,
                    metavar="TS",
                    help="if the variable-step solver gives up with the state inside the "
@@ -103,52 +94,18 @@ def run_command(args) -> int:
     if args.out is not None:
         prepare_out(args.out)
     result = run(loop, scenario, engine=args.engine, fallback=args.fallback)
+    written = []
     if args.out is not None:
-        write_outputs(args.out, result, args, {**opts, "sample_time": sample_time})
+        from ..report.simulate import write_run
+
+        written = write_run(args.out, result, settings={**opts, "sample_time": sample_time},
+                            command_line=args.command_line)
     if result.status != "ok":
         raise RunFailed(f"{name} on {args.scenario}: {result.message}")
     if not args.quiet:
         print(f"{name} on {args.scenario} ({args.engine}):")
         for k, v in result.metrics.items():
             print(f"  {k:<24} {v:12.6g}  {METRIC_UNITS[k]}")
-        if args.out is not None:
-            print(f"wrote {args.out}/response.csv, metrics.json, response.png")
+        if written:
+            print(f"wrote in {args.out}: " + ", ".join(written))
     return 0
-
-
-def write_outputs(out: Path, result, args, opts) -> None:
-    from ..runs.columns import file_entry
-
-    sig = result.signals
-    files = {}
-    if sig:
-        cols = [c for c in RESPONSE_COLUMNS if c in sig] + [c for c in sig
-                                                            if c not in RESPONSE_COLUMNS]
-        rows = [dict(zip(cols, vals, strict=True)) for vals in zip(*(sig[c] for c in cols),
-                                                                    strict=True)]
-        cols = write_rows(out / "response.csv", rows, cols)
-        files["response.csv"] = file_entry("simulate", "response.csv", cols)
-    write_json(out / "metrics.json", {
-        "status": result.status, "message": result.message, "time_reached": result.time_reached,
-        **result.metrics, "units": METRIC_UNITS,
-    })
-    write_json(out / "metadata.json", metadata(
-        command=vars_for_json(args), controller=result.controller, controller_options=opts,
-        scenario=result.scenario.as_dict(), numerics=result.numerics, files=files))
-    if sig:
-        import matplotlib.pyplot as plt
-
-        from ..report.plotting import numerics_caption, plot_signals
-
-        fig = plot_signals({result.controller: sig},
-                           ["z", "w", "theta", "q", "delta_e", "delta_c"],
-                           title=f"{result.controller} — {result.scenario.name} "
-                                 f"({result.status})",
-                           caption=numerics_caption(result.numerics))
-        fig.savefig(out / "response.png", dpi=110)
-        plt.close(fig)
-
-
-def vars_for_json(args) -> dict:
-    return {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()
-            if k != "func"}

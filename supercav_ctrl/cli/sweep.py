@@ -8,24 +8,17 @@ more).  See :func:`supercav_ctrl.sweep`.
 
 from __future__ import annotations
 
-import argparse
-import shlex
-
-from ..runs.batch import PARALLEL_MODES, PROCESS_POINTS
 from ..studies.sweep import MAX_POINTS
 from .common import (
+    add_batch_options,
     add_controller_option,
     add_scenario_options,
-    add_tolerances,
-    check_dask,
-    check_scheduler,
-    command_words,
+    add_settings_option,
+    batch_from,
     controller_from,
     integer,
-    prepare_out,
     scenario_from,
     settings_from,
-    tolerances_from,
 )
 from .main import HelpFormatter, UsageError, add_common
 
@@ -52,47 +45,12 @@ def register(sub) -> None:
     p.add_argument("--grid", action="append", required=True, metavar="NAME=SPEC",
                    help="an axis: NAME=LO:HI:N (N values, LO to HI inclusive) or NAME=a,b,c; "
                    "repeat for more axes (the last varies fastest)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
-                   help="a fixed built-in controller setting for every point (e.g. "
-                   "switching=tanh, delta_max=0.5, sample_time=0.001)")
-    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
-                   help="threads, processes or local Dask workers (default: all cores)")
+    add_settings_option(p)
     p.add_argument("--max-points", type=integer(1, 100_000_000), default=MAX_POINTS,
                    metavar="N", help="largest grid accepted (a guard against a typo)")
-    p.add_argument("--executor", default="local", choices=("local", "dask"),
-                   help="run on this machine, or on a Dask cluster")
-    p.add_argument("--parallel", default="auto", choices=PARALLEL_MODES,
-                   help="how --executor local uses the cores (auto: worker processes from "
-                   f"{PROCESS_POINTS} points where the platform forks, else threads)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="address of a running Dask scheduler (tcp://host:port); default with "
-                   "--executor dask: a local cluster on 127.0.0.1")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the sweep in DIR, skipping the points already in sweep.csv")
-    p.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
-                   help="compile the simulator to C (default: if a C compiler is found and "
-                   "there are >= 200 points)")
-    add_tolerances(p)
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_batch_options(p, points="points", table="sweep.csv")
     add_common(p)
     p.set_defaults(func=run)
-
-
-def command_line(args) -> str:
-    parts = ["supercav-ctrl", "sweep", "--controller", args.controller,
-             *command_words(args, "scenario", "reference_shape", "reference_time", "pitch",
-                            "duration", "seed", "disturbance")]
-    for g in args.grid:
-        parts += ["--grid", g]
-    for s in args.fixed:
-        parts += ["--set", s]
-    parts += ["--executor", args.executor]
-    if args.jobs is not None:
-        parts += ["--jobs", str(args.jobs)]
-    if args.scheduler:
-        parts += ["--scheduler", args.scheduler]
-    parts += ["--out", str(args.out)]
-    return shlex.join(parts)
 
 
 def run(args) -> int:
@@ -112,16 +70,8 @@ def run(args) -> int:
     for name, values in grid.items():  # every value where it lands, before any work
         for v in dict.fromkeys(values):
             space.check({name: v})
-    if args.executor == "dask":
-        check_dask()
-        if args.scheduler:
-            check_scheduler(args.scheduler)
-    prepare_out(args.out)
     table = sweep(controller, scenario, grid, seed=args.seed, settings=fixed,
-                  out=args.out, jobs=args.jobs, executor=args.executor,
-                  parallel=args.parallel, scheduler=args.scheduler, resume=args.resume,
-                  progress=not args.quiet, jit=args.jit, max_points=args.max_points,
-                  metadata={"command_line": command_line(args)}, **tolerances_from(args))
+                  max_points=args.max_points, **batch_from(args))
     from ..report.study_figures import sweep_figures
 
     sweep_figures(table, args.out)

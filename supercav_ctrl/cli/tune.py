@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import argparse
 import math
-import shlex
 
 from ..loop.scenarios import SCENARIOS
 from .common import (
     add_controller_option,
+    add_jobs_option,
+    add_out_option,
     add_scenario_options,
-    command_words,
+    add_settings_option,
     controller_from,
     integer,
     prepare_out,
@@ -59,15 +60,13 @@ def register(sub) -> None:
                    help="differential evolution generations (Ipopt: iterations)")
     p.add_argument("--popsize", type=integer(2, 1000), default=10,
                    help="population per free parameter (evaluated in parallel)")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
-                   help="a fixed controller setting (e.g. switching=tanh)")
-    p.add_argument("--jobs", type=integer(1, 256), default=None, metavar="J",
-                   help="threads (default: all cores)")
+    add_settings_option(p)
+    add_jobs_option(p, "threads")
     p.add_argument("--report", default="step,mass_change,disturbance", metavar="S,S,...",
                    help="scenarios the start and the optimum are reported on")
     p.add_argument("--no-verify", action="store_true",
                    help="skip the python-control re-verification")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    add_out_option(p)
     add_common(p)
     p.set_defaults(func=run)
 
@@ -76,26 +75,9 @@ def _fmt(v) -> str:
     return "nan" if not (isinstance(v, float) and math.isfinite(v)) else f"{v:.4g}"
 
 
-def _command_line(args) -> str:
-    parts = ["supercav-ctrl", "tune", "--controller", args.controller,
-             *command_words(args, "scenario", "reference_shape", "reference_time", "pitch",
-                            "duration", "disturbance"),
-             "--objective", args.objective, "--free", args.free]
-    for b in args.bounds:
-        parts += ["--bounds", b]
-    for c in args.constraint:
-        parts += ["--constraint", c]
-    for s in args.fixed:
-        parts += ["--set", s]
-    parts += ["--search", args.search, "--maxiter", str(args.maxiter), "--popsize",
-              str(args.popsize), "--seed", str(args.seed), "--report", args.report]
-    if args.no_verify:
-        parts.append("--no-verify")
-    return shlex.join([*parts, "--out", str(args.out)])
-
-
 def run(args) -> int:
-    from ..studies.tune import parse_bounds, tune, tuning_problem, write_result
+    from ..report.tune import write_result
+    from ..studies.tune import parse_bounds, tune, tuning_problem
 
     free = [n.strip() for n in args.free.split(",") if n.strip()]
     if not free:
@@ -119,7 +101,7 @@ def run(args) -> int:
                   seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
                   jobs=args.jobs, settings=fixed, verify=not args.no_verify,
                   report_scenarios=report, progress=not args.quiet)
-    write_result(result, args.out, command_line=_command_line(args))
+    write_result(result, args.out, command_line=args.command_line)
     if not args.quiet:
         obj = args.objective
         print(f"{result.message}; {result.evaluations} evaluations in "

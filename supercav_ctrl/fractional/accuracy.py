@@ -243,12 +243,3 @@ def ideal_comparison(sys, alpha: float, omega=None, *, band=None) -> dict:
     return {"omega": omega, "response": G, "magnitude_error": mag_err, "phase_error": ph_err,
             "band": band}
 
-
-def __getattr__(name):
-    # The figure moved to supercav_ctrl.report.analysis_plots (figures are drawn in report);
-    # the old name still works, imported when first asked for (report sits above this module).
-    if name == "plot_bode_vs_ideal":
-        from ..report.analysis_plots import plot_bode_vs_ideal
-
-        return plot_bode_vs_ideal
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

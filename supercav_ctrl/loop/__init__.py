@@ -2,6 +2,7 @@
 
 * :mod:`.reference` -- depth command shaping and the pitch reference;
 * :mod:`.scenarios` -- the paper's experiments as data;
+* :mod:`.signals` -- every signal of the loop: unit, meaning, how figures show it;
 * :mod:`.assembly` -- :func:`closed_loop`: any controller wired to the plant;
 * :mod:`.simulate` -- ``input_output_response`` on the loop (the reference path);
 * :mod:`.response` -- :class:`LoopResponse`, the ``TimeResponseData`` of a run, whose
@@ -12,6 +13,7 @@ from .assembly import LOOP_SIGNALS, SIGNAL_UNITS, ClosedLoop, ScenarioSignals, c
 from .reference import ReferenceSpec
 from .response import LoopResponse
 from .scenarios import Scenario
+from .signals import SIGNALS, Signal
 
-__all__ = ["ClosedLoop", "LOOP_SIGNALS", "LoopResponse", "ReferenceSpec", "SIGNAL_UNITS",
-           "Scenario", "ScenarioSignals", "closed_loop"]
+__all__ = ["ClosedLoop", "LOOP_SIGNALS", "LoopResponse", "ReferenceSpec", "SIGNALS",
+           "SIGNAL_UNITS", "Scenario", "ScenarioSignals", "Signal", "closed_loop"]

@@ -57,6 +57,7 @@ from ..model.vehicle import VehiclePlant, supercav_plant
 from .reference import REFERENCE_SIGNALS, reference_signals
 from .scenarios import ENVIRONMENT_SIGNALS
 from .scenarios import step as step_scenario
+from .signals import SIGNALS
 
 __all__ = ["closed_loop", "ClosedLoop", "ScenarioSignals", "LOOP_SIGNALS", "SIGNAL_UNITS",
            "actuator"]
@@ -65,37 +66,11 @@ __all__ = ["closed_loop", "ClosedLoop", "ScenarioSignals", "LOOP_SIGNALS", "SIGN
 #: environment).
 LOOP_SIGNALS = (*PLANT_OUTPUTS, *REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)
 
-#: Unit and meaning of every signal of the loop: those a controller may read
-#: (:data:`LOOP_SIGNALS`), the deflections, and the other outputs of the built-in
-#: controllers (which the loop records).  A user's controller may have outputs not
-#: listed here; their units are its author's.
-SIGNAL_UNITS = {
-    "z": ("m", "depth of the CG (down positive)"),
-    "w": ("m/s", "body-z velocity of the CG"),
-    "theta": ("rad", "pitch angle (nose up positive)"),
-    "q": ("rad/s", "pitch rate"),
-    "planing_force": ("N", "planing force at the transom"),
-    "z_cmd": ("m", "depth command (the step the operator asked for)"),
-    "z_ref": ("m", "depth reference to track"),
-    "z_ref_dot": ("m/s", "rate of the depth reference"),
-    "z_ref_ddot": ("m/s^2", "second derivative of the depth reference"),
-    "theta_ref": ("rad", "pitch reference"),
-    "theta_ref_dot": ("rad/s", "rate of the pitch reference"),
-    "theta_ref_ddot": ("rad/s^2", "second derivative of the pitch reference"),
-    "mass_change": ("kg", "payload change added to the nominal mass"),
-    "dist_force": ("N", "external vertical force at the CG (down positive)"),
-    "dist_moment": ("N m", "external pitch moment (nose up positive)"),
-    "delta_e": ("rad", "fin (elevator) deflection"),
-    "delta_c": ("rad", "cavitator deflection"),
-    "delta_e_cmd": ("rad", "fin deflection commanded (before the actuator limits)"),
-    "delta_c_cmd": ("rad", "cavitator deflection commanded (before the actuator limits)"),
-    "s1": ("m/s", "depth sliding variable"),
-    "s2": ("rad/s", "pitch sliding variable"),
-    "e1": ("m", "depth tracking error z - z_ref"),
-    "e2": ("rad", "pitch tracking error theta - theta_ref"),
-    "alpha1": ("-", "adaptive correction factor of the depth channel (estimates M'/M)"),
-    "alpha2": ("-", "adaptive correction factor of the pitch channel (estimates M'/M)"),
-}
+#: Unit and meaning of every signal of the loop (the table of :mod:`.signals`, without the
+#: time): those a controller may read (:data:`LOOP_SIGNALS`), the deflections, and the other
+#: outputs of the built-in controllers (which the loop records).  A user's controller may
+#: have outputs not listed here; their units are its author's.
+SIGNAL_UNITS = {name: (s.unit, s.meaning) for name, s in SIGNALS.items() if name != "time"}
 
 #: Names of the loop's own blocks.
 _RESERVED = ("reference", "environment", "actuator")

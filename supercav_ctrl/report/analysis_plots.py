@@ -2,7 +2,7 @@
 diagram (matplotlib imported only when called).
 
 * :func:`plot_bode_vs_ideal`: a filter's Bode diagram against (j omega)^alpha, with
-  the magnitude and phase errors (also importable from :mod:`supercav_ctrl.fractional`);
+  the magnitude and phase errors;
 * :func:`plot_bifurcation`: the paper's Fig. 2 style diagram of a
   :class:`~supercav_ctrl.BifurcationResult` (what ``BifurcationResult.plot`` draws).
 
@@ -46,7 +46,7 @@ def plot_bode_vs_ideal(
 ):
     """Bode diagram of a filter against the ideal (j omega)^alpha, with the errors.
 
-    Also importable as ``supercav_ctrl.fractional.plot_bode_vs_ideal``.
+    Also importable as ``supercav_ctrl.plotting.plot_bode_vs_ideal``.
 
     Parameters
     ----------

@@ -5,13 +5,15 @@
   python-control's ``time_response_plot``), :func:`plot_response` (a paper-style
   figure of any response or responses, with the numerics caption),
   :func:`plot_signals` (panels of signal dicts), :func:`figure_paper` (the
-  paper's figures, written to files);
+  paper's figures) and :func:`tune_figure` (a tuning's start and optimum), written
+  to files;
 * shared helpers: :func:`response_panels`, :func:`payload_schedule`, the captions
-  :func:`numerics_caption` and :func:`oustaloup_caption`, and the axis labels and
-  units of the signals (:data:`SIGNAL_AXES`).
+  :func:`numerics_caption` and :func:`oustaloup_caption`, and a signal's axis label
+  and unit (:func:`signal_axis`, from the loop's table of signals,
+  :data:`~supercav_ctrl.loop.signals.SIGNALS`).
 
-The figures of studies drawn from their result data (sweeps, tuning, robustness,
-actuator authority) live in :mod:`.study_figures`, the analysis plots (an Oustaloup
+The figures of studies drawn from their result data (sweeps, robustness, actuator
+authority) live in :mod:`.study_figures`, the analysis plots (an Oustaloup
 filter against (j omega)^alpha, the bifurcation diagram) in :mod:`.analysis_plots`;
 their public names are importable from here too, so that ``sc.plotting`` holds every
 figure of the toolbox.
@@ -19,8 +21,9 @@ figure of the toolbox.
 Functions that draw on given axes return their artists (or axes); given none,
 they create their figure through pyplot, so that a notebook shows it, and
 return it (or artists whose ``figure`` it is).  They never call ``show()``.
-The file writers draw on a ``matplotlib.figure.Figure`` that pyplot does not
-keep.  Angles are shown in degrees, the unit people think in.
+The file writers close the figures they draw (or draw on a
+``matplotlib.figure.Figure`` that pyplot does not keep).  Angles are shown in
+degrees, the unit people think in.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import math
 
 import numpy as np
 
+from ..loop.signals import SIGNALS
 from .analysis_plots import plot_bifurcation, plot_bode_vs_ideal
 from .study_figures import (
     FIGURE_METRICS,
@@ -38,41 +42,35 @@ from .study_figures import (
     robust_figures,
     robust_metrics,
     sweep_figures,
-    tune_figure,
 )
 
-__all__ = ["SIGNAL_AXES", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "PAPER_FIGURES",
+__all__ = ["signal_axis", "DERIVED", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "PAPER_FIGURES",
            "FIGURE_METRICS", "response_panels", "plot_loop_response", "plot_response",
            "plot_signals", "payload_schedule", "numerics_caption", "oustaloup_caption",
            "figure_paper", "plot_bode_vs_ideal", "plot_bifurcation", "sweep_figures",
            "tune_figure", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
            "robust_figures", "authority_figure"]
 
-#: name -> (axis label, scale from SI to the plotted unit)
-SIGNAL_AXES = {
-    "z": ("depth z [m]", 1.0),
-    "w": ("heave velocity w [m/s]", 1.0),
-    "theta": ("pitch θ [deg]", 180 / math.pi),
-    "q": ("pitch rate q [deg/s]", 180 / math.pi),
-    "delta_e": ("fin δe [deg]", 180 / math.pi),
-    "delta_c": ("cavitator δc [deg]", 180 / math.pi),
-    "planing_force": ("planing force Fp [N]", 1.0),
-    "mass_change": ("payload change [kg]", 1.0),
-    "alpha1": ("correction α̂1 [-]", 1.0),
-    "alpha2": ("correction α̂2 [-]", 1.0),
-    "s1": ("s1 [m/s]", 1.0),
-    "s2": ("s2 [rad/s]", 1.0),
-    "dist_force": ("disturbance force [N]", 1.0),
-    "dist_moment": ("disturbance moment [N m]", 1.0),
-    "depth_error": ("depth error z - z_cmd [mm]", 1000.0),
-    "z_ref": ("depth reference z_ref [m]", 1.0),
-    "z_cmd": ("depth command z_cmd [m]", 1.0),
-    "theta_ref": ("pitch reference θ_ref [deg]", 180 / math.pi),
-    "delta_e_cmd": ("fin command δe_cmd [deg]", 180 / math.pi),
-    "delta_c_cmd": ("cavitator command δc_cmd [deg]", 180 / math.pi),
-    "e1": ("depth tracking error e1 [m]", 1.0),
-    "e2": ("pitch tracking error e2 [deg]", 180 / math.pi),
-}
+#: What the paper's figures derive from the signals, beside the signals themselves
+#: (:data:`~supercav_ctrl.loop.signals.SIGNALS`): axis label and scale from SI.
+DERIVED = {"depth_error": ("depth error z - z_cmd [mm]", 1000.0)}
+
+
+def signal_axis(name: str) -> tuple[str, float]:
+    """A signal's axis label (its words and the unit shown) and the factor from its SI
+    value to the value drawn (degrees for angles); its name and 1 for a signal the table
+    does not know (an output of a user's controller)."""
+    if name in DERIVED:
+        return DERIVED[name]
+    s = SIGNALS.get(name)
+    return (s.axis, s.scale) if s is not None else (name, 1.0)
+
+
+def _symbol(name: str) -> str:
+    """A signal's name in a legend (``θ`` for ``theta``)."""
+    s = SIGNALS.get(name)
+    return s.symbol if s is not None and s.symbol else name
+
 
 #: Panels of a closed-loop response (:meth:`~supercav_ctrl.LoopResponse.plot`,
 #: :func:`plot_response`): the loop's signal first, then what it follows (grey).
@@ -82,17 +80,13 @@ RESPONSE_PANELS = (("z", "z_ref", "z_cmd"), ("theta", "theta_ref"), ("w",), ("q"
 #: Panels added when the scenario has them (the signal is not zero throughout).
 ENVIRONMENT_PANELS = (("mass_change",), ("dist_force",), ("dist_moment",))
 
-#: Legend names and line styles of what a panel's signal follows: the scenario's references
-#: (grey, drawn once for responses that share them) and the controller's commands (dashed,
-#: in the colour of their response).
-_FOLLOWED = {"z_ref": ("reference z_ref", "--"), "z_cmd": ("command z_cmd", ":"),
-             "theta_ref": ("reference θ_ref", "--"), "delta_e_cmd": ("command δe_cmd", "--"),
-             "delta_c_cmd": ("command δc_cmd", "--")}
+#: What a panel's signal follows, in the legend ("reference z_ref") and its line style: the
+#: scenario's references (grey, drawn once for responses that share them) and the
+#: controller's commands (dashed, in the colour of their response).
+_FOLLOWED = {"z_ref": ("reference", "--"), "z_cmd": ("command", ":"),
+             "theta_ref": ("reference", "--"), "delta_e_cmd": ("command", "--"),
+             "delta_c_cmd": ("command", "--")}
 _REFERENCES = ("z_ref", "z_cmd", "theta_ref")
-
-#: Legend names of the loop's signals.
-_SYMBOLS = {"theta": "θ", "delta_e": "δe", "delta_c": "δc", "planing_force": "Fp",
-            "mass_change": "Δm", "dist_force": "F_dist", "dist_moment": "M_dist"}
 
 _STYLES = ("-", "--", "-.", ":")
 
@@ -179,7 +173,7 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
         fig = axes[0].figure
     schedule = scenario is not None and bool(scenario.mass_schedule)
     for ax, name in zip(axes, names, strict=False):
-        label, scale = SIGNAL_AXES.get(name, (name, 1.0))
+        label, scale = signal_axis(name)
         if name == "mass_change" and schedule:
             ts, dm = payload_schedule(scenario, window)
             ax.plot(ts, dm, drawstyle="steps-post", color="k", lw=1.2,
@@ -315,19 +309,18 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
         idx = np.unravel_index(i, axes.shape)
         a = axes[idx]
         for j, name in enumerate(panel):
-            y = sig[name] * SIGNAL_AXES.get(name, (name, 1.0))[1]
+            y = sig[name] * signal_axis(name)[1]
+            word, style = _FOLLOWED.get(name, ("", "--"))
+            text = f"{word} {_symbol(name)}".strip()
             if j == 0:
-                text = _SYMBOLS.get(name, name)
                 props = {"color": f"C{k % 10}", "linewidth": 1.3, **kwargs}
             elif name in _REFERENCES:
                 if any(line.get_gid() == "reference" and _same_line(line, t, y)
                        for line in a.get_lines()):
                     continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)
-                text, style = _FOLLOWED[name]
                 props = {"color": "0.45", "linestyle": style, "linewidth": 1.0,
                          "gid": "reference"}
             else:
-                text, style = _FOLLOWED.get(name, (name, "--"))
                 props = {"color": f"C{k % 10}", "linestyle": style, "linewidth": 1.0,
                          "alpha": 0.75}
             data = ct.TimeResponseData(t, y[None, :], output_labels=[text], sysname=label,
@@ -336,7 +329,7 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
             cplt = ct.time_response_plot(data, ax=np.array([[a]]), overlay_signals=True,
                                          **legend, **props)
             lines[idx] += cplt.lines[0, 0]
-        a.set_ylabel(SIGNAL_AXES.get(panel[0], (panel[0], 1.0))[0])
+        a.set_ylabel(signal_axis(panel[0])[0])
         a.set_xlabel("")
         a.grid(True, alpha=0.3)
         if panel[0] == "z" and not a.yaxis_inverted():
@@ -480,5 +473,24 @@ def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None,
     fig = plot_response(runs, names, title=title, caption=numerics_caption(numerics) or False,
                         window=window, scenario=scenario)
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def tune_figure(result, path):
+    """The start and the tuned design of a :class:`~supercav_ctrl.TuneResult` on its tuning
+    scenario (``result.traces``): depth and deflections, as :func:`plot_response` draws
+    them, written to ``path``.  Returns the path, or None if no run finished."""
+    import matplotlib.pyplot as plt
+
+    traces = {k: v for k, v in (result.traces or {}).items() if v and "z" in v}
+    if not traces:
+        return None
+    tuned = ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items())
+    fig = plot_response(traces, ["z", "delta_e", "delta_c"], caption=False,
+                        scenario=result.scenario,
+                        title=f"{result.controller} tuned for {result.objective} on "
+                              f"{result.scenario.name}: {tuned}")
+    fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -1,7 +1,6 @@
 """Figures of studies, drawn from their result data (matplotlib imported only when called).
 
-* sweeps and tuning: :func:`sweep_figures` (a metric against the axis, or heat maps),
-  :func:`tune_figure` (the start and the tuned design);
+* sweeps: :func:`sweep_figures` (a metric against the axis, or heat maps);
 * robustness: :func:`plot_robust_distribution` (histograms with the requirement),
   :func:`plot_robust_scatter` (a metric against an uncertain name), and
   :func:`robust_figures`, which writes both for every metric of
@@ -9,7 +8,7 @@
 * actuator authority: :func:`authority_figure` (the metrics against the deflection
   limit, with the paper's Table 1).
 
-The file writers (:func:`sweep_figures`, :func:`tune_figure`, :func:`robust_figures`,
+The file writers (:func:`sweep_figures`, :func:`robust_figures`,
 :func:`authority_figure`, used by the command line) draw on a
 ``matplotlib.figure.Figure`` that pyplot does not keep.  The robustness plots draw on
 given axes and return them; given none, they create their figure through pyplot, so
@@ -23,12 +22,12 @@ import math
 
 import numpy as np
 
-__all__ = ["FIGURE_METRICS", "sweep_figures", "tune_figure", "robust_metrics",
+__all__ = ["FIGURE_METRICS", "sweep_figures", "robust_metrics",
            "plot_robust_distribution", "plot_robust_scatter", "robust_figures",
            "authority_figure"]
 
 
-# ----------------------------------------------------------------------------- sweeps, tuning
+# ----------------------------------------------------------------------------- sweeps
 #: Metrics drawn by :func:`sweep_figures` (with their axis labels).
 FIGURE_METRICS = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"), ("overshoot", "overshoot [%]"),
                   ("settling_time", "settling time [s]"))
@@ -94,34 +93,6 @@ def sweep_figures(table, out) -> list:
         fig.savefig(path, dpi=110)
         paths.append(path)
     return paths
-
-
-def tune_figure(result, path):
-    """The start and the tuned design on the tuning scenario (from ``result.traces``):
-    depth and deflections.  Returns the path, or None if no run finished."""
-    from matplotlib.figure import Figure
-
-    traces = {k: v for k, v in (result.traces or {}).items() if v and "z" in v}
-    if not traces:
-        return None
-    fig = Figure(figsize=(8, 6), layout="constrained")
-    ax_z, ax_d = fig.subplots(2, 1, sharex=True)
-    for label, sig in traces.items():
-        ax_z.plot(sig["time"], sig["z"], label=label)
-        ax_d.plot(sig["time"], np.degrees(sig["delta_e"]), label=f"{label}: delta_e")
-        ax_d.plot(sig["time"], np.degrees(sig["delta_c"]), "--", label=f"{label}: delta_c")
-    ax_z.axhline(result.scenario.reference.depth, color="k", lw=0.6)
-    ax_z.set_ylabel("depth z [m]")
-    ax_z.invert_yaxis()
-    ax_z.legend()
-    ax_d.set_ylabel("deflection [deg]")
-    ax_d.set_xlabel("time [s]")
-    ax_d.legend(fontsize="small", ncol=2)
-    ax_z.set_title(f"{result.controller} tuned for {result.objective} on {result.scenario.name}: "
-                   + ", ".join(f"{k} = {v:.4g}" for k, v in result.best.items()),
-                   fontsize="medium")
-    fig.savefig(path, dpi=110)
-    return path
 
 
 # ----------------------------------------------------------------------------- robustness

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import datetime
 import json
 import math
 import platform
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["require_pandas", "git_revision", "versions", "metadata", "write_json", "write_rows",
-           "response_table", "write_response_csv", "json_safe"]
+           "json_safe", "OPTIONAL_COLUMNS"]
 
 
 def require_pandas():
@@ -42,11 +43,11 @@ def git_revision() -> dict:
     """
     here = Path(__file__).resolve().parent.parent
     try:
-        from .. import _build_info  # present only in a built (non-editable) install
+        from .._build_info import DIRTY, REVISION  # only in a built (non-editable) install
     except ImportError:
-        _build_info = None
-    if _build_info is not None:
-        return {"revision": _build_info.REVISION, "dirty": _build_info.DIRTY, "source": "build"}
+        pass
+    else:
+        return {"revision": REVISION, "dirty": DIRTY, "source": "build"}
     try:
         top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"],
                              capture_output=True, text=True, timeout=5, check=True).stdout.strip()
@@ -108,8 +109,11 @@ def json_safe(value):
 
 
 def metadata(**extra) -> dict:
-    """Versions, git revision and the caller's fields, ready for ``metadata.json``."""
-    return json_safe({"versions": versions(), "git": git_revision(), **extra})
+    """Versions, git revision, the time (UTC) and the caller's fields, ready for
+    ``metadata.json``."""
+    now = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return json_safe({"versions": versions(), "git": git_revision(), "created_utc": now,
+                      **extra})
 
 
 def write_json(path, data) -> None:
@@ -148,18 +152,3 @@ def _cell(v):
     if isinstance(v, (np.integer,)):
         return str(int(v))
     return v
-
-
-def response_table(resp) -> tuple[list[str], np.ndarray]:
-    """Column names (``time`` first, then every output) and the data matrix of a response."""
-    names = ["time", *resp.output_labels]
-    data = np.column_stack([resp.time, *(resp.outputs[i] for i in range(len(names) - 1))])
-    return names, data
-
-
-def write_response_csv(path, resp, every: int = 1) -> list[str]:
-    """Write a response as CSV (every ``every``-th sample; the columns in
-    ``docs/outputs.md``); returns the columns written."""
-    names, data = response_table(resp)
-    write_rows(path, [dict(zip(names, row, strict=True)) for row in data[::every]], names)
-    return names

@@ -55,6 +55,7 @@ from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
+from ..runs.columns import Table, table
 from .dynamics import (
     FLOW_INTEGRATORS,
     MOTION_KINDS,
@@ -75,7 +76,11 @@ from .invariant_sets import (
 
 __all__ = [
     "BIFURCATION_GAIN_SETS",
+    "EQUILIBRIA_TABLE",
+    "EXTREMA_TABLE",
     "MOTION_KINDS",
+    "ORBITS_TABLE",
+    "RUNS_TABLE",
     "BifurcationSettings",
     "BifurcationResult",
     "bifurcation",
@@ -319,7 +324,9 @@ class BifurcationResult:
     ``runs``: one dict per (mass, initial condition); ``equilibria``: one per
     mass; ``extrema``: one per point of the diagram (mass, w); ``orbits``: one
     per mass, the periodic orbit on the edge of the basin (empty without edge
-    tracking).  Column meanings are documented in ``docs/bifurcation.md``.
+    tracking).  Their columns are declared by :data:`RUNS_TABLE`, :data:`EQUILIBRIA_TABLE`,
+    :data:`EXTREMA_TABLE` and :data:`ORBITS_TABLE` (``docs/outputs.md``; the rows here lack
+    ``gain_set``, which the command's files add).
     """
 
     gain_set: str
@@ -389,6 +396,174 @@ class BifurcationResult:
         from ..report.analysis_plots import plot_bifurcation
 
         return plot_bifurcation(self, axes, label=label, paper_band=paper_band)
+
+
+# ----------------------------------------------------------------------------- tables
+# The tables the command writes (supercav_ctrl.report.bifurcation), declared beside the
+# functions that make their rows; a column without a docstring is one of bifurcation.csv's.
+@table("bifurcation", "bifurcation.csv", "one gain set x mass x initial condition",
+       sparse=("diverged_reason", "w_extrema", "floquet_multipliers", "limit_cycle_stable"))
+class RUNS_TABLE:
+    gain_set: str
+    """[text] gain set of the controlled vehicle (default, soft, ...)"""
+    mass_kg: float
+    """[kg] total mass of the vehicle"""
+    mass_change_kg: float
+    """[kg] total mass minus the nominal mass"""
+    seed: int
+    """[-] initial condition: 0 = level flight, k > 0 the k-th seeded perturbation"""
+    z0: float
+    """[m] initial depth deviation"""
+    w0: float
+    """[m/s] initial heave velocity"""
+    theta0: float
+    """[rad] initial pitch angle"""
+    q0: float
+    """[rad/s] initial pitch rate"""
+    classification: str
+    """[text] equilibrium, periodic, other or diverged (after the transient)"""
+    trend: str
+    """[text] steady, decaying, repeating, growing or irregular (amplitude of w after the
+    transient)"""
+    diverged_at_s: float
+    """[s] time the run left the model's domain (nan if it did not)"""
+    diverged_reason: str
+    """[text] which bound it crossed (empty if it did not)"""
+    n_w_extrema: int
+    """[-] number of distinct extrema of w after the transient"""
+    w_extrema: str
+    """[m/s] the distinct extrema of w after the transient, ';'-separated (empty: no motion
+    recorded)"""
+    w_min: float
+    """[m/s] smallest w after the transient"""
+    w_max: float
+    """[m/s] largest w after the transient"""
+    period_s: float
+    """[s] period of the oscillation (nan if none)"""
+    maxima_per_period: int
+    """[-] maxima of w per period"""
+    orbit_converged: bool
+    """[bool] the shooting method converged on a periodic orbit"""
+    orbit_period_s: float
+    """[s] period of the converged orbit"""
+    orbit_residual: float
+    """[-] residual of the shooting method"""
+    floquet_multipliers: str
+    """[-] Floquet multipliers of the orbit, ';'-separated (empty unless an orbit
+    converged)"""
+    floquet_max_nontrivial: float
+    """[-] largest modulus of the non-trivial multipliers (< 1: stable orbit)"""
+    limit_cycle_stable: str
+    """[bool] the orbit is stable (empty unless shooting converged)"""
+    max_abs_wc_transient: float
+    """[m/s] largest |w_c| (transom immersion speed) in the transient"""
+    planed_in_transient: bool
+    """[bool] the transom planed during the transient"""
+    max_abs_wc_late: float
+    """[m/s] largest |w_c| after the transient"""
+    final_z: float
+    """[m] depth at the end"""
+    final_w: float
+    """[m/s] heave velocity at the end"""
+    final_theta: float
+    """[rad] pitch angle at the end"""
+    final_q: float
+    """[rad/s] pitch rate at the end"""
+    distance_to_equilibrium: float
+    """[-] largest difference of a state from the equilibrium at the end, in that state's
+    unit"""
+
+
+@table("bifurcation", "extrema.csv", "one point of the diagram")
+class EXTREMA_TABLE:
+    gain_set: str
+    mass_kg: float
+    seed: int
+    classification: str
+    w: float
+    """[m/s] an extremum of w after the transient"""
+
+
+#: ``eigenvalues.csv``: the equilibrium of each gain set and mass, and its eigenvalues.
+EQUILIBRIA_TABLE = Table(
+    "bifurcation", "eigenvalues.csv", "one gain set x mass: the equilibrium and its eigenvalues",
+    ["gain_set", "mass_kg", "mass_change_kg", "converged", "residual", "z_eq", "w_eq",
+     "theta_eq", "q_eq", "wc_eq", "planing_onset", "kink_margin", "tail_in_cavity",
+     "delta_e_eq", "delta_c_eq", "at_limit", "max_real_eig", "stable", "eig<k>_<part>"],
+    {"converged": ("bool", "the equilibrium's root solve converged"),
+     "residual": ("-", "residual of the root solve"),
+     "z_eq": ("m", "equilibrium depth deviation"),
+     "w_eq": ("m/s", "equilibrium heave velocity"),
+     "theta_eq": ("rad", "equilibrium pitch angle"),
+     "q_eq": ("rad/s", "equilibrium pitch rate"),
+     "wc_eq": ("m/s", "equilibrium transom immersion speed w_c"),
+     "planing_onset": ("m/s", "|w_c| at which the transom starts to plane"),
+     "kink_margin": ("m/s", "planing onset minus |w_c| at the equilibrium (distance to the "
+                            "kink of the planing force)"),
+     "tail_in_cavity": ("bool", "the transom is inside the cavity at the equilibrium"),
+     "delta_e_eq": ("rad", "fin deflection at the equilibrium"),
+     "delta_c_eq": ("rad", "cavitator deflection at the equilibrium"),
+     "at_limit": ("bool", "a deflection is at its limit at the equilibrium"),
+     "max_real_eig": ("1/s", "largest real part of the equilibrium's eigenvalues (nan if the "
+                             "solve failed)"),
+     "stable": ("bool", "the equilibrium is asymptotically stable"),
+     "eig<k>_<part>": ("1/s", "<part> part of eigenvalue <k> of the equilibrium (k = 1 ... 4, "
+                              "by decreasing real part; nan if the solve failed)")})
+
+
+@table("bifurcation", "orbits.csv", "one gain set x mass: the periodic orbit on the edge of "
+       "the basin of attraction", sparse=("orbit_method",))
+class ORBITS_TABLE:
+    gain_set: str
+    mass_kg: float
+    mass_change_kg: float
+    edge_w0: float
+    """[m/s] critical initial heave velocity from level flight (nan if level flight itself is
+    lost or nothing is lost up to --edge-w0-max)"""
+    orbit_found: bool
+    """[bool] a periodic orbit was found (the columns after orbit_method are nan if not)"""
+    orbit_method: str
+    """[text] how it was found: edge (tracking) or continuation (empty: not found)"""
+    period_s: float
+    """[s] period of the orbit"""
+    frequency_hz: float
+    """[Hz] frequency of the orbit"""
+    w_max: float
+    """[m/s] largest w on the orbit"""
+    w_min: float
+    """[m/s] smallest w on the orbit"""
+    wc_max: float
+    """[m/s] largest w_c on the orbit"""
+    wc_min: float
+    """[m/s] smallest w_c on the orbit"""
+    tail_slap: bool
+    """[bool] the transom planes on both sides of the cavity along the orbit"""
+    planing_fraction: float
+    """[-] fraction of the period spent planing"""
+    saturated_fraction: float
+    """[-] fraction of the period with a deflection at its limit"""
+    n_w_extrema: int
+    """[-] number of distinct extrema of w over the period"""
+    w_extrema: str
+    """[m/s] the distinct extrema of w over the period, ';'-separated"""
+    z0: float
+    """[m] depth deviation of the orbit's state where the shooting started"""
+    w0: float
+    """[m/s] heave velocity of that state"""
+    theta0: float
+    """[rad] pitch angle of that state"""
+    q0: float
+    """[rad/s] pitch rate of that state"""
+    floquet_multipliers: str
+    trivial_multiplier: float
+    """[-] the multiplier of the flow direction (ideally 1)"""
+    floquet_max_nontrivial: float
+    stable: bool
+    """[bool] the orbit is stable"""
+    residual: float
+    """[-] residual of the shooting method"""
+    iterations: int
+    """[-] iterations of the shooting method"""
 
 
 def _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset, s):

@@ -85,7 +85,15 @@ __all__ = ["robust", "RobustResult", "MAX_SAMPLES", "TABLE"]
 #: ``samples.csv``: what a row is and its columns.
 TABLE = Table("robust", "samples.csv", "one sample of the uncertainty box",
               ["sample", "<each uncertain name>", "<every metric>", "pass_<requirement>",
-               "pass_all", "status", "error"])
+               "pass_all", "status", "error"],
+              {"sample": ("-", "index of the sample in the seeded sequence (0, 1, ...)"),
+               "<each uncertain name>": ("each name's", "the value of each --uncertain name "
+                                                        "drawn for the sample"),
+               "pass_<requirement>": ("text", "requirement <requirement>: pass, fail (a "
+                                              "failed or diverged run fails) or n/a (metric "
+                                              "undefined)"),
+               "pass_all": ("text", "all requirements: fail if any fails, else pass if any "
+                                    "passes, else n/a")})
 
 #: Largest number of samples a study takes.
 MAX_SAMPLES = 1_000_000

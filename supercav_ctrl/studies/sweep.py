@@ -52,7 +52,9 @@ __all__ = ["sweep", "SweepTable", "parse_grid", "axis_names", "grid_points", "MA
 
 #: ``sweep.csv``: what a row is and its columns.
 TABLE = Table("sweep", "sweep.csv", "one grid point",
-              ["<each grid name>", "<every metric>", "status", "error"])
+              ["<each grid name>", "<every metric>", "status", "error"],
+              {"<each grid name>": ("each name's", "the value of each --grid name at the point "
+                                                   "(see the names a study varies)")})
 
 
 # ----------------------------------------------------------------------------- axes

@@ -26,6 +26,9 @@ Two searches (``search=``):
   in the cost); only the overshoot constraint, imposed at every recorded
   sample.  For smooth loops (``switching="tanh"``, no saturation) where
   gradients mean something.
+
+The files of a tuning (``tune.json``, ``report.csv``, ``history.csv``, the figure) are
+written by :func:`supercav_ctrl.report.tune.write_result`.
 """
 
 from __future__ import annotations
@@ -35,7 +38,6 @@ import math
 import re
 import time as _time
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -539,33 +541,3 @@ def _ipopt(ev, box, x_start, cons, maxiter):
     x_best = lo + np.array(sol["x"]).ravel() * (hi - lo)
     ev(x_best[None, :])
     return x_best, f"ipopt: {stats.get('return_status')} ({stats.get('iter_count')} iterations)"
-
-
-def write_result(result: TuneResult, out, *, command_line: str | None = None) -> list[Path]:
-    """``tune.json``, ``report.csv``, ``history.csv``, ``metadata.json`` and ``response.png``."""
-    from ..report.study_figures import tune_figure
-    from ..runs.columns import file_entry
-    from ..runs.files import metadata, write_json, write_rows
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "tune.json", result.as_dict())
-    cols = ["scenario", "gains", "engine", "status", *METRIC_KEYS, "wall_time", "error"]
-    files = {"report.csv": write_rows(out / "report.csv", result.report, cols)}
-    hist = [{**dict(zip(result.free, h[0], strict=True)), result.objective: h[1], "cost": h[2],
-             "status": h[3]} for h in result.history]
-    files["history.csv"] = write_rows(out / "history.csv", hist,
-                                      [*result.free, result.objective, "cost", "status"])
-    write_json(out / "metadata.json", metadata(
-        command="tune", controller=result.controller, scenario=result.scenario,
-        objective=result.objective, free=list(result.free), bounds=result.bounds,
-        constraints=list(result.constraints), search=result.search,
-        evaluations=result.evaluations, wall_time=result.wall_time, message=result.message,
-        tuned_settings=result.settings, tuned_params=result.as_dict()["params"],
-        command_line=command_line,
-        files={name: file_entry("tune", name, columns, controller=result.controller)
-               for name, columns in files.items()}))
-    paths = [out / n for n in ("tune.json", "report.csv", "history.csv", "metadata.json")]
-    if tune_figure(result, out / "response.png") is not None:
-        paths.append(out / "response.png")
-    return paths

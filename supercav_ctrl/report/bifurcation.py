@@ -1,0 +1,104 @@
+"""The files of ``supercav-ctrl bifurcation``: its four tables, ``bifurcation.png``,
+``metadata.json``, and the summary it prints.
+
+The tables are declared beside the code that makes their rows
+(:data:`~supercav_ctrl.studies.bifurcation.RUNS_TABLE`, ``EXTREMA_TABLE``,
+``EQUILIBRIA_TABLE``, ``ORBITS_TABLE``); each row here gains the ``gain_set`` it
+belongs to.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..model.vehicle import STATES
+from ..runs.files import metadata, write_json
+from ..studies.bifurcation import EQUILIBRIA_TABLE, EXTREMA_TABLE, ORBITS_TABLE, RUNS_TABLE
+
+__all__ = ["write_bifurcation", "summary_table", "NUMERICS"]
+
+#: How the study computes what it reports (``metadata.json`` ``numerics``, beside the
+#: settings).
+NUMERICS = {
+    "integrator": "casadi cvodes on 250-sample chunks (bounds checked at the samples; a "
+                  "failed chunk redone by LSODA), or scipy solve_ivp with the casadi Jacobian",
+    "equilibrium": "scipy.optimize.root (hybr) with the casadi Jacobian, continued in mass; "
+                   "eigenvalues of the casadi Jacobian (one-sided at a kink)",
+    "shooting": "single shooting, Newton with halving on (x0, T), phase plane through the "
+                "guess; monodromy by cvodes forward sensitivities (abstol = reltol = 1e-11)",
+    "edge_tracking": "bisection of w0 (level flight, z = theta = q = 0) between recovery "
+                     "within edge_horizon and divergence; shooting from the oscillation the "
+                     "last recovering run lingers in, or continued from the previous mass",
+    "classifier": "classify_motion(eq_tol, rel_tol, max 16 maxima per period, 3 repeats, "
+                  "decay_tol 0.05)",
+}
+
+
+def write_figure(path, results: dict) -> None:
+    """One column per gain set: w extrema, eigenvalues/Floquet, outcome counts."""
+    from matplotlib.figure import Figure  # no pyplot: no display, Agg canvas on save
+
+    fig = Figure(figsize=(5.5 * len(results), 9.5), layout="constrained")
+    axes = fig.subplots(3, len(results), sharex=True, squeeze=False, height_ratios=[3, 2, 1.4])
+    for col, (name, res) in enumerate(results.items()):
+        K = res.gain
+        lim = res.delta_max.as_tuple()
+        lim_text = "no limits" if math.isinf(lim[0]) else f"limits +-{lim[0]:g} rad"
+        res.plot(axes[:, col], label=f"gain set '{name}' ({lim_text})\n"
+                 f"K(delta_e) = [{', '.join(f'{v:.3g}' for v in K[0])}]\n"
+                 f"K(delta_c) = [{', '.join(f'{v:.3g}' for v in K[1])}]")
+    fig.savefig(path, dpi=120)
+
+
+def summary_table(results: dict) -> str:
+    """Markdown table: consecutive masses with the same outcome merged into one row."""
+    head = ("| gain set | masses [kg] | equilibrium | periodic | other | diverged | "
+            "w_eq [m/s] | max Re(eig) [1/s] | tail in cavity |")
+    lines = [head, "|" + "---|" * 9]
+    for name, res in results.items():
+        groups = []
+        for row, eq in zip(res.summary(), res.equilibria, strict=True):
+            key = (row["n_equilibrium"], row["n_periodic"], row["n_other"], row["n_diverged"],
+                   eq["stable"], eq["tail_in_cavity"])
+            if groups and groups[-1][0] == key:
+                groups[-1][1].append((row, eq))
+            else:
+                groups.append((key, [(row, eq)]))
+        for key, members in groups:
+            m = [r["mass_kg"] for r, _ in members]
+            w = [e["w_eq"] for _, e in members]
+            re = [e["max_real_eig"] for _, e in members]
+            n = res.numerics.seeds
+            span = f"{m[0]:.4g}" if len(m) == 1 else f"{m[0]:.4g}-{m[-1]:.4g}"
+            lines.append(
+                f"| {name} | {span} | {key[0]}/{n} | {key[1]}/{n} | {key[2]}/{n} | "
+                f"{key[3]}/{n} | {min(w):+.4f} .. {max(w):+.4f} | "
+                f"{min(re):+.3g} .. {max(re):+.3g} | {'yes' if key[5] else 'no'} |")
+    return "\n".join(lines)
+
+
+def write_bifurcation(out, results: dict, *, inputs: dict, command_line: str | None = None
+                      ) -> list[str]:
+    """Write the study of each gain set (``{name: BifurcationResult}``) to ``out``: the
+    tables, ``bifurcation.png`` and ``metadata.json`` (``inputs``: what the command was
+    given).  ``orbits.csv`` only with edge tracking.  Returns the names written."""
+    out = Path(out)
+
+    def rows(kind):
+        return [{"gain_set": n, **row} for n, r in results.items() for row in getattr(r, kind)]
+
+    eig = [f"eig{k}_{part}" for k in range(1, len(STATES) + 1) for part in ("real", "imag")]
+    files = {RUNS_TABLE.name: RUNS_TABLE.write(out, rows("runs")),
+             EXTREMA_TABLE.name: EXTREMA_TABLE.write(out, rows("extrema")),
+             EQUILIBRIA_TABLE.name: EQUILIBRIA_TABLE.write(out, rows("equilibria"), eig)}
+    if any(r.orbits for r in results.values()):
+        files[ORBITS_TABLE.name] = ORBITS_TABLE.write(out, rows("orbits"))
+    write_figure(out / "bifurcation.png", results)
+    outputs = [*files, "bifurcation.png", "metadata.json"]
+    numerics = next(iter(results.values())).numerics
+    write_json(out / "metadata.json", metadata(
+        command="bifurcation", command_line=command_line, inputs=inputs,
+        gain_sets={n: r.metadata() for n, r in results.items()},
+        numerics={**numerics.as_dict(), **NUMERICS}, outputs=outputs, files=files))
+    return outputs

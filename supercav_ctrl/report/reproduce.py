@@ -1,0 +1,378 @@
+"""The files of ``supercav-ctrl reproduce``: the paper's Table 1, its five requirements and
+the actuator-authority study as tables, the paper's figures, ``report.md`` (the Markdown
+``docs/reproduction.md`` carries) and ``metadata.json``."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+from ..runs.columns import Table, table
+from ..runs.files import metadata, write_json
+from ..studies.experiments import spec_table, table1
+from .plotting import figure_paper, numerics_caption
+from .study_figures import authority_figure
+
+__all__ = ["TABLE1", "TABLE1_DESIGNED", "SPEC", "SPEC_DESIGNED", "AUTHORITY", "AUTHORITY_BETA",
+           "write_reproduction", "report_markdown", "summary", "update_doc", "BEGIN", "END"]
+
+#: The markers of the generated section of a Markdown file (``--update-doc``).
+BEGIN = "<!-- BEGIN GENERATED: supercav-ctrl reproduce -->"
+END = "<!-- END GENERATED -->"
+
+#: The metrics the python-control re-runs of the authority study check.
+VERIFIED_METRICS = ("iae", "ise", "settling_time", "overshoot")
+
+TABLE1 = Table("reproduce", "table1.csv",
+               "one scenario x controller of the paper's experiments (raw step)",
+               ["scenario", "controller", "status", "<every metric>", "paper_iae", "paper_ise",
+                "message"],
+               {"paper_iae": ("m s", "the paper's Table 1 IAE for this scenario and "
+                                     "controller (nan: not in the paper)"),
+                "paper_ise": ("m^2 s", "the paper's Table 1 ISE (nan: not in the paper)")})
+TABLE1_DESIGNED = Table("reproduce", "table1_designed.csv",
+                        "the same with the designed (shaped) reference", TABLE1.columns)
+
+
+@table("reproduce", "spec.csv", "one design requirement of the paper")
+class SPEC:
+    requirement: str
+    """[text] key of the paper's design requirement"""
+    description: str
+    """[text] the requirement in words"""
+    scenario: str
+    metric: str
+    """[text] the metric the requirement bounds (a column of table1.csv)"""
+    test: str
+    """[text] comparison the metric must pass: <, <=, > or >="""
+    threshold: float
+    """[unit of the metric] the bound of the requirement"""
+    unit: str
+    """[text] unit of the metric and of the threshold"""
+    afosmc_value: float
+    """[unit of the metric] the metric measured for the AFOSMC (nan: the run did not
+    finish)"""
+    afosmc_pass: str
+    """[text] the AFOSMC: pass, fail (a failed or diverged run fails) or n/a (metric
+    undefined)"""
+    stwsmc_value: float
+    """[unit of the metric] the metric measured for the STWSMC (as afosmc_value)"""
+    stwsmc_pass: str
+    """[text] the STWSMC: as afosmc_pass"""
+
+
+SPEC_DESIGNED = Table("reproduce", "spec_designed.csv", "the same with the designed reference",
+                      SPEC.columns)
+
+
+@table("reproduce", "authority.csv", "one controller x deflection limit on the raw 3 m step")
+class AUTHORITY:
+    controller: str
+    delta_max: float
+    status: str
+    iae: float
+    ise: float
+    settling_time: float
+    overshoot: float
+    rise_time: float
+    time_saturated: float
+    max_deflection: float
+    peak_planing_force: float
+    paper_iae: float
+    paper_ise: float
+    error: str
+    iae_python_control: float
+    """[m s] iae re-simulated with python-control (nan where not re-simulated)"""
+    ise_python_control: float
+    """[m^2 s] ise re-simulated with python-control (nan where not re-simulated)"""
+    settling_time_python_control: float
+    """[s] settling_time re-simulated with python-control (nan where not re-simulated)"""
+    overshoot_python_control: float
+    """[%] overshoot re-simulated with python-control (nan where not re-simulated)"""
+
+
+AUTHORITY_BETA = Table(
+    "reproduce", "authority_beta.csv",
+    "one planing x reference x deflection limit: the AFOSMC's beta trend",
+    ["planing", "reference", "delta_max", "<metric>_beta=<beta>", "overshoot_trend",
+     "rise_trend"],
+    {"planing": ("bool", "planing force on (True) or switched off (False)"),
+     "reference": ("text", "raw step, or the designed (shaped) reference"),
+     "<metric>_beta=<beta>": ("the metric's", "<metric> of the AFOSMC with beta = <beta> (beta "
+                                              "0.01, 0.05, 0.1, 0.2, 0.3; the metrics "
+                                              "overshoot, rise_time, settling_time, iae)"),
+     "overshoot_trend": ("text", "how the overshoot changes as beta grows: grows, falls, flat "
+                                 "or mixed"),
+     "rise_trend": ("text", "how the rise time changes as beta grows")})
+
+
+# ----------------------------------------------------------------------------- Markdown
+def _fmt(v, nd=4):
+    if isinstance(v, bool):
+        return "pass" if v else "FAIL"
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "—"
+        if math.isinf(v):
+            return "not settled"
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def markdown_table(header, rows) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def table1_markdown(rows) -> str:
+    header = ["scenario", "controller", "IAE (ours)", "IAE (paper)", "ISE (ours)",
+              "ISE (paper)", "settling [s]", "overshoot [%]", "SSE [%]", "chattering [rad/s]",
+              "saturated [s]", "peak Fp [N]", "attenuation [%]", "status"]
+    body = [[r["scenario"], r["controller"], r["iae"], r["paper_iae"], r["ise"], r["paper_ise"],
+             r["settling_time"], r["overshoot"], r["steady_state_error"], r["chattering"],
+             r["time_saturated"], r["peak_planing_force"], r["disturbance_attenuation"],
+             r["status"]] for r in rows]
+    return markdown_table(header, body)
+
+
+def spec_markdown(rows) -> str:
+    header = ["requirement", "metric (scenario)", "threshold", "AFOSMC", "", "STWSMC", ""]
+    body = [[r["description"], f"{r['metric']} ({r['scenario']})",
+             f"{r['test']} {r['threshold']:g} {r['unit']}",
+             r["afosmc_value"], r["afosmc_pass"], r["stwsmc_value"], r["stwsmc_pass"]]
+            for r in rows]
+    return markdown_table(header, body)
+
+
+_SHORT = {"afosmc": "AFOSMC", "stwsmc": "STWSMC", "state-feedback": "SF"}
+
+
+def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
+    """The authority section of the report: the table, where the paper's numbers would be
+    reached, where the ranking flips, the python-control check and the beta trend."""
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    limits = sorted({r["delta_max"] for r in rows})
+    by = {(r["controller"], r["delta_max"]): r for r in rows}
+    spec = (("iae", "IAE"), ("ise", "ISE"), ("settling_time", "settling [s]"),
+            ("overshoot", "overshoot [%]"))
+    header = ["±δmax [rad]"] + [f"{_SHORT.get(c, c)} {label}" for m, label in spec
+                                for c in controllers]
+    body = []
+    for d in limits:
+        line = [d]
+        for m, _label in spec:
+            for c in controllers:
+                r = by.get((c, d))
+                line.append(r[m] if r is not None and r["status"] == "ok"
+                            else (r["status"] if r is not None else "—"))
+        body.append(line)
+    out = ["### Actuator authority — the raw 3 m step against the deflection limit",
+           "",
+           "Paper gains, planing on, both surfaces limited to ±δmax in the actuator and in the "
+           "controllers' allocation; compiled engine (`authority.csv`, `authority.png`).",
+           "", markdown_table(header, body), ""]
+    out += _reach(reach)
+    if crossover:
+        out.append("- AFOSMC and STWSMC exchange places on IAE at ±"
+                   + ", ±".join(f"{x:.3g}" for x in crossover) + " rad "
+                   "(the AFOSMC has the lower IAE below, the STWSMC above).")
+    checked = [r for r in rows if math.isfinite(r.get("iae_python_control", math.nan))]
+    if checked:
+        worst = max(abs(r["iae_python_control"] - r["iae"]) / r["iae"] for r in checked)
+        out.append(f"- python-control re-runs {len(checked)} of these points ("
+                   + ", ".join(f"{_SHORT.get(r['controller'])} ±{r['delta_max']:g}"
+                               for r in checked)
+                   + f"): IAE within {worst:.1e} relative of the engine.")
+    if beta_rows:
+        betas = sorted(float(k.split("=")[1]) for k in beta_rows[0]
+                       if k.startswith("overshoot_beta="))
+        out += ["", "Fig. 5's trend against authority (AFOSMC overshoot [%] for each β; the "
+                "paper: lower β overshoots more, higher β is slower):", "",
+                markdown_table(["planing", "reference", "±δmax [rad]",
+                                *(f"β = {b:g}" for b in betas), "overshoot with β",
+                                "rise time with β"],
+                               [[("on" if r["planing"] else "off"), r["reference"],
+                                 r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
+                                 r["overshoot_trend"], r["rise_trend"]] for r in beta_rows])]
+    return out
+
+
+def _find(results, label):
+    return next((r for r in results if r.label == label), None)
+
+
+def report_markdown(results, authority=None, *, engine: str, wall: float,
+                    command_line: str | None = None) -> str:
+    """The report (between :data:`BEGIN` and :data:`END`): Table 1 beside the paper's, the
+    requirements, Fig. 5's beta sweep, the adaptation, the authority study (``authority``:
+    rows, reach, crossover, beta rows) and the designed-reference experiments."""
+    t1, t1d = table1(results), table1(results, suffix="designed")
+    sp, spd = spec_table(results), spec_table(results, suffix="designed")
+    beta_rows = [[r.label.split("=")[1], r.status, r.metrics["iae"], r.metrics["ise"],
+                  r.metrics["settling_time"], r.metrics["overshoot"], r.metrics["rise_time"]]
+                 for r in results if "/beta=" in r.label]
+    ref = _find(results, "afosmc/step") or results[0]
+    parts = [
+        BEGIN,
+        f"Generated by `{command_line or 'supercav-ctrl reproduce'}` ({engine} engine, "
+        f"{wall:.0f} s wall time).",
+        "",
+        f"Numerics: {numerics_caption(ref.numerics)}.",
+        "",
+        "### Table 1 — the paper's experiments (raw 3 m step, θ_d = 0)",
+        "",
+        table1_markdown(t1),
+        "",
+        "### The five requirements (paper Sec. 4), measured",
+        "",
+        spec_markdown(sp),
+        "",
+        "### Fig. 5 — AFOSMC against the fractional order β (raw step)",
+        "",
+        markdown_table(["β", "status", "IAE", "ISE", "settling [s]", "overshoot [%]",
+                        "rise [s]"], beta_rows),
+    ]
+    adapt = [[label, by.status, by.metrics["iae"], by.metrics["ise"],
+              by.metrics["steady_state_error"], by.metrics["final_error"]]
+             for label, by in (("paper gains γ = (0.01, 0.005)", _find(results,
+                                                                     "afosmc/mass_change")),
+                               ("no adaptation, γ = 0", _find(results,
+                                                             "afosmc/mass_change/no-adaptation")))
+             if by is not None]
+    if adapt:
+        parts += ["", "### Adaptation — AFOSMC on the payload scenario with and without it", "",
+                  markdown_table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]",
+                                  "final error [m]"], adapt)]
+    if authority is not None:
+        parts += ["", *authority_markdown(*authority)]
+    if t1d:
+        parts += ["", "### The same experiments with the designed reference "
+                      "(septic 1 s, flight-path pitch)", "", table1_markdown(t1d), "",
+                  spec_markdown(spd)]
+    parts += ["", END]
+    return "\n".join(parts)
+
+
+def update_doc(path, report: str) -> None:
+    """Replace the generated section of the Markdown file ``path`` with ``report`` (or add
+    it at the end)."""
+    path = Path(path)
+    text = path.read_text() if path.exists() else ""
+    pattern = re.compile(re.escape(BEGIN) + ".*?" + re.escape(END), re.S)
+    if pattern.search(text):
+        text = pattern.sub(lambda _m: report, text)
+    else:
+        text = text.rstrip() + "\n\n" + report + "\n"
+    path.write_text(text)
+
+
+def _reach(reach) -> list[str]:
+    """Where each controller reaches the paper's numbers
+    (:func:`~supercav_ctrl.studies.experiments.authority_reach`), one item each."""
+    out = []
+    for r in reach:
+        where = (f"±{r['reached_at']:.3g} rad" if r["reached_at"] is not None
+                 else f"not within ±{r['largest_limit']:g} rad")
+        out.append(f"- {_SHORT.get(r['controller'], r['controller'])} reaches the paper's "
+                   f"{r['metric'].upper()} {r['paper']:g} (ours {r['at_smallest_limit']:.4g} at "
+                   f"±{r['smallest_limit']:g} rad) at {where}.")
+    return out
+
+
+def summary(results, reach) -> str:
+    """What the command prints: the report's Table 1 and requirements, and where the
+    paper's numbers are reached (``reach``: :func:`~.experiments.authority_reach`)."""
+    return "\n\n".join([table1_markdown(table1(results)), spec_markdown(spec_table(results)),
+                        "\n".join(_reach(reach))])
+
+
+# ----------------------------------------------------------------------------- figures
+def write_figures(out: Path, results) -> list[str]:
+    """The paper's Fig. 3 to 11 of the runs that have them; returns the names written."""
+    by = {r.label: r for r in results}
+
+    def sig(*labels):
+        return {lab.split("/")[0]: by[lab].signals for lab in labels
+                if lab in by and by[lab].signals}
+
+    betas = {f"β = {r.label.split('=')[1]}": r.signals for r in results
+             if "/beta=" in r.label and r.signals}
+    plan = [
+        (3, sig("afosmc/step", "stwsmc/step"), "afosmc/step", None),
+        (4, sig("afosmc/step", "stwsmc/step"), "afosmc/step", (0, 4)),
+        (5, betas, "afosmc/step", None),
+        (6, sig("afosmc/step", "stwsmc/step"), "afosmc/step", (0, 4)),
+        (7, sig("afosmc/mass_change", "stwsmc/mass_change"), "afosmc/mass_change", None),
+        (8, sig("afosmc/mass_change", "stwsmc/mass_change"), "afosmc/mass_change", None),
+        (9, sig("afosmc/mass_change"), "afosmc/mass_change", None),
+        (10, sig("afosmc/disturbance", "stwsmc/disturbance"), "afosmc/disturbance", None),
+        (11, sig("afosmc/disturbance", "stwsmc/disturbance"), "afosmc/disturbance", (2, 6)),
+    ]
+    written = []
+    for number, runs, label, window in plan:
+        if runs:
+            path = out / f"fig{number}.png"
+            figure_paper(number, runs, by[label].numerics if label in by else {}, path,
+                         window=window, scenario=by[label].scenario if label in by else None)
+            written.append(path.name)
+    return written
+
+
+# ----------------------------------------------------------------------------- all files
+def write_reproduction(out, results, authority, *, inputs: dict, wall: float,
+                       command_line: str | None = None) -> tuple[str, list[str]]:
+    """Write the tables, the figures, ``report.md`` and ``metadata.json`` to ``out``.
+
+    Parameters
+    ----------
+    out : path
+        An existing directory.
+    results : list of RunResult
+        The paper's runs (:func:`~supercav_ctrl.studies.experiments.paper_jobs`).
+    authority : tuple
+        ``(rows, reach, crossover, beta_rows)`` of the authority study, the rows with
+        their python-control re-runs (``iae_python_control``, ...).
+    inputs : dict
+        ``seed``, ``disturbance``, ``engine`` and ``designed`` (the designed-reference
+        experiments were run).
+    wall : float
+        Wall time of the runs [s].
+    command_line : str, optional
+        The command, as typed.
+
+    Returns
+    -------
+    (str, list of str)
+        The report's Markdown and the names of the files written.
+    """
+    out = Path(out)
+    rows, reach, crossover, beta_rows = authority
+    files = {TABLE1.name: TABLE1.write(out, table1(results)),
+             SPEC.name: SPEC.write(out, spec_table(results))}
+    if inputs["designed"]:
+        files[TABLE1_DESIGNED.name] = TABLE1_DESIGNED.write(out, table1(results,
+                                                                        suffix="designed"))
+        files[SPEC_DESIGNED.name] = SPEC_DESIGNED.write(out, spec_table(results,
+                                                                        suffix="designed"))
+    files[AUTHORITY.name] = AUTHORITY.write(out, rows)
+    betas = [k for k in (beta_rows[0] if beta_rows else {}) if "_beta=" in k]
+    files[AUTHORITY_BETA.name] = AUTHORITY_BETA.write(out, beta_rows, betas)
+    figures = write_figures(out, results)
+    verified = {(r["controller"], r["delta_max"]): {m: r[f"{m}_python_control"]
+                                                     for m in VERIFIED_METRICS}
+                for r in rows if math.isfinite(r["iae_python_control"])}
+    authority_figure(rows, out / "authority.png", verified=verified)
+    figures.append("authority.png")
+    report = report_markdown(results, authority, engine=inputs["engine"], wall=wall,
+                             command_line=command_line)
+    (out / "report.md").write_text(report + "\n")
+    write_json(out / "metadata.json", metadata(
+        command="reproduce", command_line=command_line, inputs=inputs,
+        runs=[{"label": r.label, "status": r.status, "message": r.message,
+               "scenario": r.scenario.as_dict(), "numerics": r.numerics} for r in results],
+        authority={"reach": reach, "crossover_iae": crossover, "engine": "casadi",
+                   "verified_with": "python-control"},
+        figures=figures, wall_time=wall, files=files))
+    return report, [*files, *figures, "report.md", "metadata.json"]
