@@ -83,7 +83,8 @@ def beta_sweep() -> dict:
 
 
 def tuned() -> dict:
-    from supercav_ctrl.studies.tune import tune, write_result
+    from supercav_ctrl.report.tune import write_result
+    from supercav_ctrl.studies.tune import tune
 
     result = tune("afosmc", "step", objective="iae",
                   free=("beta", "lambda1", "lambda2", "eta1", "eta2"),

@@ -189,3 +189,31 @@ def test_a_full_disk_stops_the_sweep_keeping_what_finished_and_resume_completes(
 def test_a_run_that_ends_before_its_disturbance_has_no_attenuation():
     r = sc.run("state-feedback", scenarios.disturbance(200.0, duration=0.5), engine="casadi")
     assert r.status == "ok" and math.isnan(r.metrics["disturbance_attenuation"])
+
+
+def test_a_full_disk_on_the_command_line_is_one_line_and_exit_1(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from supercav_ctrl.cli.main import main
+    from supercav_ctrl.runs.store import TableStore
+
+    args = ["sweep", "--controller", "state-feedback", "--duration", "0.5", "--grid",
+            "vehicle.V=70:80:24", "--parallel", "threads", "--jobs", "1", "--quiet",
+            "--out", str(tmp_path / "full")]
+    real = TableStore.append
+
+    def append(self, chunk):
+        if self.fh.tell() > 300:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(self, chunk)
+
+    monkeypatch.setattr(TableStore, "append", append)
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "No space left on device" in err and "--resume" in err and "sweep.csv" in err
+    monkeypatch.setattr(TableStore, "append", real)
+    assert main([*args, "--resume"]) == 0
+    with open(tmp_path / "full" / "sweep.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 24 and all(r["status"] == "ok" for r in rows)

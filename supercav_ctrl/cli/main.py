@@ -1,8 +1,9 @@
 """Entry point of ``supercav-ctrl``: subcommands, common flags, error handling.
 
 Exit codes: 0 success, 1 a run that failed (for example a diverged
-simulation, or a tuning whose constraints are not met), 2 bad usage or bad
-input (one line on stderr, no traceback, before any work).  Any other error is
+simulation, or a tuning whose constraints are not met) or results that could not be
+written (a full disk: the line names the file, what was kept and ``--resume``), 2 bad
+usage or bad input (one line on stderr, no traceback, before any work).  Any other error is
 a bug in the toolbox and keeps its traceback.
 """
 
@@ -14,7 +15,7 @@ import shlex
 import sys
 
 from .._version import __version__
-from ..model.errors import InputError
+from ..model.errors import InputError, OutputError
 
 #: Subcommand modules, in the order ``--help`` lists them.  Each module defines
 #: ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"supercav-ctrl {args.command}: error: {message}", file=sys.stderr)
         return 2
-    except RunFailed as exc:
+    except (RunFailed, OutputError) as exc:  # a run that failed, or results not written
         print(f"supercav-ctrl {args.command}: failed: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
-from ..report.reproduce import VERIFIED_METRICS, summary, update_doc, write_reproduction
+from ..report.reproduce import summary, update_doc, write_reproduction
 from ..studies.experiments import (
     PAPER_TABLE1,
     RunStore,
-    authority_crossover,
     authority_jobs,
-    authority_reach,
-    authority_table,
-    beta_authority,
+    authority_study,
     paper_jobs,
     run_jobs,
 )
@@ -51,26 +47,6 @@ def register(sub) -> None:
                    help="replace the generated section of this Markdown file with the report")
     add_common(p)
     p.set_defaults(func=run_command)
-
-
-def authority_study(results, jobs=None):
-    """The authority rows (engine) with the python-control re-runs of ``results`` merged
-    in (``iae_python_control``, ...), where the paper's values are reached, where the
-    ranking flips, and the beta trend."""
-    rows = authority_table(jobs=jobs)
-    for r in results:
-        parts = r.label.split("/")
-        if len(parts) == 3 and parts[1] == "authority":
-            d = float(parts[2].split("=")[1])
-            for row in rows:
-                if row["controller"] == parts[0] and row["delta_max"] == d:
-                    for m in VERIFIED_METRICS:
-                        row[f"{m}_python_control"] = r.metrics[m] if r.status == "ok" \
-                            else math.nan
-    for row in rows:
-        for m in VERIFIED_METRICS:
-            row.setdefault(f"{m}_python_control", math.nan)
-    return rows, authority_reach(rows), authority_crossover(rows), beta_authority(jobs=jobs)
 
 
 def run_command(args) -> int:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..runs.columns import Table, table
 from ..runs.files import metadata, write_json
-from ..studies.experiments import spec_table, table1
+from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
 
@@ -20,9 +20,6 @@ __all__ = ["TABLE1", "TABLE1_DESIGNED", "SPEC", "SPEC_DESIGNED", "AUTHORITY", "A
 #: The markers of the generated section of a Markdown file (``--update-doc``).
 BEGIN = "<!-- BEGIN GENERATED: supercav-ctrl reproduce -->"
 END = "<!-- END GENERATED -->"
-
-#: The metrics the python-control re-runs of the authority study check.
-VERIFIED_METRICS = ("iae", "ise", "settling_time", "overshoot")
 
 TABLE1 = Table("reproduce", "table1.csv",
                "one scenario x controller of the paper's experiments (raw step)",

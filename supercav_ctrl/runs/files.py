@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["require_pandas", "git_revision", "versions", "metadata", "write_json", "write_rows",
-           "json_safe", "OPTIONAL_COLUMNS"]
+           "json_safe", "format_cell", "OPTIONAL_COLUMNS"]
 
 
 def require_pandas():
@@ -133,22 +133,23 @@ def write_rows(path, rows: list[dict], fieldnames=None, *,
     empty (or NaN) in every row is left out.
     """
     fieldnames = list(fieldnames or dict.fromkeys(k for r in rows for k in r))
-    fieldnames = [k for k in fieldnames
-                  if k not in optional or any(_cell(r.get(k)) not in ("", "nan") for r in rows)]
+    fieldnames = [k for k in fieldnames if k not in optional
+                  or any(format_cell(r.get(k)) not in ("", "nan") for r in rows)]
     with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=fieldnames, extrasaction="ignore")
         w.writeheader()
         for r in rows:
-            w.writerow({k: _cell(r.get(k)) for k in fieldnames})
+            w.writerow({k: format_cell(r.get(k)) for k in fieldnames})
     return fieldnames
 
 
-def _cell(v):
-    """A CSV cell: shortest round-trip floats, ``nan``/``inf`` for non-finite ones."""
-    if v is None:
+def format_cell(value) -> str:
+    """A CSV cell: integers as such, floats in their shortest round-trip form (``repr``:
+    ``nan``, ``inf`` for non-finite ones), None empty."""
+    if value is None:
         return ""
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))
-    if isinstance(v, (np.integer,)):
-        return str(int(v))
-    return v
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    return str(value)

@@ -25,24 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from ..model.errors import InputError
-from .files import json_safe, metadata, require_pandas, write_json
+from .files import format_cell, json_safe, metadata, require_pandas, write_json
 
 __all__ = ["STATUSES", "TableStore", "RunStore", "TableRows", "format_cell", "parse_cell",
            "read_table"]
 
 #: Status of a point: finished, left the model's domain, or the solver gave up.
 STATUSES = ("ok", "diverged", "failed")
-
-
-def format_cell(value) -> str:
-    """A CSV cell: integers as such, floats with ``repr`` precision, None empty."""
-    if value is None:
-        return ""
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return repr(float(value))
-    return str(value)
 
 
 def parse_cell(column: str, text: str, textual=("status", "error")):

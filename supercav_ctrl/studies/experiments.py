@@ -30,7 +30,8 @@ from ..runs.store import RunStore
 __all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "requirement_met",
            "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
            "AUTHORITY_CONTROLLERS", "AUTHORITY_VERIFY", "authority_table", "authority_jobs",
-           "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS"]
+           "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS",
+           "authority_study", "VERIFIED_METRICS"]
 
 #: The paper's Table 1 (IAE, ISE) by (scenario, controller).
 PAPER_TABLE1 = {
@@ -330,3 +331,27 @@ def beta_authority(limits=BETA_AUTHORITY_LIMITS, betas=(0.01, 0.05, 0.1, 0.2, 0.
                                             else math.nan for r in sel], 1e-3)
                 rows.append(row)
     return rows
+
+
+#: The metrics of the authority rows re-simulated with python-control (``authority_jobs``).
+VERIFIED_METRICS = ("iae", "ise", "settling_time", "overshoot")
+
+
+def authority_study(results, jobs: int | None = None):
+    """The authority rows (engine) with the python-control re-runs of ``results`` merged
+    in (``iae_python_control``, ...), where the paper's values are reached, where the
+    ranking flips, and the beta trend."""
+    rows = authority_table(jobs=jobs)
+    for r in results:
+        parts = r.label.split("/")
+        if len(parts) == 3 and parts[1] == "authority":
+            d = float(parts[2].split("=")[1])
+            for row in rows:
+                if row["controller"] == parts[0] and row["delta_max"] == d:
+                    for m in VERIFIED_METRICS:
+                        row[f"{m}_python_control"] = r.metrics[m] if r.status == "ok" \
+                            else math.nan
+    for row in rows:
+        for m in VERIFIED_METRICS:
+            row.setdefault(f"{m}_python_control", math.nan)
+    return rows, authority_reach(rows), authority_crossover(rows), beta_authority(jobs=jobs)
