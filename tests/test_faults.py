@@ -217,3 +217,75 @@ def test_a_full_disk_on_the_command_line_is_one_line_and_exit_1(tmp_path, monkey
     with open(tmp_path / "full" / "sweep.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 24 and all(r["status"] == "ok" for r in rows)
+
+
+def test_a_closed_loop_where_a_controller_is_expected_says_so():
+    loop = sc.closed_loop(sc.state_feedback())
+    with pytest.raises(ValueError, match="is a closed loop already, given where a controller"):
+        sc.closed_loop(loop)
+    assert sc.run(loop, SHORT, engine="casadi").status == "ok"  # run() takes it as it is
+
+
+CTRL_FILE = """
+import control as ct
+import numpy as np
+import supercav_ctrl as sc
+
+def make(gain=1.0):
+    lin = sc.linearize(planing=False)
+    K, _, _ = ct.lqr(lin.A, lin.B[:, :2], np.diag([100, 4, 2500, 4]), 100 * np.eye(2))
+
+    def law(t, x, u, params):
+        x_ref = np.array([u[4], u[5] + 75.0 * u[6], u[6], u[7]])
+        delta = lin.trim.inputs[:2] - params["gain"] * (K @ (u[:4] - x_ref))
+        return 0.35 * np.tanh(delta / 0.35)
+
+    return ct.nlsys(None, law, outputs=["delta_e", "delta_c"], params={"gain": gain},
+                    inputs=["z", "w", "theta", "q", "z_ref", "z_ref_dot", "theta_ref",
+                            "theta_ref_dot"], name="lqr")
+"""
+
+
+def test_a_tuned_value_on_its_bound_is_flagged(tmp_path, capsys):
+    """A user's gain (its factory takes no vehicle: issue 23, 4) tuned in a box whose upper
+    side is too low: the optimum sits on it, and the result and the command line say so."""
+    from supercav_ctrl.cli.main import main
+
+    (tmp_path / "my_ctrl.py").write_text(CTRL_FILE)
+    scn = scenarios.step(shape="septic", time=1.0, pitch="flight-path", duration=2.0)
+    result = sc.tune(f"{tmp_path / 'my_ctrl.py'}:make", scn, free=("gain",),
+                     bounds={"gain": (0.2, 0.5)}, maxiter=3, popsize=4, verify=False,
+                     report_scenarios=(), progress=False, jobs=1)
+    assert result.best["gain"] == pytest.approx(0.5, abs=3e-4)
+    assert result.active_bounds == {"gain": "upper"}
+    assert result.as_dict()["active_bounds"] == {"gain": "upper"}
+    assert main(["tune", "--controller", f"{tmp_path / 'my_ctrl.py'}:make", "--free", "gain",
+                 "--bounds", "gain=0.2:0.5", "--maxiter", "3", "--popsize", "4",
+                 "--no-verify", "--duration", "2", "--reference-shape", "septic", "--pitch",
+                 "flight-path", "--out", str(tmp_path / "tuned")]) in (0, 1)
+    assert "gain = 0.5 sits on its upper bound (0.2, 0.5)" in capsys.readouterr().out
+    tuned = (tmp_path / "tuned" / "tune.json").read_text()
+    assert '"active_bounds": {\n    "gain": "upper"' in tuned
+
+
+def test_a_requirement_that_does_not_apply_is_na_whatever_the_runs_did(tmp_path):
+    """The README's LQR on the raw step: every sample diverges (at t = 0.08 s).  The settling
+    requirement fails; the attenuation of a disturbance the scenario does not have is n/a."""
+    (tmp_path / "my_ctrl.py").write_text(CTRL_FILE)
+    res = sc.robust(f"{tmp_path / 'my_ctrl.py'}:make", SHORT, {"vehicle.V": (74.0, 76.0)},
+                    samples=4, progress=False, verify=False, jobs=1)
+    assert set(res["status"]) <= {"diverged", "failed"}
+    assert set(res["pass_attenuation"]) == {"n/a"} and set(res["pass_settling"]) == {"fail"}
+    assert math.isnan(res.probability("attenuation")[0])  # n/a: no probability
+    assert res.probability("settling")[0] == 0.0
+
+
+def test_the_robust_scatter_names_units_and_both_outcomes():
+    res = sc.robust("state-feedback", SHORT, {"delta_max": (0.01, 0.35)}, samples=8, seed=1,
+                    verify=False, progress=False, jobs=1)
+    ax = sc.plotting.plot_robust_scatter(res, "overshoot", "delta_max")
+    assert ax.get_xlabel() == "delta_max [rad]" and ax.get_ylabel() == "overshoot [%]"
+    labels = ax.get_legend_handles_labels()[1]  # the requirement, its outcome and count
+    finished = int(sum(res["status"] == "ok"))
+    assert f"overshoot: fail ({finished})" in labels
+    assert "<= 0.1 %" in labels and "not finished / infinite" in labels

@@ -129,14 +129,21 @@ def test_worst_case_is_at_least_as_bad_as_every_sample():
 
 
 def test_a_diverged_sample_fails_every_requirement_and_is_the_worst_case():
+    """... every requirement that applies to the scenario: on this short step the
+    steady-state ones and the attenuation do not (n/a, whatever the run did)."""
+    from supercav_ctrl.runs.metrics import defined_on
+
     res = robust("state-feedback", SHORT, {"delta_max": (0.01, 0.35)}, samples=8, seed=1,
                  worst="iae", verify=False, progress=False)
     status = res["status"]
     assert "diverged" in status and "ok" in status
+    applies = {r[0]: defined_on(r[3], SHORT) for r in REQUIREMENTS}
+    assert applies["settling"] and not applies["attenuation"]
     for row in res:
         if row["status"] == "diverged":
-            assert {row[f"pass_{r[0]}"] for r in REQUIREMENTS} | {row["pass_all"]} == {"fail"}
-            assert math.isnan(row["iae"])
+            assert {k: row[f"pass_{k}"] for k in applies} == \
+                {k: "fail" if a else "n/a" for k, a in applies.items()}
+            assert row["pass_all"] == "fail" and math.isnan(row["iae"])
     n_diverged = int(np.sum(status == "diverged"))
     assert res.summary["counts"]["diverged"] == n_diverged
     over = next(r for r in res.requirements if r["requirement"] == "overshoot")

@@ -113,6 +113,10 @@ def run(args) -> int:
         print(f"{obj}: {_fmt(result.metrics[obj])} (casadi), "
               + (f"{_fmt(ver[obj])} (python-control)" if ver else "not re-verified")
               + ("" if result.feasible else "; constraints NOT met"))
+        for name, side in result.active_bounds.items():
+            lo, hi = result.bounds[name]
+            print(f"{name} = {result.best[name]:.5g} sits on its {side} bound ({lo:g}, "
+                  f"{hi:g}): the optimum may lie beyond; widen it (--bounds {name}=LO:HI)")
         print("| scenario | gains | engine | IAE | ISE | overshoot % | settling s |")
         print("|---|---|---|---|---|---|---|")
         for r in result.report:

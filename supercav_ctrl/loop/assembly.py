@@ -283,6 +283,10 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if not isinstance(controller, ct.InputOutputSystem):
         raise TypeError(f"controller must be a python-control system, got "
                         f"{type(controller).__name__}")
+    if isinstance(controller, ClosedLoop):
+        raise InputError(f"closed_loop: {controller.name!r} is a closed loop already, given "
+                         f"where a controller is expected; simulate or run it as it is, or "
+                         f"pass its controller (closed_loop(loop.controller))")
     plant = plant if plant is not None else supercav_plant()
     if not isinstance(plant, VehiclePlant) or plant.dt != 0:
         raise TypeError("plant must be a continuous supercav_plant() (a VehiclePlant)")

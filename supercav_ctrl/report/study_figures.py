@@ -22,6 +22,8 @@ import math
 
 import numpy as np
 
+from ..runs.columns import describe
+
 __all__ = ["FIGURE_METRICS", "sweep_figures", "robust_metrics",
            "plot_robust_distribution", "plot_robust_scatter", "robust_figures",
            "authority_figure"]
@@ -173,25 +175,35 @@ def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
     col = np.array([r.get(f"pass_{req['requirement']}") if req else "n/a"
                     for r in result.rows], object)
     finite = ok & np.isfinite(y)
-    for cell, color, label in (("pass", "C2", "pass"), ("fail", "C3", "fail"),
-                               ("n/a", "C0", None)):
+    for cell, color in (("pass", "C2"), ("fail", "C3"), ("n/a", "C0")):
         m = finite & (col == cell)
         if m.any():
-            ax.plot(x[m], y[m], ".", ms=3, color=color, label=label if req else None)
+            ax.plot(x[m], y[m], ".", ms=3, color=color,
+                    label=f"{req['requirement']}: {cell} ({m.sum()})" if req else None)
     top = np.nanmax(y[finite]) if finite.any() else 1.0
     if (~ok).any() or (ok & np.isinf(y)).any():
         m = ~ok | (ok & np.isinf(y))
         ax.plot(x[m], np.full(m.sum(), top), "x", color="red", ms=5,
                 label="not finished / infinite")
     if req is not None:
-        ax.axhline(req["threshold"], color="k", ls="--", lw=0.8)
+        ax.axhline(req["threshold"], color="k", ls="--", lw=0.8,
+                   label=f"{req['test']} {req['threshold']:g} {req['unit']}")
     w = result.worst
     if w is not None and w["metric"] == metric and math.isfinite(w[metric]):
         ax.plot([w[name]], [w[metric]], "*", color="k", ms=10, label="worst case")
-    ax.set_xlabel(name)
-    ax.set_ylabel(metric)
+    ax.set_xlabel(_with_unit(name))
+    ax.set_ylabel(_with_unit(metric))
     ax.grid(True, alpha=0.3)
     return ax
+
+
+def _with_unit(name: str) -> str:
+    """An axis label: the name and its unit, where the toolbox knows it."""
+    try:
+        unit = describe(name)["unit"]
+    except KeyError:  # a parameter of a user's controller: its author's unit
+        return name
+    return f"{name} [{unit}]" if unit not in ("-", "text") else name
 
 
 def robust_figures(result, out) -> list:
@@ -230,9 +242,9 @@ def robust_figures(result, out) -> list:
                 grid[i, j].set_ylabel("")
             if i < len(metrics) - 1:
                 grid[i, j].set_xlabel("")
-    handles, labels = grid[0, 0].get_legend_handles_labels()
-    if handles:
-        grid[0, 0].legend(fontsize=6)
+    for row in grid:  # each metric's requirement, threshold, and what did not finish
+        if row[0].get_legend_handles_labels()[0]:
+            row[0].legend(fontsize=6)
     fig.suptitle(f"{result.controller} on {result.scenario.name} (dashed: requirement)",
                  fontsize="medium")
     paths.append(out / "scatter.png")

@@ -31,7 +31,7 @@ from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity
 
 __all__ = ["METRIC_KEYS", "METRIC_UNITS", "METRIC_DEFINITIONS", "METRIC_ROWS", "compute_metrics",
-           "signals", "iae", "ise", "itae", "settling_time", "rise_time", "overshoot",
+           "signals", "defined_on", "iae", "ise", "itae", "settling_time", "rise_time", "overshoot",
            "chattering_index", "disturbance_attenuation"]
 
 #: Every criterion: key -> (unit, definition); the one list the tables, the CSV column
@@ -160,6 +160,17 @@ def disturbance_attenuation(t, z, z_undisturbed, force, start, mass, window=1.0)
 
 
 @renamed(params="vehicle", limits="delta_max")
+def defined_on(metric: str, scenario, steady_start: float = 4.0) -> bool:
+    """Whether ``metric`` is defined on a run of ``scenario``, whatever the run does: the
+    disturbance attenuation needs a disturbance force that starts before the end, the
+    steady-state error and the chattering a run longer than ``steady_start`` [s]."""
+    if metric == "disturbance_attenuation":
+        return scenario.dist_force != 0 and scenario.dist_start < scenario.duration
+    if metric in ("steady_state_error", "chattering"):
+        return scenario.duration > steady_start
+    return True
+
+
 def compute_metrics(resp, *, undisturbed=None, scenario=None, vehicle: VehicleParams | None = None,
                     variant: str | None = None, steady_start: float = 4.0,
                     attenuation_window: float = 1.0, delta_max=None) -> dict:

@@ -174,7 +174,8 @@ def _summarize_requirements(rows, requirements, scenario, confidence, interval):
                          paper_scenario=paper_scenario)
         else:
             entry.update(description="every requirement that applies")
-        applicable = not (finished > 0 and na == finished)
+        na_finished = sum(r[f"pass_{key}"] == "n/a" for r in rows if r["status"] == "ok")
+        applicable = passed + failed > 0 and not (finished > 0 and na_finished == finished)
         if not applicable:
             passed = failed = 0
         n = passed + failed
@@ -187,8 +188,8 @@ def _summarize_requirements(rows, requirements, scenario, confidence, interval):
             entry["probability"] = None
             entry["interval"] = None
         if not applicable:
-            entry["note"] = (f"{metric} is undefined on every finished sample of this "
-                             f"scenario ({scenario.name}); not counted")
+            entry["note"] = (f"{metric} is not defined on this scenario ({scenario.name}) or on "
+                             f"any of its finished samples; not counted")
         out.append(entry)
     return out[:-1], out[-1]
 
@@ -442,7 +443,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
 
     def row(index, res):
         return {"sample": index, **values[index], **{m: res[m] for m in METRIC_KEYS},
-                **{f"pass_{k}": v for k, v in judge(res, requirements).items()},
+                **{f"pass_{k}": v for k, v in judge(res, requirements,
+                                                    space.point(values[index]).scenario).items()},
                 "status": res["status"], "error": res["error"]}
 
     engine_options = dict(engine_options)

@@ -157,11 +157,23 @@ class TuneResult:
     traces: dict = dataclasses.field(default_factory=dict)
     """Signals of the start and the optimum on the tuning scenario (casadi engine), by label."""
 
+    @property
+    def active_bounds(self) -> dict:
+        """The tuned names that sit on a side of the search box (within 0.1 % of its width):
+        ``{name: "lower" or "upper"}``.  The optimum may lie beyond: widen those bounds."""
+        out = {}
+        for name, (lo, hi) in self.bounds.items():
+            for side, edge in (("lower", lo), ("upper", hi)):
+                if abs(self.best[name] - edge) <= 1e-3 * (hi - lo):
+                    out[name] = side
+        return out
+
     def as_dict(self) -> dict:
         d = {k: getattr(self, k) for k in ("controller", "objective", "free", "bounds",
                                           "constraints", "search", "start", "best", "cost",
                                           "feasible", "metrics", "verified", "report",
-                                          "evaluations", "wall_time", "message")}
+                                          "evaluations", "wall_time", "message",
+                                          "active_bounds")}
         d["scenario"] = self.scenario.as_dict()
         d["settings"] = self.settings.as_dict() if self.settings is not None else None
         d["params"] = {k: v for k, v in self.params.items() if k != "vehicle"}

@@ -26,6 +26,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..model.errors import InputError
+from ..runs.metrics import defined_on
 from .design import INTEGER_AXES, DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
 
@@ -221,16 +222,20 @@ def proportion_interval(passed: int, n: int, confidence: float = 0.95,
     return float(ci.low), float(ci.high)
 
 
-def judge(result: Mapping, requirements=REQUIREMENTS) -> dict:
+def judge(result: Mapping, requirements=REQUIREMENTS, scenario=None) -> dict:
     """``pass``/``fail``/``n/a`` of each requirement (by key) on one sample's result, and
     ``all`` (``fail`` if any fails, else ``pass`` if any passes, else ``n/a``).
 
-    A sample that did not finish fails every requirement; ``n/a`` is a finished
-    sample on which the requirement's metric is undefined (NaN).
+    ``n/a``: the requirement's metric is not defined on the sample's ``scenario`` (no
+    disturbance to attenuate, no steady-state window: :func:`~..runs.metrics.defined_on`),
+    whatever the run did, or it is undefined (NaN) on a finished run.  Otherwise a sample
+    that did not finish fails every requirement.
     """
     cells = {}
     for key, _text, _scen, metric, test, threshold in requirements:
-        if result["status"] != "ok":
+        if scenario is not None and not defined_on(metric, scenario):
+            cells[key] = "n/a"
+        elif result["status"] != "ok":
             cells[key] = "fail"
         else:
             met = requirement_met(test, threshold, float(result[metric]))
