@@ -289,3 +289,26 @@ def test_the_robust_scatter_names_units_and_both_outcomes():
     finished = int(sum(res["status"] == "ok"))
     assert f"overshoot: fail ({finished})" in labels
     assert "<= 0.1 %" in labels and "not finished / infinite" in labels
+
+
+@pytest.mark.skipif(sc.engine.c_compiler() is None, reason="needs a C compiler")
+def test_all_zero_rows_and_columns_export_to_c_equal_to_python(tmp_path):
+    from supercav_ctrl.export import CController, compile_library, verify
+
+    e = sc.export_c(_feedforward_controller(), 1e-3, tmp_path / "c", name="ffctrl")
+    ctrl = CController(e, compile_library(e))
+    scn = scenarios.step(shape="septic", time=1.0, pitch="flight-path", duration=1.5)
+    agreement = verify(ctrl, scn)
+    assert agreement.max_output_error < 1e-12 and agreement.metrics_agree(1e-9, 1e-12)
+
+
+def test_a_factory_without_arguments_is_called_with_none(tmp_path):
+    """sweep --controller FILE.py:FACTORY whose factory takes no vehicle (issue 23, 4)."""
+    from supercav_ctrl.cli.main import main
+
+    (tmp_path / "my_ctrl.py").write_text(CTRL_FILE)
+    assert main(["sweep", "--controller", f"{tmp_path / 'my_ctrl.py'}:make", "--grid",
+                 "gain=0.5,1", "--duration", "0.5", "--reference-shape", "septic",
+                 "--pitch", "flight-path", "--quiet", "--out", str(tmp_path / "s")]) == 0
+    assert main(["sweep", "--controller", f"{tmp_path / 'my_ctrl.py'}:make", "--grid",
+                 "nominal.V=70,80", "--quiet", "--out", str(tmp_path / "n")]) == 2
