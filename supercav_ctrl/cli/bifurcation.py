@@ -36,7 +36,7 @@ from ..studies.bifurcation import (
     parse_mass_range,
 )
 from ..studies.dynamics import FLOW_INTEGRATORS
-from .common import add_out_option, integer, prepare_out
+from .common import add_jobs_option, add_out_option, integer, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 
 _DEFAULTS = BifurcationSettings()
@@ -105,6 +105,7 @@ def register(sub) -> None:
     p.add_argument("--edge-w0-max", type=float, default=_DEFAULTS.edge_w0_max, metavar="W",
                    help="largest initial heave velocity of the edge bisection [m/s]")
     add_out_option(p)
+    add_jobs_option(p, "processes for the grid of masses x initial conditions")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -155,7 +156,7 @@ def run(args) -> int:
     out = prepare_out(args.out)
     results = {name: bifurcation(masses, gain_set=name, delta_max=delta_max, vehicle=params,
                                  variant=args.variant, numerics=numerics,
-                                 progress=not args.quiet)
+                                 progress=not args.quiet, jobs=args.jobs)
                for name in gain_sets}
     inputs = {"mass": args.mass, "masses_kg": masses.tolist(), "controller": args.controller,
               "gain_sets": gain_sets, "delta_max": args.delta_max,

@@ -55,6 +55,7 @@ from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
+from ..runs.batch import executor_of, local_mode, run_batch
 from ..runs.columns import Table, table
 from .dynamics import (
     FLOW_INTEGRATORS,
@@ -566,6 +567,36 @@ class ORBITS_TABLE:
     """[-] iterations of the shooting method"""
 
 
+def _grid_runs(shared, items, _threads) -> list:
+    """The batch's work: each ``((mass index, seed), (mass, dm, seed, x0, equilibrium))``
+    flown, classified, its orbit refined; its row of ``bifurcation.csv`` and its extrema."""
+    flow, s, stop, c, onset = shared
+    out = []
+    for key, (mass, dm, k, x0, eq) in items:
+        traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
+                             integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
+        motion = orbit = None
+        if traj.completed:
+            late = traj.t >= s.transient
+            motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
+                                     rel_tol=s.rel_tol)
+            if motion.kind == "periodic" and s.shooting:
+                tl, xl = traj.t[late], traj.x[:, late]
+                tmax, _ = local_extrema(tl, xl[1], "max")
+                i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
+                try:
+                    orbit = periodic_orbit(flow, xl[:, i], motion.period, [dm],
+                                           tol=s.shooting_tol)
+                except (RuntimeError, ValueError):
+                    orbit = None
+        extrema = [] if motion is None else [
+            {"mass_kg": mass, "seed": int(k), "classification": motion.kind, "w": float(w)}
+            for w in motion.extrema]
+        out.append((key, (_run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c,
+                                       onset, s), extrema)))
+    return out
+
+
 def _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset, s):
     late = traj.t >= s.transient
     x_end = traj.x[:, -1]
@@ -708,6 +739,7 @@ def bifurcation(masses, *, gain_set: str = "default",
                 settings: StateFeedbackSettings | None = None, gain=None, delta_max="default",
                 vehicle: VehicleParams | None = None, variant: str = "dk",
                 numerics: BifurcationSettings | None = None, progress=False,
+                jobs: int | None = None, parallel: str = "auto",
                 **numerics_changes) -> BifurcationResult:
     """Brute-force bifurcation diagram of the state-feedback loop against the total mass.
 
@@ -734,6 +766,13 @@ def bifurcation(masses, *, gain_set: str = "default",
         Durations, initial conditions, tolerances (default ``BifurcationSettings()``).
     progress : bool
         Show a tqdm progress bar.
+    jobs : int, optional
+        Cores for the grid of masses x initial conditions (default: all).
+    parallel : {"auto", "threads", "processes"}
+        How the grid runs (:func:`~supercav_ctrl.runs.batch.run_batch`): ``"auto"``
+        forks worker processes from :data:`~supercav_ctrl.runs.batch.PROCESS_POINTS`
+        runs where the platform can; the equilibria and the basin's edge are continued
+        from mass to mass, in order, in this process.
     **numerics_changes
         Override fields of ``numerics`` (``seeds=4``, ``duration=20.0``, ...).
 
@@ -786,57 +825,30 @@ def bifurcation(masses, *, gain_set: str = "default",
     bounds = s.bounds
 
     stop = _DomainStop(bounds)
-
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=masses.size * len(ics), unit="run",
-                   desc=f"bifurcation {gain_set if settings is None else 'custom'}")
-    runs, equilibria, extrema, orbits = [], [], [], []
+    jobs = executor_of("local", parallel, None, jobs)
+    equilibria, orbits, eqs = [], [], []
     guess = np.zeros(4)
     previous_orbit = None
-    try:
-        for mass in masses:
-            dm = float(mass - nominal)
-            eq = _continued_equilibrium(flow, guess, dm)
-            if eq.converged:
-                guess = eq.state
-            eq_row = _equilibrium_columns(flow, mass, dm, eq, c, onset)
-            equilibria.append(eq_row)
-            if s.edge_tracking:
-                row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop, c,
-                                                  onset)
-                orbits.append(row)
-            for k, x0 in enumerate(ics):
-                traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
-                                     integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
-                motion = orbit = None
-                if traj.completed:
-                    late = traj.t >= s.transient
-                    motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
-                                             rel_tol=s.rel_tol)
-                    if motion.kind == "periodic" and s.shooting:
-                        tl, xl = traj.t[late], traj.x[:, late]
-                        tmax, _ = local_extrema(tl, xl[1], "max")
-                        i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
-                        try:
-                            orbit = periodic_orbit(flow, xl[:, i], motion.period, [dm],
-                                                   tol=s.shooting_tol)
-                        except (RuntimeError, ValueError):
-                            orbit = None
-                row = _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset,
-                                   s)
-                runs.append(row)
-                if motion is not None:
-                    for w in motion.extrema:
-                        extrema.append({"mass_kg": float(mass), "seed": int(k),
-                                        "classification": motion.kind, "w": float(w)})
-                if bar is not None:
-                    bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
+    for mass in masses:  # continued from mass to mass: in order, here
+        dm = float(mass - nominal)
+        eq = _continued_equilibrium(flow, guess, dm)
+        if eq.converged:
+            guess = eq.state
+        eqs.append(eq)
+        equilibria.append(_equilibrium_columns(flow, mass, dm, eq, c, onset))
+        if s.edge_tracking:
+            row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop, c,
+                                              onset)
+            orbits.append(row)
+    items = [((m, k), (float(mass), float(mass - nominal), k, x0, eqs[m]))
+             for m, mass in enumerate(masses) for k, x0 in enumerate(ics)]
+    mode, chunk = local_mode(parallel, "local", jobs, len(items), chunk=4)
+    label = gain_set if settings is None else "custom"
+    done = run_batch([items[i:i + chunk] for i in range(0, len(items), chunk)], _grid_runs,
+                     (flow, s, stop, c, onset), parallel=mode, jobs=jobs,
+                     progress=f"bifurcation {label}" if progress else None)
+    runs = [done[key][0] for key, _item in items]
+    extrema = [e for key, _item in items for e in done[key][1]]
     return BifurcationResult(
         gain_set="custom" if settings is not None or gain is not None else gain_set,
         masses=masses, runs=runs, equilibria=equilibria, extrema=extrema, orbits=orbits,
