@@ -12,6 +12,7 @@ The layout follows the architecture, imports flowing one way (``docs/architectur
   robustness, bifurcation, feasibility;
 * :mod:`.report` -- files and figures;
 * :mod:`.export` -- the digital controller as dependency-free C, and its harness;
+* :mod:`.interactive` -- :func:`explore`, the live explorer of a Jupyter design session;
 * :mod:`.cli` -- the ``supercav-ctrl`` command.
 """
 
@@ -40,6 +41,7 @@ from .fractional import (
     oustaloup_zpk,
     zpk_frequency_response,
 )
+from .interactive import explore
 from .loop import ClosedLoop, LoopResponse, ReferenceSpec, Scenario, closed_loop, scenarios
 from .model import (
     INPUTS,
@@ -115,6 +117,7 @@ __all__ = [
     "discretize",
     "engine",
     "experiments",
+    "explore",
     "export_c",
     "grunwald_letnikov",
     "lawsys",

@@ -86,6 +86,15 @@ def test_python_control_runs_them_too():
     cas = sc.run("stwsmc", scen, engine="casadi")
     assert pc.status == "ok"
     assert cas.metrics["iae"] == pytest.approx(pc.metrics["iae"], rel=1e-4)
+    # The conditional anti-windup switches its integrator off and on (a non-smooth right-hand
+    # side): scipy's BDF either gives up inside the model's domain, saying so, or -- scipy
+    # 1.17 does -- steps across; then its answer is checked against the sampled-data loop at
+    # 1e-4 s (an independent method: a solver that reports success is not evidence).
     loop = sc.closed_loop(sc.stwsmc(anti_windup="conditional"))
-    with pytest.raises(sc.SimulationFailed, match="inside the model's domain"):
-        sc.simulate(loop, scen)
+    try:
+        iae = compute_metrics(sc.simulate(loop, scen))["iae"]
+    except sc.SimulationFailed as exc:
+        assert "inside the model's domain" in str(exc)
+    else:
+        held = sc.simulate(loop, scen, engine="casadi", integrator="hold", hold=1e-4)
+        assert iae == pytest.approx(compute_metrics(held)["iae"], rel=1e-3)

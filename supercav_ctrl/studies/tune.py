@@ -415,7 +415,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
             for engine in ("casadi", "python-control") if verify else ("casadi",):
                 t0 = _time.perf_counter()
                 r = run(pt.loop, rs, engine=engine, params=pt.params,
-                             **(opts if engine == "casadi" else {}))
+                        **(opts if engine == "casadi" else {}))
                 report.append({"scenario": rs.name, "gains": label, "engine": engine,
                                "status": r.status, **r.metrics, "error": r.message,
                                "wall_time": _time.perf_counter() - t0})
@@ -429,7 +429,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         for label, pt in (("start", start_pt), ("tuned", best_pt)):
             if label not in traces:
                 traces[label] = run(pt.loop, scen, engine="casadi", params=pt.params,
-                                         **opts).signals
+                                    **opts).signals
     return TuneResult(
         controller=controller_label(controller), scenario=scen, objective=objective,
         free=free, bounds=box, constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons),
