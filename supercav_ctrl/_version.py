@@ -1,3 +1,3 @@
 """The toolbox version (one place; the package and its reports read it)."""
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
