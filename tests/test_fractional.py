@@ -14,6 +14,7 @@ import math
 import control as ct
 import numpy as np
 import pytest
+import scipy.signal
 from scipy.special import binom, gamma
 
 from supercav_ctrl.fractional import (
@@ -37,7 +38,11 @@ FEW_ALPHAS = (-0.95, -0.5, -0.05, 0.05, 0.5, 0.95)
 
 
 def ss_response(sys, omega):
-    return np.asarray(sys(1j * omega), dtype=complex).reshape(-1)
+    """C (jw I - A)^-1 B + D by one dense solve per frequency (independent of the evaluator
+    python-control picks, which is SLICOT's TB05AD when slycot is installed)."""
+    eye = np.eye(sys.nstates)
+    return np.array([(sys.C @ np.linalg.solve(1j * w * eye - sys.A, sys.B) + sys.D)[0, 0]
+                     for w in omega])
 
 
 def errors(G, alpha, omega):
@@ -183,7 +188,8 @@ def test_realizations_are_real_well_scaled_and_stable():
                 assert np.abs(M).max() <= scale
     # the companion form of the same filter is what the realization avoids
     G = oustaloup(0.95)
-    companion = ct.ss(ct.tf(G))
+    num, den = ct.tfdata(ct.tf(G))
+    companion = ct.ss(*scipy.signal.tf2ss(num[0][0], den[0][0]))
     assert np.linalg.cond(companion.A) > 1e9 > 1e6 > np.linalg.cond(G.A)
 
 

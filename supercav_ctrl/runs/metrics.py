@@ -159,7 +159,6 @@ def disturbance_attenuation(t, z, z_undisturbed, force, start, mass, window=1.0)
     return 100.0 * (1.0 - deviation / drift)
 
 
-@renamed(params="vehicle", limits="delta_max")
 def defined_on(metric: str, scenario, steady_start: float = 4.0) -> bool:
     """Whether ``metric`` is defined on a run of ``scenario``, whatever the run does: the
     disturbance attenuation needs a disturbance force that starts before the end, the
@@ -171,6 +170,7 @@ def defined_on(metric: str, scenario, steady_start: float = 4.0) -> bool:
     return True
 
 
+@renamed(params="vehicle", limits="delta_max")
 def compute_metrics(resp, *, undisturbed=None, scenario=None, vehicle: VehicleParams | None = None,
                     variant: str | None = None, steady_start: float = 4.0,
                     attenuation_window: float = 1.0, delta_max=None) -> dict:
