@@ -139,7 +139,7 @@ def _budget(sc, scenarios, loop, cv) -> dict:
     import statistics
     import tempfile
 
-    from supercav_ctrl.engine import entry, simulator
+    from supercav_ctrl.engine import simulator
     from supercav_ctrl.engine.runner import BufferedCall
     from supercav_ctrl.runs.metrics import METRIC_ROWS
 
@@ -154,12 +154,12 @@ def _budget(sc, scenarios, loop, cv) -> dict:
     with tempfile.TemporaryDirectory() as tmp:  # an empty cache: the compilation is timed
         os.environ["SUPERCAV_CTRL_CACHE"] = tmp
         try:
-            entry._SIMULATORS.clear()
+            simulator._SIMULATORS.clear()
             sim = simulator.Simulator(loop, scen, jit=True)
             sim.runner(METRIC_ROWS)
             compile_s = sim.compile_time
-            entry._SIMULATORS.clear()
-            sim = entry.get_simulator(loop, scen, jit=True)
+            simulator._SIMULATORS.clear()
+            sim = simulator.get_simulator(loop, scen, jit=True)
             runner = sim.runner(states=True)
             x0, p, inp = loop.initial_state(), sim.pack(), [sim.inputs(scen)]
             S = inp[0][0]

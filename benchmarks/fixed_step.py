@@ -82,7 +82,8 @@ def build_etdrk4(sim, rows, states: bool, k: int, jit_options: dict | None):
     """
     import casadi as ca
 
-    from supercav_ctrl.engine.simulator import _SEGMENT_ROWS, _exogenous
+    from supercav_ctrl.engine.runner import _exogenous
+    from supercav_ctrl.engine.simulator import _SEGMENT_ROWS
 
     dt = float(sim.time[1] - sim.time[0])
     plan = fixed_step_plan(sim.segments, dt, k)
@@ -99,7 +100,7 @@ def build_etdrk4(sim, rows, states: bool, k: int, jit_options: dict | None):
     spec = SimpleNamespace(depth=s[0], shape=sim._ref_shape[0], time=s[1],
                            pitch=sim._ref_shape[1])
     ref = reference_signals(t, spec, sim.V, casadi_ops())
-    r = ca.vertcat(*_exogenous(c, ref, [s[2 + i] for i in range(ns - 2)]))
+    r = ca.vertcat(*_exogenous(c.exogenous, ref, [s[2 + i] for i in range(ns - 2)]))
     f = c.update(t, x, r, p)
     y = c.output(t, x, r, p)[idx]
     keep = sim._guard(x, ref[0])

@@ -53,15 +53,26 @@ def test_a_digital_loop_is_equal_to_rounding():
     np.testing.assert_allclose(b.outputs, a.outputs, rtol=1e-9, atol=1e-11)
 
 
-def test_the_compiled_systems_jacobian_is_its_right_hand_sides():
+def test_the_compiled_systems_jacobian_is_its_right_hand_sides(monkeypatch):
     """state_jacobian is the exact Jacobian: central differences of the compiled dynamics
-    agree to their truncation error at seeded points."""
+    agree to their truncation error at seeded points.  It is built only for a solver that
+    asks for it."""
+    from supercav_ctrl.engine import pcsystem
+
+    built = []
+    evaluator = pcsystem._Evaluator
+
+    def counted(fn):
+        built.append(fn.name())
+        return evaluator(fn)
+
+    monkeypatch.setattr(pcsystem, "_Evaluator", counted)
     loop = sc.closed_loop(sc.stwsmc())
     scen = scenarios.disturbance()
     short = scenarios.step(duration=0.2)
     quick = sc.engine.compiled_system(loop, short)
     ct.input_output_response(quick, short.timepts, 0, 0, solve_ivp_method="BDF")
-    assert quick.state_jacobian._evaluator is None  # built only for a solver that asks
+    assert built == ["loop_update", "loop_output"]
     fast = sc.engine.compiled_system(loop, scen)
     rng = np.random.default_rng(5)
     for _ in range(5):
@@ -72,6 +83,7 @@ def test_the_compiled_systems_jacobian_is_its_right_hand_sides():
         fd = np.column_stack([(fast.dynamics(t, x + h * e, []) - fast.dynamics(t, x - h * e, []))
                               / (2 * h) for e in np.eye(loop.nstates)])
         np.testing.assert_allclose(J, fd, rtol=1e-5, atol=1e-5 * np.max(np.abs(J)))
+    assert built.count("loop_jacobian") == 1  # built once, on the first call
 
 
 def _user_lqr():

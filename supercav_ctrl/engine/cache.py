@@ -44,11 +44,11 @@ import tempfile
 import zlib
 from pathlib import Path
 
-__all__ = ["cache_dir", "cached", "store", "compress", "decompress", "MAX_ENTRIES",
+__all__ = ["cache_dir", "cached", "compress", "decompress", "MAX_ENTRIES",
            "clear_cache", "compile_directory", "c_compiler"]
 
-#: The files of the cache: casadi functions (:func:`cached`) and other compiled
-#: binaries (:func:`store`: the own integrator's libraries, ``engine/ndf.py``).
+#: The files of the cache (:func:`cached`): casadi functions and the own integrator's
+#: libraries (``engine/ndf.py``).
 _PATTERNS = ("*.casadi.z", "*.ndf.z")
 
 #: Entries kept (least recently used beyond this are removed when one is written).
@@ -89,14 +89,17 @@ def clear_cache() -> int:
     return n
 
 
-def _key(plain, options) -> str:
+def _key(functions, *parts) -> str:
+    """The SHA-256 of casadi ``functions`` (one or a list) as they are before compilation,
+    with the casadi version, the machine and ``parts`` (the compilation options)."""
     import casadi as ca
 
     h = hashlib.sha256()
-    for part in (ca.__version__, platform.machine(), platform.system(), repr(options)):
-        h.update(part.encode())
+    for part in (ca.__version__, platform.machine(), platform.system(), *parts):
+        h.update(str(part).encode())
         h.update(b"\0")
-    h.update(plain.serialize().encode())
+    for fn in functions if isinstance(functions, (list, tuple)) else [functions]:
+        h.update(fn.serialize().encode())
     return h.hexdigest()
 
 
@@ -107,72 +110,47 @@ def _prune(root: Path) -> None:
         f.unlink(missing_ok=True)
 
 
-def cached(plain, build, options) -> tuple[object, bool, bytes | None]:
-    """``build()`` -- ``plain`` compiled to C -- from the cache if it holds it.
+def cached(name: str, build, load=bytes, dump=bytes) -> tuple[object, bool, bytes | None]:
+    """``build()`` -- something compiled -- from the cache entry ``name`` if it holds it.
 
     Parameters
     ----------
-    plain : casadi.Function
-        The function as it is before compilation (the key).
+    name : str
+        The entry's file name: its key (:func:`_key` of what is compiled) and kind.
     build : callable
-        Returns the compiled function (called on a miss).
-    options : object
-        The compilation options (part of the key, by ``repr``).
+        Returns the compiled thing (called on a miss).
+    load, dump : callable
+        An entry's bytes to the thing (raising if they are damaged) and back: for a
+        casadi function :func:`decompress` and :func:`compress`; by default the thing
+        is the bytes (a compiled library).
 
     Returns
     -------
-    (casadi.Function, bool, bytes or None)
-        The compiled function, whether it came from the cache, and its
-        compressed serialization (None when caching is off).  Keep the bytes
-        to pickle the function: casadi cannot serialize a loaded binary again.
+    (object, bool, bytes or None)
+        The compiled thing, whether it came from the cache, and its bytes (None when
+        caching is off).  Keep the bytes to pickle a casadi function: casadi cannot
+        serialize a loaded binary again.
     """
     root = cache_dir()
     if root is None:
         return build(), False, None
-    path = root / f"{_key(plain, options)}.casadi.z"
-    if path.is_file():
-        try:
-            data = path.read_bytes()
-            fn = decompress(data)
-        except Exception:  # damaged or from an incompatible build: compile again
-            path.unlink(missing_ok=True)
-        else:
-            try:
-                os.utime(path)
-            except OSError:
-                pass
-            return fn, True, data
-    fn = build()
-    data = compress(fn)
-    _write(root, path, data)
-    return fn, False, data
-
-
-def store(name: str, build) -> tuple[bytes, bool]:
-    """The bytes ``build()`` makes, from the cache entry ``name`` if it holds them.
-
-    For compiled binaries other than casadi functions (the key is the caller's, in
-    ``name``).  Returns the bytes and whether they came from the cache; written
-    atomically, pruned with the rest; without a cache, ``build()``.
-    """
-    root = cache_dir()
-    if root is None:
-        return build(), False
     path = root / name
     if path.is_file():
         try:
             data = path.read_bytes()
-        except OSError:
-            pass
+            value = load(data)
+        except Exception:  # damaged or from an incompatible build: compiled again
+            path.unlink(missing_ok=True)
         else:
             try:
                 os.utime(path)  # recently used: kept by the pruning
             except OSError:
                 pass
-            return data, True
-    data = build()
+            return value, True, data
+    value = build()
+    data = dump(value)
     _write(root, path, data)
-    return data, False
+    return value, False, data
 
 
 def _write(root: Path, path: Path, data: bytes) -> None:

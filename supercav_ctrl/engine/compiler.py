@@ -59,7 +59,8 @@ from ..model.ops import casadi_ops
 
 __all__ = ["CompiledSystem", "compile_system", "structure_of", "TraceError"]
 
-#: How many compiled systems :func:`compile_system` keeps (least recently used go first).
+#: How many compiled systems :func:`compile_system` keeps (least recently used go first), and
+#: how many simulators :func:`~supercav_ctrl.engine.simulator.get_simulator` keeps.
 CACHE_SIZE = 32
 
 
@@ -74,75 +75,58 @@ def _is_number(v) -> bool:
                                                                                       np.bool_))
 
 
-def _flatten(value, name: str = ""):
-    """``(numbers, signature, names)`` of a parameter value: numbers, numeric arrays,
-    (named) tuples, lists and dicts of them are numbers; anything else is a constant, kept
-    by value in the signature (so that it is part of the structure)."""
+def _flatten(value, name: str, leaf):
+    """``(value, signature)``: ``value`` with each of its numbers replaced by ``leaf(name,
+    number)`` -- numbers, numeric arrays, (named) tuples, lists and dicts of them are
+    numbers; anything else is a constant, kept by value in the signature (so that it is
+    part of the structure)."""
     if _is_number(value):
-        return [float(value)], "s", [name]
+        return leaf(name, float(value)), "s"
     if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
-        idx = [",".join(map(str, i)) for i in np.ndindex(value.shape)]
-        return ([float(v) for v in value.ravel()], ("a", value.shape),
-                [f"{name}[{i}]" for i in idx])
+        items = [leaf(f"{name}[{','.join(map(str, i))}]", float(value[i]))
+                 for i in np.ndindex(value.shape)]
+        return np.array(items, dtype=object).reshape(value.shape), ("a", value.shape)
     if isinstance(value, (tuple, list)):
         fields = getattr(value, "_fields", None)
-        nums, sigs, names = [], [], []
-        for i, v in enumerate(value):
-            sub = f"{name}.{fields[i]}" if fields else f"{name}[{i}]"
-            n, sg, nm = _flatten(v, sub)
-            nums += n
-            sigs.append(sg)
-            names += nm
+        parts = [_flatten(v, f"{name}.{fields[i]}" if fields else f"{name}[{i}]", leaf)
+                 for i, v in enumerate(value)]
+        items = [item for item, _sig in parts]
         kind = type(value) if fields else type(value).__name__
-        return nums, ("t", kind, tuple(sigs)), names
+        rebuilt = type(value)(*items) if hasattr(value, "_fields") else type(value)(items)
+        return rebuilt, ("t", kind, tuple(sig for _item, sig in parts))
     if isinstance(value, dict):
-        nums, sigs, names = [], [], []
-        for k in sorted(value, key=str):
-            n, sg, nm = _flatten(value[k], f"{name}.{k}" if name else str(k))
-            nums += n
-            sigs.append((k, sg))
-            names += nm
-        return nums, ("d", tuple(sigs)), names
+        keys = sorted(value, key=str)
+        parts = [_flatten(value[k], f"{name}.{k}" if name else str(k), leaf) for k in keys]
+        return ({k: item for k, (item, _sig) in zip(keys, parts, strict=True)},
+                ("d", tuple((k, sig) for k, (_item, sig) in zip(keys, parts, strict=True))))
     try:
         hash(value)
-        return [], ("c", value), []
+        return value, ("c", value)
     except TypeError:
-        return [], ("c", id(value)), []
+        return value, ("c", id(value))
 
 
-def _rebuild(value, symbols):
-    """``value`` with its numbers replaced by the next entries of the iterator ``symbols``."""
-    if _is_number(value):
-        return next(symbols)
-    if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
-        return np.array([next(symbols) for _ in range(value.size)],
-                        dtype=object).reshape(value.shape)
-    if isinstance(value, (tuple, list)):
-        items = [_rebuild(v, symbols) for v in value]
-        if hasattr(value, "_fields"):
-            return type(value)(*items)
-        return type(value)(items)
-    if isinstance(value, dict):
-        return {k: _rebuild(value[k], symbols) for k in sorted(value, key=str)}
-    return value
+def _numbers(value) -> tuple[list, object]:
+    """``(numbers, signature)`` of a parameter value (:func:`_flatten`)."""
+    numbers = []
 
+    def number(_name, v):
+        numbers.append(v)
+        return v
 
-def _resolve(sub, parent, passed: dict) -> dict:
-    """A subsystem's parameters as python-control resolves them in an interconnection."""
-    local = dict(sub.params)
-    local.update(parent.params)
-    local.update(passed)
-    return local
+    return numbers, _flatten(value, "", number)[1]
 
 
 def _own(sys, passed: dict) -> dict:
-    """A block's parameters at the top level (python-control: own defaults, then overrides)."""
+    """A block's parameters as python-control resolves them: its own defaults, then what is
+    passed (to a block inside an interconnection: the interconnection's resolved ones)."""
     local = dict(sys.params)
     local.update(passed)
     return local
 
 
 def _law_numbers(block, eff):
+    """The numbers a law system contributes to the parameter vector, before flattening."""
     try:
         return block.numeric(eff)
     except (KeyError, TypeError, ValueError) as exc:
@@ -150,25 +134,43 @@ def _law_numbers(block, eff):
 
 
 def _param_value(block, eff):
-    """The numbers a block contributes to the parameter vector, before flattening: a law
-    system's ``numeric``, or a traced block's own parameters (python-control passes every
+    """The same for a traced block: its own parameters (python-control passes every
     parameter of the loop; a traced function reads its own)."""
-    if isinstance(block, LawSystem):
-        return _law_numbers(block, eff)
     return {k: eff[k] for k in block.params}
 
 
 # ----------------------------------------------------------------------------- structure
-def _labels(sys):
-    return (tuple(sys.input_labels), tuple(sys.output_labels), tuple(sys.state_labels),
-            sys.dt)
+def _blocks(sys, eff: dict, path: str, out: list) -> list:
+    """``out`` with ``(path, structure, numbers)`` of ``sys`` and of every block inside it
+    appended, in compile order: what is not a run-time parameter, and the numbers that are
+    (the compiled parameter vector's entries of the block)."""
+    head = (type(sys).__name__, sys.name, tuple(sys.input_labels), tuple(sys.output_labels),
+            tuple(sys.state_labels), sys.dt)
+    if isinstance(sys, ScenarioSignals):
+        out.append((path, (*head, "source", sys.kind, sys.V), []))
+    elif isinstance(sys, ct.StateSpace):  # the nonzero entries, column by column (casadi's)
+        mats = [np.asarray(M, dtype=float).T for M in (sys.A, sys.B, sys.C, sys.D)]
+        patterns = tuple((M.T.shape, (M.T != 0).tobytes()) for M in mats)
+        numbers = [v for M in mats for v in M[M != 0].tolist()]
+        out.append((path, (*head, "ss", patterns), numbers))
+    elif isinstance(sys, ct.InterconnectedSystem):
+        maps = tuple((M.shape, np.ascontiguousarray(M).tobytes())
+                     for M in (sys.connect_map, sys.input_map, sys.output_map))
+        out.append((path, (*head, "ic", maps, len(sys.syslist)), []))
+        for sub in sys.syslist:
+            _blocks(sub, _own(sub, eff), f"{path}.{sub.name}", out)
+    elif isinstance(sys, LawSystem):
+        numbers, sig = _numbers(_law_numbers(sys, eff))
+        out.append((path, (*head, "law", sys.structure, sig), numbers))
+    elif isinstance(sys, ct.NonlinearIOSystem):
+        numbers, sig = _numbers(_param_value(sys, eff))
+        out.append((path, (*head, "nl", sys.updfcn, sys.outfcn, sig), numbers))
+    else:
+        raise TypeError(f"cannot compile a {type(sys).__name__} ({sys.name!r})")
+    return out
 
 
-def _ss_patterns(sys):
-    return tuple((M.shape, (np.asarray(M) != 0).tobytes()) for M in (sys.A, sys.B, sys.C, sys.D))
-
-
-def structure_of(sys, params: dict | None = None, _parent=None, _passed=None) -> tuple:
+def structure_of(sys, params: dict | None = None) -> tuple:
     """Hashable description of everything in ``sys`` that is not a run-time parameter.
 
     Two systems with equal structures (with their parameter overrides
@@ -177,23 +179,8 @@ def structure_of(sys, params: dict | None = None, _parent=None, _passed=None) ->
     sparsity of every ``StateSpace`` matrix, each law system's declared
     ``structure`` and, for traced blocks, their functions themselves.
     """
-    passed = dict(params or {}) if _passed is None else _passed
-    eff = _own(sys, passed) if _parent is None else _resolve(sys, _parent, passed)
-    head = (type(sys).__name__, sys.name, _labels(sys))
-    if isinstance(sys, ScenarioSignals):
-        return (*head, "source", sys.kind, sys.V)
-    if isinstance(sys, ct.StateSpace):
-        return (*head, "ss", _ss_patterns(sys))
-    if isinstance(sys, ct.InterconnectedSystem):
-        children = tuple(structure_of(s, None, sys, eff) for s in sys.syslist)
-        maps = tuple((M.shape, np.ascontiguousarray(M).tobytes())
-                     for M in (sys.connect_map, sys.input_map, sys.output_map))
-        return (*head, "ic", maps, children)
-    if isinstance(sys, LawSystem):
-        return (*head, "law", sys.structure, _flatten(_law_numbers(sys, eff))[1])
-    if isinstance(sys, ct.NonlinearIOSystem):
-        return (*head, "nl", sys.updfcn, sys.outfcn, _flatten(_param_value(sys, eff))[1])
-    raise TypeError(f"cannot compile a {type(sys).__name__} ({sys.name!r})")
+    blocks = _blocks(sys, _own(sys, dict(params or {})), sys.name, [])
+    return tuple((path, structure) for path, structure, _numbers in blocks)
 
 
 # ----------------------------------------------------------------------------- tracing
@@ -265,19 +252,19 @@ def _trace_call(block, fn, what, *args):
             f"(ops.if_else, ops.fmax, ...)") from None
 
 
-def _verify(block, fn_sym, eff, nx, nu, rng_seed=20261215):
+def _verify(block, fn_sym, value, nx, nu, rng_seed=20261215):
     """Compare a traced block with its own functions at seeded points (TraceError if not)."""
     rng = np.random.default_rng(rng_seed)
     points = [(0.0, np.zeros(nx), np.zeros(nu))]
     points += [(float(rng.uniform(0, 5)), rng.normal(0, 0.1, nx), rng.normal(0, 0.1, nu))
                for _ in range(3)]
-    pvec = np.array(_flatten(eff)[0], dtype=float)
+    pvec = np.array(_numbers(value)[0], dtype=float)
     checked = 0
     for t, x, u in points:
         try:
-            ref_u = np.asarray(block.updfcn(t, x, u, eff), dtype=float).ravel() \
+            ref_u = np.asarray(block.updfcn(t, x, u, value), dtype=float).ravel() \
                 if block.nstates else np.zeros(0)
-            ref_y = (np.asarray(block.outfcn(t, x, u, eff), dtype=float).ravel()
+            ref_y = (np.asarray(block.outfcn(t, x, u, value), dtype=float).ravel()
                      if block.outfcn is not None else x[:block.noutputs])
         except Exception:  # outside the block's own domain: nothing to compare there
             continue
@@ -312,15 +299,14 @@ class _Builder:
         self.verify = verify
         self.t = ca.SX.sym("t")
         self.params = []  # (name, SX column)
-        self.signatures = []  # per leaf block: (path, signature)
         self.exogenous = []  # (path, kind, labels, SX column)
 
     # -- symbols
-    def param(self, names):
-        """One SX symbol per parameter entry (``names``: one per entry)."""
-        syms = [self.ca.SX.sym(n) for n in names]
-        self.params += list(zip(names, syms, strict=True))
-        return syms
+    def param(self, name: str, _value=None):
+        """The SX symbol of the next parameter entry, ``name`` (a :func:`_flatten` leaf)."""
+        sym = self.ca.SX.sym(name)
+        self.params.append((name, sym))
+        return sym
 
     # -- blocks
     def block(self, sys, path, x, u, eff):
@@ -329,17 +315,13 @@ class _Builder:
         if isinstance(sys, ScenarioSignals):
             r = ca.SX.sym(path, sys.noutputs)
             self.exogenous.append((path, sys.kind, tuple(sys.output_labels), r))
-            self.signatures.append((path, "source"))
             return [], [r[i] for i in range(sys.noutputs)]
         if isinstance(sys, ct.StateSpace):
             return self._ss(sys, path, x, u)
         if isinstance(sys, ct.InterconnectedSystem):
             return self._ic(sys, path, x, u, eff)
         if isinstance(sys, LawSystem):
-            value = _law_numbers(sys, eff)
-            _nums, sig, names = _flatten(value, path)
-            self.signatures.append((path, sig))
-            q = _rebuild(value, iter(self.param(names)))
+            q, _sig = _flatten(_law_numbers(sys, eff), path, self.param)
             try:
                 upd, out = sys.law(self.t, x, u, q, self.ops)
             except TraceError:
@@ -356,17 +338,14 @@ class _Builder:
     def _ss(self, sys, path, x, u):
         ca = self.ca
         mats = []
-        sig = []
         for label, M in zip("ABCD", (sys.A, sys.B, sys.C, sys.D), strict=True):
             M = np.asarray(M, dtype=float)
             rows, cols = np.nonzero(M.T)  # column-major order: casadi's
             n = rows.size
-            syms = self.param([f"{path}.{label}[{r},{c}]" for r, c in zip(cols, rows,
-                                                                         strict=True)])
+            syms = [self.param(f"{path}.{label}[{r},{c}]") for r, c in zip(cols, rows,
+                                                                          strict=True)]
             sp = ca.Sparsity.triplet(M.shape[0], M.shape[1], cols.tolist(), rows.tolist())
             mats.append(ca.SX(sp, ca.vertcat(*syms)) if n else ca.SX(M.shape[0], M.shape[1]))
-            sig.append((M.shape, (M != 0).tobytes()))
-        self.signatures.append((path, ("ss", tuple(sig))))
         A, B, C, D = mats
         xv = ca.vertcat(*x) if x else ca.SX(0, 1)
         uv = ca.vertcat(*u) if u else ca.SX(0, 1)
@@ -379,10 +358,9 @@ class _Builder:
     def _traced(self, sys, path, x, u, eff):
         ca = self.ca
         value = _param_value(sys, eff)
-        _nums, sig, names = _flatten(value, path)
-        self.signatures.append((path, sig))
-        syms = self.param(names)
-        q = _rebuild(value, iter(syms))
+        first = len(self.params)
+        q, _sig = _flatten(value, path, self.param)
+        syms = [sym for _name, sym in self.params[first:]]
         xo = np.array(x, dtype=object) if x else np.zeros(0, dtype=object)
         uo = np.array(u, dtype=object) if u else np.zeros(0, dtype=object)
         upd = _to_list(_trace_call(sys, sys.updfcn, "update", self.t, xo, uo, q),
@@ -412,7 +390,7 @@ class _Builder:
             ui_sym = ca.SX.sym(f"{path}.{sub.name}.u", sub.ninputs)
             ui = [ui_sym[k] for k in range(sub.ninputs)]
             upd, out = self.block(sub, f"{path}.{sub.name}" if path else sub.name, xi, ui,
-                                  _resolve(sub, sys, eff))
+                                  _own(sub, eff))
             yv = ca.vertcat(*out) if out else ca.SX(0, 1)
             feed = bool(sub.ninputs) and bool(out) and \
                 any(ca.depends_on(yv, ui_sym[k]) for k in range(sub.ninputs))
@@ -512,7 +490,6 @@ class CompiledSystem:
         t0 = time.perf_counter()
         params = dict(params or {})
         self.structure = structure_of(sys, params)
-        self._source = sys  # packing this system needs no structure check
         self.dt = sys.dt
         self.nx = sys.nstates
         self.state_labels = tuple(sys.state_labels)
@@ -527,10 +504,9 @@ class CompiledSystem:
             us = [u[i] for i in range(sys.ninputs)]
             b.exogenous.append(("", "input", tuple(sys.input_labels), u))
         if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
-            upd, out = b._ic(sys, "", xs, us, params)
+            upd, out = b._ic(sys, "", xs, us, _own(sys, params))
         else:
             upd, out = b.block(sys, sys.name, xs, us, _own(sys, params))
-        self._signatures = tuple(b.signatures)
         self.exogenous = tuple((path, kind, labels) for path, kind, labels, _ in b.exogenous)
         self.nr = sum(len(labels) for _, _, labels in self.exogenous)
         r = ca.vertcat(*[sym for *_, sym in b.exogenous]) if b.exogenous else ca.SX(0, 1)
@@ -549,69 +525,38 @@ class CompiledSystem:
     def pack(self, sys, params: dict | None = None) -> np.ndarray:
         """The parameter vector of ``sys`` (of this structure) with python-control
         parameter overrides ``params`` (as ``input_output_response(params=...)``)."""
-        params = dict(params or {})
-        if sys is not self._source and structure_of(sys, params) != self.structure:
-            raise ValueError(f"pack: {sys.name!r} does not have the compiled structure (another "
-                             f"block, signal, switching, allocation, filter order ...): "
-                             f"compile it with compile_system")
-        leaves = []
-        if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
-            _leaf_values(sys, params, "", leaves, top=True)
-        else:
-            _leaf_values(sys, _own(sys, params), sys.name, leaves, top=False)
-        sigs = tuple((path, sig) for path, sig, _ in leaves)
-        if sigs != self._signatures:
-            bad = next(((a, b) for a, b in zip(sigs, self._signatures, strict=False) if a != b),
-                       None)
-            where = f" (block {bad[1][0]!r})" if bad else ""
-            raise ValueError(f"pack: the system or its parameters do not fit the compiled "
-                             f"structure{where}: compile it again")
-        values = [v for _, _, vals in leaves for v in vals]
-        return np.array(values, dtype=float)
+        blocks = _blocks(sys, _own(sys, dict(params or {})), sys.name, [])
+        structure = tuple((path, what) for path, what, _numbers in blocks)
+        if structure != self.structure:
+            bad = next((path for (path, what), compiled in zip(structure, self.structure,
+                                                              strict=False)
+                        if (path, what) != compiled), None)
+            where = f" (block {bad!r})" if bad else ""
+            raise ValueError(f"pack: {sys.name!r} does not have the compiled structure{where} "
+                             f"(another block, signal, switching, allocation, filter order "
+                             f"...): compile it with compile_system")
+        return np.array([v for *_, numbers in blocks for v in numbers], dtype=float)
 
     def positions(self, key: str) -> list[int]:
         """Indices in ``p`` of the scalar parameter ``key`` of any block (``block.key``)."""
         return [i for i, name in enumerate(self.param_names)
                 if name == key or name.endswith("." + key)]
 
-    def exogenous_slices(self) -> dict:
-        """``{kind: slice of r}`` for the exogenous blocks."""
-        out, i = {}, 0
-        for _path, kind, labels in self.exogenous:
-            out[kind] = slice(i, i + len(labels))
-            i += len(labels)
-        return out
-
-
-def _leaf_values(sys, eff, path, leaves, top):
-    """Append ``(path, signature, numbers)`` of every leaf block in compile order."""
-    if top:
-        for sub in sys.syslist:
-            _leaf(sub, _resolve(sub, sys, eff), sub.name, leaves)
-    else:
-        _leaf(sys, eff, path, leaves)
-
-
-def _leaf(sys, eff, path, leaves):
-    if isinstance(sys, ScenarioSignals):
-        leaves.append((path, "source", []))
-    elif isinstance(sys, ct.StateSpace):
-        vals, sig = [], []
-        for M in (sys.A, sys.B, sys.C, sys.D):
-            M = np.asarray(M, dtype=float)
-            rows, cols = np.nonzero(M.T)
-            vals += M.T[rows, cols].tolist()
-            sig.append((M.shape, (M != 0).tobytes()))
-        leaves.append((path, ("ss", tuple(sig)), vals))
-    elif isinstance(sys, ct.InterconnectedSystem):
-        for sub in sys.syslist:
-            _leaf(sub, _resolve(sub, sys, eff), f"{path}.{sub.name}", leaves)
-    else:
-        nums, sig, _names = _flatten(_param_value(sys, eff))
-        leaves.append((path, sig, nums))
-
 
 _CACHE: collections.OrderedDict = collections.OrderedDict()
+
+
+def remembered(cache: collections.OrderedDict, key, build, size: int = CACHE_SIZE):
+    """``cache[key]``, made by ``build()`` if absent; the ``size`` most recently used kept
+    (the compiled systems here, the simulators of :func:`.get_simulator`)."""
+    value = cache.get(key)
+    if value is None:
+        value = cache[key] = build()
+        while len(cache) > size:
+            cache.popitem(last=False)
+    else:
+        cache.move_to_end(key)
+    return value
 
 
 def compile_system(sys, params: dict | None = None, *, verify: bool = True) -> CompiledSystem:
@@ -648,13 +593,5 @@ def compile_system(sys, params: dict | None = None, *, verify: bool = True) -> C
     >>> cs.nx
     4
     """
-    key = structure_of(sys, params)
-    hit = _CACHE.get(key)
-    if hit is not None:
-        _CACHE.move_to_end(key)
-        return hit
-    compiled = CompiledSystem(sys, params, verify=verify)
-    _CACHE[key] = compiled
-    while len(_CACHE) > CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return compiled
+    return remembered(_CACHE, structure_of(sys, params),
+                      lambda: CompiledSystem(sys, params, verify=verify))

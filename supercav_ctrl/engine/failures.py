@@ -65,7 +65,6 @@ def short_error(exc: Exception) -> str:
     return (lines[-1] if lines else type(exc).__name__)[:300]
 
 
-def quiet_casadi():
-    """Keep casadi's dump of a failed call (its inputs, printed by the C++ layer) off the
-    terminal; the failure still raises ``RuntimeError``."""
-    return quiet_stderr()
+#: Keep casadi's dump of a failed call (its inputs, printed by the C++ layer) off the
+#: terminal; the failure still raises ``RuntimeError`` (:func:`quiet_stderr`).
+quiet_casadi = quiet_stderr

@@ -29,9 +29,7 @@ keeps cvodes and its sensitivities).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import platform
 import subprocess
 import tempfile
 import threading
@@ -42,9 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..model.domain import SimulationFailed
 from ..model.errors import InputError
-from .cache import c_compiler, compile_directory, store
-from .runner import _scenario_inputs, local_times
+from .cache import _key, c_compiler, cached, compile_directory
+from .runner import Runner, local_times
 
 __all__ = ["NDFLibrary", "NDFRunner", "NDFFailed", "NDF_FLAGS"]
 
@@ -66,13 +65,17 @@ _I64 = ctypes.POINTER(ctypes.c_longlong)
 _L = ctypes.POINTER(ctypes.c_long)
 
 
-class NDFFailed(RuntimeError):
-    """A run the integrator could not finish: ``time`` reached, ``records`` written."""
+class NDFFailed(SimulationFailed):
+    """A run the integrator could not finish: the ``time`` reached and ``partial`` =
+    (times, states) recorded before it; its text is the integrator's ``message`` alone
+    (what a sweep's error column reports)."""
 
-    def __init__(self, message: str, time: float, records: int):
-        super().__init__(message)
-        self.time = time
-        self.records = records
+    def __init__(self, message: str, time: float, partial):
+        super().__init__(time, message)
+        self.partial = partial
+
+    def __str__(self):
+        return self.message
 
 
 def _compiler() -> str:
@@ -136,15 +139,8 @@ class NDFLibrary:
         self.szw = max(int(f.sz_w()) for f in self.functions)
         if any(f.sz_iw() for f in self.functions):
             raise RuntimeError("ndf: the generated functions need integer work")
-        h = hashlib.sha256()
-        for part in (ca.__version__, platform.machine(), platform.system(),
-                     repr(NDF_FLAGS), SOURCE.read_text()):
-            h.update(part.encode())
-            h.update(b"\0")
-        for f in self.functions:
-            h.update(f.serialize().encode())
-        self.key = h.hexdigest()
-        self.binary, self.from_cache = store(f"{self.key}.ndf.z", self._build)
+        self.key = _key(self.functions, NDF_FLAGS, SOURCE.read_text())
+        self.binary, self.from_cache, _data = cached(f"{self.key}.ndf.z", self._build)
         self._lib = None
         self.load()
         self.compile_time = _time.perf_counter() - t0
@@ -247,7 +243,7 @@ class NDFLibrary:
         return Y
 
 
-class NDFRunner:
+class NDFRunner(Runner):
     """The :class:`~supercav_ctrl.engine.runner.Runner` interface over an :class:`NDFLibrary`.
 
     ``segments`` and ``time`` are the simulator's (``(t0, t1, tout,
@@ -256,24 +252,15 @@ class NDFRunner:
 
     def __init__(self, library: NDFLibrary, rows, idx, states: bool, segments, time,
                  input_spec, rtol: float, atol: float, max_num_steps: int):
+        super().__init__(None, rows, states, input_spec, time)
         self.library = library
-        self.rows = tuple(rows)
         self.idx = list(idx)
-        self.states = bool(states)
-        self.time = time
-        self.input_spec = input_spec
         self.rtol, self.atol = float(rtol), float(atol)
         self.max_num_steps = int(max_num_steps)  # between two records, as cvodes' mxstep
-        self.nx = library.n
-        self.blocks = None
         self._local = threading.local()
         # per segment: its start, record times in its own time, grid samples it records
         self._plan = [(a, local_times(tout, a), tout.size - (1 if end_extra else 0), end_extra)
                       for a, _b, tout, end_extra in segments]
-
-    def inputs(self, scenario) -> list[np.ndarray]:
-        """The scenario inputs of one point (as :meth:`.Simulator.inputs`)."""
-        return _scenario_inputs(self.input_spec, scenario)
 
     def _buffers(self):
         """This thread's state and output buffers (reused by :meth:`run`: fresh memory of
@@ -291,7 +278,8 @@ class NDFRunner:
     def run_one(self, x0, p, S, buffers=None):
         """States (nx x T) and all outputs (ny x T) of one point (views of ``buffers`` if
         given, else of new arrays) and the integrator's counts; raises :class:`NDFFailed`
-        with ``partial`` = (times, states) recorded before it stopped.
+        (a :class:`~supercav_ctrl.model.domain.SimulationFailed`) with ``partial`` =
+        (times, states) recorded before it stopped.
 
         Mirrors :meth:`.Simulator.chain`: each segment integrated from its own
         time 0 with its scenario numbers ``S[:, i]``, a sample exactly at a
@@ -317,10 +305,8 @@ class NDFRunner:
             if rc != 0:
                 done = min(int(stats[4]), m)
                 t = a + reached
-                exc = NDFFailed(f"ndf: {_CODES.get(rc, f'error {rc}')} at t = {t:.6g} s",
-                                t, k + done)
-                exc.partial = (T[:k + done], X[:k + done].T.copy())
-                raise exc
+                raise NDFFailed(f"ndf: {_CODES.get(rc, f'error {rc}')} at t = {t:.6g} s", t,
+                                (T[:k + done], X[:k + done].T.copy()))
             start = X[k + local.size - 1].copy()  # the state at the segment's end
             pidx[k:k + m] = i
             if not end_extra and i < last:  # the sample at the breakpoint: the next segment's

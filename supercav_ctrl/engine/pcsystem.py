@@ -24,13 +24,11 @@ against.
 
 from __future__ import annotations
 
-from types import SimpleNamespace
+import functools
 
 import control as ct
 import numpy as np
 
-from ..loop.assembly import ScenarioSignals
-from ..loop.reference import reference_signals
 from ..loop.scenarios import Scenario
 from ..model.ops import casadi_ops
 from .compiler import compile_system
@@ -62,32 +60,15 @@ class _Evaluator:
         return out.T if self.transpose else out
 
 
-class _Lazy:
-    """An :class:`_Evaluator` built on its first call: the Jacobian, which only a solver that
-    asks for it needs (compiled to C it is most of the system's compile time: AFOSMC 4.4 s
-    of 4.8 s)."""
-
-    def __init__(self, build):
-        self._build, self._evaluator = build, None
-
-    def __call__(self, t, x):
-        if self._evaluator is None:
-            self._evaluator = self._build()
-        return self._evaluator(t, x)
-
-
 def scenario_signals(compiled, loop, scenario: Scenario, t):
     """The exogenous inputs of ``compiled`` (reference and environment, in its order) on
-    ``scenario`` as a casadi expression of the time ``t``."""
+    ``scenario`` as a casadi expression of the time ``t``: the loop's source blocks' own."""
     import casadi as ca
 
-    sources = {blk.kind: blk for blk in loop.syslist if isinstance(blk, ScenarioSignals)}
+    blocks = {blk.name: blk for blk in loop.syslist}
     ops = casadi_ops()
-    spec = SimpleNamespace(depth=scenario.reference.depth, shape=scenario.reference.shape,
-                           time=scenario.reference.time, pitch=scenario.reference.pitch)
-    signals = {"reference": list(reference_signals(t, spec, sources["reference"].V, ops)),
-               "environment": list(scenario.environment_signals(t, ops))}
-    return ca.vertcat(*[v for _path, kind, _labels in compiled.exogenous for v in signals[kind]])
+    return ca.vertcat(*[v for path, _kind, _labels in compiled.exogenous
+                        for v in blocks[path].signals(t, scenario, ops)])
 
 
 def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
@@ -137,7 +118,9 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
     opts = jit_options() if jit else {}
     xdot = compiled.update(t, x, r, p)
     f = _Evaluator(ca.Function("loop_update", [t, x], [xdot], opts))
-    jac = _Lazy(lambda: _Evaluator(ca.Function(
+    # built on its first call: only a solver that asks for the Jacobian needs it (compiled
+    # to C it is most of the system's compile time: AFOSMC 4.4 s of 4.8 s)
+    jac = functools.cache(lambda: _Evaluator(ca.Function(
         "loop_jacobian", [t, x], [ca.densify(ca.jacobian(xdot, x))], opts)))
     y = _Evaluator(ca.Function("loop_output", [t, x], [compiled.output(t, x, r, p)], opts))
     sys = ct.nlsys(lambda t, x, u, _p: f(t, x), lambda t, x, u, _p: y(t, x),
@@ -145,5 +128,5 @@ def compiled_system(loop, scenario: Scenario, params: dict | None = None, *,
                    dt=loop.dt, name=name or f"{loop.name}_compiled",
                    params={"scenario": scenario})
     sys.compiled = compiled
-    sys.state_jacobian = jac
+    sys.state_jacobian = lambda t, x: jac()(t, x)
     return sys

@@ -70,6 +70,16 @@ def local_times(times, t0: float) -> np.ndarray:
     return np.round(np.asarray(times, dtype=float) - t0, 12)
 
 
+def _exogenous(exogenous, ref, env) -> list:
+    """The exogenous vector r in the compiled order (``exogenous``: a
+    :class:`~supercav_ctrl.engine.compiler.CompiledSystem`'s), from the reference and
+    environment signals."""
+    parts = []
+    for _path, kind, _labels in exogenous:
+        parts += list(ref) if kind == "reference" else list(env)
+    return parts
+
+
 def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
     if spec[0] == "segments":
         ref = scenario.reference
@@ -80,30 +90,28 @@ def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
                                    dtype=float), (len(REFERENCE_SIGNALS), ts.size))
     env = np.broadcast_to(np.array(scenario.environment_signals(ts, NUMPY), dtype=float),
                           (len(ENVIRONMENT_SIGNALS), ts.size))
-    rows = [ts[None, :]]
-    for _path, kind, _labels in exogenous:
-        rows.append(ref if kind == "reference" else env)
-    return [np.vstack(rows)]
+    return [np.vstack([ts[None, :], *_exogenous(exogenous, ref, env)])]
 
 
 class Runner:
     """Compiled runs of many parameter points at once; picklable (for processes and Dask).
 
-    :meth:`run` evaluates ``n`` points, mapped over ``threads`` threads by
-    casadi (``Function.map``); the fixed-step scheme is advanced block by
-    block.  The casadi functions travel as their serialized form.
+    :meth:`run` evaluates ``n`` points of ``fn``, mapped over ``threads``
+    threads by casadi (``Function.map``); the fixed-step scheme is advanced
+    block by block.  The casadi functions travel as their serialized form.
+    :class:`~supercav_ctrl.engine.ndf.NDFRunner` is the same interface over
+    the engine's own integrator.
     """
 
-    def __init__(self, fn, rows, states, blocks, nx, input_spec, time, blob=None):
+    def __init__(self, fn, rows, states, input_spec, time, blocks=None, blob=None):
         self.fn = fn
         self._blob = blob  # compressed serialization, if known (a loaded binary cannot be
         # serialized again by casadi)
         self.rows = tuple(rows)
         self.states = bool(states)
-        self.blocks = blocks  # None (one cvodes call) or (nblocks, steps, records)
-        self.nx = nx
         self.input_spec = input_spec
         self.time = time
+        self.blocks = blocks  # None (one cvodes call) or (nblocks, steps, records)
         self._maps = {}
 
     def __getstate__(self):

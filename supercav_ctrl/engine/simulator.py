@@ -33,8 +33,9 @@ the tuner reuse one :class:`Simulator` for every point of a structure
 (:meth:`Simulator.runner` maps it over many points: a
 :class:`~supercav_ctrl.engine.runner.Runner`; compiled to C, it is kept on
 disk by :mod:`~supercav_ctrl.engine.cache`).  What ``simulate(...,
-engine="casadi")`` calls -- the options, the cache of simulators, one run --
-is :mod:`~supercav_ctrl.engine.entry`'s; how a failed call is reported is
+engine="casadi")`` calls -- the options, one run, its response and numerics --
+is :class:`~supercav_ctrl.runs.backends.Casadi`'s (the cache of simulators is
+:func:`get_simulator`'s); how a failed call is reported is
 :mod:`~supercav_ctrl.engine.failures`'s.
 """
 
@@ -57,14 +58,15 @@ from ..model.domain import SimulationFailed
 from ..model.errors import InputError
 from ..model.ops import casadi_ops
 from ..model.vehicle import mass_change_error
-from .cache import cached
-from .compiler import compile_system
+from .cache import _key, cached, compress, decompress
+from .compiler import compile_system, remembered, structure_of
 from .failures import quiet_casadi, short_error
-from .ndf import NDFFailed, NDFLibrary, NDFRunner
+from .ndf import NDFLibrary, NDFRunner
 from .runner import (
     _JIT_INTEGRATOR_FLAGS,
     JIT_KEY,
     Runner,
+    _exogenous,
     _jitted,
     _scenario_inputs,
     jit_options,
@@ -107,6 +109,7 @@ def _segments(T: np.ndarray, breakpoints) -> list[tuple[float, float, np.ndarray
 
 
 def _time_key(scenario: Scenario, continuous: bool) -> tuple:
+    """What a scenario must share with a simulator's (grid, breakpoints, reference shape)."""
     ref = scenario.reference
     bp = scenario.breakpoints if continuous else ()
     return (scenario.duration, scenario.output_dt, bp, ref.shape, ref.pitch,
@@ -119,7 +122,7 @@ def held_loop(loop: ClosedLoop, hold: float, substeps: int | None = None) -> Clo
     hold = check_sample_time(hold, "hold")
     return closed_loop(discretize(loop.controller, hold), loop.plant, delta_max=loop.delta_max,
                        substeps=10 if substeps is None else substeps, bounds=loop.bounds,
-                       name=loop.name)
+                       hardware=loop.hardware, name=loop.name)
 
 
 def _reference_source(loop):
@@ -127,14 +130,6 @@ def _reference_source(loop):
         if getattr(blk, "kind", None) == "reference":
             return blk
     raise ValueError("the loop has no reference block")
-
-
-def _exogenous(compiled, ref, env):
-    """The exogenous vector r in the compiled order, from the reference and environment."""
-    parts = []
-    for _path, kind, _labels in compiled.exogenous:
-        parts += list(ref) if kind == "reference" else list(env)
-    return parts
 
 
 class Simulator:
@@ -145,8 +140,8 @@ class Simulator:
     loop : ClosedLoop
     scenario : Scenario
         Fixes the recording grid, the breakpoints and the reference shape and
-        pitch mode; any scenario with the same :meth:`time_key` can be
-        simulated with it (different payloads, disturbance sizes, depths).
+        pitch mode; any scenario that shares them can be simulated with it
+        (different payloads, disturbance sizes, depths: :meth:`check_scenario`).
     params : dict, optional
         python-control parameter overrides the compiled structure must admit.
     hold : float, optional
@@ -157,9 +152,8 @@ class Simulator:
         What integrates a continuous loop (:data:`INTEGRATORS`; ignored by the
         fixed-step scheme).
     rtol, atol, max_num_steps, linear_solver, jit
-        cvodes settings (:data:`~supercav_ctrl.engine.entry.ENGINE_DEFAULTS`;
-        the tolerances default to the python-control path's, as in
-        :func:`~supercav_ctrl.engine.entry.simulate_casadi`); ``jit`` also
+        Integrator settings (what ``simulate(..., engine="casadi")`` passes:
+        :attr:`~supercav_ctrl.runs.backends.Casadi.defaults`); ``jit`` also
         compiles the fixed-step scheme.
 
     Attributes
@@ -218,7 +212,7 @@ class Simulator:
         self.bounds = loop.bounds
         self.V = _reference_source(self.model_loop).V
         self.breakpoints = scenario.breakpoints if not self.fixed_step else ()
-        self._key = self.time_key(scenario)
+        self._key = _time_key(scenario, not self.fixed_step)
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
         self._ps = self.model_loop.plant_states
         c = self.compiled
@@ -233,7 +227,8 @@ class Simulator:
 
             def signals(time):
                 ref = reference_signals(time, spec, self.V, casadi_ops())
-                return ref, ca.vertcat(*_exogenous(c, ref, [s[2 + i] for i in range(3)]))
+                return ref, ca.vertcat(*_exogenous(c.exogenous, ref,
+                                                   [s[2 + i] for i in range(3)]))
 
             # cvodes integrates each segment in its own time tau from 0, the segment's
             # start t0 a parameter: segments with the same grid (the mass-change scenario's
@@ -250,10 +245,11 @@ class Simulator:
                                  "disable_internal_warnings": True}
             self._dae = {"t": tau, "x": x, "p": ca.vertcat(P, t0), "ode": xdot}
             self.segments = _segments(self.time, self.breakpoints)
-            # Interpreted integrators always (about 0.1 s): the key of the compiled runs in
-            # the disk cache, and the failure analysis; compiled ones on demand.
-            self._plain_integrators = self._make_integrators(False)
-            self._c_integrators = None
+            # cvodes' interpreted integrators always (about 0.1 s): the key of the compiled
+            # runs in the disk cache, and the failure analysis; compiled ones on demand.
+            self._integrators = {}  # {jit: the segments' cvodes integrators}
+            if integrator == "cvodes":
+                self._cvodes(False)
             self._yfun = ca.Function("closed_loop_outputs", [t, x, P], [y], ["t", "x", "p"],
                                      ["y"])
             self._ymaps = {}
@@ -282,12 +278,12 @@ class Simulator:
             d = ca.SX.sym("d", 1 + c.nr)  # time and exogenous signals at the sample
             r = d[1:]
             x_next = c.update(d[0], x, r, p)
-            keep = self._guard(x, r[self._z_cmd_row()])
+            z_cmd = [label for *_, labels in c.exogenous for label in labels].index("z_cmd")
+            keep = self._guard(x, r[z_cmd])
             x_next = keep * x_next + (1.0 - keep) * x
             y = c.output(d[0], x, r, p)
-            step = ca.Function("closed_loop_step", [x, p, d], [x_next, y],
-                               ["x", "p", "d"], ["x_next", "y"])
-            self._step = step
+            self._step = ca.Function("closed_loop_step", [x, p, d], [x_next, y],
+                                     ["x", "p", "d"], ["x_next", "y"])
             self._accums = {}
             self._input_spec = ("samples", self.sample_times, self.V, c.exogenous)
         self._runners = {}
@@ -296,7 +292,10 @@ class Simulator:
         self.used = False  # simulate_casadi reports the compile time with the first run
 
     # ------------------------------------------------------------------ compiled pieces
-    def _make_integrators(self, jit: bool) -> list:
+    def _cvodes(self, jit: bool) -> list:
+        """The cvodes integrators of the segments, compiled to C if ``jit`` (built once)."""
+        if jit in self._integrators:
+            return self._integrators[jit]
         opts = dict(self._cvodes_opts)
         if jit:
             # cvodes compiles the right-hand side and its Jacobian (about 1 s at -Og;
@@ -304,7 +303,7 @@ class Simulator:
             # slower).
             opts.update(jit_options(_JIT_INTEGRATOR_FLAGS))
         shared: dict = {}
-        out = []
+        out = self._integrators[jit] = []
         for a, _b, tout, _e in self.segments:
             local = tuple(local_times(tout, a))
             if local not in shared:
@@ -332,11 +331,7 @@ class Simulator:
     def integrators(self) -> list:
         """The cvodes integrators of the segments (compiled to C if ``jit``; built on
         first use)."""
-        if not self.jit:
-            return self._plain_integrators
-        if self._c_integrators is None:
-            self._c_integrators = self._make_integrators(True)
-        return self._c_integrators
+        return self._cvodes(self.jit)
 
     def _accum(self, jit: bool):
         """The fixed-step scheme over one block of samples (casadi ``mapaccum``)."""
@@ -344,14 +339,6 @@ class Simulator:
             step = _jitted(self._step) if jit else self._step
             self._accums[jit] = step.mapaccum("block", self.block_steps, [0], [0])
         return self._accums[jit]
-
-    def _z_cmd_row(self) -> int:
-        i = 0
-        for _path, kind, labels in self.compiled.exogenous:
-            if kind == "reference":
-                return i + list(labels).index("z_cmd")
-            i += len(labels)
-        raise ValueError("the loop has no reference block")
 
     def _guard(self, x, z_cmd):
         """1 while the plant state is within (1 + FREEZE_MARGIN) times the bounds, else 0."""
@@ -361,14 +348,10 @@ class Simulator:
         return ops.if_else(worst < 1.0 + FREEZE_MARGIN, 1.0, 0.0)
 
     # ------------------------------------------------------------------ scenario data
-    def time_key(self, scenario: Scenario) -> tuple:
-        """What a scenario must share with this simulator's (grid, breakpoints, shape)."""
-        return _time_key(scenario, not self.fixed_step)
-
     def check_scenario(self, scenario: Scenario, vehicle=None) -> None:
         """Raise ``ValueError`` unless ``scenario`` fits this simulator (and the mass of
         ``vehicle`` -- default the loop's -- stays > 0)."""
-        if self.time_key(scenario) != self._key:
+        if _time_key(scenario, not self.fixed_step) != self._key:
             raise ValueError("scenario has another grid, breakpoints or reference shape than "
                              "the one this Simulator was compiled for")
         c = (vehicle or self.loop.vehicle_params).coefficients
@@ -409,17 +392,18 @@ class Simulator:
         blob = None
         if self.jit:  # compiled to C, or loaded compiled from the disk cache
             t0 = _time.perf_counter()
-            fn, hit, blob = cached(self._run_function(idx, states, False),
+            plain = self._run_function(idx, states, False)
+            fn, hit, blob = cached(f"{_key(plain, JIT_KEY)}.casadi.z",
                                    lambda: self._run_function(idx, states, True),
-                                   JIT_KEY)
+                                   decompress, compress)
             self.from_cache = hit if not self._runners else self.from_cache and hit
             self.compile_time += _time.perf_counter() - t0
         else:
             fn = self._run_function(idx, states, False)
         blocks = None if not self.fixed_step else \
             (self.nblocks, self.block_steps, self.time.size)
-        runner = self._runners[key] = Runner(fn, rows, states, blocks, self.nx,
-                                             self._input_spec, self.time, blob)
+        runner = self._runners[key] = Runner(fn, rows, states, self._input_spec, self.time,
+                                             blocks, blob)
         return runner
 
     @property
@@ -444,9 +428,8 @@ class Simulator:
         p = ca.MX.sym("p", self.np)
         if not self.fixed_step:
             S = ca.MX.sym("s", len(_SEGMENT_ROWS), len(self.segments))
-            integrators = self.integrators if jit else self._plain_integrators
             Xs, Ys = [], []
-            for X, tk, P in self._chain(integrators, x0, p, S):
+            for X, tk, P in self.chain(x0, p, S, self._cvodes(jit)):
                 Ys.append(self._output_map(idx, tk.size, jit)(ca.DM(tk[None, :]), X, P))
                 Xs.append(X)
             X = ca.horzcat(*Xs)
@@ -463,7 +446,7 @@ class Simulator:
             outs.insert(1, ca.densify(X))
         return ca.Function("closed_loop_block", [x0, p, D], outs)
 
-    def chain(self, x0, p, S):
+    def chain(self, x0, p, S, integrators=None):
         """The cvodes segment chain: ``[(X, times, P), ...]``, stretches of the grid in order.
 
         ``X`` are the states at ``times`` (the grid, the initial sample
@@ -472,13 +455,12 @@ class Simulator:
         holds the time (a sample exactly at a breakpoint takes the next
         segment's, as the scenario's signals are right-continuous).  casadi MX
         expressions of ``x0``, ``p`` and ``S`` (numbers give numbers), so the
-        same chain serves runs, sweeps and gradient-based tuning.
+        same chain serves runs, sweeps and gradient-based tuning.  ``integrators``:
+        default :attr:`integrators`.
         """
-        return self._chain(self.integrators, x0, p, S)
-
-    def _chain(self, integrators, x0, p, S):
         import casadi as ca
 
+        integrators = self.integrators if integrators is None else integrators
         out = []
         xa = x0
         last = len(self.segments) - 1
@@ -528,13 +510,8 @@ class Simulator:
         x0 = np.asarray(x0, dtype=float).reshape(-1)
         extra = self.inputs(scenario)
         runner = self.runner(states=True)
-        if self.integrator == "ndf":
-            try:
-                return runner.run_one(x0, p, extra[0])
-            except NDFFailed as exc:
-                err = SimulationFailed(exc.time, str(exc))
-                err.partial = exc.partial
-                raise err from None
+        if self.integrator == "ndf":  # a failure raises NDFFailed, a SimulationFailed
+            return runner.run_one(x0, p, extra[0])
         try:
             with quiet_casadi():
                 X, Y = runner.run(x0[None, :], np.asarray(p, float)[None, :], [extra])
@@ -563,7 +540,7 @@ class Simulator:
         xa = np.asarray(x0, float)
         times, cols = [self.time[:1]], [xa[:, None]]
         for i, (integ, (a, _b, tout, end_extra)) in enumerate(
-                zip(self._plain_integrators, self.segments, strict=True)):
+                zip(self._cvodes(False), self.segments, strict=True)):
             P = np.concatenate([p, S[:, i], [a]])  # the segment's start: its time origin
             try:
                 with quiet_casadi():
@@ -602,8 +579,6 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
     """The :class:`Simulator` of ``loop`` for ``scenario``'s grid with ``options`` (those of
     :class:`Simulator`), compiled once and kept (the last 32) by the loop's structure: a
     rebuilt loop of the same structure reuses it."""
-    from .compiler import structure_of
-
     held = loop.sample_time is None and options.get("integrator") == "hold"
     run = (held and options.get("hold"), _time_key(scenario, loop.sample_time is None and not held),
            tuple(sorted((k, v) for k, v in options.items() if k != "hold")))
@@ -611,13 +586,7 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
     if run in mine and mine[run] in _SIMULATORS.values():  # this loop's own, still kept
         return mine[run]
     key = (structure_of(loop, params), loop.bounds, *run)
-    sim = _SIMULATORS.get(key)
-    if sim is None:
-        sim = _SIMULATORS[key] = Simulator(loop, scenario, params, **options)
-        while len(_SIMULATORS) > 32:
-            _SIMULATORS.popitem(last=False)
-    else:
-        _SIMULATORS.move_to_end(key)
+    sim = remembered(_SIMULATORS, key, lambda: Simulator(loop, scenario, params, **options))
     if not params:
         mine[run] = sim
     return sim
