@@ -16,7 +16,7 @@ from supercav_ctrl.model.ops import SCALAR, casadi_ops
 from supercav_ctrl.studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
     BifurcationSettings,
-    _DomainStop,
+    _domain_stop,
     closed_loop_flow,
     parse_mass_range,
 )
@@ -186,12 +186,26 @@ def test_cvodes_stops_a_diverging_run_at_the_first_sample_outside_the_bounds():
     flow = closed_loop_flow()
     bounds = BifurcationSettings().bounds
     x0 = [0.0, 6.0, 0.0, 0.0]  # beyond the edge of the basin with +-0.35 rad limits
-    a = simulate_flow(flow, x0, 2.0, [0.0], stop=_DomainStop(bounds))
-    b = simulate_flow(flow, x0, 2.0, [0.0], integrator="LSODA", stop=_DomainStop(bounds))
+    a = simulate_flow(flow, x0, 2.0, [0.0], stop=_domain_stop(bounds))
+    b = simulate_flow(flow, x0, 2.0, [0.0], integrator="LSODA", stop=_domain_stop(bounds))
     assert not a.completed and not b.completed
     assert b.t_stop <= a.t_stop < b.t_stop + 1e-3 + 1e-9  # sample resolution
     assert bounds.violation(a.x[:, -1], 0.0) is not None
     assert bounds.violation(a.x[:, -2], 0.0) is None
+
+
+def test_a_stop_is_called_on_one_state_or_on_a_chunk_of_samples():
+    """The generic ``stop(t, x)``: solve_ivp's terminal event (one state) and cvodes' check of
+    each chunk (the samples as columns) end the run at the same crossing."""
+    def stop(t, x):
+        return 1.5 - np.abs(x[0])
+
+    a = simulate_flow(VDP, [0.1, 0.0], 20.0, [1.0], output_dt=1e-2, stop=stop)
+    b = simulate_flow(VDP, [0.1, 0.0], 20.0, [1.0], output_dt=1e-2, integrator="LSODA",
+                      stop=stop)
+    assert not a.completed and not b.completed and 0 < b.t_stop < 20
+    assert b.t_stop - 1e-6 <= a.t_stop < b.t_stop + 1e-2 + 1e-6  # sample resolution
+    assert a.t[-1] == a.t_stop and abs(a.x[0, -1]) > 1.5 >= np.max(np.abs(a.x[0, :-1]))
 
 
 def test_tail_slap_orbit_on_the_basin_edge_is_unstable():

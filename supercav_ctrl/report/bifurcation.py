@@ -9,6 +9,7 @@ belongs to.
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -51,21 +52,23 @@ def write_figure(path, results: dict) -> None:
     fig.savefig(path, dpi=120)
 
 
+def _outcome(mass) -> tuple:
+    """What the summary merges consecutive masses on: the counts of ``(summary row,
+    equilibrium row)``, the equilibrium's stability and its tail."""
+    row, eq = mass
+    return (row["n_equilibrium"], row["n_periodic"], row["n_other"], row["n_diverged"],
+            eq["stable"], eq["tail_in_cavity"])
+
+
 def summary_table(results: dict) -> str:
     """Markdown table: consecutive masses with the same outcome merged into one row."""
     head = ("| gain set | masses [kg] | equilibrium | periodic | other | diverged | "
             "w_eq [m/s] | max Re(eig) [1/s] | tail in cavity |")
     lines = [head, "|" + "---|" * 9]
     for name, res in results.items():
-        groups = []
-        for row, eq in zip(res.summary(), res.equilibria, strict=True):
-            key = (row["n_equilibrium"], row["n_periodic"], row["n_other"], row["n_diverged"],
-                   eq["stable"], eq["tail_in_cavity"])
-            if groups and groups[-1][0] == key:
-                groups[-1][1].append((row, eq))
-            else:
-                groups.append((key, [(row, eq)]))
-        for key, members in groups:
+        for key, group in itertools.groupby(zip(res.summary(), res.equilibria, strict=True),
+                                            _outcome):
+            members = list(group)
             m = [r["mass_kg"] for r, _ in members]
             w = [e["w_eq"] for _, e in members]
             re = [e["max_real_eig"] for _, e in members]

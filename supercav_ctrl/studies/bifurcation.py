@@ -41,7 +41,7 @@ import time as _time
 
 import numpy as np
 
-from ..controllers.common import ActuatorLimits
+from ..controllers.common import ActuatorLimits, with_overrides
 from ..controllers.state_feedback import (
     STATE_FEEDBACK_GAIN_SETS,
     StateFeedbackSettings,
@@ -53,8 +53,9 @@ from ..model.deprecation import renamed
 from ..model.domain import DivergenceBounds
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
+from ..model.ops import NUMPY
 from ..model.params import VehicleParams
-from ..model.vehicle import STATES, check_variant, planing_velocity, supercav_plant
+from ..model.vehicle import STATES, planing_velocity, supercav_plant
 from ..runs.batch import executor_of, local_mode, run_batch
 from ..runs.columns import Table, table
 from .dynamics import (
@@ -102,28 +103,9 @@ BIFURCATION_GAIN_SETS = {
 }
 
 
-class _DomainStop:
-    """:class:`DivergenceBounds` (depth command 0) as the ``stop`` of :func:`simulate_flow`."""
-
-    def __init__(self, bounds: DivergenceBounds):
-        self.bounds = bounds
-
-    def __call__(self, t, x):
-        return self.bounds.margin(x, 0.0)
-
-    def first_violation(self, X):
-        return self.bounds.first_violation(X, 0.0)
-
-
-def _resolve_settings(gain_set, settings):
-    if settings is not None:
-        if not isinstance(settings, StateFeedbackSettings):
-            raise TypeError("settings must be a StateFeedbackSettings")
-        return settings
-    if gain_set not in BIFURCATION_GAIN_SETS:
-        raise InputError(f"gain_set = {gain_set!r} is unknown; valid: "
-                         + ", ".join(map(repr, BIFURCATION_GAIN_SETS)))
-    return BIFURCATION_GAIN_SETS[gain_set]
+def _domain_stop(bounds: DivergenceBounds):
+    """``bounds`` (depth command 0) as the vectorized ``stop`` of :func:`simulate_flow`."""
+    return lambda t, x: 1.0 - bounds.ratio(x, 0.0, NUMPY)
 
 
 @renamed(params="vehicle", limits="delta_max")
@@ -150,15 +132,19 @@ def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "d
     Flow
         States: the loop's (the plant's ``z, w, theta, q``).  Attributes
         ``gain`` (K, 2 x 4), ``settings``, ``delta_max``, ``delta_trim``,
-        ``params``, ``variant``, ``planing``, ``loop`` and ``deflections(x)``.
+        ``vehicle``, ``variant``, ``planing``, ``loop`` and ``deflections(x)``.
     """
     import casadi as ca
 
     vehicle = vehicle or VehicleParams()
     if not isinstance(vehicle, VehicleParams):
         raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
-    check_variant(variant)
-    s = _resolve_settings(gain_set, settings)
+    if settings is not None and not isinstance(settings, StateFeedbackSettings):
+        raise TypeError("settings must be a StateFeedbackSettings")
+    if settings is None and gain_set not in BIFURCATION_GAIN_SETS:
+        raise InputError(f"gain_set = {gain_set!r} is unknown; valid: "
+                         + ", ".join(map(repr, BIFURCATION_GAIN_SETS)))
+    s = settings or BIFURCATION_GAIN_SETS[gain_set]
     lim = s.delta_max if isinstance(delta_max, str) and delta_max == "default" else \
         ActuatorLimits.coerce(delta_max)
     ctrl = state_feedback(vehicle, variant=variant, settings=s.replace(delta_max=lim), gain=gain)
@@ -242,11 +228,9 @@ class BifurcationSettings:
     """Bisection steps (44 halvings of 20 m/s: about 1e-12 m/s)."""
 
     def __post_init__(self):
-        if not (self.duration > 0 and math.isfinite(self.duration)):
-            raise InputError(f"BifurcationSettings.duration = {self.duration!r} s must be > 0")
-        if not 0 <= self.transient < self.duration:
+        if not 0 <= self.transient < self.duration < math.inf:
             raise InputError(f"BifurcationSettings.transient = {self.transient!r} s must be in "
-                             f"[0, duration = {self.duration!r} s)")
+                             f"[0, duration = {self.duration!r} s), the duration finite")
         if not 0 < self.output_dt <= (self.duration - self.transient) / 20:
             raise InputError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
                              "(0, (duration - transient)/20]")
@@ -256,11 +240,10 @@ class BifurcationSettings:
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
             raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
                              "half-widths >= 0 (z, w, theta, q)")
-        for f in ("rtol", "atol", "eq_tol", "rel_tol", "shooting_tol"):
+        for f in ("rtol", "atol", "eq_tol", "rel_tol", "shooting_tol", "edge_w0_max",
+                  "edge_horizon"):
             if not getattr(self, f) > 0:
                 raise InputError(f"BifurcationSettings.{f} = {getattr(self, f)!r} must be > 0")
-        if not (self.edge_w0_max > 0 and self.edge_horizon > 0):
-            raise InputError("BifurcationSettings.edge_w0_max and edge_horizon must be > 0")
         if int(self.edge_bisections) != self.edge_bisections or self.edge_bisections < 1:
             raise InputError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
                              " must be an integer >= 1")
@@ -280,7 +263,6 @@ class BifurcationSettings:
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        d["ic_box"] = list(self.ic_box)
         d["bounds"] = self.bounds.as_dict()
         return d
 
@@ -645,9 +627,8 @@ def _equilibrium_columns(flow, mass, dm, eq, c, onset):
            "tail_in_cavity": abs(wc) <= onset,
            "delta_e_eq": de, "delta_c_eq": dc,
            "at_limit": bool(abs(de) >= lim[0] - 1e-12 or abs(dc) >= lim[1] - 1e-12),
-           "max_real_eig": eq.max_real, "stable": eq.stable}
-    if not eq.converged:  # not a root: its "eigenvalues" mean nothing
-        row["max_real_eig"] = math.nan
+           "max_real_eig": eq.max_real if eq.converged else math.nan,  # nan: not a root
+           "stable": eq.stable}
     for i, lam in enumerate(eq.eigenvalues, 1):
         row[f"eig{i}_real"] = float(lam.real) if eq.converged else math.nan
         row[f"eig{i}_imag"] = float(lam.imag) if eq.converged else math.nan
@@ -804,53 +785,42 @@ def bifurcation(masses, *, gain_set: str = "default",
     if isinstance(masses, str):
         masses = parse_mass_range(masses)
     masses = np.atleast_1d(np.asarray(masses, float))
-    if masses.ndim != 1 or masses.size == 0 or not np.all(np.isfinite(masses)):
-        raise InputError("bifurcation: masses must be a non-empty 1-D array of finite values")
+    if masses.ndim != 1 or masses.size == 0 or not np.all(np.isfinite(masses) & (masses > 0)):
+        raise InputError("bifurcation: masses must be a non-empty 1-D array of finite total "
+                         "masses > 0 kg")
     vehicle = vehicle or VehicleParams()
     nominal = vehicle.mass
-    if np.any(masses <= 0):
-        raise InputError(f"bifurcation: every total mass must be > 0 kg, got {masses.min():g}")
-    s = numerics or BifurcationSettings()
-    if numerics_changes:
-        unknown = set(numerics_changes) - {f.name for f in dataclasses.fields(s)}
-        if unknown:
-            raise TypeError("bifurcation() got unknown keyword argument(s): "
-                            + ", ".join(sorted(unknown)))
-        s = s.replace(**numerics_changes)
+    s = with_overrides(numerics, BifurcationSettings, numerics_changes, "bifurcation")
     flow = closed_loop_flow(vehicle, gain_set=gain_set, settings=settings, gain=gain,
                             delta_max=delta_max, variant=variant)
     c = vehicle.coefficients
     onset = vehicle.planing_onset_speed
     ics = s.initial_conditions()
-    bounds = s.bounds
-
-    stop = _DomainStop(bounds)
+    stop = _domain_stop(s.bounds)
     jobs = executor_of("local", parallel, None, jobs)
-    equilibria, orbits, eqs = [], [], []
+    equilibria, orbits, items = [], [], []
     guess = np.zeros(4)
     previous_orbit = None
-    for mass in masses:  # continued from mass to mass: in order, here
+    for m, mass in enumerate(masses):  # continued from mass to mass: in order, here
         dm = float(mass - nominal)
         eq = _continued_equilibrium(flow, guess, dm)
         if eq.converged:
             guess = eq.state
-        eqs.append(eq)
         equilibria.append(_equilibrium_columns(flow, mass, dm, eq, c, onset))
         if s.edge_tracking:
             row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop, c,
                                               onset)
             orbits.append(row)
-    items = [((m, k), (float(mass), float(mass - nominal), k, x0, eqs[m]))
-             for m, mass in enumerate(masses) for k, x0 in enumerate(ics)]
+        items += [((m, k), (float(mass), dm, k, x0, eq)) for k, x0 in enumerate(ics)]
     mode, chunk = local_mode(parallel, "local", jobs, len(items), chunk=4)
-    label = gain_set if settings is None else "custom"
+    label = "custom" if settings is not None or gain is not None else gain_set
     done = run_batch([items[i:i + chunk] for i in range(0, len(items), chunk)], _grid_runs,
                      (flow, s, stop, c, onset), parallel=mode, jobs=jobs,
                      progress=f"bifurcation {label}" if progress else None)
     runs = [done[key][0] for key, _item in items]
     extrema = [e for key, _item in items for e in done[key][1]]
     return BifurcationResult(
-        gain_set="custom" if settings is not None or gain is not None else gain_set,
+        gain_set=label,
         masses=masses, runs=runs, equilibria=equilibria, extrema=extrema, orbits=orbits,
         gain=flow.gain,
         settings=flow.settings, delta_max=flow.delta_max, numerics=s, nominal_mass=nominal,

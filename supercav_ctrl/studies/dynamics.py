@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time as _time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -118,16 +117,6 @@ class Flow:
         """``f(x; p)`` as a float array (SCALAR back end)."""
         return np.array(self.rhs([float(v) for v in x], self._p(p), SCALAR), dtype=float)
 
-    def ivp_fun(self, p=None) -> Callable:
-        """``fun(t, x)`` for :func:`scipy.integrate.solve_ivp` at parameters ``p``."""
-        pl = self._p(p)
-        rhs = self.rhs
-
-        def fun(t, x):
-            return np.array(rhs(x.tolist(), pl, SCALAR), dtype=float)
-
-        return fun
-
     # ---------------------------------------------------------------- casadi side
     def _symbols(self):
         if self._casadi is None:
@@ -203,9 +192,6 @@ class Trajectory:
     """False if the run was stopped by the ``stop`` event (divergence)."""
     t_stop: float
     """Time the run ended [s] (the duration if ``completed``)."""
-    nfev: int
-    """Right-hand-side evaluations."""
-    wall_time: float
 
 
 #: Integrators of :func:`simulate_flow`: casadi's cvodes (compiled, the default) and
@@ -215,14 +201,23 @@ FLOW_INTEGRATORS = ("cvodes", "LSODA", "BDF", "Radau", "RK45", "DOP853")
 _CHUNK = 250  # samples per cvodes call: the stop condition is checked between calls
 
 
-def _first_violation(stop, t, X):
-    """Index of the first column of X where ``stop`` is negative, or None."""
-    if hasattr(stop, "first_violation"):
-        return stop.first_violation(X)
-    for k in range(X.shape[1]):
-        if stop(t[k], X[:, k]) < 0:
-            return k
-    return None
+def _solve_ivp(flow, pl, x0, t_eval, method, rtol, atol, stop=None):
+    """scipy's ``solve_ivp`` from ``x0`` over ``[0, t_eval[-1]]`` at parameters ``pl``, given
+    the casadi Jacobian if ``method`` is implicit; ``stop`` is a terminal event."""
+    from scipy.integrate import solve_ivp
+
+    kw = {}
+    if method in ("LSODA", "BDF", "Radau"):
+        kw["jac"] = lambda t, x: flow.jacobian(x, pl)
+    if stop is not None:
+        def event(t, x):
+            return stop(t, x)
+
+        event.terminal = True
+        kw["events"] = event
+    return solve_ivp(lambda t, x: np.array(flow.rhs(x.tolist(), pl, SCALAR), dtype=float),
+                     (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval, rtol=rtol,
+                     atol=atol, **kw)
 
 
 @renamed(method="integrator")
@@ -239,11 +234,12 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
         is redone by scipy's LSODA.  Otherwise a ``solve_ivp`` method, given
         the casadi Jacobian if it is implicit.
     stop : callable ``stop(t, x)``, optional
-        Positive inside the domain of validity.  With a ``solve_ivp`` method it
-        is a terminal event (the crossing is located); with cvodes it is checked
-        at the samples (the run ends at the first sample outside, so the time
-        is known to ``output_dt``).  An object with a
-        ``first_violation(X)`` method is checked a chunk at a time.
+        Positive inside the domain of validity, vectorized: ``x`` one state
+        (``t`` a float) or states as columns (``t`` their times), one value
+        per column.  With a ``solve_ivp`` method it is a terminal event (the
+        crossing is located); with cvodes it is checked on each chunk of
+        samples (the run ends at the first sample outside, so the time is
+        known to ``output_dt``; a state that is not finite ends it too).
 
     Returns
     -------
@@ -256,80 +252,49 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
     if integrator not in FLOW_INTEGRATORS:
         raise InputError(f"simulate_flow: integrator = {integrator!r} is unknown; valid: "
                          + ", ".join(FLOW_INTEGRATORS))
+    pl = flow._p(p)
     n = int(round(duration / output_dt))
     t_eval = np.linspace(0.0, n * output_dt, n + 1)
     x0 = np.asarray(x0, float)
-    t0 = _time.perf_counter()
-    if integrator == "cvodes":
-        return _simulate_cvodes(flow, x0, t_eval, output_dt, p, rtol, atol, stop, t0)
-    from scipy.integrate import solve_ivp
-
-    fun = flow.ivp_fun(p)
-    kw = {"rtol": rtol, "atol": atol, "t_eval": t_eval}
-    if integrator in ("LSODA", "BDF", "Radau"):
-        pl = flow._p(p)
-        kw["jac"] = lambda t, x: flow.jacobian(x, pl)
-    if stop is not None:
-        def event(t, x):
-            return stop(t, x)
-
-        event.terminal = True
-        kw["events"] = event
-    sol = solve_ivp(fun, (0.0, t_eval[-1]), x0, method=integrator, **kw)
-    wall = _time.perf_counter() - t0
-    stopped = stop is not None and sol.status == 1
-    if sol.status == -1:
-        raise RuntimeError(f"simulate_flow: the solver failed at t = {sol.t[-1]:.4g} s: "
-                           f"{sol.message}")
-    t_stop = float(sol.t_events[0][0]) if stopped else float(t_eval[-1])
-    return Trajectory(t=sol.t, x=sol.y, completed=not stopped, t_stop=t_stop,
-                      nfev=int(sol.nfev), wall_time=wall)
-
-
-def _simulate_cvodes(flow, x0, t_eval, dt, p, rtol, atol, stop, t0):
-    from scipy.integrate import solve_ivp
-
-    pl = flow._p(p)
-    n = t_eval.size - 1
-    cols, k, x, nfev = [x0[:, None]], 0, x0, 0
+    if integrator != "cvodes":
+        sol = _solve_ivp(flow, pl, x0, t_eval, integrator, rtol, atol, stop)
+        if sol.status == -1:
+            raise RuntimeError(f"simulate_flow: the solver failed at t = {sol.t[-1]:.4g} s: "
+                               f"{sol.message}")
+        stopped = stop is not None and sol.status == 1
+        t_stop = float(sol.t_events[0][0]) if stopped else float(t_eval[-1])
+        return Trajectory(t=sol.t, x=sol.y, completed=not stopped, t_stop=t_stop)
+    cols, k, x = [x0[:, None]], 0, x0
     completed, t_stop = True, float(t_eval[-1])
     if stop is not None and stop(0.0, x0) < 0:
         n, completed, t_stop = 0, False, 0.0
     while k < n:
         m = min(_CHUNK, n - k)
-        integ = flow.grid_integrator(m, dt, rtol, atol)
+        integ = flow.grid_integrator(m, output_dt, rtol, atol)
         try:
             with quiet_stderr():
                 out = integ(x0=x, p=pl)["xf"]
             X = np.array(out, dtype=float).reshape(flow.n_states, m)
-            nfev += int(integ.stats()["nfevals"])
         except RuntimeError:  # e.g. too much work at a kink: redo the chunk with LSODA
-            sol = solve_ivp(flow.ivp_fun(pl), (0.0, m * dt), x, method="LSODA", rtol=rtol,
-                            atol=atol, t_eval=np.arange(1, m + 1) * dt,
-                            jac=lambda t, y: flow.jacobian(y, pl))
+            sol = _solve_ivp(flow, pl, x, np.arange(1, m + 1) * output_dt, "LSODA", rtol, atol)
             if sol.status != 0 or sol.y.shape[1] != m:
                 raise RuntimeError(f"simulate_flow: cvodes and LSODA failed after "
                                    f"t = {t_eval[k]:.4g} s: {sol.message}") from None
-            X, nfev = sol.y, nfev + int(sol.nfev)
-        if not np.all(np.isfinite(X)):
-            bad = int(np.argmin(np.all(np.isfinite(X), axis=0)))
-            X = X[:, :bad]
+            X = sol.y
+        finite = np.all(np.isfinite(X), axis=0)
+        bad = ~finite if stop is None else ~finite | (stop(t_eval[k + 1:k + m + 1], X) < 0)
+        if bad.any():  # the first sample outside ends the run (and is kept, if finite)
+            j = int(np.argmax(bad))
             if stop is None:
                 raise RuntimeError(f"simulate_flow: the state is not finite at "
-                                   f"t = {t_eval[k + bad + 1]:.4g} s")
-            cols.append(X)
-            completed, t_stop = False, float(t_eval[k + bad + 1])
-            break
-        j = None if stop is None else _first_violation(stop, t_eval[k + 1:k + m + 1], X)
-        if j is not None:
-            cols.append(X[:, :j + 1])
+                                   f"t = {t_eval[k + j + 1]:.4g} s")
+            cols.append(X[:, :j + 1 if finite[j] else j])
             completed, t_stop = False, float(t_eval[k + j + 1])
             break
         cols.append(X)
         x, k = X[:, -1], k + m
     x_all = np.hstack(cols)
-    return Trajectory(t=t_eval[:x_all.shape[1]], x=x_all, completed=completed, t_stop=t_stop,
-                      nfev=nfev, wall_time=_time.perf_counter() - t0)
+    return Trajectory(t=t_eval[:x_all.shape[1]], x=x_all, completed=completed, t_stop=t_stop)
 
 
 @dataclasses.dataclass(frozen=True)
