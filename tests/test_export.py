@@ -196,8 +196,7 @@ def _agreement(c_chattering, c_iae=2.0):
     py = RunResult("p", "lqr", scenario, "ok", metrics, {}, {})
     c = RunResult("c", "lqr", scenario, "ok", metrics | {"chattering": c_chattering,
                                                          "iae": c_iae}, {}, {})
-    relative = {k: abs(c.metrics[k] - v) / abs(v) if v == v else 0.0 for k, v in metrics.items()}
-    return Agreement("lqr", "step", TS, 10_001, {}, {}, relative, py, c)
+    return Agreement("lqr", "step", TS, 10_001, {}, {}, py, c)
 
 
 def test_metric_agreement_has_the_absolute_floor_and_names_the_worst_metric():

@@ -62,8 +62,7 @@ from . import text
 from .text import c_identifier, param_groups, unique_identifiers
 
 __all__ = ["export_c", "ExportedController", "MAX_SAMPLE_TIME", "check_export_sample_time",
-           "check_out_dir", "check_c_name", "void_unused_parameters", "declare_functions",
-           "generate_c"]
+           "check_out_dir", "check_c_name", "void_unused_parameters", "declare_functions"]
 
 #: The largest sample time :func:`export_c` accepts [s].  Every controller of the
 #: toolbox loses the vehicle at 10 ms on the default step (measured,
@@ -96,11 +95,7 @@ def check_out_dir(out) -> Path:
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise InputError(f"out = {str(path)!r} is an existing file, not a directory")
-    probe = path
-    while not probe.exists():
-        if probe.parent == probe:
-            break
-        probe = probe.parent
+    probe = next(p for p in (path, *path.parents) if p.exists())  # the nearest that exists
     if not probe.is_dir():
         raise InputError(f"out = {str(path)!r} cannot be created: {str(probe)!r} is a file")
     if not os.access(probe, os.W_OK | os.X_OK):
@@ -126,57 +121,42 @@ _COMMENTS_AND_LITERALS = re.compile(r"/\*.*?\*/|//[^\n]*|\"(?:\\.|[^\"\\])*\"|'(
                                     re.S)
 
 
-def _body_end(src: str, start: int) -> int:
-    """Index just past the ``}`` that closes the block opened before ``start``."""
-    depth, i = 1, start
-    while depth:
-        c = src[i]
-        if c == "{":
-            depth += 1
-        elif c == "}":
-            depth -= 1
-        elif c in "\"'":
-            i += 1
-            while src[i] != c:
-                i += 2 if src[i] == "\\" else 1
-        elif src.startswith("/*", i):
-            i = src.index("*/", i) + 1
-        i += 1
-    return i
+def _function_heads(src: str):
+    """The top-level C functions of ``src``: ``(head, body)`` pairs, ``head`` the match of
+    :data:`_FUNCTION_HEAD` (the name, the parameters; it ends with the opening ``{``),
+    ``body`` the text up to the closing ``}``.  Both are read with the comments and the
+    string and character literals blanked (offsets kept), so that their braces and words
+    do not count."""
+    blank = _COMMENTS_AND_LITERALS.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), src)
+    for head in _FUNCTION_HEAD.finditer(blank):
+        depth, end = 1, head.end()
+        while depth:
+            depth += {"{": 1, "}": -1}.get(blank[end], 0)
+            end += 1
+        yield head, blank[head.end():end - 1]
 
 
 def void_unused_parameters(src: str) -> str:
     """C source with ``(void)name;`` added at the top of every top-level function for each
     of its parameters that its body never names (``-Wunused-parameter`` of ``-Wextra``)."""
     out, pos = [], 0
-    for m in _FUNCTION_HEAD.finditer(src):
-        if m.start() < pos:
-            continue
-        end = _body_end(src, m.end())
-        body = _COMMENTS_AND_LITERALS.sub(" ", src[m.end():end - 1])
-        unused = []
-        for decl in m.group(2).split(","):
-            decl = decl.strip()
-            if decl in ("", "void"):
-                continue
-            name = re.findall(r"[A-Za-z_]\w*", decl)[-1]
-            if not re.search(rf"\b{name}\b", body):
-                unused.append(name)
+    for head, body in _function_heads(src):
+        names = [re.findall(r"[A-Za-z_]\w*", decl)[-1] for decl in head.group(2).split(",")
+                 if decl.strip() not in ("", "void")]
+        unused = [n for n in names if not re.search(rf"\b{n}\b", body)]
         if unused:
-            out.append(src[pos:m.end()])
-            out.append(" " + " ".join(f"(void){n};" for n in unused))
-            pos = m.end()
-    out.append(src[pos:])
-    return "".join(out)
+            out += [src[pos:head.end()], " " + " ".join(f"(void){n};" for n in unused)]
+            pos = head.end()
+    return "".join(out) + src[pos:]
 
 
 def declare_functions(src: str) -> str:
     """C source with a prototype of each of its external top-level functions placed before
     the first function (casadi's code has none: ``-Wmissing-prototypes`` reports them)."""
-    heads = [m for m in _FUNCTION_HEAD.finditer(src)]
+    heads = [m for m, _ in _function_heads(src)]
     if not heads:
         return src
-    protos = [re.sub(r"\s*\{$", ";", m.group(0)) for m in heads
+    protos = [re.sub(r"\s*\{$", ";", src[m.start():m.end()]) for m in heads
               if not m.group(0).startswith("static")]
     at = heads[0].start()
     return src[:at] + "/* Prototypes of the functions below. */\n" + "\n".join(protos) \
@@ -365,79 +345,51 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
     if name is None:
         name = c_identifier(ctrl.name).lower()
         name = name if re.match(r"[a-z_]", name) and name not in _C_KEYWORDS else f"c_{name}"
-        name = name[:40]
-    cname = check_c_name(name)
+        name = check_c_name(name[:40])
     compiled = compile_system(system, params)
-    files = generate_c(system, compiled, cname, Ts, params=params, continuous=continuous)
+    if compiled.nr != system.ninputs:
+        raise ValueError(f"{system.name!r}: the compiled controller reads {compiled.nr} "
+                         f"exogenous signals, not its {system.ninputs} inputs")
+    functions = [_renamed(compiled.output, f"{name}_casadi_output")]
+    if compiled.state_labels:
+        functions.append(_renamed(compiled.update, f"{name}_casadi_update"))
+    code = _casadi_source(functions, f"{name}_casadi")
+    up = name.upper()
+    e = ExportedController(
+        name=name, sample_time=Ts, directory=directory, source=directory / f"{name}.c",
+        header=directory / f"{name}.h", readme=directory / "README.md",
+        metadata=directory / "metadata.json", system=system, continuous=continuous,
+        compiled=compiled, inputs=tuple(system.input_labels),
+        outputs=tuple(compiled.output_labels), states=tuple(compiled.state_labels),
+        param_names=tuple(compiled.param_names),
+        input_constants=tuple(unique_identifiers(f"{up}_IN", system.input_labels)),
+        output_constants=tuple(unique_identifiers(f"{up}_OUT", compiled.output_labels)),
+        state_constants=tuple(unique_identifiers(f"{up}_X", compiled.state_labels)),
+        param_constants=tuple(unique_identifiers(f"{up}_P", compiled.param_names)),
+        defaults=np.asarray(compiled.pack(system, params), dtype=float),
+        depends_on_time=_depends_on_t(compiled), overrides=dict(params or {}),
+        work={k: max(_work_size(code, f, k) for f in functions)
+              for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")})
+    errors = fractional_errors(system, Ts)
+    stamp = text.stamp()
+    files = {e.source: text.source(e, stamp, code), e.header: text.header(e, stamp),
+             e.readme: text.readme(e, stamp, errors)}
     directory.mkdir(parents=True, exist_ok=True)
-    paths = {}
-    for key, fname in (("source", f"{cname}.c"), ("header", f"{cname}.h"),
-                       ("readme", "README.md")):
-        paths[key] = directory / fname
-        paths[key].write_text(files[key])
-    exported = files["exported"]
-    exported.directory = directory
-    exported.source, exported.header, exported.readme = (paths["source"], paths["header"],
-                                                         paths["readme"])
-    exported.metadata = directory / "metadata.json"
-    write_json(exported.metadata, metadata(
-        command=command, export={"name": cname, "sample_time": Ts,
-                                 "files": [p.name for p in paths.values()]},
+    for path, content in files.items():
+        path.write_text(content)
+    write_json(e.metadata, metadata(
+        command=command, export={"name": name, "sample_time": Ts,
+                                 "files": [p.name for p in files]},
         controller=describe(system), discretization=[
             {"block": b, "method": m, "how": DISCRETIZATIONS[m]}
             for b, m in discretization_of(continuous if continuous is not None else system)],
         settings=getattr(getattr(system, "settings", None), "as_dict", dict)(),
-        parameter_overrides=params or {},
-        inputs=list(exported.inputs), outputs=list(exported.outputs),
-        states=list(exported.states),
-        parameters={n: float(v) for n, v in zip(exported.param_names, exported.defaults,
-                                                strict=True)},
-        depends_on_time=exported.depends_on_time, work=exported.work,
-        fractional_filter_errors=fractional_errors(system, Ts),
-        struct_bytes_lp64=exported.struct_bytes()))
-    return exported
-
-
-# ----------------------------------------------------------------------------- generation
-def generate_c(system, compiled, name: str, sample_time: float, *, params=None,
-               continuous=None) -> dict:
-    """The text of ``NAME.c``, ``NAME.h`` and ``README.md``, and the
-    :class:`ExportedController` description (paths not set)."""
-    check_c_name(name)
-    up = name.upper()
-    inputs = tuple(system.input_labels)
-    outputs = tuple(compiled.output_labels)
-    states = tuple(compiled.state_labels)
-    names = tuple(compiled.param_names)
-    defaults = np.asarray(compiled.pack(system, params), dtype=float)
-    nx, nin = len(states), len(inputs)
-    if compiled.nr != nin:
-        raise ValueError(f"{system.name!r}: the compiled controller reads {compiled.nr} "
-                         f"exogenous signals, not its {nin} inputs")
-    fn_out = _renamed(compiled.output, f"{name}_casadi_output")
-    functions = [fn_out]
-    fn_upd = None
-    if nx:
-        fn_upd = _renamed(compiled.update, f"{name}_casadi_update")
-        functions.append(fn_upd)
-    code = _casadi_source(functions, f"{name}_casadi")
-    work = {k: max(_work_size(code, f, k) for f in functions)
-            for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")}
-    exported = ExportedController(
-        name=name, sample_time=sample_time, directory=None, source=None, header=None,
-        readme=None, metadata=None, system=system, continuous=continuous, compiled=compiled,
-        inputs=inputs, outputs=outputs, states=states, param_names=names,
-        input_constants=tuple(unique_identifiers(f"{up}_IN", inputs)),
-        output_constants=tuple(unique_identifiers(f"{up}_OUT", outputs)),
-        state_constants=tuple(unique_identifiers(f"{up}_X", states)),
-        param_constants=tuple(unique_identifiers(f"{up}_P", names)),
-        defaults=defaults, depends_on_time=_depends_on_t(compiled), work=work,
-        overrides=dict(params or {}))
-    stamp = text.stamp()
-    header = text.header(exported, stamp)
-    source = text.source(exported, stamp, code)
-    readme = text.readme(exported, stamp, fractional_errors(system, sample_time))
-    return {"header": header, "source": source, "readme": readme, "exported": exported}
+        parameter_overrides=params or {}, inputs=list(e.inputs), outputs=list(e.outputs),
+        states=list(e.states),
+        parameters={n: float(v) for n, v in zip(e.param_names, e.defaults, strict=True)},
+        depends_on_time=e.depends_on_time, work=e.work, fractional_filter_errors=errors,
+        struct_bytes_lp64=e.struct_bytes()))
+    return e
 
 
 def fractional_errors(system, sample_time: float) -> list[dict]:

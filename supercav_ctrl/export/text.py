@@ -1,6 +1,6 @@
 """The text of the exported files: ``NAME.h``, ``NAME.c`` around casadi's code, ``README.md``.
 
-:func:`~.codegen.generate_c` describes the export as an :class:`~.codegen.ExportedController`
+:func:`~.codegen.export_c` describes the export as an :class:`~.codegen.ExportedController`
 and hands it here: :func:`header` writes the sizes, the index constants of the inputs,
 outputs, states and parameters (their units and defaults in the comments), the parameter
 and state structs and the interface; :func:`source` puts casadi's code of ``output`` and
@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime
 import math
 import re
+from collections import Counter
 from typing import TYPE_CHECKING
 
 from ..loop.assembly import SIGNAL_UNITS
@@ -40,9 +41,7 @@ def c_identifier(text: str) -> str:
 def unique_identifiers(prefix: str, labels) -> list[str]:
     """``PREFIX_LABEL`` for each label, made unique by the label's index where two collide."""
     names = [f"{prefix}_{c_identifier(label)}" for label in labels]
-    seen: dict = {}
-    for n in names:
-        seen[n] = seen.get(n, 0) + 1
+    seen = Counter(names)
     return [f"{n}_{i}" if seen[n] > 1 else n for i, n in enumerate(names)]
 
 
@@ -60,14 +59,30 @@ def _comment(text: str) -> str:
     return text.replace("*/", "* /")
 
 
+def _param_blocks(names) -> dict:
+    """The indices of the parameters by base name (``A`` of ``A[3,4]``), in order."""
+    blocks: dict = {}
+    for i, n in enumerate(names):
+        blocks.setdefault(n.split("[", 1)[0], []).append(i)
+    return blocks
+
+
 def param_groups(names) -> list[str]:
     """Parameter names with array entries grouped: ``A[...] (396 entries)``."""
-    groups: dict = {}
-    for n in names:
-        base = n.split("[", 1)[0]
-        groups[base] = groups.get(base, 0) + 1
-    return [f"{b}[...] ({k} entries)" if k > 1 or b not in names else b
-            for b, k in groups.items()]
+    return [f"{b}[...] ({len(ix)} entries)" if len(ix) > 1 or b not in names else b
+            for b, ix in _param_blocks(names).items()]
+
+
+def _signal_rows(constants, labels, outputs: bool = False) -> list[tuple]:
+    """README rows of signals: index, constant, name, unit, meaning (an output deflection is
+    the command)."""
+    rows = []
+    for i, (c, lab) in enumerate(zip(constants, labels, strict=True)):
+        unit, meaning = _unit(lab)
+        if outputs and lab in ("delta_e", "delta_c"):
+            meaning += " commanded (the actuator's limits are not applied here)"
+        rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
+    return rows
 
 
 def _unit(label: str) -> tuple[str, str]:
@@ -253,29 +268,15 @@ def readme(e: ExportedController, stamp: str, errors: list[dict]) -> str:
     (:func:`~.codegen.fractional_errors`; none: no paragraph on them)."""
     up, n = e.name.upper(), e.name
     src = e.continuous if e.continuous is not None else e.system
-    sig_rows = []
-    for i, (c, lab) in enumerate(zip(e.input_constants, e.inputs, strict=True)):
-        unit, meaning = _unit(lab)
-        sig_rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
-    out_rows = []
-    for i, (c, lab) in enumerate(zip(e.output_constants, e.outputs, strict=True)):
-        unit, meaning = _unit(lab)
-        if lab in ("delta_e", "delta_c"):
-            meaning += " commanded (the actuator's limits are not applied here)"
-        out_rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
-    par_rows = []
-    seen = set()
-    for i, (c, pname) in enumerate(zip(e.param_constants, e.param_names, strict=True)):
-        base = pname.split("[", 1)[0]
-        if "[" in pname:
-            if base in seen:
-                continue
-            seen.add(base)
-            idx = [k for k, p in enumerate(e.param_names) if p.split("[", 1)[0] == base]
-            par_rows.append((f"{idx[0]}–{idx[-1]}", f"`{c}` … `{e.param_constants[idx[-1]]}`",
-                             f"`{base}[...]`", f"{len(idx)} entries"))
+    par_rows, c = [], e.param_constants
+    arrays = any("[" in p for p in e.param_names)
+    for base, ix in _param_blocks(e.param_names).items():
+        if "[" in e.param_names[ix[0]]:  # an array, entry by entry
+            par_rows.append((f"{ix[0]}–{ix[-1]}", f"`{c[ix[0]]}` … `{c[ix[-1]]}`",
+                             f"`{base}[...]`", f"{len(ix)} entries"))
         else:
-            par_rows.append((i, f"`{c}`", f"`{pname}`", _c_double(float(e.defaults[i]))))
+            par_rows.append((ix[0], f"`{c[ix[0]]}`", f"`{base}`",
+                             _c_double(float(e.defaults[ix[0]]))))
     disc_rows = [(f"`{b}`", DISCRETIZATIONS[m]) for b, m in discretization_of(src)]
     sizes = e.struct_bytes()
     fractional = ""
@@ -339,11 +340,13 @@ init for another one. {time_text}
 
 ## Inputs `in[]`
 
-{_table(("index", "constant", "signal", "unit", "meaning"), sig_rows)}
+{_table(("index", "constant", "signal", "unit", "meaning"),
+        _signal_rows(e.input_constants, e.inputs))}
 
 ## Outputs `out[]`
 
-{_table(("index", "constant", "signal", "unit", "meaning"), out_rows)}
+{_table(("index", "constant", "signal", "unit", "meaning"),
+        _signal_rows(e.output_constants, e.outputs, outputs=True))}
 
 ## Parameters `params.p[]`
 
@@ -351,7 +354,7 @@ init for another one. {time_text}
 
 {("Arrays (filter matrices, gain matrices) are stored entry by entry; their names are "
   "`NAME[i,j]`, the constants `..._I_J`. They follow from the design (a new beta, band or "
-  "sample time means new matrices): export again rather than edit them.") if seen else ""}
+  "sample time means new matrices): export again rather than edit them.") if arrays else ""}
 
 ## States `x[]`
 

@@ -1,12 +1,12 @@
 """Response plots of the toolbox and the helpers every figure shares, drawn from data
 (matplotlib imported only when called).
 
-* responses: :func:`plot_loop_response` (what ``resp.plot()`` draws, through
-  python-control's ``time_response_plot``), :func:`plot_response` (a paper-style
-  figure of any response or responses, with the numerics caption),
-  :func:`plot_signals` (panels of signal dicts), :func:`figure_paper` (the
-  paper's figures) and :func:`tune_figure` (a tuning's start and optimum), written
-  to files;
+* responses: :func:`plot_loop_response` (what ``resp.plot()`` draws),
+  :func:`plot_response` (a paper-style figure of any response or responses, with the
+  numerics caption) and :func:`plot_signals` (the same of signal dicts), all drawn by
+  one routine whose every line is a python-control ``time_response_plot``;
+  :func:`figure_paper` (the paper's figures) and :func:`tune_figure` (a tuning's start
+  and optimum), written to files (:func:`save_figure`);
 * shared helpers: :func:`response_panels`, :func:`payload_schedule`, the captions
   :func:`numerics_caption` and :func:`oustaloup_caption`, and a signal's axis label
   and unit (:func:`signal_axis`, from the loop's table of signals,
@@ -47,7 +47,7 @@ from .study_figures import (
 __all__ = ["signal_axis", "DERIVED", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "PAPER_FIGURES",
            "FIGURE_METRICS", "response_panels", "plot_loop_response", "plot_response",
            "plot_signals", "payload_schedule", "numerics_caption", "oustaloup_caption",
-           "figure_paper", "plot_bode_vs_ideal", "plot_bifurcation", "sweep_figures",
+           "figure_paper", "save_figure", "plot_bode_vs_ideal", "plot_bifurcation", "sweep_figures",
            "tune_figure", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
            "robust_figures", "authority_figure"]
 
@@ -149,6 +149,89 @@ def payload_schedule(scenario, window=None) -> tuple[np.ndarray, np.ndarray]:
     return np.array(times), np.array(values)
 
 
+def _given_axes(ax, n: int, name: str) -> np.ndarray:
+    """``ax`` (given as the parameter ``name``) as a 2-D array of at least ``n`` axes (a
+    sequence: a column)."""
+    axes = np.asarray(ax, dtype=object)
+    axes = axes.reshape(-1, 1) if axes.ndim < 2 else axes
+    if axes.size < n:
+        raise ValueError(f"{name}: {n} panels need as many axes, got {axes.size}")
+    return axes
+
+
+def _same_line(line, x, y) -> bool:
+    lx, ly = (np.asarray(v, dtype=float) for v in line.get_data())
+    return lx.shape == x.shape and np.array_equal(lx, x) and np.array_equal(ly, y)
+
+
+def _draw(axes, panels, sig, label: str, k: int, *, paper: bool = False, **kwargs):
+    """Draw one response's signals ``sig`` on the panels, the ``k``-th response drawn on
+    them; the lines, an array of lists shaped as ``axes``.
+
+    Every line is one ``ct.time_response_plot`` call on a one-signal
+    ``TimeResponseData`` (in the panel's unit, the system name ``label``).  A panel's
+    first signal is drawn in the response's colour (and, ``paper``, its line style), the
+    references it follows grey (once for responses that share them), its commands
+    dashed in its colour.  python-control labels the lines and keeps each panel's
+    legend; ``paper``: the lines are labelled by the response's ``label`` and the
+    reference's word (``command``), for the caller's legend.  Signals ``sig`` lacks
+    are left out, a panel whose first signal it lacks (or an empty one) stays empty.
+    """
+    import control as ct
+
+    t = sig["time"]
+    lines = np.empty(axes.shape, dtype=object)
+    for i, idx in enumerate(np.ndindex(axes.shape)):
+        lines[idx] = []
+        panel = panels[i] if i < len(panels) else ()
+        if not panel or panel[0] not in sig:
+            continue
+        a = axes[idx]
+        for j, name in enumerate(n for n in panel if n in sig):
+            y = sig[name] * signal_axis(name)[1]
+            word, style = _FOLLOWED.get(name, ("", "--"))
+            if j == 0:
+                props = {"color": f"C{k % 10}", "linewidth": 1.3,
+                         "linestyle": _STYLES[k % len(_STYLES)] if paper else "-", **kwargs}
+            elif name in _REFERENCES:
+                if any(line.get_gid() == "reference" and _same_line(line, t, y)
+                       for line in a.get_lines()):
+                    continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)
+                props = {"color": "0.45", "linestyle": style, "linewidth": 1.0,
+                         "gid": "reference"}
+            else:
+                props = {"color": f"C{k % 10}", "linestyle": style, "linewidth": 1.0,
+                         "alpha": 0.75}
+            if paper:
+                props.update(label=label if j == 0 else word, show_legend=False)
+            else:
+                props.update({"legend_loc": "best"} if a.get_lines() else {"show_legend": False})
+            data = ct.TimeResponseData(t, y[None, :], issiso=False, sysname=label,
+                                       output_labels=[f"{word} {_symbol(name)}".strip()])
+            cplt = ct.time_response_plot(data, ax=np.array([[a]]), overlay_signals=True, **props)
+            lines[idx] += cplt.lines[0, 0]
+    return lines
+
+
+def _label_panels(axes, panels) -> None:
+    """Each panel's y label (its first signal's), grid and depth downwards, the spare axes
+    hidden, and the time axis under the last panel of each column."""
+    n = len(panels)
+    for a, panel in zip(axes.flat, panels, strict=False):
+        a.set_ylabel(signal_axis(panel[0])[0])
+        a.set_xlabel("")
+        a.grid(True, alpha=0.3)
+        if panel[0] == "z" and not a.yaxis_inverted():
+            a.invert_yaxis()  # depth is down
+    for a in axes.flat[n:]:
+        a.set_visible(False)
+    for col in range(axes.shape[1]):
+        rows = [r for r in range(axes.shape[0]) if r * axes.shape[1] + col < n]
+        if rows:
+            axes[rows[-1], col].set_xlabel("time [s]")
+            axes[rows[-1], col].xaxis.set_tick_params(labelbottom=True)  # over a hidden panel
+
+
 def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
                  caption: str | None = None, reference: bool = True, scenario=None,
                  window=None):
@@ -162,50 +245,35 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
     import matplotlib.pyplot as plt
 
     names = list(names)
+    panels = [("z", "z_cmd") if name == "z" and reference else (name,) for name in names]
+    schedule = scenario is not None and bool(scenario.mass_schedule)
     if axes is None:
         ncols = 2 if len(names) > 2 else 1
-        nrows = math.ceil(len(names) / ncols)
-        fig, axes = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 2.6 * nrows + 0.6),
-                                 squeeze=False, sharex=True)
-        axes = list(axes.ravel())
+        fig = plt.figure(figsize=(5.2 * ncols, 2.6 * math.ceil(len(names) / ncols) + 0.6))
+        axes = fig.subplots(math.ceil(len(names) / ncols), ncols, sharex=True, squeeze=False)
     else:
-        axes = list(np.ravel(axes))
-        fig = axes[0].figure
-    schedule = scenario is not None and bool(scenario.mass_schedule)
-    for ax, name in zip(axes, names, strict=False):
-        label, scale = signal_axis(name)
+        axes = _given_axes(axes, len(names), "axes")
+        fig = axes.flat[0].figure
+    drawn = [() if schedule and p[0] == "mass_change" else p for p in panels]
+    for k, (label, sig) in enumerate(runs.items()):
+        _draw(axes, drawn, sig, label, k, paper=True)
+    _label_panels(axes, panels)
+    for ax, name in zip(axes.flat, names, strict=False):
         if name == "mass_change" and schedule:
             ts, dm = payload_schedule(scenario, window)
             ax.plot(ts, dm, drawstyle="steps-post", color="k", lw=1.2,
                     label="payload schedule", gid="payload_schedule")
             ax.legend(fontsize=8, loc="best")
-        for k, (run_label, sig) in enumerate(runs.items()):
-            if name == "mass_change" and schedule:
-                break
-            if name in sig:
-                ax.plot(sig["time"], sig[name] * scale, _STYLES[k % len(_STYLES)],
-                        label=run_label, lw=1.2)
-        if reference and name == "z":
-            first = next(iter(runs.values()))
-            if "z_cmd" in first:
-                ax.plot(first["time"], first["z_cmd"], ":", color="0.4", lw=1, label="command")
-        ax.set_ylabel(label)
-        ax.grid(True, alpha=0.3)
         if name == "depth_error":  # zoom on the held depth, after the dive
-            tail = [sig[name][sig["time"] >= 3.0] * scale for sig in runs.values()
+            tail = [sig[name][sig["time"] >= 3.0] * signal_axis(name)[1] for sig in runs.values()
                     if name in sig and np.any(sig["time"] >= 3.0)]
             if tail:
                 span = max(float(np.max(np.abs(v))) for v in tail) * 1.3 or 1.0
                 ax.set_ylim(-span, span)
                 ax.set_title("after t = 3 s (zoom)", fontsize=8)
-        if name == "z":
-            ax.invert_yaxis()  # depth is down
-    for ax in axes[len(names):]:
-        ax.set_visible(False)
-    for ax in axes[max(0, len(names) - 2):len(names)]:
-        ax.set_xlabel("time [s]")
-        ax.xaxis.set_tick_params(labelbottom=True)  # also above a hidden panel
-    axes[0].legend(fontsize=8, loc="best")
+    first = axes.flat[0]  # the runs' legend, the reference last
+    first.legend(handles=sorted(first.get_lines(), key=lambda line: line.get_gid() == "reference"),
+                 fontsize=8, loc="best")
     if title:
         fig.suptitle(title, fontsize=11)
     if caption:
@@ -249,33 +317,22 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
     return [tuple(n for n in p if n in sig) for p in chosen]
 
 
-def _same_line(line, x, y) -> bool:
-    lx, ly = (np.asarray(v, dtype=float) for v in line.get_data())
-    return lx.shape == x.shape and np.array_equal(lx, x) and np.array_equal(ly, y)
-
-
 def _response_axes(ax, panels):
     """(figure, axes array, fresh) for a response's panels: ``ax``, the current figure if
     it holds the same panels (python-control's rule), else a new pyplot figure."""
     import matplotlib.pyplot as plt
 
     if ax is not None:
-        axes = np.asarray(ax, dtype=object)
-        axes = axes.reshape(-1, 1) if axes.ndim < 2 else axes  # a sequence: a column
-        if axes.size < len(panels):
-            raise ValueError(f"ax: {len(panels)} panels need as many axes, got {axes.size}")
+        axes = _given_axes(ax, len(panels), "ax")
         return axes.flat[0].figure, axes, False
-    n = len(panels)
-    ncols = 2 if n > 3 else 1
-    nrows = math.ceil(n / ncols)
     fig = plt.gcf() if plt.get_fignums() else None
     if fig is not None and getattr(fig, "_loop_panels", None) == panels:
         return fig, fig._loop_axes, False
+    ncols = 2 if len(panels) > 3 else 1
+    nrows = math.ceil(len(panels) / ncols)
     if fig is None or fig.axes:
         fig = plt.figure(figsize=(5.2 * ncols, 1.9 * nrows + 1.0), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
-    for a in axes.flat[n:]:
-        a.set_visible(False)
     fig._loop_panels, fig._loop_axes, fig._loop_labels = panels, axes, []
     return fig, axes, True
 
@@ -292,58 +349,16 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
     """
     import control as ct
 
-    from ..runs.metrics import signals as signals_of
-
-    sig = signals_of(resp)
+    runs, _, (scenario,) = _as_runs(resp)
+    own, sig = next(iter(runs.items()))
+    label = label or own
     panels = response_panels(sig, signals)
-    numerics = getattr(resp, "numerics", None) or {}
-    label = label or numerics.get("controller") or getattr(resp, "sysname", None) or "response"
     fig, axes, fresh = _response_axes(ax, panels)
     drawn = getattr(fig, "_loop_labels", None)
-    k = len(drawn) if drawn is not None else 0
-    lines = np.empty(axes.shape, dtype=object)
-    for idx in np.ndindex(axes.shape):
-        lines[idx] = []
-    t = sig["time"]
-    for i, panel in enumerate(panels):
-        idx = np.unravel_index(i, axes.shape)
-        a = axes[idx]
-        for j, name in enumerate(panel):
-            y = sig[name] * signal_axis(name)[1]
-            word, style = _FOLLOWED.get(name, ("", "--"))
-            text = f"{word} {_symbol(name)}".strip()
-            if j == 0:
-                props = {"color": f"C{k % 10}", "linewidth": 1.3, **kwargs}
-            elif name in _REFERENCES:
-                if any(line.get_gid() == "reference" and _same_line(line, t, y)
-                       for line in a.get_lines()):
-                    continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)
-                props = {"color": "0.45", "linestyle": style, "linewidth": 1.0,
-                         "gid": "reference"}
-            else:
-                props = {"color": f"C{k % 10}", "linestyle": style, "linewidth": 1.0,
-                         "alpha": 0.75}
-            data = ct.TimeResponseData(t, y[None, :], output_labels=[text], sysname=label,
-                                       issiso=False)
-            legend = {"legend_loc": "best"} if a.get_lines() else {"show_legend": False}
-            cplt = ct.time_response_plot(data, ax=np.array([[a]]), overlay_signals=True,
-                                         **legend, **props)
-            lines[idx] += cplt.lines[0, 0]
-        a.set_ylabel(signal_axis(panel[0])[0])
-        a.set_xlabel("")
-        a.grid(True, alpha=0.3)
-        if panel[0] == "z" and not a.yaxis_inverted():
-            a.invert_yaxis()  # depth is down
-    n = len(panels)
-    for col in range(axes.shape[1]):  # the time axis under the last panel of each column
-        rows = [r for r in range(axes.shape[0]) if r * axes.shape[1] + col < n]
-        if rows:
-            bottom = axes[rows[-1], col]
-            bottom.set_xlabel("time [s]")
-            bottom.xaxis.set_tick_params(labelbottom=True)
+    lines = _draw(axes, panels, sig, label, len(drawn) if drawn is not None else 0, **kwargs)
+    _label_panels(axes, panels)
     if drawn is not None:
         drawn.append(label)
-    scenario = getattr(resp, "scenario", None)
     if title is None and (fresh or drawn is not None):
         names = ", ".join(dict.fromkeys(drawn or [label]))
         title = names + (f" on {scenario.name}" if scenario is not None else "")
@@ -356,22 +371,16 @@ def _as_runs(responses) -> tuple[dict, dict, list]:
     """``({label: signals}, {label: numerics}, [scenarios])`` of one response or several."""
     from ..runs.metrics import signals as signals_of
 
-    def one(r):
-        if isinstance(r, dict):  # a signals dict ("time", "z", ...)
-            return signals_of(r), {}, None
-        sig = r.signals if hasattr(r, "signals") and isinstance(r.signals, dict) \
-            else signals_of(r)
-        return signals_of(sig), getattr(r, "numerics", None) or {}, getattr(r, "scenario", None)
-
     single = not isinstance(responses, dict) or "time" in responses
-    items = {None: responses} if single else dict(responses)
     runs, numerics, scenarios = {}, {}, []
-    for label, r in items.items():
-        sig, num, scen = one(r)
+    for label, r in ({None: responses} if single else responses).items():
+        num = getattr(r, "numerics", None) or {}  # a signals dict ("time", "z", ...): none
         if label is None:
-            label = getattr(r, "label", None) or num.get("controller") or "response"
-        runs[label], numerics[label] = sig, num
-        scenarios.append(scen)
+            label = getattr(r, "label", None) or num.get("controller") \
+                or getattr(r, "sysname", None) or "response"
+        sig = r.signals if isinstance(getattr(r, "signals", None), dict) else r
+        runs[label], numerics[label] = signals_of(sig), num
+        scenarios.append(getattr(r, "scenario", None))
     return runs, numerics, scenarios
 
 
@@ -411,10 +420,8 @@ def plot_response(responses, signals=None, *, title: str | None = None, caption=
     """
     runs, numerics, scenarios = _as_runs(responses)
     if signals is None:
-        names = [p[0] for p in RESPONSE_PANELS]
-        names += [p[0] for p in ENVIRONMENT_PANELS
-                  if any(p[0] in sig and np.any(sig[p[0]] != 0) for sig in runs.values())]
-        names = [n for n in names if any(n in sig for sig in runs.values())]
+        chosen = {p[0] for sig in runs.values() for p in response_panels(sig)}
+        names = [p[0] for p in (*RESPONSE_PANELS, *ENVIRONMENT_PANELS) if p[0] in chosen]
     else:
         names = [signals] if isinstance(signals, str) else list(signals)
         for n in names:
@@ -436,6 +443,15 @@ def plot_response(responses, signals=None, *, title: str | None = None, caption=
         scenario = known[0]
     return plot_signals(runs, names, axes=axes, title=title, caption=caption or None,
                         scenario=scenario, window=window)
+
+
+def save_figure(fig, path, dpi: int):
+    """Write ``fig`` to ``path`` and close it (pyplot keeps it no longer); ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
 
 
 #: The paper's figures: panels and title (Fig. 7 and 8 show the payload schedule when
@@ -462,27 +478,18 @@ def figure_paper(number: int, runs: dict, numerics: dict, path, *, window=None,
     ``runs``: label -> signals; ``scenario``: the runs' scenario (its payload
     schedule is drawn on the payload panel of Fig. 7 and 8).  Returns ``path``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
     names, title = PAPER_FIGURES[number]
     runs = {k: dict(s, depth_error=s["z"] - s["z_cmd"]) if "z_cmd" in s else s
             for k, s in runs.items()}
     fig = plot_response(runs, names, title=title, caption=numerics_caption(numerics) or False,
                         window=window, scenario=scenario)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def tune_figure(result, path):
     """The start and the tuned design of a :class:`~supercav_ctrl.TuneResult` on its tuning
     scenario (``result.traces``): depth and deflections, as :func:`plot_response` draws
     them, written to ``path``.  Returns the path, or None if no run finished."""
-    import matplotlib.pyplot as plt
-
     traces = {k: v for k, v in (result.traces or {}).items() if v and "z" in v}
     if not traces:
         return None
@@ -491,6 +498,4 @@ def tune_figure(result, path):
                         scenario=result.scenario,
                         title=f"{result.controller} tuned for {result.objective} on "
                               f"{result.scenario.name}: {tuned}")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)

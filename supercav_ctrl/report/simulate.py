@@ -34,9 +34,7 @@ def write_run(out, result, *, settings: dict, command_line: str | None = None) -
     command_line : str, optional
         The command that made the run, as typed.
     """
-    import matplotlib.pyplot as plt
-
-    from .plotting import numerics_caption, plot_signals
+    from .plotting import numerics_caption, plot_signals, save_figure
 
     out, sig, files = Path(out), result.signals, {}
     if sig:
@@ -59,7 +57,6 @@ def write_run(out, result, *, settings: dict, command_line: str | None = None) -
                            title=f"{result.controller} — {result.scenario.name} "
                                  f"({result.status})",
                            caption=numerics_caption(result.numerics))
-        fig.savefig(out / "response.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / "response.png", dpi=110)
         written.append("response.png")
     return written

@@ -35,6 +35,18 @@ FIGURE_METRICS = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"), ("overshoot", 
                   ("settling_time", "settling time [s]"))
 
 
+def _against(ax, x, rows, metric: str, *, color: str = "C0", label: str | None = None) -> None:
+    """``metric`` of ``rows`` against ``x``, points joined (a gap where a run did not finish),
+    and the runs that did not finish as crosses on the bottom edge (no value to draw)."""
+    y = np.array([r[metric] if r["status"] == "ok" else math.nan for r in rows], float)
+    ax.plot(x, y, "o-", ms=3, color=color, label=label)
+    bad = np.array([r["status"] != "ok" for r in rows])
+    if bad.any():
+        ax.plot(x[bad], np.full(bad.sum(), 0.03), "x", color=color, ms=7,
+                transform=ax.get_xaxis_transform(),
+                label=f"{label}: did not finish" if label else "did not finish")
+
+
 def sweep_figures(table, out) -> list:
     """Metric against the axis (one axis) or heat maps (two or more: the first two axes,
     the best value over the others).  Returns the files written."""
@@ -54,11 +66,8 @@ def sweep_figures(table, out) -> list:
         fig = Figure(figsize=(9, 6.5), layout="constrained")
         panels = fig.subplots(2, 2, sharex=True).ravel()
         for ax, (m, label) in zip(panels, FIGURE_METRICS, strict=True):
-            y = np.array([r[m] if r["status"] == "ok" else math.nan for r in rows], float)
-            ax.plot(x, y, "o-", ms=3)
-            bad = np.array([r["status"] != "ok" for r in rows])
-            if bad.any():
-                ax.plot(x[bad], np.zeros(bad.sum()), "rx", label="diverged/failed")
+            _against(ax, x, rows, m)
+            if any(r["status"] != "ok" for r in rows):
                 ax.legend(fontsize="small")
             ax.set_ylabel(label)
             ax.grid(True, alpha=0.3)
@@ -151,9 +160,7 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
     if req is not None:
         ax.axvline(req["threshold"], color="k", ls="--", lw=1,
                    label=f"requirement {req['test']} {req['threshold']:g}")
-    from ..runs.metrics import METRIC_UNITS
-
-    ax.set_xlabel(f"{metric} [{METRIC_UNITS.get(metric, '-')}]")
+    ax.set_xlabel(_with_unit(metric))
     ax.set_ylabel("samples")
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
@@ -268,14 +275,8 @@ def authority_figure(rows, path, *, verified=None, reach=None):
     for ax, (m, label) in zip(panels, spec, strict=True):
         for k, c in enumerate(controllers):
             sel = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["delta_max"])
-            x = np.array([r["delta_max"] for r in sel])
-            y = np.array([r[m] if r["status"] == "ok" else math.nan for r in sel], float)
-            ax.plot(x, y, "o-", ms=3, color=f"C{k}", label=c)
-            bad = np.array([r["status"] != "ok" for r in sel])
-            if bad.any():  # on the bottom edge: no value to draw
-                ax.plot(x[bad], np.full(bad.sum(), 0.03), "x", color=f"C{k}", ms=7,
-                        transform=ax.get_xaxis_transform(),
-                        label=f"{c}: did not finish")
+            _against(ax, np.array([r["delta_max"] for r in sel]), sel, m, color=f"C{k}",
+                     label=c)
             paper = sel[0].get(f"paper_{m}", math.nan) if sel else math.nan
             if isinstance(paper, float) and math.isfinite(paper):
                 ax.axhline(paper, color=f"C{k}", ls="--", lw=0.9, label=f"{c}: paper Table 1")
