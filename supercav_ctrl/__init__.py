@@ -42,7 +42,15 @@ from .fractional import (
     zpk_frequency_response,
 )
 from .interactive import explore
-from .loop import ClosedLoop, LoopResponse, ReferenceSpec, Scenario, closed_loop, scenarios
+from .loop import (
+    ClosedLoop,
+    Hardware,
+    LoopResponse,
+    ReferenceSpec,
+    Scenario,
+    closed_loop,
+    scenarios,
+)
 from .model import (
     INPUTS,
     OUTPUTS,
@@ -73,6 +81,7 @@ from .studies.bifurcation import (
     bifurcation,
 )
 from .studies.design import DesignSpace
+from .studies.frequency import LinearLoop, linearize_loop, loop_margins
 from .studies.robust import RobustResult, robust
 from .studies.sweep import SweepTable, sweep
 from .studies.tune import TuneResult, tune
@@ -89,8 +98,10 @@ __all__ = [
     "Coefficients",
     "DesignSpace",
     "DivergenceBounds",
+    "Hardware",
     "INPUTS",
     "LawSystem",
+    "LinearLoop",
     "LoopResponse",
     "NominalModel",
     "OUTPUTS",
@@ -122,6 +133,8 @@ __all__ = [
     "grunwald_letnikov",
     "lawsys",
     "linearize",
+    "linearize_loop",
+    "loop_margins",
     "make_controller",
     "metrics",
     "oustaloup",

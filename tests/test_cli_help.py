@@ -80,11 +80,12 @@ def test_default_zero_and_lists_are_shown_as_typed(capsys):
 def test_physical_values_state_their_unit(command):
     """An option whose value is a physical quantity names its unit in its help."""
     _, subs = _subparsers()
-    units = re.compile(r"\[(m|s|N|kg|rad|rad/s|m/s|-)[],]|\b(rad|kg|m/s|\d s)\b|unit")
+    units = re.compile(r"\[(m|s|N|kg|rad|rad/s|m/s|Hz|-)[],]|\b(rad|kg|m/s|\d s)\b|unit")
     physical = {"--duration", "--reference-time", "--disturbance", "--sample-time",
                 "--fallback", "--delta-max", "--mass-change", "--mass", "--band",
                 "--signal-band", "--window", "--transient", "--output-dt", "--ic-box",
-                "--edge-w0-max", "--atol"}
+                "--edge-w0-max", "--atol", "--actuator-bandwidth", "--actuator-rate",
+                "--actuator-delay", "--bandwidths"}
     for action in _options(subs[command]):
         if action.option_strings[0] in physical:
             assert units.search(action.help), f"{command} {action.option_strings[0]}"

@@ -28,7 +28,7 @@ def test_every_column_of_every_declared_table_has_a_unit_and_a_meaning():
     from supercav_ctrl.cli.main import SUBCOMMANDS
 
     assert {t.command for t in columns.TABLES.values()} <= set(SUBCOMMANDS)
-    assert len(columns.TABLES) == 16  # every CSV a command writes
+    assert len(columns.TABLES) == 20  # every CSV a command writes
     for (command, name), table in columns.TABLES.items():
         assert table.row and table.columns, (command, name)
         for column, unit, meaning in outputs.columns_of(table):
@@ -173,6 +173,20 @@ def test_spec_threshold_is_a_number_with_its_test_beside_it():
     assert [(r["test"], r["threshold"]) for r in rows] == [(q[4], q[5]) for q in REQUIREMENTS]
     assert all(isinstance(r["threshold"], float) and r["unit"] for r in rows)
     assert {r["afosmc_pass"] for r in rows} == {"fail"}
+
+
+def test_margins_and_chattering_outputs_are_tidy(tmp_path, tidy_outputs):
+    out = tmp_path / "m"
+    assert main(["margins", "--controller", "state-feedback", "--duration", "2", "--quiet",
+                 "--out", str(out)]) == 0
+    header, body = tidy_outputs(out)["margins.csv"]
+    assert header[:3] == ["controller", "loop", "operator"] and "delay_ratio" not in header
+    out = tmp_path / "c"
+    assert main(["chattering", "--controllers", "afosmc", "--bandwidths", "50", "--set",
+                 "k1=5", "--set", "k2=20", "--reference-shape", "septic", "--pitch",
+                 "flight-path", "--duration", "2", "--quiet", "--out", str(out)]) == 0
+    header, body = tidy_outputs(out)["chattering.csv"]
+    assert len(body) == 1 and header[-1] == "ratio_fin_amplitude"
 
 
 def test_robust_and_bifurcation_outputs_are_tidy(tmp_path, tidy_outputs):

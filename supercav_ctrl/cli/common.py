@@ -11,13 +11,14 @@ from pathlib import Path
 from ..controllers.registry import CONTROLLERS
 from ..loop.reference import PITCH_MODES, REFERENCE_SHAPES
 from ..loop.scenarios import SCENARIOS, make_scenario
+from ..model.errors import InputError
 from .main import UsageError
 
 __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
            "scenario_from", "parse_setting", "settings_from", "controller_from", "batch_from",
            "integer", "number", "prepare_out", "check_dask", "check_scheduler",
-           "MAX_DURATION", "MAX_SAMPLE_TIME"]
+           "add_hardware_options", "hardware_from", "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
 #: Longest scenario the command line simulates [s] (a 10-s run records 10,001 samples).
 MAX_DURATION = 600.0
@@ -278,3 +279,67 @@ def parse_setting(text: str) -> tuple[str, object]:
 
 def settings_from(args) -> dict:
     return dict(parse_setting(s) for s in getattr(args, "fixed", []) or [])
+
+
+def add_hardware_options(p: argparse.ArgumentParser) -> None:
+    """``--actuator-bandwidth``, ``--actuator-damping``, ``--actuator-rate``,
+    ``--actuator-delay``, ``--pade-order``: the servos and the delay between the controller
+    and the vehicle (:class:`~supercav_ctrl.loop.hardware.Hardware`, its ranges)."""
+    from ..loop.hardware import RANGES
+
+    def kind(field):
+        lo, hi, unit, closed = RANGES[field]
+        return number(lo, hi, open_lo=not closed, what=f" {unit}")
+
+    g = p.add_argument_group("actuators (default: ideal, the commands clipped at the limits)")
+    g.add_argument("--actuator-bandwidth", type=kind("bandwidth"), default=None, metavar="HZ",
+                   help="servo natural frequency of both surfaces [Hz] (a second-order servo; "
+                   "default: none)")
+    g.add_argument("--actuator-damping", type=kind("damping"), default=0.7, metavar="ZETA",
+                   help="servo damping ratio [-]")
+    g.add_argument("--actuator-rate", type=kind("rate"), default=None, metavar="RAD/S",
+                   help="servo rate limit [rad/s] (needs --actuator-bandwidth; default: none)")
+    g.add_argument("--actuator-delay", type=kind("delay"), default=0.0, metavar="S",
+                   help="transport delay of both commands [s]: Padé in a continuous loop, a "
+                   "whole number of samples of a digital controller")
+    g.add_argument("--pade-order", type=integer(*RANGES["pade_order"][:2]), default=5,
+                   metavar="N", help="order of the delay's Padé approximation [-]")
+    g.add_argument("--sensor-noise", action="append", default=[], metavar="SIGNAL=SD",
+                   help="white Gaussian noise of standard deviation SD on a sensed signal "
+                   "(z [m], w [m/s], theta [rad], q [rad/s]) of a digital controller, a new "
+                   "number each sample; repeat for several signals")
+    g.add_argument("--noise-seed", type=integer(0, 2 ** 32 - 1), default=0, metavar="N",
+                   help="seed of the sensor noise (the same seed, the same numbers on every "
+                   "engine)")
+
+
+def hardware_from(args, sample_time: float | None = None):
+    """The :class:`~supercav_ctrl.loop.hardware.Hardware` of the actuator flags (None when
+    ideal); a rate without a bandwidth, or a delay that is not a whole number of samples of
+    ``sample_time``, is a one-line error naming the flag."""
+    from ..loop.hardware import Hardware, delay_block
+
+    if args.actuator_rate is not None and args.actuator_bandwidth is None:
+        raise UsageError("--actuator-rate needs --actuator-bandwidth: a rate limit is a servo's")
+    noise = {}
+    for text in args.sensor_noise:
+        name, eq, sd = text.partition("=")
+        if not eq:
+            raise UsageError(f"--sensor-noise {text!r} is invalid: give SIGNAL=SD (z=0.01)")
+        try:
+            noise[name.strip()] = float(sd)
+        except ValueError:
+            raise UsageError(f"--sensor-noise {text!r} is invalid: {sd!r} is not a "
+                             f"number") from None
+    try:
+        hw = Hardware(bandwidth=args.actuator_bandwidth, damping=args.actuator_damping,
+                      rate=args.actuator_rate, delay=args.actuator_delay,
+                      pade_order=args.pade_order, noise=noise, seed=args.noise_seed)
+    except InputError as exc:
+        raise UsageError(f"--sensor-noise: {exc}") from None
+    if sample_time is not None and hw.delay:
+        try:
+            delay_block(hw, sample_time)
+        except ValueError as exc:
+            raise UsageError(f"--actuator-delay: {exc}") from None
+    return None if hw.ideal else hw

@@ -7,8 +7,10 @@ import argparse
 from ..model.errors import InputError
 from .common import (
     add_controller_option,
+    add_hardware_options,
     add_scenario_options,
     controller_from,
+    hardware_from,
     parse_setting,
     scenario_from,
     settings_from,
@@ -54,6 +56,7 @@ def register(sub) -> None:
                    "on the scenario below (needs a C compiler; the Python and the C loop take "
                    "4-10 s each for 10 s)")
     add_scenario_options(p)
+    add_hardware_options(p)
     add_common(p)
     p.set_defaults(func=run_command)
 
@@ -85,6 +88,7 @@ def run_command(args) -> int:
     if bad:
         raise UsageError(f"--param {bad[0]}: a parameter's value must be a number")
     scenario = scenario_from(args)
+    hardware = hardware_from(args, sample_time)  # the hardware --verify flies both loops on
     cc = None
     if args.verify:
         from ..engine.cache import c_compiler
@@ -102,18 +106,20 @@ def run_command(args) -> int:
               f"outputs, {e.nx} states, {e.nparams} parameters")
     if not args.verify:
         return 0
-    return _verify(exported, scenario, cc, args.quiet)
+    return _verify(exported, scenario, cc, args.quiet, hardware)
 
 
-def _verify(exported, scenario, cc, quiet: bool) -> int:
+def _verify(exported, scenario, cc, quiet: bool, hardware=None) -> int:
     from ..export.harness import CController, CompileError, compile_library, verify
+    from ..loop.assembly import closed_loop
 
     try:
         lib = compile_library(exported, cc=cc)
     except CompileError as exc:
         raise RunFailed(str(exc).splitlines()[0]) from None
     try:
-        agreement = verify(CController(exported, lib), scenario)
+        agreement = verify(CController(exported, lib), scenario,
+                           loop=closed_loop(exported.system, hardware=hardware))
     except ValueError as exc:  # the Python digital loop itself did not complete
         hint = ("; a controller designed for a shaped reference flies it with "
                 "--reference-shape septic --pitch flight-path (over --reference-time, "

@@ -20,7 +20,7 @@ from ..model.errors import InputError, OutputError
 #: Subcommand modules, in the order ``--help`` lists them.  Each module defines
 #: ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``.
 SUBCOMMANDS = ("model", "fractional", "simulate", "reproduce", "bifurcation", "sweep", "tune",
-               "robust", "export")
+               "robust", "margins", "chattering", "export")
 
 
 class UsageError(InputError):

@@ -11,10 +11,19 @@ from ..studies.experiments import (
     RunStore,
     authority_jobs,
     authority_study,
+    hardware_jobs,
     paper_jobs,
     run_jobs,
 )
-from .common import add_engine_option, add_jobs_option, integer, number, prepare_out
+from .common import (
+    add_engine_option,
+    add_hardware_options,
+    add_jobs_option,
+    hardware_from,
+    integer,
+    number,
+    prepare_out,
+)
 from .main import HelpFormatter, RunFailed, UsageError, add_common
 
 
@@ -28,7 +37,9 @@ def register(sub) -> None:
         "compiled engine, a few points re-run with python-control) and the beta trend "
         "against it; write DIR/table1.csv, DIR/spec.csv, DIR/authority.csv, "
         "DIR/authority_beta.csv, DIR/fig3.png ... DIR/fig11.png, DIR/authority.png, "
-        "DIR/report.md and DIR/metadata.json, and print our Table 1 beside the paper's.",
+        "DIR/report.md and DIR/metadata.json, and print our Table 1 beside the paper's. With "
+        "--actuator-bandwidth/-rate/-delay, Table 1 again behind that hardware "
+        "(DIR/table1_hardware.csv, DIR/spec_hardware.csv).",
         formatter_class=HelpFormatter,
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR",
@@ -45,6 +56,7 @@ def register(sub) -> None:
                    help="skip the experiments with the designed (shaped, flight-path) reference")
     p.add_argument("--update-doc", type=Path, default=None, metavar="MD",
                    help="replace the generated section of this Markdown file with the report")
+    add_hardware_options(p)
     add_common(p)
     p.set_defaults(func=run_command)
 
@@ -52,6 +64,10 @@ def register(sub) -> None:
 def run_command(args) -> int:
     jobs = paper_jobs(seed=args.seed, disturbance=args.disturbance, engine=args.engine,
                       designed=not args.no_designed) + authority_jobs()
+    hardware = hardware_from(args)
+    if hardware is not None:  # Table 1 again behind the servos and delay
+        jobs += hardware_jobs(hardware, seed=args.seed, disturbance=args.disturbance,
+                              engine=args.engine)
     if args.update_doc is not None and not args.update_doc.is_file():
         raise UsageError(f"--update-doc {args.update_doc}: no such Markdown file")
     out = prepare_out(args.out)
@@ -66,14 +82,15 @@ def run_command(args) -> int:
     report, written = write_reproduction(
         out, results, authority, wall=wall, command_line=args.command_line,
         inputs={"seed": args.seed, "disturbance": args.disturbance, "engine": args.engine,
-                "designed": not args.no_designed})
+                "designed": not args.no_designed, "hardware": hardware})
     if args.update_doc is not None:
         update_doc(args.update_doc, report)
     if not args.quiet:
         print(summary(results, authority[1]))
         print(f"wrote in {out}: " + ", ".join([*written, "runs/"]) + f" ({wall:.0f} s)")
     failed = [r.label for r in results if r.status != "ok" and r.controller != "state-feedback"
-              and "/authority/" not in r.label]  # the authority check reports its own
+              and "/authority/" not in r.label  # the authority check reports its own
+              and "/hardware" not in r.label]  # behind hardware, a lost run is a finding
     if failed:
         raise RunFailed("runs that did not finish: " + ", ".join(failed))
     return 0

@@ -16,10 +16,12 @@ import math
 from .common import (
     add_batch_options,
     add_controller_option,
+    add_hardware_options,
     add_scenario_options,
     add_settings_option,
     batch_from,
     controller_from,
+    hardware_from,
     integer,
     scenario_from,
     settings_from,
@@ -49,6 +51,7 @@ def register(sub) -> None:
     )
     add_controller_option(p)
     add_scenario_options(p)
+    add_hardware_options(p)
     p.add_argument("--uncertain", action="append", required=True, metavar="NAME=LO:HI",
                    help="an uncertain name: NAME=LO:HI (uniform) or NAME=normal:MEAN:SD "
                    f"(normal truncated at +-{NORMAL_TRUNCATION:g} SD); repeat for more")
@@ -84,6 +87,8 @@ def run(args) -> int:
 
     controller = controller_from(args)
     fixed = settings_from(args)
+    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
+        fixed["hardware"] = hw
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     uncertain = [parse_uncertain(u, space) for u in args.uncertain]

@@ -10,9 +10,11 @@ from .common import (
     MAX_SAMPLE_TIME,
     add_controller_option,
     add_engine_option,
+    add_hardware_options,
     add_scenario_options,
     add_settings_option,
     controller_from,
+    hardware_from,
     number,
     prepare_out,
     scenario_from,
@@ -50,6 +52,7 @@ def register(sub) -> None:
                    "model's domain, simulate the sampled-data loop at TS [s] instead "
                    "(recorded in metadata.json); default: report the failure")
     add_scenario_options(p)
+    add_hardware_options(p)
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write response.csv, metrics.json, metadata.json and response.png "
                    "here (created; default: print the metrics only)")
@@ -88,8 +91,9 @@ def run_command(args) -> int:
     controller = controller_from(args)
     sample_time = opts.pop("sample_time", None)
     delta_max = opts.pop("delta_max", None) if controller not in CONTROLLERS else None
+    hardware = hardware_from(args, sample_time)
     ctrl, spec, _ = resolve_controller(controller, sample_time=sample_time, settings=opts)
-    loop = closed_loop(ctrl, delta_max=delta_max)
+    loop = closed_loop(ctrl, delta_max=delta_max, hardware=hardware)
     name = spec.name if spec is not None else ctrl.name
     if args.out is not None:
         prepare_out(args.out)

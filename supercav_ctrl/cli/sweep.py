@@ -12,10 +12,12 @@ from ..studies.sweep import MAX_POINTS
 from .common import (
     add_batch_options,
     add_controller_option,
+    add_hardware_options,
     add_scenario_options,
     add_settings_option,
     batch_from,
     controller_from,
+    hardware_from,
     integer,
     scenario_from,
     settings_from,
@@ -42,6 +44,7 @@ def register(sub) -> None:
     )
     add_controller_option(p)
     add_scenario_options(p)
+    add_hardware_options(p)
     p.add_argument("--grid", action="append", required=True, metavar="NAME=SPEC",
                    help="an axis: NAME=LO:HI:N (N values, LO to HI inclusive) or NAME=a,b,c; "
                    "repeat for more axes (the last varies fastest)")
@@ -59,6 +62,8 @@ def run(args) -> int:
 
     controller = controller_from(args)
     fixed = settings_from(args)
+    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
+        fixed["hardware"] = hw
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     grid = dict(parse_grid(g, space, args.max_points) for g in args.grid)

@@ -16,11 +16,13 @@ import math
 from ..loop.scenarios import SCENARIOS
 from .common import (
     add_controller_option,
+    add_hardware_options,
     add_jobs_option,
     add_out_option,
     add_scenario_options,
     add_settings_option,
     controller_from,
+    hardware_from,
     integer,
     prepare_out,
     scenario_from,
@@ -42,6 +44,7 @@ def register(sub) -> None:
     )
     add_controller_option(p)
     add_scenario_options(p)
+    add_hardware_options(p)
     p.add_argument("--objective", default="iae", choices=("iae", "ise", "itae"),
                    help="cost to minimize (m s, m^2 s, m s^2)")
     p.add_argument("--free", required=True, metavar="NAME,NAME,...",
@@ -90,6 +93,8 @@ def run(args) -> int:
     # The report scenarios share the shaping and duration flags of the tuning scenario.
     report = [scenario_from(argparse.Namespace(**{**vars(args), "scenario": s})) for s in report]
     fixed = settings_from(args)
+    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
+        fixed["hardware"] = hw
     controller = controller_from(args)
     # Every name, bound and constraint is checked before the output directory is made.
     tuning_problem(controller, scenario_from(args), objective=args.objective, free=free,

@@ -3,7 +3,8 @@
 :func:`compile_library` compiles an export (with the system's C compiler,
 :func:`~supercav_ctrl.engine.cache.c_compiler`, and the flags the code is checked with,
 ``-std=c99 -Wall -Wextra -Werror``) into a shared library together with a small glue
-file (the struct layout, a replay loop); :class:`CController` loads it with ``ctypes``:
+file (the size and offsets of the state struct); :class:`CController` loads it with
+``ctypes``:
 
 >>> lib = CController(exported, compile_library(exported))     # doctest: +SKIP
 >>> lib.init(); y = lib.step(u); lib.params[lib.index("lambda1")] = 20.0
@@ -55,32 +56,19 @@ class CompileError(RuntimeError):
 
 
 def _glue(e: ExportedController) -> str:
-    n, up = e.name, e.name.upper()
-    return f"""/* Harness glue for {n}: struct layout and a replay loop (not part of the export). */
+    n = e.name
+    return f"""/* Harness glue for {n}: the layout of its state struct (not part of the export). */
 #include <stddef.h>
 #include "{n}.h"
 
-size_t {n}_harness_sizeof_state(void) {{ return sizeof({n}_state); }}
-
-size_t {n}_harness_offset(int field) {{
+size_t {n}_harness_layout(int field) {{
     switch (field) {{
-    case 0: return offsetof({n}_state, params);
-    case 1: return offsetof({n}_state, x);
-    case 2: return offsetof({n}_state, t);
+    case 0: return sizeof({n}_state);
+    case 1: return offsetof({n}_state, params);
+    case 2: return offsetof({n}_state, x);
     case 3: return offsetof({n}_state, k);
-    case 4: return offsetof({n}_state, w);
     default: return (size_t)-1;
     }}
-}}
-
-int {n}_harness_run({n}_state *state, long n, const double *in, double *out) {{
-    long i;
-    int flag;
-    for (i = 0; i < n; ++i) {{
-        flag = {n}_step(state, in + i * {up}_N_IN, out + i * {up}_N_OUT);
-        if (flag) return flag;
-    }}
-    return 0;
 }}
 """
 
@@ -125,52 +113,28 @@ def compile_library(e: ExportedController, build_dir=None, *, cc: str | None = N
 class CController:
     """The exported controller loaded with ``ctypes``: one state struct, ``init``, ``step``.
 
-    ``params`` and ``x`` are numpy views of the struct's arrays (writing to
-    ``params`` changes the parameters of the next step, as a C caller would).
+    The struct is a buffer of the size C gives it; ``params`` and ``x`` are numpy views
+    of its arrays at the offsets C gives them (writing to ``params`` changes the
+    parameters of the next step, as a C caller would).
     """
 
     def __init__(self, exported: ExportedController, library):
         self.exported = e = exported
         self.lib = ctypes.CDLL(str(library))
-        w = e.work
-
-        class Params(ctypes.Structure):
-            _fields_ = [("p", ctypes.c_double * max(e.nparams, 1))]
-
-        class State(ctypes.Structure):
-            _fields_ = [("params", Params),
-                        ("x", ctypes.c_double * max(e.nx, 1)),
-                        ("x_next", ctypes.c_double * max(e.nx, 1)),
-                        ("t", ctypes.c_double),
-                        ("k", ctypes.c_ulonglong),
-                        ("arg", ctypes.POINTER(ctypes.c_double) * w["sz_arg"]),
-                        ("res", ctypes.POINTER(ctypes.c_double) * w["sz_res"]),
-                        ("iw", ctypes.c_longlong * max(w["sz_iw"], 1)),
-                        ("w", ctypes.c_double * max(w["sz_w"], 1))]
-
-        n = e.name
-        sizeof = getattr(self.lib, f"{n}_harness_sizeof_state")
-        sizeof.restype = ctypes.c_size_t
-        offset = getattr(self.lib, f"{n}_harness_offset")
-        offset.restype, offset.argtypes = ctypes.c_size_t, [ctypes.c_int]
-        ours = [State.params.offset, State.x.offset, State.t.offset, State.k.offset,
-                State.w.offset]
-        theirs = [offset(i) for i in range(5)]
-        if sizeof() != ctypes.sizeof(State) or ours != theirs:
-            raise RuntimeError(f"{n}: the C struct layout ({sizeof()} bytes, offsets {theirs}) "
-                               f"is not the harness's ({ctypes.sizeof(State)}, {ours})")
-        self.state = State()
-        self._init = getattr(self.lib, f"{n}_init")
-        self._init.restype, self._init.argtypes = None, [ctypes.POINTER(State)]
-        self._step = getattr(self.lib, f"{n}_step")
-        dp = ctypes.POINTER(ctypes.c_double)
-        self._step.restype, self._step.argtypes = ctypes.c_int, [ctypes.POINTER(State), dp, dp]
-        self._run = getattr(self.lib, f"{n}_harness_run")
-        self._run.restype = ctypes.c_int
-        self._run.argtypes = [ctypes.POINTER(State), ctypes.c_long, dp, dp]
+        layout = getattr(self.lib, f"{e.name}_harness_layout")
+        layout.restype, layout.argtypes = ctypes.c_size_t, [ctypes.c_int]
+        size, params, x, k = (layout(i) for i in range(4))
+        self.state = (ctypes.c_double * (size // 8))()  # 8-byte aligned, as the struct is
+        words = np.ctypeslib.as_array(self.state)
+        self.params = words[params // 8:][:e.nparams]
+        self.x = words[x // 8:][:e.nx]
+        self._k = ctypes.c_ulonglong.from_buffer(self.state, k)
         self._ref = ctypes.byref(self.state)
-        self.params = np.ctypeslib.as_array(self.state.params.p)[:e.nparams]
-        self.x = np.ctypeslib.as_array(self.state.x)[:e.nx]
+        self._init = getattr(self.lib, f"{e.name}_init")
+        self._init.restype, self._init.argtypes = None, [ctypes.c_void_p]
+        self._step = getattr(self.lib, f"{e.name}_step")
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._step.restype, self._step.argtypes = ctypes.c_int, [ctypes.c_void_p, dp, dp]
         self._in = np.zeros(max(e.nin, 1))
         self._out = np.zeros(max(e.nout, 1))
         self._in_p = self._in.ctypes.data_as(dp)
@@ -180,7 +144,7 @@ class CController:
     @property
     def k(self) -> int:
         """Samples since :meth:`init`."""
-        return int(self.state.k)
+        return int(self._k.value)
 
     def init(self) -> None:
         """``NAME_init``: rest state, default parameters."""
@@ -199,32 +163,27 @@ class CController:
         return self._out[:self.exported.nout].copy()
 
     def run(self, U) -> np.ndarray:
-        """``NAME_step`` on every row of ``U`` (samples x inputs), in C; the outputs."""
+        """:meth:`step` on every row of ``U`` (samples x inputs); the outputs, one row each."""
         e = self.exported
-        U = np.ascontiguousarray(U, dtype=float).reshape(-1, e.nin) if e.nin else \
-            np.zeros((len(U), 1))
-        Y = np.zeros((U.shape[0], max(e.nout, 1)))
-        dp = ctypes.POINTER(ctypes.c_double)
-        flag = self._run(self._ref, U.shape[0], U.ctypes.data_as(dp), Y.ctypes.data_as(dp))
-        if flag:
-            raise RuntimeError(f"{e.name}_step returned {flag}")
-        return Y[:, :e.nout]
+        U = np.asarray(U, dtype=float).reshape(len(U), e.nin)
+        return np.array([self.step(u) for u in U]).reshape(len(U), e.nout)
 
 
 # ----------------------------------------------------------------------------- signals
-def _loop_name(output: str) -> str:
-    """The loop's name of a controller output (the deflections are the commands there)."""
-    return {"delta_e": "delta_e_cmd", "delta_c": "delta_c_cmd"}.get(output, output)
+#: The loop's names of a controller's outputs (the deflections are the commands there).
+_LOOP_NAMES = {"delta_e": "delta_e_cmd", "delta_c": "delta_c_cmd"}
 
 
 def controller_inputs(exported: ExportedController, recorded: dict) -> np.ndarray:
-    """The controller's inputs (samples x inputs) from a recorded loop run's signals."""
-    return np.column_stack([np.asarray(recorded[s], dtype=float) for s in exported.inputs])
+    """The controller's inputs (samples x inputs) from a recorded loop run's signals (a
+    signal as measured, ``z_measured``, where the loop adds sensor noise to it)."""
+    return np.column_stack([np.asarray(recorded.get(f"{s}_measured", recorded[s]), dtype=float)
+                            for s in exported.inputs])
 
 
 def controller_outputs(exported: ExportedController, recorded: dict) -> np.ndarray:
     """The controller's outputs (samples x outputs) as the loop recorded them."""
-    return np.column_stack([np.asarray(recorded[_loop_name(s)], dtype=float)
+    return np.column_stack([np.asarray(recorded[_LOOP_NAMES.get(s, s)], dtype=float)
                             for s in exported.outputs])
 
 
@@ -264,7 +223,7 @@ def c_system(ctrl: CController) -> ct.NonlinearIOSystem:
 
     def step(t, x, u):
         ctrl.x[:] = x
-        ctrl.state.k = round(t / e.sample_time)
+        ctrl._k.value = round(t / e.sample_time)
         return ctrl.step(u)
 
     def update(t, x, u, params):
@@ -294,7 +253,7 @@ class Agreement:
 
     ``output_error[name]``: largest |C - Python| over the run's samples (open-loop
     replay of the Python loop's controller inputs), ``output_scale[name]`` the
-    largest |Python| there; ``metric_error[key]``: relative difference of the
+    largest |Python| there; :meth:`metric_errors`: the relative differences of the
     closed-loop metrics (0 where both are equal or both NaN).
     """
 
@@ -304,7 +263,6 @@ class Agreement:
     samples: int
     output_error: dict
     output_scale: dict
-    metric_error: dict
     python: RunResult
     c: RunResult
 
@@ -316,7 +274,8 @@ class Agreement:
 
     @property
     def max_metric_error(self) -> float:
-        return max(self.metric_error.values(), default=0.0)
+        """Largest plain relative difference of the metrics (:meth:`metric_errors`, no floor)."""
+        return max(self.metric_errors(1.0, 0.0).values(), default=0.0)
 
     def metric_errors(self, rtol: float = 1e-9, atol: float = 1e-12) -> dict:
         """Each metric's |C - Python| relative to max(|C|, |Python|) + ``atol / rtol``: the
@@ -352,7 +311,7 @@ def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = 
         python-control's path, with the parameter overrides the export was made with).
     loop : ClosedLoop, optional
         The Python digital loop (default ``closed_loop(exported.system)``); the C loop,
-        ``closed_loop(c_system(ctrl))``, gets its plant, actuator limits, RK4 sub-steps
+        ``closed_loop(c_system(ctrl))``, gets its plant, actuator limits, hardware, RK4 sub-steps
         and domain.
 
     Returns
@@ -378,11 +337,8 @@ def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = 
     err = {s: float(np.max(np.abs(Yc[:, i] - Yp[:, i]))) for i, s in enumerate(e.outputs)}
     scale = {s: float(np.max(np.abs(Yp[:, i]))) for i, s in enumerate(e.outputs)}
     c_loop = closed_loop(c_system(ctrl), loop.plant, delta_max=loop.delta_max,
-                         substeps=loop.substeps, bounds=loop.bounds)
+                         substeps=loop.substeps, bounds=loop.bounds, hardware=loop.hardware)
     c = run(c_loop, scenario, label=f"{e.name} (C)/{scenario.name}")
     c.numerics["exported_c"] = {"step": f"{e.name}_step", "library": Path(ctrl.lib._name).name}
-    metric_error = {k: _relative(float(c.metrics[k]), float(python.metrics[k]))
-                    for k in METRIC_KEYS} if c.status == "ok" else dict.fromkeys(METRIC_KEYS,
-                                                                                 math.inf)
     return Agreement(e.name, scenario.name, e.sample_time, int(sig["time"].size), err, scale,
-                     metric_error, python, c)
+                     python, c)

@@ -54,6 +54,7 @@ from ..model.ops import NUMPY, SCALAR
 from ..model.vehicle import INPUTS as PLANT_INPUTS
 from ..model.vehicle import OUTPUTS as PLANT_OUTPUTS
 from ..model.vehicle import VehiclePlant, supercav_plant
+from .hardware import Hardware, actuator_block, delay_block, noise_block
 from .reference import REFERENCE_SIGNALS, reference_signals
 from .scenarios import ENVIRONMENT_SIGNALS
 from .scenarios import step as step_scenario
@@ -73,7 +74,7 @@ LOOP_SIGNALS = (*PLANT_OUTPUTS, *REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)
 SIGNAL_UNITS = {name: (s.unit, s.meaning) for name, s in SIGNALS.items() if name != "time"}
 
 #: Names of the loop's own blocks.
-_RESERVED = ("reference", "environment", "actuator")
+_RESERVED = ("reference", "environment", "delay", "actuator")
 
 
 # ----------------------------------------------------------------------------- blocks
@@ -149,6 +150,7 @@ class ClosedLoop(ct.InterconnectedSystem):
     bounds : DivergenceBounds (domain of validity)
     sample_time : float or None (None: continuous time)
     substeps : int or None (RK4 steps of the plant per sample)
+    hardware : Hardware or None (servos, rate limits, delay; None: ideal)
     plant_states : slice of the loop state holding z, w, theta, q
     controller_states : slice of the loop state holding the controller's states
     """
@@ -245,7 +247,8 @@ def _state_labels(controller, tail) -> list[str]:
 
 @renamed(limits="delta_max")
 def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
-                bounds: DivergenceBounds | None = None, name: str = "closed_loop") -> ClosedLoop:
+                bounds: DivergenceBounds | None = None, hardware: Hardware | None = None,
+                name: str = "closed_loop") -> ClosedLoop:
     """Wire reference, environment, controller, actuator limits and plant by signal names.
 
     Parameters
@@ -262,6 +265,9 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
         RK4 steps per sample period of the plant in a sampled-data loop.
     bounds : DivergenceBounds, optional
         Domain of validity (default :class:`DivergenceBounds()`).
+    hardware : Hardware, optional
+        Servos, rate limits and transport delay between the commands and the plant
+        (:mod:`.hardware`); None (default) or an ideal ``Hardware()``: the clip alone.
     name : str
 
     Returns
@@ -335,7 +341,17 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
         ctrl_blocks = [controller]
     else:
         ctrl_blocks = flat[0]
-    tail = [actuator(delta_max, sys_dt), loop_plant]
+    if hardware is not None and not isinstance(hardware, Hardware):
+        raise TypeError(f"hardware must be a Hardware, got {type(hardware).__name__}")
+    hw = None if hardware is None or hardware.ideal else hardware
+    if hw is not None and hw.noise and dt is None:
+        raise InputError("closed_loop: sensor noise (Hardware.noise) needs a sampled "
+                         "controller (dt = Ts): white noise has no meaning in a continuous loop")
+    sensor = [noise_block(hw, dt)] if hw is not None and hw.noise else []
+    late = [delay_block(hw, sys_dt)] if hw is not None and hw.delay else []
+    act = actuator(delta_max, sys_dt) if hw is None else \
+        actuator_block(hw, delta_max, sys_dt, int(substeps))
+    tail = [*sensor, *late, act, loop_plant]
     blocks = [*head, *ctrl_blocks, *tail]
     index = {id(b): i for i, b in enumerate(blocks)}
     i_ref, i_env = 0, 1
@@ -343,6 +359,10 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     sources = {name: (i_plant, name) for name in PLANT_OUTPUTS}
     sources.update({name: (i_ref, name) for name in REFERENCE_SIGNALS})
     sources.update({name: (i_env, name) for name in ENVIRONMENT_SIGNALS})
+    truth = dict(sources)
+    i_sensor = len(head) + len(ctrl_blocks)
+    for sig in sensor[0].input_labels if sensor else ():
+        sources[sig] = (i_sensor, f"{sig}_measured")
     if flat is None:
         ctrl_out = {name: (index[id(controller)], name) for name in controller.output_labels}
     else:
@@ -365,18 +385,25 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
                 if len(spec) > 1:
                     connections.append(spec)
                 k += 1
-    connections += [[(i_act, "delta_e_cmd"), ctrl_out["delta_e"]],
-                    [(i_act, "delta_c_cmd"), ctrl_out["delta_c"]],
+    commands = {s: ctrl_out[s] for s in ("delta_e", "delta_c")}
+    if late:
+        connections += [[(i_act - 1, f"{s}_cmd"), commands[s]] for s in commands]
+        commands = {s: (i_act - 1, f"{s}_late") for s in commands}
+    connections += [[(i_act, "delta_e_cmd"), commands["delta_e"]],
+                    [(i_act, "delta_c_cmd"), commands["delta_c"]],
                     [(i_plant, "delta_e"), (i_act, "delta_e")],
                     [(i_plant, "delta_c"), (i_act, "delta_c")]]
     connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
                     if sig in ENVIRONMENT_SIGNALS]
+    connections += [[(i_sensor, sig), truth[sig]] for sig in sensor[0].input_labels] \
+        if sensor else []
     extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
-    outs = {**{s: sources[s] for s in PLANT_OUTPUTS},
+    outs = {**{s: truth[s] for s in PLANT_OUTPUTS},
+            **{f"{s}_measured": sources[s] for s in (sensor[0].input_labels if sensor else ())},
             "delta_e": (i_act, "delta_e"), "delta_c": (i_act, "delta_c"),
             "delta_e_cmd": ctrl_out["delta_e"], "delta_c_cmd": ctrl_out["delta_c"],
             **{s: ctrl_out[s] for s in extra},
-            **{s: sources[s] for s in (*REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)}}
+            **{s: truth[s] for s in (*REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)}}
     loop = ClosedLoop(blocks, connections=connections, inplist=[], outlist=list(outs.values()),
                       outputs=list(outs), states=_state_labels(controller, tail), name=name,
                       dt=sys_dt)
@@ -386,8 +413,9 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     loop.bounds = bounds
     loop.sample_time = dt
     loop.substeps = int(substeps) if dt is not None else None
+    loop.hardware = hardware
     offsets = np.cumsum([0, *[b.nstates for b in blocks]])
     first_ctrl = len(head)
-    loop.controller_states = slice(int(offsets[first_ctrl]), int(offsets[i_act]))
+    loop.controller_states = slice(int(offsets[first_ctrl]), int(offsets[i_sensor]))
     loop.plant_states = slice(int(offsets[i_plant]), int(offsets[i_plant]) + 4)
     return loop

@@ -79,3 +79,8 @@ SIGNALS = {
     "dist_moment": Signal("N m", "external pitch moment (nose up positive)", "disturbance moment",
                           "M_dist"),
 }
+# what a digital controller with sensor noise reads (loop/hardware.py's sensor block)
+SIGNALS.update({f"{k}_measured": Signal(SIGNALS[k].unit, f"{SIGNALS[k].meaning}, as measured "
+                                        f"(with the sensor noise)", f"{SIGNALS[k].label} measured",
+                                        degrees=SIGNALS[k].degrees)
+                for k in ("z", "w", "theta", "q")})

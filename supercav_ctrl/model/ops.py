@@ -41,6 +41,9 @@ NUMPY = SimpleNamespace(
     tanh=np.tanh,
     sign=np.sign,
     exp=np.exp,
+    log=np.log,
+    cos=np.cos,
+    fmod=np.fmod,
     if_else=_np_if_else,
     stack=_np_stack,
 )
@@ -74,6 +77,9 @@ SCALAR = SimpleNamespace(
     tanh=math.tanh,
     sign=_sc_sign,
     exp=math.exp,
+    log=math.log,
+    cos=math.cos,
+    fmod=math.fmod,
     if_else=_sc_if_else,
     stack=_np_stack,
 )
@@ -101,6 +107,9 @@ def casadi_ops():
             tanh=ca.tanh,
             sign=ca.sign,
             exp=ca.exp,
+            log=ca.log,
+            cos=ca.cos,
+            fmod=ca.fmod,
             if_else=ca.if_else,
             stack=lambda items: ca.vertcat(*items),
         )

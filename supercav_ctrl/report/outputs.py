@@ -14,7 +14,7 @@ from ..model.params import VehicleParams
 from ..runs.columns import AXES, CONVENTIONS, FAMILIES, TABLES, describe, field_docs
 from ..runs.metrics import METRIC_DEFINITIONS
 from ..studies import robust, sweep  # noqa: F401 -- they declare tables
-from . import bifurcation, fractional, reproduce, simulate, tune  # noqa: F401 -- as these
+from . import bifurcation, fractional, frequency, reproduce, simulate, tune  # noqa: F401 -- as these
 
 __all__ = ["COMMANDS", "columns_of", "outputs_markdown"]
 

@@ -14,7 +14,8 @@ from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
 
-__all__ = ["TABLE1", "TABLE1_DESIGNED", "SPEC", "SPEC_DESIGNED", "AUTHORITY", "AUTHORITY_BETA",
+__all__ = ["TABLE1", "TABLE1_DESIGNED", "TABLE1_HARDWARE", "SPEC", "SPEC_DESIGNED",
+           "SPEC_HARDWARE", "AUTHORITY", "AUTHORITY_BETA",
            "write_reproduction", "report_markdown", "summary", "update_doc", "BEGIN", "END"]
 
 #: The markers of the generated section of a Markdown file (``--update-doc``).
@@ -30,6 +31,9 @@ TABLE1 = Table("reproduce", "table1.csv",
                 "paper_ise": ("m^2 s", "the paper's Table 1 ISE (nan: not in the paper)")})
 TABLE1_DESIGNED = Table("reproduce", "table1_designed.csv",
                         "the same with the designed (shaped) reference", TABLE1.columns)
+TABLE1_HARDWARE = Table("reproduce", "table1_hardware.csv", "the same behind the hardware of "
+                        "--actuator-* (raw step; a scenario marked (designed): the designed "
+                        "reference)", TABLE1.columns)
 
 
 @table("reproduce", "spec.csv", "one design requirement of the paper")
@@ -60,6 +64,8 @@ class SPEC:
 
 
 SPEC_DESIGNED = Table("reproduce", "spec_designed.csv", "the same with the designed reference",
+                      SPEC.columns)
+SPEC_HARDWARE = Table("reproduce", "spec_hardware.csv", "the same behind the hardware, raw step",
                       SPEC.columns)
 
 
@@ -201,7 +207,7 @@ def _find(results, label):
 
 
 def report_markdown(results, authority=None, *, engine: str, wall: float,
-                    command_line: str | None = None) -> str:
+                    command_line: str | None = None, hardware=None) -> str:
     """The report (between :data:`BEGIN` and :data:`END`): Table 1 beside the paper's, the
     requirements, Fig. 5's beta sweep, the adaptation, the authority study (``authority``:
     rows, reach, crossover, beta rows) and the designed-reference experiments."""
@@ -248,6 +254,13 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
         parts += ["", "### The same experiments with the designed reference "
                       "(septic 1 s, flight-path pitch)", "", table1_markdown(t1d), "",
                   spec_markdown(spd)]
+    if hardware is not None:
+        hw = ", ".join(f"{k} {v}" for k, v in hardware.as_dict().items())
+        parts += ["", f"### The same experiments behind the hardware ({hw})", "",
+                  "Raw step:", "", table1_markdown(table1(results, suffix="hardware")), "",
+                  spec_markdown(spec_table(results, suffix="hardware")), "",
+                  "Designed reference:", "",
+                  table1_markdown(table1(results, suffix="hardware-designed"))]
     parts += ["", END]
     return "\n".join(parts)
 
@@ -332,8 +345,8 @@ def write_reproduction(out, results, authority, *, inputs: dict, wall: float,
         ``(rows, reach, crossover, beta_rows)`` of the authority study, the rows with
         their python-control re-runs (``iae_python_control``, ...).
     inputs : dict
-        ``seed``, ``disturbance``, ``engine`` and ``designed`` (the designed-reference
-        experiments were run).
+        ``seed``, ``disturbance``, ``engine``, ``designed`` (the designed-reference
+        experiments were run) and ``hardware`` (a Hardware: its experiments were run).
     wall : float
         Wall time of the runs [s].
     command_line : str, optional
@@ -353,6 +366,13 @@ def write_reproduction(out, results, authority, *, inputs: dict, wall: float,
                                                                         suffix="designed"))
         files[SPEC_DESIGNED.name] = SPEC_DESIGNED.write(out, spec_table(results,
                                                                         suffix="designed"))
+    if inputs.get("hardware") is not None:
+        hw_rows = table1(results, suffix="hardware") + [
+            {**r, "scenario": f"{r['scenario']} (designed)"}
+            for r in table1(results, suffix="hardware-designed")]
+        files[TABLE1_HARDWARE.name] = TABLE1_HARDWARE.write(out, hw_rows)
+        files[SPEC_HARDWARE.name] = SPEC_HARDWARE.write(out, spec_table(results,
+                                                                        suffix="hardware"))
     files[AUTHORITY.name] = AUTHORITY.write(out, rows)
     betas = [k for k in (beta_rows[0] if beta_rows else {}) if "_beta=" in k]
     files[AUTHORITY_BETA.name] = AUTHORITY_BETA.write(out, beta_rows, betas)
@@ -363,7 +383,7 @@ def write_reproduction(out, results, authority, *, inputs: dict, wall: float,
     authority_figure(rows, out / "authority.png", verified=verified)
     figures.append("authority.png")
     report = report_markdown(results, authority, engine=inputs["engine"], wall=wall,
-                             command_line=command_line)
+                             command_line=command_line, hardware=inputs.get("hardware"))
     (out / "report.md").write_text(report + "\n")
     write_json(out / "metadata.json", metadata(
         command="reproduce", command_line=command_line, inputs=inputs,

@@ -91,6 +91,7 @@ def record(loop, scenario, **solver) -> dict:
         "divergence_bounds": loop.bounds.as_dict(),
         "variant": loop.plant.variant,
         "planing": loop.plant.planing,
+        "hardware": hw.as_dict() if (hw := getattr(loop, "hardware", None)) else None,
     })
     out.update(solver)
     return out

@@ -26,6 +26,7 @@ import re
 from pathlib import Path
 
 from ..controllers.registry import CONTROLLERS
+from ..loop.hardware import Hardware
 from ..loop.signals import SIGNALS
 from ..model.fielddoc import field_docs as _read_field_docs
 from ..model.params import VehicleParams
@@ -121,6 +122,12 @@ def describe(name: str, *, settings=None) -> dict:
     if name in SIGNALS:
         return _entry(SIGNALS[name].unit, SIGNALS[name].meaning)
     head, dot, field = name.partition(".")
+    if dot and head == "actuator" and field in field_docs(Hardware):
+        return _entry(*_unit_and_meaning(field_docs(Hardware)[field]))
+    if name.startswith("noise_"):
+        unit = "-" if name == "noise_seed" else SIGNALS[name[6:]].unit
+        return _entry(unit, "seed of the sensor noise" if name == "noise_seed" else
+                      f"standard deviation of the sensor noise on {name[6:]}")
     if dot and head in ("vehicle", "nominal"):
         doc = field_docs(VehicleParams).get(field)
         if doc is None:

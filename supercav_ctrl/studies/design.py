@@ -31,6 +31,15 @@ a numeric setting       --      a built-in controller setting that is not a
 ``disturbance``         N       vertical disturbance force from the
                                 scenario's ``dist_start`` (3 s)
 ``depth``               m       depth command
+``actuator.FIELD``      --      a servo or delay field of the space's
+                                :class:`~supercav_ctrl.loop.hardware.Hardware`
+                                (``bandwidth`` [Hz], ``damping`` [-], ``rate``
+                                [rad/s], ``delay`` [s]): new numbers of the
+                                same compiled loop
+``noise_SIGNAL``        unit    standard deviation of the sensor noise on
+                                SIGNAL, ``noise_seed`` its seed (when the
+                                space's hardware has noise on SIGNAL): a
+                                parameter of the same compiled loop
 ======================  ======  =============================================
 """
 
@@ -42,6 +51,7 @@ import math
 from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
 from ..controllers.registry import OUSTALOUP_AXES, call_factory, resolve_controller, takes_vehicle
 from ..loop.assembly import closed_loop
+from ..loop.hardware import Hardware
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
 from ..model.errors import InputError
@@ -49,11 +59,13 @@ from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant
 
 __all__ = ["DesignSpace", "Point", "LIMIT_AXES", "SCENARIO_AXES", "INTEGER_AXES",
-           "VEHICLE_FIELDS"]
+           "VEHICLE_FIELDS", "ACTUATOR_AXES"]
 
 LIMIT_AXES = ("delta_max", "delta_e_max", "delta_c_max")
 SCENARIO_AXES = ("mass_change", "disturbance", "depth")
 INTEGER_AXES = ("N",)
+#: The hardware a study may vary (:class:`~supercav_ctrl.loop.hardware.Hardware` fields).
+ACTUATOR_AXES = ("actuator.bandwidth", "actuator.damping", "actuator.rate", "actuator.delay")
 #: Fields of :class:`VehicleParams` (for ``vehicle.FIELD`` and ``nominal.FIELD``).
 VEHICLE_FIELDS = tuple(f.name for f in dataclasses.fields(VehicleParams))
 
@@ -92,8 +104,9 @@ class DesignSpace:
         ``nominal.FIELD``) or a system.
     scenario : str or Scenario
     settings : dict, optional
-        Built-in controller settings (``{"switching": "tanh", "delta_max": 0.5}``)
-        and ``sample_time``.
+        Built-in controller settings (``{"switching": "tanh", "delta_max": 0.5}``),
+        ``sample_time`` and ``hardware`` (a :class:`~supercav_ctrl.loop.hardware.Hardware`:
+        servos, rate limits, delay of every loop of the space).
     vehicle : VehicleParams, optional
         The vehicle flown and, by default, designed for.
     nominal : VehicleParams, optional
@@ -116,6 +129,10 @@ class DesignSpace:
                  seed: int = 0, bounds=None, disturbance: float | None = None):
         settings = dict(settings or {})
         self.sample_time = settings.pop("sample_time", None)
+        self.hardware = settings.pop("hardware", None)
+        if self.hardware is not None and not isinstance(self.hardware, Hardware):
+            raise TypeError(f"settings['hardware'] must be a Hardware, got "
+                            f"{type(self.hardware).__name__}")
         self.vehicle = vehicle if vehicle is not None else VehicleParams()
         if not isinstance(self.vehicle, VehicleParams):
             raise TypeError("vehicle must be a VehicleParams")
@@ -133,9 +150,12 @@ class DesignSpace:
         self.scenario = scenario
         self.plant = supercav_plant(self.vehicle, variant=variant, planing=planing)
         self.bounds = bounds
-        self.loop = closed_loop(self.system, self.plant, delta_max=delta_max, bounds=bounds)
+        self.loop = closed_loop(self.system, self.plant, delta_max=delta_max, bounds=bounds,
+                                hardware=self.hardware)
         self.delta_max = self.loop.delta_max
-        self._params = _param_keys(self.system)
+        # the controller's parameters, and the sensor noise's (its deviations, its seed)
+        self._params = _param_keys(self.system) | {
+            k for k in _param_keys(self.loop) if k.startswith("noise_")}
         self._loops = {}
 
     # ------------------------------------------------------------------ names
@@ -162,13 +182,16 @@ class DesignSpace:
         if self._redesigns:
             names += [f"nominal.{f}" for f in VEHICLE_FIELDS]
         names += list(SCENARIO_AXES)
-        return tuple(names)
+        return tuple(names + list(ACTUATOR_AXES))
 
     def kind(self, name: str) -> str:
-        """``"param"``, ``"setting"``, ``"vehicle"``, ``"nominal"``, ``"limit"`` or
-        ``"scenario"``; ``ValueError`` listing the valid names for any other."""
+        """``"param"``, ``"setting"``, ``"vehicle"``, ``"nominal"``, ``"limit"``,
+        ``"scenario"`` or ``"actuator"``; ``ValueError`` listing the valid names for any
+        other."""
         if name in SCENARIO_AXES:
             return "scenario"
+        if name in ACTUATOR_AXES:
+            return "actuator"
         if name in LIMIT_AXES:
             return "limit"
         if name in self._params and name not in ALLOCATION_PARAMS:
@@ -196,6 +219,9 @@ class DesignSpace:
         if kind == "limit":
             lim = self.delta_max
             return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
+        if kind == "actuator":
+            v = getattr(self.hardware or Hardware(), name.partition(".")[2])
+            return math.nan if v is None else float(v)
         return {"mass_change": 0.0, "disturbance": self.scenario.dist_force,
                 "depth": self.scenario.reference.depth}[name]
 
@@ -212,7 +238,7 @@ class DesignSpace:
             raise InputError(f"point {where}: {exc}") from None
 
     def _point(self, values: dict) -> Point:
-        settings, nominal, params, vehicle = {}, {}, {}, {}
+        settings, nominal, params, vehicle, hardware = {}, {}, {}, {}, {}
         lim = self.delta_max
         scen = self.scenario
         for name, v in values.items():
@@ -225,6 +251,8 @@ class DesignSpace:
                 vehicle[name.partition(".")[2]] = v
             elif kind == "nominal":
                 nominal[name.partition(".")[2]] = v
+            elif kind == "actuator":
+                hardware[name.partition(".")[2]] = float(v)
             elif kind == "limit":
                 if name == "delta_max":
                     lim = ActuatorLimits(v, v)
@@ -244,7 +272,7 @@ class DesignSpace:
                 if v != round(v):
                     raise InputError(f"{k} takes integer values, got {v!r}")
                 settings[k] = int(round(v))
-        loop = self._loop(settings, nominal)
+        loop = self._loop(settings, nominal, hardware)
         if lim != self.delta_max:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
                 raise InputError("deflection limits in a study must be finite")
@@ -256,15 +284,19 @@ class DesignSpace:
             params["vehicle"] = flown
         return Point(loop, params, scen, lim, flown)
 
-    def _loop(self, settings: dict, nominal: dict):
-        """The loop of rebuilt settings or design model (cached), or the base loop."""
-        if not settings and not nominal:
+    def _loop(self, settings: dict, nominal: dict, hardware: dict | None = None):
+        """The loop of rebuilt settings, design model or hardware (cached), or the base
+        loop."""
+        if not settings and not nominal and not hardware:
             return self.loop
-        key = (tuple(sorted(settings.items())), tuple(sorted(nominal.items())))
+        key = (tuple(sorted(settings.items())), tuple(sorted(nominal.items())),
+               tuple(sorted((hardware or {}).items())))
         loop = self._loops.get(key)
         if loop is None:
             design = self.nominal.replace(**nominal) if nominal else self.nominal
-            if self.spec is not None:
+            if not settings and not nominal:
+                ctrl = self.system
+            elif self.spec is not None:
                 st = self.spec.with_settings(self.base_settings, settings)
                 ctrl = self.spec.factory(design, variant=self.variant, settings=st,
                                          sample_time=self.sample_time)
@@ -274,7 +306,9 @@ class DesignSpace:
                     from ..model.discretize import discretize
 
                     ctrl = discretize(ctrl, self.sample_time)
-            loop = closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds)
+            hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
+            loop = closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
+                               hardware=hw)
             if len(self._loops) > 256:
                 self._loops.clear()
             self._loops[key] = loop
@@ -310,4 +344,5 @@ class DesignSpace:
                 "settings": self.base_settings, "sample_time": self.sample_time,
                 "vehicle": self.vehicle, "nominal": self.nominal, "variant": self.variant,
                 "planing": self.planing, "delta_max": list(self.delta_max.as_tuple()),
+                "hardware": self.hardware,
                 "scenario": self.scenario.as_dict()}

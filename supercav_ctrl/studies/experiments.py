@@ -31,7 +31,7 @@ __all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "req
            "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
            "AUTHORITY_CONTROLLERS", "AUTHORITY_VERIFY", "authority_table", "authority_jobs",
            "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS",
-           "authority_study", "VERIFIED_METRICS"]
+           "authority_study", "VERIFIED_METRICS", "hardware_jobs"]
 
 #: The paper's Table 1 (IAE, ISE) by (scenario, controller).
 PAPER_TABLE1 = {
@@ -51,13 +51,25 @@ class Job:
     options: tuple = ()  #: controller keyword arguments as ((name, value), ...)
     engine: str = "python-control"
     planing: bool = True
+    hardware: object = None  #: the servos and delay it flies behind (a Hardware; None: ideal)
+
+
+def _run_job(job: Job) -> RunResult:
+    if job.hardware is None:
+        return run(job.controller, job.scenario, engine=job.engine, planing=job.planing,
+                   label=job.label, settings=dict(job.options))
+    from ..controllers.registry import resolve_controller
+    from ..loop.assembly import closed_loop
+    from ..model.vehicle import supercav_plant
+
+    ctrl, _spec, _ = resolve_controller(job.controller, settings=dict(job.options))
+    loop = closed_loop(ctrl, supercav_plant(planing=job.planing), hardware=job.hardware)
+    return run(loop, job.scenario, engine=job.engine, label=job.label)
 
 
 def _run_jobs(_shared, items, _threads) -> list:
     """The batch's work: each ``(index, job)`` run, kept with its job."""
-    return [(i, (job, run(job.controller, job.scenario, engine=job.engine, planing=job.planing,
-                          label=job.label, settings=dict(job.options))))
-            for i, job in items]
+    return [(i, (job, _run_job(job))) for i, job in items]
 
 
 def _lost_job(jobs):
@@ -107,6 +119,21 @@ def paper_jobs(*, seed: int = 0, disturbance: float = 200.0, betas=(0.01, 0.05, 
                   "disturbance": scen.disturbance(disturbance, **kw)}
         jobs += [Job(f"{c}/{name}/designed", c, s.replace(name=name), engine=engine)
                  for name, s in shaped.items() for c in ("afosmc", "stwsmc")]
+    return jobs
+
+
+def hardware_jobs(hardware, *, seed: int = 0, disturbance: float = 200.0,
+                  engine: str = "python-control") -> list[Job]:
+    """Table 1's runs (AFOSMC and STWSMC, the three scenarios, raw and designed reference)
+    behind ``hardware`` (a :class:`~supercav_ctrl.loop.hardware.Hardware`), labelled
+    ``CONTROLLER/SCENARIO/hardware`` and ``.../hardware-designed``."""
+    kw = dict(shape="septic", time=1.0, pitch="flight-path")
+    jobs = []
+    for suffix, ref in (("hardware", {}), ("hardware-designed", kw)):
+        base = {"step": scen.step(**ref), "mass_change": scen.mass_change(seed, **ref),
+                "disturbance": scen.disturbance(disturbance, **ref)}
+        jobs += [Job(f"{c}/{name}/{suffix}", c, s.replace(name=name), engine=engine,
+                     hardware=hardware) for name, s in base.items() for c in ("afosmc", "stwsmc")]
     return jobs
 
 
