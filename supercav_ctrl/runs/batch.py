@@ -115,10 +115,10 @@ def _dask_task(work, shared, items):
     return work(shared, items, 1)
 
 
-def _death(pool) -> str:
-    """Why a broken pool's worker died (its exit signal, when the pool says)."""
-    codes = [p.exitcode for p in getattr(pool, "_processes", {}).values()
-             if p.exitcode not in (None, 0)]
+def _death(processes) -> str:
+    """Why one of a broken pool's ``processes`` died: its exit signal, read once the pool is
+    shut down (the pool reaps them; a second waiter in another thread may see no status)."""
+    codes = [p.exitcode for p in processes if p.exitcode not in (None, 0)]
     sig = next((-c for c in codes if c < 0), None)
     return f"worker died: signal {sig}" if sig else "worker died"
 
@@ -138,10 +138,13 @@ def _processes(tasks, work, shared, jobs, lost):
 
     def alone(items):  # in a fresh worker of its own: None if it died, with why
         with pool_of(1) as pool:
+            fut = pool.submit(_in_worker, items)
+            workers = list(pool._processes.values())  # started by submit
             try:
-                return pool.submit(_in_worker, items).result(), None
+                return fut.result(), None
             except BrokenProcessPool:
-                return None, _death(pool)
+                pass
+        return None, _death(workers)
 
     todo, suspects = list(tasks), []
     while todo:  # at most `jobs` tasks in flight: a broken pool's are the suspects
