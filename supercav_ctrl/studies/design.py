@@ -253,13 +253,9 @@ class DesignSpace:
                 nominal[name.partition(".")[2]] = v
             elif kind == "actuator":
                 hardware[name.partition(".")[2]] = float(v)
-            elif kind == "limit":
-                if name == "delta_max":
-                    lim = ActuatorLimits(v, v)
-                elif name == "delta_e_max":
-                    lim = ActuatorLimits(v, lim.delta_c_max)
-                else:
-                    lim = ActuatorLimits(lim.delta_e_max, v)
+            elif kind == "limit":  # delta_max: both surfaces; delta_e_max, delta_c_max: one
+                lim = ActuatorLimits(v, v) if name == "delta_max" else \
+                    dataclasses.replace(lim, **{name: v})
             elif name == "mass_change":
                 sched = [(t, dm + v) for t, dm in scen.mass_schedule if t > 0]
                 scen = scen.replace(mass_schedule=((0.0, scen.initial_mass_change + v), *sched))
@@ -284,13 +280,13 @@ class DesignSpace:
             params["vehicle"] = flown
         return Point(loop, params, scen, lim, flown)
 
-    def _loop(self, settings: dict, nominal: dict, hardware: dict | None = None):
+    def _loop(self, settings: dict, nominal: dict, hardware: dict):
         """The loop of rebuilt settings, design model or hardware (cached), or the base
         loop."""
         if not settings and not nominal and not hardware:
             return self.loop
         key = (tuple(sorted(settings.items())), tuple(sorted(nominal.items())),
-               tuple(sorted((hardware or {}).items())))
+               tuple(sorted(hardware.items())))
         loop = self._loops.get(key)
         if loop is None:
             design = self.nominal.replace(**nominal) if nominal else self.nominal

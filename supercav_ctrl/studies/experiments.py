@@ -15,6 +15,7 @@ and the designed reference.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 
@@ -23,7 +24,7 @@ import numpy as np
 from ..loop import scenarios as scen
 from ..model.errors import InputError
 from ..runs.batch import run_batch
-from ..runs.metrics import METRIC_KEYS
+from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
 from ..runs.simulation import RunResult, run
 from ..runs.store import RunStore
 
@@ -72,12 +73,11 @@ def _run_jobs(_shared, items, _threads) -> list:
     return [(i, (job, _run_job(job))) for i, job in items]
 
 
-def _lost_job(jobs):
-    def lost(i, reason):
-        job = jobs[i]
-        return job, RunResult(job.label, job.controller, job.scenario, "failed",
-                              dict.fromkeys(METRIC_KEYS, math.nan), {}, {}, reason)
-    return lost
+def _lost_job(jobs, i, reason):
+    """What job ``i`` gives when the batch lost its run (``reason``): a failed run."""
+    job = jobs[i]
+    return job, RunResult(job.label, job.controller, job.scenario, "failed",
+                          dict.fromkeys(METRIC_KEYS, math.nan), {}, {}, reason)
 
 
 def run_jobs(jobs, *, n_jobs: int | None = None, progress: bool = True, desc: str = "runs",
@@ -94,9 +94,19 @@ def run_jobs(jobs, *, n_jobs: int | None = None, progress: bool = True, desc: st
             if store is not None and (r := store.load(i, job)) is not None}
     todo = [[(i, job)] for i, job in enumerate(jobs) if i not in kept]
     done = run_batch(todo, _run_jobs, parallel="processes" if n_jobs > 1 else "threads",
-                     jobs=n_jobs, store=store, lost=_lost_job(jobs),
+                     jobs=n_jobs, store=store, lost=functools.partial(_lost_job, jobs),
                      progress=desc if progress else None, finished=len(kept), total=len(jobs))
     return [kept[i] if i in kept else done[i][1] for i in range(len(jobs))]
+
+
+#: The designed reference of the paper's experiments: septic 1 s, flight-path pitch.
+_DESIGNED = dict(shape="septic", time=1.0, pitch="flight-path")
+
+
+def _table1_scenarios(seed, disturbance, **reference) -> dict:
+    """Table 1's three scenarios (``reference``: the reference's shape and pitch)."""
+    return {"step": scen.step(**reference), "mass_change": scen.mass_change(seed, **reference),
+            "disturbance": scen.disturbance(disturbance, **reference)}
 
 
 def paper_jobs(*, seed: int = 0, disturbance: float = 200.0, betas=(0.01, 0.05, 0.1, 0.2, 0.3),
@@ -104,8 +114,7 @@ def paper_jobs(*, seed: int = 0, disturbance: float = 200.0, betas=(0.01, 0.05, 
     """The runs of ``reproduce``: Table 1 (both controllers, three scenarios), the
     beta sweep of Fig. 5, the state-feedback baseline, and the same experiments
     with the designed reference (septic 1 s, flight-path pitch) if ``designed``."""
-    base = {"step": scen.step(), "mass_change": scen.mass_change(seed),
-            "disturbance": scen.disturbance(disturbance)}
+    base = _table1_scenarios(seed, disturbance)
     jobs = [Job(f"{c}/{name}", c, s, engine=engine)
             for name, s in base.items() for c in ("afosmc", "stwsmc", "state-feedback")]
     sweep = scen.beta_sweep(betas)
@@ -114,11 +123,9 @@ def paper_jobs(*, seed: int = 0, disturbance: float = 200.0, betas=(0.01, 0.05, 
     jobs.append(Job("afosmc/mass_change/no-adaptation", "afosmc", base["mass_change"],
                     (("gamma1", 0.0), ("gamma2", 0.0)), engine))
     if designed:
-        kw = dict(shape="septic", time=1.0, pitch="flight-path")
-        shaped = {"step": scen.step(**kw), "mass_change": scen.mass_change(seed, **kw),
-                  "disturbance": scen.disturbance(disturbance, **kw)}
         jobs += [Job(f"{c}/{name}/designed", c, s.replace(name=name), engine=engine)
-                 for name, s in shaped.items() for c in ("afosmc", "stwsmc")]
+                 for name, s in _table1_scenarios(seed, disturbance, **_DESIGNED).items()
+                 for c in ("afosmc", "stwsmc")]
     return jobs
 
 
@@ -127,14 +134,11 @@ def hardware_jobs(hardware, *, seed: int = 0, disturbance: float = 200.0,
     """Table 1's runs (AFOSMC and STWSMC, the three scenarios, raw and designed reference)
     behind ``hardware`` (a :class:`~supercav_ctrl.loop.hardware.Hardware`), labelled
     ``CONTROLLER/SCENARIO/hardware`` and ``.../hardware-designed``."""
-    kw = dict(shape="septic", time=1.0, pitch="flight-path")
-    jobs = []
-    for suffix, ref in (("hardware", {}), ("hardware-designed", kw)):
-        base = {"step": scen.step(**ref), "mass_change": scen.mass_change(seed, **ref),
-                "disturbance": scen.disturbance(disturbance, **ref)}
-        jobs += [Job(f"{c}/{name}/{suffix}", c, s.replace(name=name), engine=engine,
-                     hardware=hardware) for name, s in base.items() for c in ("afosmc", "stwsmc")]
-    return jobs
+    return [Job(f"{c}/{name}/{suffix}", c, s.replace(name=name), engine=engine,
+                hardware=hardware)
+            for suffix, ref in (("hardware", {}), ("hardware-designed", _DESIGNED))
+            for name, s in _table1_scenarios(seed, disturbance, **ref).items()
+            for c in ("afosmc", "stwsmc")]
 
 
 # ----------------------------------------------------------------------------- tables
@@ -146,11 +150,9 @@ def table1(results, *, suffix: str = "") -> list[dict]:
         if len(parts) < 2 or parts[1].startswith("beta") or "/".join(parts[2:]) != suffix:
             continue
         paper = PAPER_TABLE1.get((parts[1], parts[0]), (math.nan, math.nan))
-        row = {"scenario": parts[1], "controller": parts[0], "status": r.status}
-        row.update(r.metrics)
-        row["paper_iae"], row["paper_ise"] = paper
-        row["message"] = r.message
-        rows.append(row)
+        rows.append({"scenario": parts[1], "controller": parts[0], "status": r.status,
+                     **r.metrics, "paper_iae": paper[0], "paper_ise": paper[1],
+                     "message": r.message})
     return rows
 
 
@@ -193,8 +195,6 @@ def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -
     """Each requirement -- its test and threshold, the metric's unit -- with the measured
     value and ``pass``/``fail``/``n/a`` per controller (a run that did not finish fails;
     ``n/a``: the metric is undefined on the run)."""
-    from ..runs.metrics import METRIC_UNITS
-
     by = {tuple(r.label.split("/")[:2]): r for r in results
           if "/".join(r.label.split("/")[2:]) == suffix}
     rows = []
@@ -279,15 +279,9 @@ def authority_reach(rows, metrics=("iae", "ise")) -> list[dict]:
             if not math.isfinite(paper):
                 continue
             x, y = _curve(rows, c, metric)
-            reached = None
-            for i in range(len(x)):
-                if y[i] <= paper:
-                    if i == 0:
-                        reached = x[0]
-                    else:  # between x[i-1] (above) and x[i] (at or below)
-                        f = (y[i - 1] - paper) / (y[i - 1] - y[i])
-                        reached = x[i - 1] + f * (x[i] - x[i - 1])
-                    break
+            i = next((i for i, v in enumerate(y) if v <= paper), None)
+            reached = x[0] if i == 0 else None if i is None else \
+                x[i - 1] + (y[i - 1] - paper) / (y[i - 1] - y[i]) * (x[i] - x[i - 1])
             out.append({"controller": c, "metric": metric, "paper": paper,
                         "smallest_limit": x[0] if x else math.nan,
                         "at_smallest_limit": y[0] if x else math.nan, "reached_at": reached,
@@ -339,7 +333,7 @@ def beta_authority(limits=BETA_AUTHORITY_LIMITS, betas=(0.01, 0.05, 0.1, 0.2, 0.
 
     betas = [float(b) for b in betas]
     references = {"raw step": scen.step(),
-                  "designed": scen.step(shape="septic", time=1.0, pitch="flight-path")}
+                  "designed": scen.step(**_DESIGNED)}
     rows = []
     for planing in (True, False):
         for ref, scenario in references.items():
@@ -348,15 +342,13 @@ def beta_authority(limits=BETA_AUTHORITY_LIMITS, betas=(0.01, 0.05, 0.1, 0.2, 0.
                           progress=False)
             for d in limits:
                 sel = [r for r in table if r["delta_max"] == float(d)]
-                row = {"planing": planing, "reference": ref, "delta_max": float(d)}
-                for m in ("overshoot", "rise_time", "settling_time", "iae"):
-                    for b, r in zip(betas, sel, strict=True):
-                        row[f"{m}_beta={b:g}"] = r[m] if r["status"] == "ok" else math.nan
-                row["overshoot_trend"] = _trend([r["overshoot"] if r["status"] == "ok"
-                                                 else math.nan for r in sel], 0.01)
-                row["rise_trend"] = _trend([r["rise_time"] if r["status"] == "ok"
-                                            else math.nan for r in sel], 1e-3)
-                rows.append(row)
+                vals = {m: [r[m] if r["status"] == "ok" else math.nan for r in sel]
+                        for m in ("overshoot", "rise_time", "settling_time", "iae")}
+                rows.append({"planing": planing, "reference": ref, "delta_max": float(d),
+                             **{f"{m}_beta={b:g}": v for m, vs in vals.items()
+                                for b, v in zip(betas, vs, strict=True)},
+                             "overshoot_trend": _trend(vals["overshoot"], 0.01),
+                             "rise_trend": _trend(vals["rise_time"], 1e-3)})
     return rows
 
 
@@ -369,16 +361,11 @@ def authority_study(results, jobs: int | None = None):
     in (``iae_python_control``, ...), where the paper's values are reached, where the
     ranking flips, and the beta trend."""
     rows = authority_table(jobs=jobs)
-    for r in results:
-        parts = r.label.split("/")
-        if len(parts) == 3 and parts[1] == "authority":
-            d = float(parts[2].split("=")[1])
-            for row in rows:
-                if row["controller"] == parts[0] and row["delta_max"] == d:
-                    for m in VERIFIED_METRICS:
-                        row[f"{m}_python_control"] = r.metrics[m] if r.status == "ok" \
-                            else math.nan
+    verified = {(p[0], float(p[2].split("=")[1])): r for r in results
+                if len(p := r.label.split("/")) == 3 and p[1] == "authority"}
     for row in rows:
+        r = verified.get((row["controller"], row["delta_max"]))
         for m in VERIFIED_METRICS:
-            row.setdefault(f"{m}_python_control", math.nan)
+            row[f"{m}_python_control"] = r.metrics[m] if r is not None and r.status == "ok" \
+                else math.nan
     return rows, authority_reach(rows), authority_crossover(rows), beta_authority(jobs=jobs)

@@ -106,8 +106,7 @@ class PeriodicOrbit:
 
     @property
     def max_nontrivial_modulus(self) -> float:
-        nt = self.nontrivial
-        return float(np.abs(nt).max()) if nt.size else 0.0
+        return float(np.abs(self.nontrivial).max(initial=0.0))  # 0 without a nontrivial one
 
     @property
     def stable(self) -> bool:

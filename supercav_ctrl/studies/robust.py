@@ -71,9 +71,10 @@ from ..runs.points import controller_label, evaluate, study
 from ..runs.store import STATUSES, TableRows, format_cell
 from .design import DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
+from .tune import evolve
 from .uncertainty import (
     INTERVALS,
-    SAMPLERS,
+    Uncertain,
     _normalize_uncertain,
     draw,
     judge,
@@ -159,13 +160,12 @@ class RobustResult(TableRows):
 # ----------------------------------------------------------------------------- summary
 def _summarize_requirements(rows, requirements, scenario, confidence, interval):
     out = []
+    finished = sum(r["status"] == "ok" for r in rows)
     for key, text, paper_scenario, metric, test, threshold in (*requirements,
                                                               ("all", None, None, None, None,
                                                                None)):
         cells = [r[f"pass_{key}"] for r in rows]
         passed, failed, na = cells.count("pass"), cells.count("fail"), cells.count("n/a")
-        finished = sum(r["status"] == "ok" for r in rows)
-        unfinished = len(rows) - finished
         entry = {"requirement": key}
         if key != "all":
             entry.update(description=text, metric=metric, test=test,
@@ -178,18 +178,16 @@ def _summarize_requirements(rows, requirements, scenario, confidence, interval):
         applicable = passed + failed > 0 and not (finished > 0 and na_finished == finished)
         if not applicable:
             passed = failed = 0
-        n = passed + failed
+        n = passed + failed  # > 0 if applicable
         entry.update(applicable=applicable, n=n, passed=passed, failed=failed,
-                     not_finished=unfinished, undefined=na if applicable else 0)
-        if n > 0:
+                     not_finished=len(rows) - finished, undefined=na if applicable else 0)
+        if applicable:
             entry["probability"] = passed / n
             entry["interval"] = list(proportion_interval(passed, n, confidence, interval))
         else:
-            entry["probability"] = None
-            entry["interval"] = None
-        if not applicable:
-            entry["note"] = (f"{metric} is not defined on this scenario ({scenario.name}) or on "
-                             f"any of its finished samples; not counted")
+            entry.update(probability=None, interval=None,
+                         note=f"{metric} is not defined on this scenario ({scenario.name}) or "
+                              f"on any of its finished samples; not counted")
         out.append(entry)
     return out[:-1], out[-1]
 
@@ -225,13 +223,20 @@ def _badness(result: Mapping, metric: str) -> float:
     return max(-_UNBOUNDED, min(_UNBOUNDED, v))
 
 
+def _worst_sample(rows, names, metric: str) -> dict:
+    """The sample of the worst ``metric`` (the first of equals): its index, values, ``metric``
+    and status."""
+    i = max(range(len(rows)), key=lambda j: _badness(rows[j], metric))
+    return {"sample": i, **{n: rows[i][n] for n in names}, metric: rows[i][metric],
+            "status": rows[i]["status"]}
+
+
 # ----------------------------------------------------------------------------- worst case
 def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter, popsize,
                 polish, seed, verify, progress):
     """Search the box for the worst ``metric``, starting from the worst samples."""
     names = [u.name for u in uncertain]
-    lo = np.array([u.box[0] for u in uncertain])
-    hi = np.array([u.box[1] for u in uncertain])
+    lo, hi = np.array([u.box for u in uncertain]).T
     scale = hi - lo
     direction = "lowest" if metric in LOWER_IS_WORSE else "highest"
     order = sorted(range(len(rows)), key=lambda i: -_badness(rows[i], metric))
@@ -252,37 +257,16 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
     if rows[worst_sample]["status"] == "diverged":
         search = f"skipped: sample {worst_sample} diverged, the worst outcome there is"
     else:
-        from scipy.optimize import differential_evolution, minimize
+        from scipy.optimize import minimize
 
         d = len(names)
         size = max(5, popsize * d)
         init = [(np.array([rows[i][n] for n in names]) - lo) / scale for i in order[:size]]
         if len(init) < size:  # fewer samples than a population: fill with a Latin hypercube
-            from scipy.stats import qmc
-
-            try:
-                extra = qmc.LatinHypercube(d, rng=seed).random(size - len(init))
-            except TypeError:
-                extra = qmc.LatinHypercube(d, seed=seed).random(size - len(init))
-            init += list(extra)
-        init = np.clip(np.array(init), 0.0, 1.0)
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=maxiter, unit="gen", desc=f"worst {metric}")
-
-        def step(*_args, **_kw):  # returns None: a true value would stop the search
-            bar.update(1)
-
-        try:
-            de = differential_evolution(
-                lambda U: costs(np.asarray(U).T), [(0.0, 1.0)] * d, init=init,
-                maxiter=maxiter, seed=seed, vectorized=True, updating="deferred",
-                polish=False, tol=1e-6, callback=step if bar else None)
-        finally:
-            if bar is not None:
-                bar.close()
+            init += list(draw([Uncertain(n) for n in names], size - len(init), seed, "lhs"))
+        de = evolve(costs, [(0.0, 1.0)] * d, maxiter=maxiter, desc=f"worst {metric}",
+                    progress=progress, init=np.clip(np.array(init), 0.0, 1.0), seed=seed,
+                    tol=1e-6)
         search = f"differential evolution: {de.nit} generations of {size} from the worst samples"
         if polish:
             local = minimize(lambda u: float(costs(u[None, :])[0]), de.x, method="Nelder-Mead",
@@ -296,10 +280,7 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
     worst = {**values, metric: float(res[metric]), "metric": metric, "direction": direction,
              "status": res["status"], "error": res["error"], "engine": "casadi",
              "found_by": f"sample {sample}" if sample is not None else "search",
-             "sample": sample, "worst_sample": {"sample": worst_sample,
-                                                **{n: rows[worst_sample][n] for n in names},
-                                                metric: float(rows[worst_sample][metric]),
-                                                "status": rows[worst_sample]["status"]},
+             "sample": sample, "worst_sample": _worst_sample(rows, names, metric),
              "evaluations": len(history), "search": search,
              "solver_failures": {"samples": [i for i, r in enumerate(rows)
                                              if r["status"] == "failed"],
@@ -399,8 +380,6 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed = {seed!r} must be an integer >= 0")
     seed = int(seed)
-    if sampler not in SAMPLERS:
-        raise InputError(f"sampler = {sampler!r} is unknown; valid: " + ", ".join(SAMPLERS))
     if interval not in INTERVALS:
         raise InputError(f"interval = {interval!r} is unknown; valid: " + ", ".join(INTERVALS))
     if not 0 < confidence < 1:
@@ -410,8 +389,6 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     jobs = executor_of(executor, parallel, scheduler, jobs)
     if worst_maxiter < 1 or worst_popsize < 1:
         raise InputError("worst_maxiter and worst_popsize must be >= 1")
-    if not isinstance(scenario, (str, Scenario)):
-        raise TypeError("scenario must be a scenario name or a Scenario")
     requirements = tuple(tuple(r) for r in (REQUIREMENTS if requirements is None
                                              else requirements))
     keys_seen = set()
@@ -447,7 +424,6 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                                                     space.point(values[index]).scenario).items()},
                 "status": res["status"], "error": res["error"]}
 
-    engine_options = dict(engine_options)
     rows, meta, output = study(
         space, values, table=TABLE, names=("sample", *names), columns=columns, row=row,
         keys=keys, text=("status", "error", *pass_cols), signature=signature, out=out,
@@ -470,11 +446,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                                  popsize=worst_popsize, polish=polish, seed=seed, verify=verify,
                                  progress=progress)
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-    worst_samples = {}
-    for m in dict.fromkeys([r[3] for r in requirements] + ([worst] if worst else [])):
-        i = max(range(len(rows)), key=lambda j, m=m: _badness(rows[j], m))
-        worst_samples[m] = {"sample": i, **{n: rows[i][n] for n in names},
-                            m: rows[i][m], "status": rows[i]["status"]}
+    worst_samples = {m: _worst_sample(rows, names, m) for m in
+                     dict.fromkeys([r[3] for r in requirements] + ([worst] if worst else []))}
     summary = {
         "controller": space.controller_name, "scenario": space.scenario.name,
         "scenario_definition": space.scenario.as_dict(),

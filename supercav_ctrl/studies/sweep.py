@@ -30,6 +30,7 @@ in grid order -- the same file an uninterrupted run writes.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import time as _time
@@ -38,7 +39,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..loop.scenarios import Scenario
 from ..model.errors import InputError
 from ..runs.batch import executor_of
 from ..runs.columns import Table
@@ -58,18 +58,14 @@ TABLE = Table("sweep", "sweep.csv", "one grid point",
 
 
 # ----------------------------------------------------------------------------- axes
-_SPACES: dict = {}
+_named_space = functools.cache(DesignSpace)  # the design space of a built-in name
 
 
 def _space(controller) -> DesignSpace:
     """The design space of a controller (cached for names)."""
     if isinstance(controller, DesignSpace):
         return controller
-    if isinstance(controller, str):
-        if controller not in _SPACES:
-            _SPACES[controller] = DesignSpace(controller)
-        return _SPACES[controller]
-    return DesignSpace(controller)
+    return _named_space(controller) if isinstance(controller, str) else DesignSpace(controller)
 
 
 def axis_names(controller="afosmc") -> tuple[str, ...]:
@@ -105,8 +101,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
     """
     if "=" not in spec:
         raise InputError(f"grid {spec!r} must be NAME=LO:HI:N or NAME=a,b,c")
-    name, _, body = spec.partition("=")
-    name, body = name.strip(), body.strip()
+    name, _, body = (t.strip() for t in spec.partition("="))
     space = _space(controller)
     try:
         space.kind(name)
@@ -134,7 +129,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
                              f"or NAME=value")
         values = [float(f"{v:.12g}") for v in np.linspace(lo, hi, n)]
     else:
-        items = [t for t in body.split(",")]
+        items = body.split(",")
         if any(not t.strip() for t in items):
             raise InputError(f"grid {spec!r}: empty value in the list")
         values = [_number(t, spec) for t in items]
@@ -146,10 +141,10 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
 
 
 def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
-    if grid is None:
-        raise InputError("sweep: give at least one grid axis")
     if isinstance(grid, str):
         grid = [grid]
+    if not grid:  # None or no axis
+        raise InputError("sweep: give at least one grid axis")
     out: dict[str, list] = {}
     items = grid.items() if isinstance(grid, Mapping) else [parse_grid(g, space) for g in grid]
     for name, values in items:
@@ -176,8 +171,6 @@ def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
                 v = int(round(v))
             clean.append(v)
         out[name] = clean
-    if not out:
-        raise InputError("sweep: give at least one grid axis")
     return out
 
 
@@ -315,8 +308,6 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     """
     t_start = _time.perf_counter()
     jobs = executor_of(executor, parallel, scheduler, jobs)
-    if not isinstance(scenario, (str, Scenario)):
-        raise TypeError("scenario must be a scenario name or a Scenario")
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle,
                         planing=planing)
     grid = _normalize_grid(grid, space)

@@ -67,11 +67,6 @@ _PENALTY = 1e3  # cost per unit (relative) constraint violation
 _FAILED = 1e6  # cost of a diverged or failed point
 
 
-def _tunable(space: DesignSpace) -> tuple[str, ...]:
-    """Names :func:`tune` may vary: every name of the space but the scenario's."""
-    return tuple(n for n in space.axis_names() if space.kind(n) != "scenario")
-
-
 def default_bounds(space: DesignSpace, name: str) -> tuple[float, float]:
     """Search interval of ``name``: a table for a few, else a factor 4 around the base value."""
     if name in _BOUNDS:
@@ -234,13 +229,12 @@ class _Evaluator:
 
     def __call__(self, X) -> np.ndarray:
         X = np.atleast_2d(X)
-        out = []
+        costs = []
         for x, res in zip(X, self.metrics(X), strict=True):
-            c = self.cost(res)
-            self.history.append((tuple(float(v) for v in x), res[self.objective], c,
+            costs.append(self.cost(res))
+            self.history.append((tuple(map(float, x)), res[self.objective], costs[-1],
                                  res["status"]))
-            out.append(c)
-        return np.array(out)
+        return np.array(costs)
 
 
 #: Most evaluations a differential-evolution tuning takes (maxiter x popsize x free).
@@ -282,7 +276,7 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
         raise InputError(f"search = {search!r} is unknown; valid: "
                          + ", ".join(map(repr, SEARCHES)))
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
-    tunable = _tunable(space)
+    tunable = [n for n in space.axis_names() if space.kind(n) != "scenario"]
     free = tuple(free)
     if not free:
         raise InputError("free: name at least one parameter to tune")
@@ -304,7 +298,7 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
     start = {n: space.value(n) for n in free}
     x_start = np.array([np.clip(start[n], *box[n]) for n in free])
     # Validate the box corners once (a bound outside a setting's range is a usage error).
-    for corner in (np.array([box[n][0] for n in free]), np.array([box[n][1] for n in free])):
+    for corner in np.array([box[n] for n in free]).T:
         try:
             pt = space.point(dict(zip(free, map(float, corner), strict=True)))
             space.settings_of(dict(zip(free, map(float, corner), strict=True)))
@@ -393,7 +387,6 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     space, free, box, cons = problem.space, problem.free, problem.box, problem.constraints
     scen, start, x_start = space.scenario, problem.start, problem.x_start
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
-    engine_options = dict(engine_options)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
         engine_options["jit"] = (search == "de" and maxiter * popsize * len(free) >= JIT_POINTS
                                  and c_compiler() is not None)
@@ -425,11 +418,9 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
                     verified = dict(r.metrics)
     if verify and verified is None:
         verified = dict(run(best_pt.loop, scen, params=best_pt.params).metrics)
-    if len(traces) < 2:
-        for label, pt in (("start", start_pt), ("tuned", best_pt)):
-            if label not in traces:
-                traces[label] = run(pt.loop, scen, engine="casadi", params=pt.params,
-                                    **opts).signals
+    for label, pt in (("start", start_pt), ("tuned", best_pt)):
+        if label not in traces:  # the tuning scenario is not one of the report's
+            traces[label] = run(pt.loop, scen, engine="casadi", params=pt.params, **opts).signals
     return TuneResult(
         controller=controller_label(controller), scenario=scen, objective=objective,
         free=free, bounds=box, constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons),
@@ -440,38 +431,48 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         wall_time=_time.perf_counter() - t_start, message=message, traces=traces)
 
 
-def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
-    from scipy.optimize import differential_evolution, minimize
+def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=None, **options):
+    """scipy's differential evolution of ``cost`` (an array of points, one a row -> their
+    costs) over ``bounds``: the whole population at once, no polish, ``options`` passed on;
+    with ``progress``, a bar of the generations (``postfix()``: the fields it shows)."""
+    from scipy.optimize import differential_evolution
 
-    lo = np.array([box[n][0] for n in ev.free])
-    hi = np.array([box[n][1] for n in ev.free])
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=maxiter, unit="gen", desc=f"tune {ev.objective}")
+        bar = tqdm(total=maxiter, unit="gen", desc=desc)
 
-    def vectorized(X):  # scipy passes (nfree, S)
-        return ev(np.asarray(X).T)
+    def step(*_args, **_kw):  # returns None: a true value would stop the search
+        bar.update(1)
+        if postfix is not None:
+            bar.set_postfix(postfix())
 
-    def callback(*_args, **_kw):
-        if bar is not None:
-            bar.update(1)
-            # The search minimizes the penalized cost; the objective shown is that of the
-            # best point meeting every constraint (its cost carries no penalty).
-            met = [h[1] for h in ev.history if h[3] == "ok" and h[2] == h[1]]
-            bar.set_postfix({f"best {ev.objective} (constraints met)":
-                             f"{min(met):.4g}" if met else "none yet",
-                             "penalized cost": f"{min(h[2] for h in ev.history):.4g}"})
-
-    try:
-        result = differential_evolution(
-            vectorized, list(zip(lo, hi, strict=True)), vectorized=True, updating="deferred",
-            seed=seed, maxiter=maxiter, popsize=popsize, tol=1e-4, polish=False, x0=x_start,
-            init="latinhypercube", callback=callback)
+    try:  # scipy passes the population as (names, S)
+        return differential_evolution(lambda X: cost(np.asarray(X).T), bounds, maxiter=maxiter,
+                                      vectorized=True, updating="deferred", polish=False,
+                                      callback=step if bar is not None else None, **options)
     finally:
         if bar is not None:
             bar.close()
+
+
+def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
+    from scipy.optimize import minimize
+
+    lo, hi = np.array([box[n] for n in ev.free]).T
+
+    def postfix():
+        # The search minimizes the penalized cost; the objective shown is that of the
+        # best point meeting every constraint (its cost carries no penalty).
+        met = [h[1] for h in ev.history if h[3] == "ok" and h[2] == h[1]]
+        return {f"best {ev.objective} (constraints met)":
+                f"{min(met):.4g}" if met else "none yet",
+                "penalized cost": f"{min(h[2] for h in ev.history):.4g}"}
+
+    result = evolve(ev, list(zip(lo, hi, strict=True)), maxiter=maxiter,
+                    desc=f"tune {ev.objective}", progress=progress, postfix=postfix, seed=seed,
+                    popsize=popsize, tol=1e-4, x0=x_start, init="latinhypercube")
     x, fx = result.x, result.fun
     message = f"differential evolution: {result.message} ({result.nit} generations)"
     if polish:
@@ -519,8 +520,7 @@ def _ipopt(ev, box, x_start, cons, maxiter):
         raise InputError("search 'ipopt' needs a continuous loop with a boundary layer "
                          "(cvodes); use search 'de'")
     u = ca.MX.sym("u", len(names))  # scaled to [0, 1]
-    lo = np.array([box[n][0] for n in names])
-    hi = np.array([box[n][1] for n in names])
+    lo, hi = np.array([box[n] for n in names]).T
     x = lo + u * (hi - lo)
     P = ca.MX(ca.DM(sim.pack(pt.loop, pt.params)))
     for i, n in enumerate(names):
