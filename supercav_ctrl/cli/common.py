@@ -18,7 +18,8 @@ __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
            "scenario_from", "parse_setting", "settings_from", "controller_from", "batch_from",
            "integer", "number", "prepare_out", "check_dask", "check_scheduler",
-           "add_hardware_options", "hardware_from", "MAX_DURATION", "MAX_SAMPLE_TIME"]
+           "add_hardware_options", "hardware_from", "study_settings", "loop_from",
+           "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
 #: Longest scenario the command line simulates [s] (a 10-s run records 10,001 samples).
 MAX_DURATION = 600.0
@@ -343,3 +344,28 @@ def hardware_from(args, sample_time: float | None = None):
         except ValueError as exc:
             raise UsageError(f"--actuator-delay: {exc}") from None
     return None if hw.ideal else hw
+
+
+def study_settings(args) -> dict:
+    """The ``--set`` settings of a study (``sweep``, ``robust``, ``tune``), with the
+    actuator flags' :func:`hardware_from` (at the settings' ``sample_time``) as
+    ``hardware`` unless ideal."""
+    fixed = settings_from(args)
+    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
+        fixed["hardware"] = hw
+    return fixed
+
+
+def loop_from(args, settings: dict, delta_max=None):
+    """The closed loop of ``--controller`` with ``settings`` (its ``sample_time`` popped),
+    behind the actuator flags' :func:`hardware_from` (``simulate``, ``margins``):
+    ``(loop, the controller's name, the sample time)``."""
+    from ..controllers.registry import resolve_controller
+    from ..loop.assembly import closed_loop
+
+    sample_time = settings.pop("sample_time", None)
+    hardware = hardware_from(args, sample_time)
+    ctrl, spec, _ = resolve_controller(controller_from(args), sample_time=sample_time,
+                                       settings=settings)
+    loop = closed_loop(ctrl, delta_max=delta_max, hardware=hardware)
+    return loop, spec.name if spec is not None else ctrl.name, sample_time

@@ -94,9 +94,8 @@ def run(args) -> int:
                 filters[alpha].append((method, N, oustaloup(
                     alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form)))
 
-    inputs = {"alpha": args.alpha, "band": [wb, wh], "order": args.order, "method": args.method,
-              "form": args.form, "b": args.b, "d": args.d, "signal_band": args.signal_band,
-              "window": args.window, "points_per_decade": args.points_per_decade}
+    inputs = {k: getattr(args, k) for k in ("alpha", "band", "order", "method", "form", "b",
+                                            "d", "signal_band", "window", "points_per_decade")}
     outputs = write_accuracy(out, rows, filters, inputs=inputs, command_line=args.command_line)
     if not args.quiet:
         print(summary_table(rows))

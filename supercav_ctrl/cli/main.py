@@ -46,9 +46,6 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
                 or (isinstance(default, (list, tuple)) and not default)
                 or "default" in text):
             return text
-        if not action.option_strings and action.nargs not in (argparse.OPTIONAL,
-                                                              argparse.ZERO_OR_MORE):
-            return text
         shown = (" ".join(map(str, default)) if isinstance(default, (list, tuple))
                  else str(default))
         return f"{text} (default: {shown.replace('%', '%%')})"

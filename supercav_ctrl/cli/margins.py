@@ -12,8 +12,7 @@ from .common import (
     add_out_option,
     add_scenario_options,
     add_settings_option,
-    controller_from,
-    hardware_from,
+    loop_from,
     prepare_out,
     scenario_from,
     settings_from,
@@ -48,20 +47,13 @@ def register(sub) -> None:
 
 
 def run_command(args) -> int:
-    from ..controllers.registry import resolve_controller
-    from ..loop.assembly import closed_loop
     from ..model.domain import SimulationError
     from ..report.frequency import write_margins
     from ..studies.frequency import linearize_loop, loop_margins, simulated_margin
 
     scenario = scenario_from(args)
     settings = settings_from(args)
-    sample_time = settings.pop("sample_time", None)
-    hardware = hardware_from(args, sample_time)
-    ctrl, spec, _ = resolve_controller(controller_from(args), sample_time=sample_time,
-                                       settings=settings)
-    loop = closed_loop(ctrl, hardware=hardware)
-    name = spec.name if spec is not None else ctrl.name
+    loop, name, sample_time = loop_from(args, settings)
     prepare_out(args.out)
     try:
         lin = linearize_loop(loop, scenario)

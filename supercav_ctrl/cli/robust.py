@@ -21,10 +21,9 @@ from .common import (
     add_settings_option,
     batch_from,
     controller_from,
-    hardware_from,
     integer,
     scenario_from,
-    settings_from,
+    study_settings,
 )
 from .main import HelpFormatter, UsageError, add_common
 
@@ -86,9 +85,7 @@ def run(args) -> int:
     from ..studies.uncertainty import parse_uncertain
 
     controller = controller_from(args)
-    fixed = settings_from(args)
-    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
-        fixed["hardware"] = hw
+    fixed = study_settings(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     uncertain = [parse_uncertain(u, space) for u in args.uncertain]

@@ -14,7 +14,7 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     controller_from,
-    hardware_from,
+    loop_from,
     number,
     prepare_out,
     scenario_from,
@@ -78,8 +78,6 @@ def controller_options(args) -> dict:
 
 
 def run_command(args) -> int:
-    from ..controllers.registry import resolve_controller
-    from ..loop.assembly import closed_loop
     from ..runs.simulation import run
 
     scenario = scenario_from(args)
@@ -89,12 +87,8 @@ def run_command(args) -> int:
                              f"{scenario.duration:g} s")
     opts = controller_options(args)
     controller = controller_from(args)
-    sample_time = opts.pop("sample_time", None)
     delta_max = opts.pop("delta_max", None) if controller not in CONTROLLERS else None
-    hardware = hardware_from(args, sample_time)
-    ctrl, spec, _ = resolve_controller(controller, sample_time=sample_time, settings=opts)
-    loop = closed_loop(ctrl, delta_max=delta_max, hardware=hardware)
-    name = spec.name if spec is not None else ctrl.name
+    loop, name, sample_time = loop_from(args, opts, delta_max)
     if args.out is not None:
         prepare_out(args.out)
     result = run(loop, scenario, engine=args.engine, fallback=args.fallback)

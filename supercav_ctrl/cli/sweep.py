@@ -17,10 +17,9 @@ from .common import (
     add_settings_option,
     batch_from,
     controller_from,
-    hardware_from,
     integer,
     scenario_from,
-    settings_from,
+    study_settings,
 )
 from .main import HelpFormatter, UsageError, add_common
 
@@ -61,9 +60,7 @@ def run(args) -> int:
     from ..studies.sweep import grid_points, parse_grid, sweep
 
     controller = controller_from(args)
-    fixed = settings_from(args)
-    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
-        fixed["hardware"] = hw
+    fixed = study_settings(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     grid = dict(parse_grid(g, space, args.max_points) for g in args.grid)

@@ -22,11 +22,10 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     controller_from,
-    hardware_from,
     integer,
     prepare_out,
     scenario_from,
-    settings_from,
+    study_settings,
 )
 from .main import HelpFormatter, RunFailed, UsageError, add_common
 
@@ -92,20 +91,16 @@ def run(args) -> int:
             raise UsageError(f"--report: unknown scenario {s!r}")
     # The report scenarios share the shaping and duration flags of the tuning scenario.
     report = [scenario_from(argparse.Namespace(**{**vars(args), "scenario": s})) for s in report]
-    fixed = settings_from(args)
-    if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
-        fixed["hardware"] = hw
+    fixed = study_settings(args)
     controller = controller_from(args)
+    problem = dict(objective=args.objective, free=free, bounds=bounds,
+                   constraints=args.constraint, search=args.search, seed=args.seed,
+                   maxiter=args.maxiter, popsize=args.popsize, settings=fixed)
     # Every name, bound and constraint is checked before the output directory is made.
-    tuning_problem(controller, scenario_from(args), objective=args.objective, free=free,
-                   bounds=bounds, constraints=args.constraint, search=args.search,
-                   seed=args.seed, maxiter=args.maxiter, popsize=args.popsize, settings=fixed)
+    tuning_problem(controller, scenario_from(args), **problem)
     prepare_out(args.out, "--out")
-    result = tune(controller, scenario_from(args), objective=args.objective, free=free,
-                  bounds=bounds, constraints=args.constraint, search=args.search,
-                  seed=args.seed, maxiter=args.maxiter, popsize=args.popsize,
-                  jobs=args.jobs, settings=fixed, verify=not args.no_verify,
-                  report_scenarios=report, progress=not args.quiet)
+    result = tune(controller, scenario_from(args), **problem, jobs=args.jobs,
+                  verify=not args.no_verify, report_scenarios=report, progress=not args.quiet)
     write_result(result, args.out, command_line=args.command_line)
     if not args.quiet:
         obj = args.objective

@@ -90,17 +90,16 @@ def margin_figures(lin, out, breaks=("delta_e", "delta_c", "z"), omega=None) -> 
     import numpy as np
 
     from ..studies.frequency import frequency_grid
+    from .plotting import save_figure
 
     omega = frequency_grid(lin.loop, 600) if omega is None else omega
     exact = lin.fractional
     frds = [lin.response(w, omega) for w in breaks]
-    written = []
     ct.bode_plot(frds, label=list(breaks), title=f"loop transfers of {lin.loop.name}")
     if exact:
         ct.bode_plot([lin.response(w, omega, exact=True) for w in breaks],
                      linestyle="--", label=[f"{w}, exact" for w in breaks])
-    plt.gcf().savefig(Path(out) / "bode.png", dpi=110)
-    plt.close(plt.gcf())
+    save_figure(plt.gcf(), Path(out) / "bode.png", dpi=110)
     fig, ax = plt.subplots(figsize=(6.5, 6))
     for w, frd in zip(breaks, frds, strict=True):
         L = frd.frdata[0, 0]
@@ -112,10 +111,8 @@ def margin_figures(lin, out, breaks=("delta_e", "delta_c", "z"), omega=None) -> 
     ax.set(xlim=(-3, 1.5), ylim=(-2.5, 2.5), xlabel="Re L(jω)", ylabel="Im L(jω)",
            title="Nyquist (ω > 0 solid), unit circle dotted")
     ax.legend()
-    fig.savefig(Path(out) / "nyquist.png", dpi=110)
-    plt.close(fig)
-    written += ["bode.png", "nyquist.png"]
-    return written
+    save_figure(fig, Path(out) / "nyquist.png", dpi=110)
+    return ["bode.png", "nyquist.png"]
 
 
 def write_margins(out, rows, lin, *, command_line=None, inputs=None) -> list[str]:

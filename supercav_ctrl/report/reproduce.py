@@ -359,23 +359,19 @@ def write_reproduction(out, results, authority, *, inputs: dict, wall: float,
     """
     out = Path(out)
     rows, reach, crossover, beta_rows = authority
-    files = {TABLE1.name: TABLE1.write(out, table1(results)),
-             SPEC.name: SPEC.write(out, spec_table(results))}
+    tables = [(TABLE1, table1(results)), (SPEC, spec_table(results))]
     if inputs["designed"]:
-        files[TABLE1_DESIGNED.name] = TABLE1_DESIGNED.write(out, table1(results,
-                                                                        suffix="designed"))
-        files[SPEC_DESIGNED.name] = SPEC_DESIGNED.write(out, spec_table(results,
-                                                                        suffix="designed"))
+        tables += [(TABLE1_DESIGNED, table1(results, suffix="designed")),
+                   (SPEC_DESIGNED, spec_table(results, suffix="designed"))]
     if inputs.get("hardware") is not None:
         hw_rows = table1(results, suffix="hardware") + [
             {**r, "scenario": f"{r['scenario']} (designed)"}
             for r in table1(results, suffix="hardware-designed")]
-        files[TABLE1_HARDWARE.name] = TABLE1_HARDWARE.write(out, hw_rows)
-        files[SPEC_HARDWARE.name] = SPEC_HARDWARE.write(out, spec_table(results,
-                                                                        suffix="hardware"))
-    files[AUTHORITY.name] = AUTHORITY.write(out, rows)
+        tables += [(TABLE1_HARDWARE, hw_rows),
+                   (SPEC_HARDWARE, spec_table(results, suffix="hardware"))]
     betas = [k for k in (beta_rows[0] if beta_rows else {}) if "_beta=" in k]
-    files[AUTHORITY_BETA.name] = AUTHORITY_BETA.write(out, beta_rows, betas)
+    tables += [(AUTHORITY, rows), (AUTHORITY_BETA, beta_rows, betas)]
+    files = {t.name: t.write(out, t_rows, *families) for t, t_rows, *families in tables}
     figures = write_figures(out, results)
     verified = {(r["controller"], r["delta_max"]): {m: r[f"{m}_python_control"]
                                                      for m in VERIFIED_METRICS}

@@ -57,9 +57,8 @@ def sweep_figures(table, out) -> list:
     out = Path(out)
     axes = table.axes
     rows = table.rows
-    paths = []
     if not rows:
-        return paths
+        return []
     if len(axes) == 1:
         a = axes[0]
         x = np.array([r[a] for r in rows], float)
@@ -76,9 +75,9 @@ def sweep_figures(table, out) -> list:
         fig.suptitle(f"sweep over {a}")
         path = out / f"sweep_{a}.png"
         fig.savefig(path, dpi=110)
-        paths.append(path)
-        return paths
+        return [path]
     a, b = axes[0], axes[1]
+    paths = []
     xa = sorted({r[a] for r in rows})
     xb = sorted({r[b] for r in rows})
     for m, label in FIGURE_METRICS[:3]:
@@ -225,7 +224,6 @@ def robust_figures(result, out) -> list:
     metrics = robust_metrics(result)
     if not result.rows:
         return []
-    paths = []
     ncol = min(3, len(metrics))
     nrow = math.ceil(len(metrics) / ncol)
     fig = Figure(figsize=(5.2 * ncol, 3.4 * nrow), layout="constrained")
@@ -236,8 +234,7 @@ def robust_figures(result, out) -> list:
         ax.set_visible(False)
     fig.suptitle(f"{result.controller} on {result.scenario.name}: {len(result.rows)} samples "
                  f"over " + ", ".join(result.names))
-    paths.append(out / "distributions.png")
-    fig.savefig(paths[-1], dpi=100)
+    fig.savefig(out / "distributions.png", dpi=100)
     names = result.names
     fig = Figure(figsize=(3.3 * len(names) + 0.5, 2.4 * len(metrics) + 0.5),
                  layout="constrained")
@@ -254,9 +251,8 @@ def robust_figures(result, out) -> list:
             row[0].legend(fontsize=6)
     fig.suptitle(f"{result.controller} on {result.scenario.name} (dashed: requirement)",
                  fontsize="medium")
-    paths.append(out / "scatter.png")
-    fig.savefig(paths[-1], dpi=90)
-    return paths
+    fig.savefig(out / "scatter.png", dpi=90)
+    return [out / "distributions.png", out / "scatter.png"]
 
 
 # ----------------------------------------------------------------------------- authority
