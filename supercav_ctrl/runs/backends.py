@@ -211,8 +211,7 @@ class PythonControl(Backend):
                 if exact:
                     kw["jac"] = system.state_jacobian
                 solver = dict(solver=opts["integrator"], rtol=opts["rtol"], atol=opts["atol"],
-                              max_step=opts["max_step"] if math.isfinite(opts["max_step"])
-                              else None,
+                              max_step=kw.get("max_step"),
                               jacobian="exact (compiled)" if exact else "finite differences")
                 try:
                     resp = ct.input_output_response(

@@ -111,10 +111,6 @@ def _in_worker(items):
     return work(shared, items, 1)
 
 
-def _dask_task(work, shared, items):
-    return work(shared, items, 1)
-
-
 def _death(processes) -> str:
     """Why one of a broken pool's ``processes`` died: its exit signal, read once the pool is
     shut down (the pool reaps them; a second waiter in another thread may see no status)."""
@@ -191,8 +187,8 @@ def _dask(tasks, work, shared, jobs, scheduler):
         client = Client(scheduler, timeout=30)
     try:
         [remote] = client.scatter([shared], broadcast=True)
-        futures = [client.submit(_dask_task, work, remote, items, pure=False,
-                                 retries=DASK_RETRIES) for items in tasks]
+        futures = [client.submit(work, remote, items, 1, pure=False, retries=DASK_RETRIES)
+                   for items in tasks]
         try:
             for fut in as_completed(futures):
                 yield fut.result()

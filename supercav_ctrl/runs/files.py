@@ -48,16 +48,15 @@ def git_revision() -> dict:
         pass
     else:
         return {"revision": REVISION, "dirty": DIRTY, "source": "build"}
+    def git(*args) -> str:
+        return subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True,
+                              timeout=5, check=True).stdout.strip()
+
     try:
-        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"],
-                             capture_output=True, text=True, timeout=5, check=True).stdout.strip()
-        if Path(top).resolve() != here.parent:  # a repository around, but not the toolbox's
-            raise subprocess.SubprocessError
-        rev = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain",
-                                "--untracked-files=no"], capture_output=True, text=True,
-                               timeout=5, check=True).stdout.strip() != ""
+        if Path(git("rev-parse", "--show-toplevel")).resolve() != here.parent:
+            raise subprocess.SubprocessError  # a repository around, but not the toolbox's
+        rev = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no") != ""
         return {"revision": rev, "dirty": dirty, "source": "git"}
     except (OSError, subprocess.SubprocessError):
         return {"revision": None, "dirty": None, "source": None}
@@ -101,10 +100,8 @@ def json_safe(value):
     if isinstance(value, (np.floating, float)):
         v = float(value)
         return v if math.isfinite(v) else ("nan" if math.isnan(v) else ("inf" if v > 0 else "-inf"))
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.bool_,)):
-        return bool(value)
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
     return value
 
 

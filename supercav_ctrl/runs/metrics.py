@@ -87,10 +87,6 @@ def signals(resp) -> dict:
     return out
 
 
-def _trapz(y, t):
-    return float(np.trapezoid(y, t))
-
-
 def _grid_time(value: float) -> float:
     """A time read off the recorded grid, without the residue of the grid's arithmetic
     (``1.279``, not ``1.2790000000000001``): 12 significant digits, far finer than any
@@ -100,17 +96,17 @@ def _grid_time(value: float) -> float:
 
 def iae(t, e) -> float:
     """Integral of |e| dt (trapezoidal rule on the recorded grid)."""
-    return _trapz(np.abs(e), t)
+    return float(np.trapezoid(np.abs(e), t))
 
 
 def ise(t, e) -> float:
     """Integral of e^2 dt."""
-    return _trapz(np.square(e), t)
+    return float(np.trapezoid(np.square(e), t))
 
 
 def itae(t, e) -> float:
     """Integral of t |e| dt."""
-    return _trapz(t * np.abs(e), t)
+    return float(np.trapezoid(t * np.abs(e), t))
 
 
 def settling_time(t, z, z_cmd, depth, band=0.02) -> float:
@@ -239,7 +235,7 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, vehicle: VehiclePa
         und = signals(undisturbed)
         if und["time"].shape != t.shape or not np.allclose(und["time"], t):
             raise InputError("undisturbed response must be recorded on the same time grid")
-        mass = vehicle.mass + (scenario.initial_mass_change if scenario else 0.0)
+        mass = vehicle.mass + scenario.initial_mass_change
         out["disturbance_attenuation"] = disturbance_attenuation(
             t, z, und["z"], scenario.dist_force, scenario.dist_start, mass,
             attenuation_window)

@@ -156,8 +156,6 @@ def evaluate(space, points, *, jobs: int = 1, engine_options: Mapping | None = N
     threads per compiled structure.  For searches, whose next points depend on these; a
     bad value raises ``InputError`` naming it before anything runs."""
     points = list(points)
-    if not points:
-        return []
     tasks, runners, _ = plan(space, list(enumerate(points)), chunk=len(points),
                              engine_options=engine_options)
     results = run_batch(tasks, evaluate_chunk, runners, jobs=jobs)
@@ -210,7 +208,7 @@ def study(space, values: list, *, table, names: tuple, columns: list, row, signa
                                 engine_options={**dict(engine_options or {}), "jit": bool(jit)})
     meta = dict(space=space.describe(), controller=space.controller_name,
                 numerics=numerics_of(sims), engine="casadi", executor=executor,
-                parallel=parallel if executor == "local" else None, jobs=jobs, jit=jit,
+                parallel=parallel, jobs=jobs, jit=jit,
                 columns={"metrics": list(METRIC_KEYS), "status": list(STATUSES)},
                 **dict(metadata or {}))
     if store is not None:

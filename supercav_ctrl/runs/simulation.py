@@ -104,15 +104,13 @@ def simulate(loop, scenario: Scenario | None = None, *, engine: str = "python-co
         numerics.setdefault("integrator", "cvodes" if engine == "casadi" and method == "BDF"
                             else method)
     be = backend(engine)
-    if fallback is None:
-        return be.simulate(loop, scenario, params=params, initial_state=initial_state,
-                           **numerics)
-    fallback = check_sample_time(fallback, "fallback")
+    if fallback is not None:
+        fallback = check_sample_time(fallback, "fallback")
     try:
         return be.simulate(loop, scenario, params=params, initial_state=initial_state,
                            **numerics)
     except SimulationFailed as exc:
-        if not exc.inside_domain or loop.sample_time is not None:
+        if fallback is None or not exc.inside_domain or loop.sample_time is not None:
             raise
         failure = exc
     warnings.warn(f"{failure}; simulating the sampled-data loop at {fallback:g} s instead",

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.errors import InputError
-from .files import format_cell, json_safe, metadata, require_pandas, write_json
+from .files import format_cell, json_safe, metadata, require_pandas, write_json, write_rows
 
 __all__ = ["STATUSES", "TableStore", "RunStore", "TableRows", "format_cell", "parse_cell",
            "read_table"]
@@ -207,18 +207,8 @@ class TableStore:
         """Rewrite the table in the study's order (the file an uninterrupted run writes),
         without the ``error`` column if every point finished."""
         self.close()
-        rows_in_order = [list(r) for r in rows_in_order]
-        keep = list(range(len(self.columns)))
-        if "error" in self.columns:
-            j = self.columns.index("error")
-            if all(r[j] == "" for r in rows_in_order):
-                keep.remove(j)
-        self.written = [self.columns[j] for j in keep]
-        with open(self.path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.written)
-            for row in rows_in_order:
-                w.writerow([row[j] for j in keep])
+        rows = [dict(zip(self.columns, r, strict=True)) for r in rows_in_order]
+        self.written = write_rows(self.path, rows, self.columns, optional=("error",))
 
     def metadata(self, **fields) -> dict:
         """Write ``metadata.json``: the study's signature, ``fields`` and the table's
