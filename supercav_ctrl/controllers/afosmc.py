@@ -36,13 +36,13 @@ D^-beta are Oustaloup filters (:mod:`supercav_ctrl.fractional`) in one
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 
 import control as ct
 import numpy as np
 
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.deprecation import renamed
-from ..model.discretize import discretize
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
@@ -53,11 +53,11 @@ from .common import (
     CONTROLLER_INPUTS,
     SWITCHING,
     ActuatorLimits,
-    Gains,
     NominalModel,
     SettingsMixin,
     allocate,
     check_allocation_matrix,
+    finish,
     law_params,
     law_settings,
     limits_from,
@@ -88,27 +88,23 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
     Returns ``(bank, direct)`` with ``direct = (d_e, d_edot, d_I)``:
     D^(1-beta) e_i = De_sp_i + d_e e_i + d_edot e_i', D^-beta v = v_sp + d_I v.
     """
-    beta, osets = settings.beta, settings.oustaloup
+    beta = settings.beta
+    specs = [("e1", "Ie1_sp", -beta), ("e2", "Ie2_sp", -beta),
+             ("s1", "Is1_sp", -beta), ("s2", "Is2_sp", -beta)]
     if settings.derivative == "oustaloup":
-        specs = [("e1", "De1_sp", 1.0 - beta), ("e2", "De2_sp", 1.0 - beta),
-                 ("e1", "Ie1_sp", -beta), ("e2", "Ie2_sp", -beta),
-                 ("s1", "Is1_sp", -beta), ("s2", "Is2_sp", -beta)]
-        bank = osets.bank(specs, name=name)
-        A, B, C, D = bank.A, bank.B, bank.C, bank.D
+        specs = [("e1", "De1_sp", 1.0 - beta), ("e2", "De2_sp", 1.0 - beta), *specs]
+    bank = settings.oustaloup.bank(specs, name=name)
+    A, B, C, D = bank.A, bank.B, bank.C, bank.D
+    if settings.derivative == "oustaloup":
         direct = (float(D[0, 0]), 0.0, float(D[2, 0]))
     else:
-        specs = [("e1", "Ie1_sp", -beta), ("e2", "Ie2_sp", -beta),
-                 ("s1", "Is1_sp", -beta), ("s2", "Is2_sp", -beta)]
-        bank = osets.bank(specs, name=name)
-        A, B, C, D = bank.A, bank.B, bank.C, bank.D
         # d/dt (C x + D e) = C A x + C B e + D e': two more output rows, C A.
         C = np.vstack([C[0] @ A, C[1] @ A, C])
         D = np.vstack([np.zeros((2, D.shape[1])), D])
         direct = (float(C[2] @ B[:, 0]), float(D[2, 0]), float(D[2, 0]))
-    outputs = ["De1_sp", "De2_sp", "Ie1_sp", "Ie2_sp", "Is1_sp", "Is2_sp"]
     # Strictly proper: the feedthrough D moves into the core.
     bank = ct.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), inputs=bank.input_labels,
-                 outputs=outputs, states=bank.state_labels, name=name)
+                 outputs=list(AFOSMC_FRACTIONAL_SIGNALS), states=bank.state_labels, name=name)
     return bank, direct
 
 
@@ -334,8 +330,9 @@ def afosmc(
 
     def law(t, x, u, p, ops):
         alpha_hat = (1.0 + x[0], 1.0 + x[1])
-        delta, s, e, rates = afosmc_law(u[0:4], u[4:10], u[10:16], alpha_hat, Gains(p), model,
-                                        p["direct"], ops, limits=limits_from(p, limited), **kw)
+        delta, s, e, rates = afosmc_law(u[0:4], u[4:10], u[10:16], alpha_hat,
+                                        SimpleNamespace(**p), model, p["direct"], ops,
+                                        limits=limits_from(p, limited), **kw)
         return rates, (*delta, *s, *e, *alpha_hat)
 
     core = LawSystem(
@@ -350,8 +347,4 @@ def afosmc(
     sys = ct.interconnect([core, bank], name=name, inputs=list(CONTROLLER_INPUTS),
                           outputs=list(AFOSMC_OUTPUTS),
                           states=[*core.state_labels, *bank.state_labels])
-    if sample_time is not None:
-        sys = discretize(sys, sample_time)
-    sys.settings = settings
-    sys.nominal = model
-    return sys
+    return finish(sys, settings, model, sample_time)

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 
 import numpy as np
 
 from ..model.deprecation import renamed, warn
+from ..model.discretize import discretize
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
@@ -28,7 +30,6 @@ __all__ = [
     "tracking_errors",
     "allocate",
     "saturate",
-    "Gains",
     "law_params",
     "law_settings",
     "limits_params",
@@ -74,9 +75,7 @@ class ActuatorLimits:
             return value
         if value is None:
             return cls(math.inf, math.inf)
-        if np.ndim(value) == 0:
-            return cls(float(value), float(value))
-        de, dc = value
+        de, dc = (value, value) if np.ndim(value) == 0 else value
         return cls(float(de), float(dc))
 
     @property
@@ -175,16 +174,13 @@ class SettingsMixin:
 
     def _check(self, *, positive=(), nonnegative=(), choices=None):
         """Raise ``ValueError`` naming the field, its value and the allowed range."""
-        for name in positive:
-            v = getattr(self, name)
-            if not (v > 0 and math.isfinite(v)):
-                raise InputError(f"{self._label} {name} = {v!r} is invalid: must be finite "
-                                 f"and > 0")
-        for name in nonnegative:
-            v = getattr(self, name)
-            if not (v >= 0 and math.isfinite(v)):
-                raise InputError(f"{self._label} {name} = {v!r} is invalid: must be finite "
-                                 f"and >= 0")
+        for names, holds, bound in ((positive, operator.gt, "> 0"),
+                                    (nonnegative, operator.ge, ">= 0")):
+            for name in names:
+                v = getattr(self, name)
+                if not (holds(v, 0) and math.isfinite(v)):
+                    raise InputError(f"{self._label} {name} = {v!r} is invalid: must be "
+                                     f"finite and {bound}")
         for name, valid in (choices or {}).items():
             v = getattr(self, name)
             if v not in valid:
@@ -192,6 +188,16 @@ class SettingsMixin:
                                  + ", ".join(map(repr, valid)))
         if not isinstance(self.delta_max, ActuatorLimits):
             object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
+
+
+def finish(sys, settings, model: NominalModel, sample_time):
+    """A controller factory's system, discretized at ``sample_time`` if given, with its
+    ``settings`` and ``nominal`` model attached for the record."""
+    if sample_time is not None:
+        sys = discretize(sys, sample_time)
+    sys.settings = settings
+    sys.nominal = model
+    return sys
 
 
 def with_overrides(settings, settings_cls, overrides: dict, factory: str):
@@ -206,13 +212,6 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
         raise TypeError(f"{factory}() got unknown keyword argument(s): "
                         + ", ".join(sorted(unknown)))
     return settings.replace(**overrides) if overrides else settings
-
-
-class Gains:
-    """Attribute access to a law's numbers ``p`` (floats or casadi symbols)."""
-
-    def __init__(self, p):
-        self.__dict__.update(p)
 
 
 def law_params(settings, names) -> dict:
@@ -338,10 +337,8 @@ def saturate(delta, limits, ops=NUMPY):
 
 
 def check_allocation_matrix(B, allocation: str) -> None:
-    """The prioritized allocations need both surfaces to act on the priority row."""
-    if allocation not in ALLOCATIONS:
-        raise InputError(f"allocation = {allocation!r} is unknown; valid: "
-                         + ", ".join(map(repr, ALLOCATIONS)))
+    """The prioritized allocations need both surfaces to act on the priority row (the name
+    ``allocation`` is validated by the settings)."""
     if allocation != "clip":
         row = B[1 if allocation == "pitch-priority" else 0]
         if row[0] == 0 or row[1] == 0:

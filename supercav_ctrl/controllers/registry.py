@@ -48,9 +48,6 @@ class ControllerSpec:
     factory: Callable
     settings: type
 
-    def default_settings(self):
-        return self.settings()
-
     def numeric(self) -> tuple[str, ...]:
         """Settings that are numbers (sweep axes, tuning variables), with the Oustaloup band
         and order where the controller has fractional operators."""
@@ -81,10 +78,6 @@ class ControllerSpec:
         if o:
             rest["oustaloup"] = settings.oustaloup.replace(**o)
         return settings.replace(**rest) if rest else settings
-
-    def build(self, vehicle=None, *, variant="dk", settings=None, sample_time=None, **kw):
-        return self.factory(vehicle, variant=variant, settings=settings,
-                            sample_time=sample_time, **kw)
 
 
 #: The built-in controllers by command-line name.
@@ -194,7 +187,6 @@ def load_factory(text: str) -> Callable:
     return factory
 
 
-@renamed(params="vehicle")
 def takes_vehicle(factory) -> str | None:
     """The keyword a user's controller factory takes its design vehicle by: ``vehicle``,
     ``params`` (0.2's name, deprecated), or None if it takes neither."""

@@ -24,7 +24,6 @@ import control as ct
 import numpy as np
 
 from ..model.deprecation import renamed
-from ..model.discretize import discretize
 from ..model.errors import InputError
 from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
@@ -40,6 +39,7 @@ from .common import (
     SettingsMixin,
     allocate,
     check_allocation_matrix,
+    finish,
     law_settings,
     limits_from,
     limits_params,
@@ -168,7 +168,6 @@ def state_feedback(
         For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
     settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
-    vehicle = vehicle or VehicleParams()
     K = lqr_gain(vehicle, settings, variant=variant) if gain is None else np.asarray(gain, float)
     if K.shape != (2, 4) or not np.all(np.isfinite(K)):
         raise InputError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
@@ -203,10 +202,7 @@ def state_feedback(
                     structure=("state-feedback", allocation, limited, model.vehicle,
                                model.variant),
                     name=name)
-    if sample_time is not None:
-        sys = discretize(sys, sample_time)
-    sys.settings = settings
-    sys.nominal = model
+    sys = finish(sys, settings, model, sample_time)
     sys.gain = K
     sys.trim = tr
     return sys

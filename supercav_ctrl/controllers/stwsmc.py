@@ -15,11 +15,11 @@ margin against the planing acceleration the switching term must dominate.
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 
 import control as ct
 
 from ..model.deprecation import renamed
-from ..model.discretize import discretize
 from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
@@ -29,11 +29,11 @@ from .common import (
     CONTROLLER_INPUTS,
     SWITCHING,
     ActuatorLimits,
-    Gains,
     NominalModel,
     SettingsMixin,
     allocate,
     check_allocation_matrix,
+    finish,
     law_params,
     law_settings,
     limits_from,
@@ -228,8 +228,8 @@ def stwsmc(
         return law_params(law_settings(settings, STWSMC_GAINS, params), STWSMC_GAINS)
 
     def law(t, x, u, p, ops):
-        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, Gains(p), model, ops,
-                                        limits=limits_from(p, limited), **kw)
+        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, SimpleNamespace(**p), model,
+                                        ops, limits=limits_from(p, limited), **kw)
         return rates, (*delta, *s, *e)
 
     sys = LawSystem(law, inputs=CONTROLLER_INPUTS,
@@ -239,8 +239,4 @@ def stwsmc(
                     structure=("stwsmc", tuple(kw.values()), limited, model.vehicle,
                                model.variant),
                     name=name)
-    if sample_time is not None:
-        sys = discretize(sys, sample_time)
-    sys.settings = settings
-    sys.nominal = model
-    return sys
+    return finish(sys, settings, model, sample_time)

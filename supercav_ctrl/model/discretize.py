@@ -131,10 +131,7 @@ def discretize(sys, sample_time: float):
             out._update_params(params)
             return out._out(t, x, u)
 
-        out.updfcn, out.outfcn = updfcn, outfcn
-        for attr in ("settings", "nominal"):
-            if hasattr(sys, attr):
-                setattr(out, attr, getattr(sys, attr))
+        out.updfcn, out.outfcn = updfcn, outfcn  # (the copy keeps settings, nominal, ...)
         return out
     if isinstance(sys, LawSystem):
         return _euler_law(sys, Ts)

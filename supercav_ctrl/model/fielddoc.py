@@ -87,7 +87,6 @@ def field_docs(cls) -> dict[str, tuple[str, str | None, str | None]]:
         for i, item in enumerate(body):
             if not (isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name)):
                 continue
-            doc = None
             nxt = body[i + 1] if i + 1 < len(body) else None
             if (isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
                     and isinstance(nxt.value.value, str)):

@@ -37,11 +37,6 @@ from .ops import SCALAR
 __all__ = ["LawSystem", "lawsys"]
 
 
-def _numeric_params(params: dict) -> dict:
-    """The default ``numeric``: the system's parameters as they are."""
-    return dict(params)
-
-
 class LawSystem(ct.NonlinearIOSystem):
     """A ``NonlinearIOSystem`` built from one law over a math namespace.
 
@@ -77,7 +72,7 @@ class LawSystem(ct.NonlinearIOSystem):
                  structure=None, guard=None, dt=0, name=None, output_law=None):
         self.law = law
         self.output_law = output_law
-        self.numeric = numeric or _numeric_params
+        self.numeric = numeric or dict  # default: the parameters as they are
         self.structure = ("law", law) if structure is None else structure
         self.guard = guard
         states = list(states)

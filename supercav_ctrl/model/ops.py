@@ -15,16 +15,13 @@ booleans in numpy and 0/1 expressions in casadi, and are only ever consumed by
 
 from __future__ import annotations
 
+import functools
 import math
 from types import SimpleNamespace
 
 import numpy as np
 
 __all__ = ["NUMPY", "SCALAR", "casadi_ops"]
-
-
-def _np_if_else(cond, if_true, if_false):
-    return np.where(cond, if_true, if_false)
 
 
 def _np_stack(items):
@@ -44,7 +41,7 @@ NUMPY = SimpleNamespace(
     log=np.log,
     cos=np.cos,
     fmod=np.fmod,
-    if_else=_np_if_else,
+    if_else=np.where,
     stack=_np_stack,
 )
 
@@ -85,38 +82,33 @@ SCALAR = SimpleNamespace(
 )
 
 
+@functools.cache
 def casadi_ops():
     """Return the casadi back end (imported lazily: casadi is heavy to load)."""
-    global _CASADI
-    if _CASADI is None:
-        import casadi as ca
+    import casadi as ca
 
-        def sqrt(u):
-            # u / sqrt(max(u, tiny)): sqrt(u) for u >= 0 to rounding (0 at 0), but with a
-            # finite derivative at 0, so automatic differentiation of sqrt(|s|) sw(s)
-            # (smooth at s = 0) gives 0 there instead of inf * 0 = NaN.  Non-negative
-            # arguments only.
-            return u / ca.sqrt(ca.fmax(u, 1e-300))
+    def sqrt(u):
+        # u / sqrt(max(u, tiny)): sqrt(u) for u >= 0 to rounding (0 at 0), but with a
+        # finite derivative at 0, so automatic differentiation of sqrt(|s|) sw(s)
+        # (smooth at s = 0) gives 0 there instead of inf * 0 = NaN.  Non-negative
+        # arguments only.
+        return u / ca.sqrt(ca.fmax(u, 1e-300))
 
-        _CASADI = SimpleNamespace(
-            name="casadi",
-            sqrt=sqrt,
-            fabs=ca.fabs,
-            fmax=ca.fmax,
-            fmin=ca.fmin,
-            tanh=ca.tanh,
-            sign=ca.sign,
-            exp=ca.exp,
-            log=ca.log,
-            cos=ca.cos,
-            fmod=ca.fmod,
-            if_else=ca.if_else,
-            stack=lambda items: ca.vertcat(*items),
-        )
-    return _CASADI
-
-
-_CASADI = None
+    return SimpleNamespace(
+        name="casadi",
+        sqrt=sqrt,
+        fabs=ca.fabs,
+        fmax=ca.fmax,
+        fmin=ca.fmin,
+        tanh=ca.tanh,
+        sign=ca.sign,
+        exp=ca.exp,
+        log=ca.log,
+        cos=ca.cos,
+        fmod=ca.fmod,
+        if_else=ca.if_else,
+        stack=lambda items: ca.vertcat(*items),
+    )
 
 
 def __getattr__(name):  # module-level lazy attribute: supercav_ctrl.mathops.CASADI

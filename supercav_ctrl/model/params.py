@@ -243,7 +243,7 @@ class VehicleParams:
 
     def table(self) -> list[tuple[str, float, str, str]]:
         """Rows ``(name, value, unit, meaning)`` of every parameter and derived quantity."""
-        rows = [
+        return [
             ("Cx0", self.Cx0, "-", "cavitator drag coefficient at sigma = 0"),
             ("g", self.g, "m/s^2", "gravity"),
             ("L", self.L, "m", "body length"),
@@ -269,4 +269,3 @@ class VehicleParams:
             ("planing_onset_speed", self.planing_onset_speed, "m/s",
              "|w_c| above which the tail planes"),
         ]
-        return rows

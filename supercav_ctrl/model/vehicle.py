@@ -459,8 +459,7 @@ def linearize(
     import casadi as ca
 
     vehicle = vehicle or VehicleParams()
-    check_variant(variant)
-    tr = trim(vehicle, variant=variant, mass_change=mass_change)
+    tr = trim(vehicle, variant=variant, mass_change=mass_change)  # checks the variant
     c = vehicle.coefficients
     ops = casadi_ops()
     x = ca.SX.sym("x", 4)
