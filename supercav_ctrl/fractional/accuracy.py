@@ -47,8 +47,6 @@ def _logspace(lo, hi, per_decade):
 
 def _step_ramp(zeros, poles, gain, t):
     """Exact responses of the rational filter to 1 and to t (t >= 0), from its modal form."""
-    if poles.size == 0:
-        return np.full_like(t, gain), gain * t
     _check_distinct(poles)
     r = _residues(zeros, poles, gain)
     D = gain if zeros.size == poles.size else 0.0

@@ -32,8 +32,6 @@ def grunwald_letnikov_weights(alpha: float, n: int) -> np.ndarray:
     n = operator.index(n)
     if n < 0:
         raise InputError(f"n = {n!r} is invalid: must be >= 0")
-    if n == 0:
-        return np.zeros(0)
     factors = np.ones(n)
     j = np.arange(1, n)
     factors[1:] = 1.0 - (alpha + 1.0) / j

@@ -126,22 +126,12 @@ def _check_order(N) -> int:
     return n
 
 
-def _check_method(method) -> str:
-    if method not in METHODS:
+def _check_choice(name: str, value, valid: tuple, what: str) -> str:
+    if value not in valid:
         raise InputError(
-            f"method = {method!r} is not an approximation method; valid methods: "
-            + ", ".join(repr(m) for m in METHODS)
+            f"{name} = {value!r} is not {what}; valid {name}s: " + ", ".join(map(repr, valid))
         )
-    return method
-
-
-def _check_form(form) -> str:
-    if form not in FORMS:
-        raise InputError(
-            f"form = {form!r} is not a realization; valid forms: "
-            + ", ".join(repr(f) for f in FORMS)
-        )
-    return form
+    return value
 
 
 def _check_bd(b, d, wb, wh) -> tuple[float, float]:
@@ -192,8 +182,8 @@ class OustaloupSettings:
     def __post_init__(self):
         _check_band(self.wb, self.wh)
         _check_order(self.N)
-        _check_method(self.method)
-        _check_form(self.form)
+        _check_choice("method", self.method, METHODS, "an approximation method")
+        _check_choice("form", self.form, FORMS, "a realization")
         if self.method == "refined":
             _check_bd(self.b, self.d, self.wb, self.wh)
 
@@ -323,7 +313,7 @@ def oustaloup_zpk(
     alpha = _check_alpha(alpha)
     wb, wh = _check_band(wb, wh)
     N = _check_order(N)
-    _check_method(method)
+    _check_choice("method", method, METHODS, "an approximation method")
     if method == "refined":
         b, d = _check_bd(b, d, wb, wh)
     if alpha == 0.0:
@@ -406,15 +396,10 @@ def _residues(zeros, poles, gain) -> np.ndarray:
 
 def _modal(zeros, poles, gain):
     """Balanced diagonal realization: A = diag(p), B_k = sqrt|r_k|, C_k = sign(r_k) sqrt|r_k|."""
-    n = poles.size
-    if zeros.size > n:
-        raise InputError("improper model: more zeros than poles")
-    if n == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[gain]])
     _check_distinct(poles)
     resid = _residues(zeros, poles, gain)
     root = np.sqrt(np.abs(resid))
-    D = gain if zeros.size == n else 0.0
+    D = gain if zeros.size == poles.size else 0.0
     return (np.diag(poles), root[:, None], (np.sign(resid) * root)[None, :],
             np.array([[D]], dtype=float))
 
@@ -430,14 +415,9 @@ def _cascade(zeros, poles, gain):
     in order of magnitude.
     """
     n = poles.size
-    m = zeros.size
-    if m > n:
-        raise InputError("improper model: more zeros than poles")
-    if n == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[gain]])
     P = poles[np.argsort(-np.abs(poles))]
     Z = zeros[np.argsort(-np.abs(zeros))]
-    extra = n - m
+    extra = n - zeros.size
     k = gain / np.prod(np.abs(P[:extra]))
     # v_i = coef_u[i] u + coef_x[i] @ x
     A = np.diag(P)
@@ -457,6 +437,10 @@ def _cascade(zeros, poles, gain):
 
 
 def _realize(zeros, poles, gain, form):
+    if zeros.size > poles.size:
+        raise InputError("improper model: more zeros than poles")
+    if poles.size == 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[gain]])
     return _cascade(zeros, poles, gain) if form == "cascade" else _modal(zeros, poles, gain)
 
 
@@ -533,9 +517,8 @@ def oustaloup(
     zeros, poles, gain = oustaloup_zpk(alpha, wb, wh, N, method=method, b=b, d=d)
     settings = OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d, form=form)
     A, B, C, D = _realize(zeros, poles, gain, form)
-    kwargs = {} if name is None else {"name": name}
     sys = ct.ss(A, B, C, D, inputs=[input], outputs=[output],
-                states=[f"x[{i}]" for i in range(A.shape[0])], **kwargs)
+                states=[f"x[{i}]" for i in range(A.shape[0])], name=name)
     sys.fractional_order = float(alpha)
     sys.oustaloup_settings = settings
     sys.zpk = (zeros, poles, gain)
@@ -606,27 +589,18 @@ def oustaloup_bank(
     if clash:
         raise InputError(f"specs: names used both as input and output: {', '.join(clash)}")
 
+    from scipy.linalg import block_diag
+
     settings = OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d, form=form)
     blocks = [_realize(*oustaloup_zpk(a, wb, wh, N, method=method, b=b, d=d), form)
               for _, _, a in parsed]
-    n = sum(blk[0].shape[0] for blk in blocks)
-    A = np.zeros((n, n))
-    B = np.zeros((n, len(inputs)))
-    C = np.zeros((len(parsed), n))
-    D = np.zeros((len(parsed), len(inputs)))
-    states = []
-    row = 0
-    for i, ((inp, out, _), (Ak, Bk, Ck, Dk)) in enumerate(zip(parsed, blocks, strict=True)):
-        j = inputs.index(inp)
-        m = Ak.shape[0]
-        A[row:row + m, row:row + m] = Ak
-        B[row:row + m, j] = Bk[:, 0]
-        C[i, row:row + m] = Ck[0]
-        D[i, j] = Dk[0, 0]
-        states += [f"{out}[{k}]" for k in range(m)]
-        row += m
-    kwargs = {} if name is None else {"name": name}
-    sys = ct.ss(A, B, C, D, inputs=inputs, outputs=outputs, states=states, **kwargs)
+    # block-diagonal in the specs; the rows of ``share`` route each spec's input column
+    A, B, C, D = (block_diag(*(blk[i] for blk in blocks)) for i in range(4))
+    share = np.eye(len(inputs))[[inputs.index(inp) for inp, _, _ in parsed]]
+    states = [f"{out}[{k}]" for (_, out, _), blk in zip(parsed, blocks, strict=True)
+              for k in range(blk[0].shape[0])]
+    sys = ct.ss(A, B @ share, C, D @ share, inputs=inputs, outputs=outputs, states=states,
+                name=name)
     sys.specs = tuple(parsed)
     sys.oustaloup_settings = settings
     return sys

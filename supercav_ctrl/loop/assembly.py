@@ -211,9 +211,8 @@ def _flat_blocks(controller):
     names = [s.name for s in subs]
     if len(set(names)) != len(names) or set(names) & {*_RESERVED, "vehicle"}:
         return None
-    out_labels = [f"{j}:{name}" for j, s in enumerate(subs) for name in s.output_labels]
     out_where = [(j, name) for j, s in enumerate(subs) for name in s.output_labels]
-    n_out = len(out_labels)
+    n_out = len(out_where)
     inputs = []
     for k in range(controller.connect_map.shape[0]):
         src = [("block", *out_where[j], g) for j, g in enumerate(controller.connect_map[k]) if g]
@@ -334,13 +333,13 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     V = plant.vehicle_params.V
     head = [ScenarioSignals("reference", V, sys_dt), ScenarioSignals("environment", V, sys_dt)]
     flat = _flat_blocks(controller)
-    if flat is None:
+    if flat is None:  # wired whole: one block, each input fed from the loop signal it names
         if controller.name in (*_RESERVED, "vehicle"):
             raise InputError(f"closed_loop: rename the controller: {controller.name!r} is the "
                              f"name of one of the loop's blocks")
-        ctrl_blocks = [controller]
-    else:
-        ctrl_blocks = flat[0]
+        flat = ([controller], [[("external", s, 1)] for s in controller.input_labels],
+                {s: (0, s) for s in controller.output_labels})
+    ctrl_blocks, ctrl_inputs, ctrl_outputs = flat
     if hardware is not None and not isinstance(hardware, Hardware):
         raise TypeError(f"hardware must be a Hardware, got {type(hardware).__name__}")
     hw = None if hardware is None or hardware.ideal else hardware
@@ -353,38 +352,29 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
         actuator_block(hw, delta_max, sys_dt, int(substeps))
     tail = [*sensor, *late, act, loop_plant]
     blocks = [*head, *ctrl_blocks, *tail]
-    index = {id(b): i for i, b in enumerate(blocks)}
-    i_ref, i_env = 0, 1
+    i_ref, i_env, i_ctrl = 0, 1, len(head)
     i_act, i_plant = len(blocks) - 2, len(blocks) - 1
     sources = {name: (i_plant, name) for name in PLANT_OUTPUTS}
     sources.update({name: (i_ref, name) for name in REFERENCE_SIGNALS})
     sources.update({name: (i_env, name) for name in ENVIRONMENT_SIGNALS})
     truth = dict(sources)
-    i_sensor = len(head) + len(ctrl_blocks)
-    for sig in sensor[0].input_labels if sensor else ():
+    i_sensor = i_ctrl + len(ctrl_blocks)
+    measured = sensor[0].input_labels if sensor else []
+    for sig in measured:
         sources[sig] = (i_sensor, f"{sig}_measured")
-    if flat is None:
-        ctrl_out = {name: (index[id(controller)], name) for name in controller.output_labels}
-    else:
-        ctrl_out = {label: (index[id(ctrl_blocks[j])], sig) for label, (j, sig) in
-                    flat[2].items()}
+    ctrl_out = {label: (i_ctrl + j, sig) for label, (j, sig) in ctrl_outputs.items()}
     connections = []
-    if flat is None:
-        for sig in controller.input_labels:
-            connections.append([(index[id(controller)], sig), sources[sig]])
-    else:
-        k = 0
-        for blk in ctrl_blocks:
-            for sig in blk.input_labels:
-                spec = [(index[id(blk)], sig)]
-                for src in flat[1][k]:
-                    if src[0] == "block":
-                        spec.append((index[id(ctrl_blocks[src[1]])], src[2], src[3]))
-                    else:
-                        spec.append((*sources[src[1]], src[2]))
-                if len(spec) > 1:
-                    connections.append(spec)
-                k += 1
+    feeds = iter(ctrl_inputs)
+    for j, blk in enumerate(ctrl_blocks):
+        for sig in blk.input_labels:
+            spec = [(i_ctrl + j, sig)]
+            for src in next(feeds):
+                if src[0] == "block":
+                    spec.append((i_ctrl + src[1], src[2], src[3]))
+                else:
+                    spec.append((*sources[src[1]], src[2]))
+            if len(spec) > 1:
+                connections.append(spec)
     commands = {s: ctrl_out[s] for s in ("delta_e", "delta_c")}
     if late:
         connections += [[(i_act - 1, f"{s}_cmd"), commands[s]] for s in commands]
@@ -395,11 +385,10 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
                     [(i_plant, "delta_c"), (i_act, "delta_c")]]
     connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
                     if sig in ENVIRONMENT_SIGNALS]
-    connections += [[(i_sensor, sig), truth[sig]] for sig in sensor[0].input_labels] \
-        if sensor else []
+    connections += [[(i_sensor, sig), truth[sig]] for sig in measured]
     extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
     outs = {**{s: truth[s] for s in PLANT_OUTPUTS},
-            **{f"{s}_measured": sources[s] for s in (sensor[0].input_labels if sensor else ())},
+            **{f"{s}_measured": sources[s] for s in measured},
             "delta_e": (i_act, "delta_e"), "delta_c": (i_act, "delta_c"),
             "delta_e_cmd": ctrl_out["delta_e"], "delta_c_cmd": ctrl_out["delta_c"],
             **{s: ctrl_out[s] for s in extra},
@@ -415,7 +404,6 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     loop.substeps = int(substeps) if dt is not None else None
     loop.hardware = hardware
     offsets = np.cumsum([0, *[b.nstates for b in blocks]])
-    first_ctrl = len(head)
-    loop.controller_states = slice(int(offsets[first_ctrl]), int(offsets[i_sensor]))
+    loop.controller_states = slice(int(offsets[i_ctrl]), int(offsets[i_sensor]))
     loop.plant_states = slice(int(offsets[i_plant]), int(offsets[i_plant]) + 4)
     return loop
