@@ -273,8 +273,7 @@ def _verify(block, fn_sym, value, nx, nu, rng_seed=20261215):
             if ref.shape != got.shape:
                 raise TraceError(f"block {block.name!r}: its {what} function returns "
                                  f"{ref.size} values, its trace {got.size}")
-            both_nan = np.isnan(ref) & np.isnan(got)
-            ok = both_nan | (np.abs(ref - got) <= 1e-9 * np.abs(ref) + 1e-12)
+            ok = np.isclose(got, ref, rtol=1e-9, atol=1e-12, equal_nan=True)
             if not np.all(ok):
                 i = int(np.flatnonzero(~ok)[0])
                 raise TraceError(
@@ -288,6 +287,14 @@ def _verify(block, fn_sym, value, nx, nu, rng_seed=20261215):
 
 
 # ----------------------------------------------------------------------------- compiling
+def _weighted(row, values, acc=0):
+    """``acc`` plus ``row[j] * values[j]`` over the nonzero entries of a map's ``row``, in
+    order (an interconnection's signals: what an input or an output is made of)."""
+    for j in np.flatnonzero(row):
+        acc = acc + float(row[j]) * values[j]
+    return acc
+
+
 class _Builder:
     """Walks a system, allocating parameter and exogenous symbols in traversal order."""
 
@@ -405,11 +412,7 @@ class _Builder:
             off = sys.input_offset[i]
             vals = []
             for k in range(off, off + subs[i].ninputs):
-                acc = 0
-                for j in np.flatnonzero(cmap[k]):
-                    acc = acc + float(cmap[k, j]) * Y[j]
-                for e in np.flatnonzero(imap[k]):
-                    acc = acc + float(imap[k, e]) * u[e]
+                acc = _weighted(imap[k], u, _weighted(cmap[k], Y))
                 vals.append(ca.densify(acc if isinstance(acc, ca.SX) else ca.SX(acc)))
             return vals
 
@@ -451,9 +454,7 @@ class _Builder:
         omap = np.asarray(sys.output_map)
         outs = []
         for r in range(omap.shape[0]):
-            acc = 0
-            for j in np.flatnonzero(omap[r]):
-                acc = acc + float(omap[r, j]) * ylist[j]
+            acc = _weighted(omap[r], ylist)
             outs.append(acc if isinstance(acc, ca.SX) else ca.SX(acc))
         return upd_all, outs
 

@@ -94,15 +94,14 @@ def lu_pattern(sparsity, n: int):
     for j in range(n):
         A[row[colind[j]:colind[j + 1]], j] = True
     before = int(A.sum())
-    for k in range(n):
+    lidx, uidx, lptr, uptr = [], [], [0], [0]
+    for k in range(n):  # column k below and row k right of the pivot are final from here on
         rows = np.nonzero(A[k + 1:, k])[0] + k + 1
         cols = np.nonzero(A[k, k + 1:])[0] + k + 1
         if rows.size and cols.size:
             A[np.ix_(rows, cols)] = True
-    lidx, uidx, lptr, uptr = [], [], [0], [0]
-    for k in range(n):
-        lidx += (np.nonzero(A[k + 1:, k])[0] + k + 1).tolist()
-        uidx += (np.nonzero(A[k, k + 1:])[0] + k + 1).tolist()
+        lidx += rows.tolist()
+        uidx += cols.tolist()
         lptr.append(len(lidx))
         uptr.append(len(uidx))
     arrays = tuple(np.array(v, dtype=np.int32) for v in (lptr, lidx, uptr, uidx))
@@ -141,7 +140,6 @@ class NDFLibrary:
             raise RuntimeError("ndf: the generated functions need integer work")
         self.key = _key(self.functions, NDF_FLAGS, SOURCE.read_text())
         self.binary, self.from_cache, _data = cached(f"{self.key}.ndf.z", self._build)
-        self._lib = None
         self.load()
         self.compile_time = _time.perf_counter() - t0
 
@@ -177,15 +175,13 @@ class NDFLibrary:
 
     def load(self):
         """Load the library from the user's private directory (written there if absent)."""
-        if self._lib is not None:
-            return self._lib
         where = compile_directory() or tempfile.mkdtemp(prefix="supercav_ctrl_ndf_")
         path = Path(where) / f"ndf_{self.key[:32]}.so"
         if not path.is_file():
             with tempfile.NamedTemporaryFile(dir=where, suffix=".tmp", delete=False) as f:
                 f.write(zlib.decompress(self.binary))
             os.replace(f.name, path)  # atomic: another process sees all of it or nothing
-        lib = ctypes.CDLL(str(path))
+        lib = self._lib = ctypes.CDLL(str(path))
         lib.ndf_segment.restype = ctypes.c_int
         lib.ndf_segment.argtypes = [ctypes.c_int, _D, _D, ctypes.c_int, _D, ctypes.c_double,
                                     ctypes.c_double, ctypes.c_long, _I64, _I64, ctypes.c_int,
@@ -193,8 +189,6 @@ class NDFLibrary:
         lib.ndf_outputs.restype = ctypes.c_int
         lib.ndf_outputs.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, _D, _D,
                                     ctypes.c_int, _D, _I32, ctypes.c_int, _D]
-        self._lib = lib
-        return lib
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -210,7 +204,7 @@ class NDFLibrary:
     def segment(self, x0, P, trec, rtol, atol, max_steps, X):
         """One segment from its own time 0: the states at ``trec`` written to the rows of
         ``X`` (C-contiguous, len(trec) x n or more); ``(code, counts, time reached)``."""
-        lib = self.load()
+        lib = self._lib
         x0 = np.ascontiguousarray(x0, dtype=float)
         P = np.ascontiguousarray(P, dtype=float)
         trec = np.ascontiguousarray(trec, dtype=float)
@@ -230,7 +224,7 @@ class NDFLibrary:
     def outputs(self, T, X, Ps, pidx, Y):
         """Outputs at the records into ``Y`` (len(T) x ny, C-contiguous), record k evaluated
         with parameters ``Ps[pidx[k]]``; the states ``X`` row by row."""
-        lib = self.load()
+        lib = self._lib
         T = np.ascontiguousarray(T, dtype=float)
         Ps = np.ascontiguousarray(Ps, dtype=float)
         pidx = np.ascontiguousarray(pidx, dtype=np.int32)

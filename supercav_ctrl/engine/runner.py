@@ -23,7 +23,7 @@ import numpy as np
 from ..loop.reference import REFERENCE_SIGNALS, reference_signals
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..model.ops import NUMPY
-from .cache import compile_directory
+from .cache import compile_directory, compress, decompress
 
 __all__ = ["Runner", "BufferedCall"]
 
@@ -115,15 +115,11 @@ class Runner:
         self._maps = {}
 
     def __getstate__(self):
-        from .cache import compress
-
         state = {k: v for k, v in self.__dict__.items() if k not in ("fn", "_maps", "_blob")}
         state["fn"] = self._blob if self._blob is not None else compress(self.fn)
         return state
 
     def __setstate__(self, state):
-        from .cache import decompress
-
         self.__dict__.update(state)
         self._blob = state.pop("fn")
         del self.__dict__["fn"]

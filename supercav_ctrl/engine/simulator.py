@@ -125,13 +125,6 @@ def held_loop(loop: ClosedLoop, hold: float, substeps: int | None = None) -> Clo
                        hardware=loop.hardware, name=loop.name)
 
 
-def _reference_source(loop):
-    for blk in loop.syslist:
-        if getattr(blk, "kind", None) == "reference":
-            return blk
-    raise ValueError("the loop has no reference block")
-
-
 class Simulator:
     """A compiled closed loop on one recording grid, for any parameter vector.
 
@@ -210,7 +203,7 @@ class Simulator:
         self.rows = self.compiled.output_labels
         self.nx, self.np = self.compiled.nx, self.compiled.np
         self.bounds = loop.bounds
-        self.V = _reference_source(self.model_loop).V
+        self.V = self.model_loop.syslist[self.model_loop.syslist_index["reference"]].V
         self.breakpoints = scenario.breakpoints if not self.fixed_step else ()
         self._key = _time_key(scenario, not self.fixed_step)
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
@@ -532,8 +525,6 @@ class Simulator:
         Returns ``(t_fail, times, states)``: the time cvodes reached and the
         states on the recording grid before it.
         """
-        import casadi as ca
-
         if self.fixed_step:
             return float("nan"), self.time[:1], np.asarray(x0, float)[:, None]
         S = extra[0]
@@ -555,9 +546,8 @@ class Simulator:
                 if end_extra:
                     good = good[good < tout[-1]]
                 if good.size:  # the grid before the failure, integrated again
-                    dae = integ.oracle()
-                    part = ca.integrator("partial", "cvodes", dae, 0.0,
-                                         list(local_times(good, a)), self._cvodes_opts)
+                    part = self._integrator("partial", local_times(good, a),
+                                            self._cvodes_opts, False)
                     try:
                         with quiet_casadi():
                             cols.append(part(x0=xa, p=P)["xf"].full())
