@@ -288,11 +288,8 @@ class ExportedController:
 
 
 def _depends_on_t(compiled) -> bool:
-    deps = False
-    for f in (compiled.update, compiled.output):
-        if f.numel_out(0) and f.numel_in(0):
-            deps = deps or any(f.which_depends("t", [f.name_out(0)], 1, False))
-    return deps
+    return any(any(f.which_depends("t", [f.name_out(0)], 1, False))
+               for f in (compiled.update, compiled.output) if f.numel_out(0) and f.numel_in(0))
 
 
 def export_c(controller, sample_time: float, out, *, name: str | None = None,

@@ -240,11 +240,8 @@ def source(e: ExportedController, stamp: str, casadi_code: str) -> str:
               "",
               f"int {n}_step({n}_state *state, const double in[{up}_N_IN], "
               f"double out[{up}_N_OUT]) {{"]
-    if e.nx:
-        parts += ["    int i, flag;"]
-    else:
-        parts += ["    int flag;"]
-    parts += [f"    state->t = (double)state->k * {up}_SAMPLE_TIME;",
+    parts += ["    int i, flag;" if e.nx else "    int flag;",
+              f"    state->t = (double)state->k * {up}_SAMPLE_TIME;",
               "    state->arg[0] = &state->t;",
               "    state->arg[1] = state->x;",
               "    state->arg[2] = in;",

@@ -41,7 +41,7 @@ import time as _time
 
 import numpy as np
 
-from ..controllers.common import ActuatorLimits, with_overrides
+from ..controllers.common import ActuatorLimits, SettingsMixin, with_overrides
 from ..controllers.state_feedback import (
     STATE_FEEDBACK_GAIN_SETS,
     StateFeedbackSettings,
@@ -181,7 +181,7 @@ MAX_MASSES = 2000
 
 @document_fields
 @dataclasses.dataclass(frozen=True)
-class BifurcationSettings:
+class BifurcationSettings(SettingsMixin):
     """Numerics and initial conditions of :func:`bifurcation` (recorded with the result)."""
 
     duration: float = 40.0
@@ -251,9 +251,6 @@ class BifurcationSettings:
             raise InputError(f"BifurcationSettings.integrator = {self.integrator!r} is unknown; "
                              "valid: " + ", ".join(FLOW_INTEGRATORS))
 
-    def replace(self, **changes) -> BifurcationSettings:
-        return dataclasses.replace(self, **changes)
-
     def initial_conditions(self) -> np.ndarray:
         """``seeds x 4`` initial states: level flight at depth 0 first, then the draws."""
         rng = np.random.default_rng(self.seed)
@@ -272,13 +269,8 @@ def parse_mass_range(text: str) -> np.ndarray:
     at most :data:`MAX_MASSES`."""
     parts = str(text).split(":")
     try:
-        if len(parts) == 1:
-            lo = hi = float(parts[0])
-            n = 1
-        elif len(parts) == 3:
-            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-        else:
-            raise ValueError
+        lo, hi, n = parts if len(parts) != 1 else (*parts, *parts, "1")  # "M": M:M:1
+        lo, hi, n = float(lo), float(hi), int(n)
     except ValueError:
         raise InputError(f"mass range {text!r} is invalid: expected LO:HI:N (kg, kg, count), "
                          "e.g. 15:35:41") from None
@@ -549,6 +541,14 @@ class ORBITS_TABLE:
     """[-] iterations of the shooting method"""
 
 
+def _shoot(flow, x0, period, dm, **options):
+    """:func:`periodic_orbit` at mass change ``dm``; None where the shooting fails."""
+    try:
+        return periodic_orbit(flow, x0, period, [dm], **options)
+    except (RuntimeError, ValueError):
+        return None
+
+
 def _grid_runs(shared, items, _threads) -> list:
     """The batch's work: each ``((mass index, seed), (mass, dm, seed, x0, equilibrium))``
     flown, classified, its orbit refined; its row of ``bifurcation.csv`` and its extrema."""
@@ -566,11 +566,7 @@ def _grid_runs(shared, items, _threads) -> list:
                 tl, xl = traj.t[late], traj.x[:, late]
                 tmax, _ = local_extrema(tl, xl[1], "max")
                 i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
-                try:
-                    orbit = periodic_orbit(flow, xl[:, i], motion.period, [dm],
-                                           tol=s.shooting_tol)
-                except (RuntimeError, ValueError):
-                    orbit = None
+                orbit = _shoot(flow, xl[:, i], motion.period, dm, tol=s.shooting_tol)
         extrema = [] if motion is None else [
             {"mass_kg": mass, "seed": int(k), "classification": motion.kind, "w": float(w)}
             for w in motion.extrema]
@@ -642,11 +638,8 @@ def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
                       stop=stop, horizon=s.edge_horizon, bisections=s.edge_bisections, **sim)
     orbit, how = None, ""
     if previous is not None:  # natural-parameter continuation from the previous mass
-        try:
-            cand = periodic_orbit(flow, previous.state, previous.period, [dm],
-                                  tol=s.shooting_tol, max_iter=15)
-        except (RuntimeError, ValueError):
-            cand = None
+        cand = _shoot(flow, previous.state, previous.period, dm, tol=s.shooting_tol,
+                      max_iter=15)
         if cand is not None and cand.converged and 0.5 < cand.period / previous.period < 2:
             orbit, how = cand, "continuation"
     if orbit is None and edge is not None:

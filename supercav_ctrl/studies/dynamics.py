@@ -39,6 +39,9 @@ __all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "FLOW_INTEGRATORS",
 #: ``"diverged"`` (with its time) instead.
 MOTION_KINDS = ("equilibrium", "periodic", "other")
 
+_QUIET = {"disable_internal_warnings": True, "show_eval_warnings": False}  # cvodes' options
+
+
 class Flow:
     """An autonomous ODE ``x' = f(x; p)`` written once over a math namespace.
 
@@ -149,8 +152,7 @@ class Flow:
             grid = [float(dt) * (i + 1) for i in range(int(samples))]
             self._grids[key] = ca.integrator(
                 "simulate", "cvodes", {"x": xs, "p": ps, "ode": f}, 0.0, grid,
-                {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
-                 "disable_internal_warnings": True, "show_eval_warnings": False})
+                {"abstol": atol, "reltol": rtol, "max_num_steps": 100000, **_QUIET})
         return self._grids[key]
 
     def flow_map(self, x0, period: float, p=None, *, tol: float = 1e-10):
@@ -169,8 +171,7 @@ class Flow:
             integ = ca.integrator("flow", "cvodes",
                                   {"x": xs, "p": ca.vertcat(ps, T), "ode": T * f}, 0.0, 1.0,
                                   {"abstol": tol, "reltol": tol, "max_num_steps": 200000,
-                                   "disable_internal_warnings": True,
-                                   "show_eval_warnings": False})
+                                   **_QUIET})
             X0 = ca.MX.sym("x0", self.n_states)
             P = ca.MX.sym("p", self.n_params)
             TT = ca.MX.sym("T")
@@ -328,8 +329,6 @@ def local_extrema(t, y, kind):
     s = 1.0 if kind == "max" else -1.0
     d = np.diff(s * y)
     idx = np.nonzero((d[:-1] > 0) & (d[1:] <= 0))[0] + 1
-    if idx.size == 0:
-        return np.zeros(0), np.zeros(0)
     y0, y1, y2 = s * y[idx - 1], s * y[idx], s * y[idx + 1]
     h = t[idx + 1] - t[idx]
     den = y0 - 2.0 * y1 + y2
