@@ -105,6 +105,14 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
     # Strictly proper: the feedthrough D moves into the core.
     bank = ct.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), inputs=bank.input_labels,
                  outputs=list(AFOSMC_FRACTIONAL_SIGNALS), states=bank.state_labels, name=name)
+    # What each output approximates, for the frequency analysis's exact operator
+    # (studies/frequency.py): output = s^m (O_alpha(s) - its D) input, alpha and m per output.
+    consistent = settings.derivative == "consistent"
+    bank.fractional_specs = {(f"De{i}_sp", f"e{i}"): (-beta, 1) if consistent else
+                             (1.0 - beta, 0) for i in (1, 2)}
+    bank.fractional_specs.update({(f"{k}{i}_sp", f"{v}{i}"): (-beta, 0)
+                                  for k, v in (("Ie", "e"), ("Is", "s")) for i in (1, 2)})
+    bank.oustaloup = settings.oustaloup
     return bank, direct
 
 

@@ -50,7 +50,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..loop.assembly import ClosedLoop, closed_loop
+from ..loop.assembly import ClosedLoop
 from ..loop.reference import reference_signals
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..model.discretize import check_sample_time, discretize
@@ -120,9 +120,8 @@ def held_loop(loop: ClosedLoop, hold: float, substeps: int | None = None) -> Clo
     """The sampled-data version of a continuous loop: its controller discretized at ``hold``
     s (:func:`~supercav_ctrl.model.discretize.discretize`), the plant by RK4 sub-steps."""
     hold = check_sample_time(hold, "hold")
-    return closed_loop(discretize(loop.controller, hold), loop.plant, delta_max=loop.delta_max,
-                       substeps=10 if substeps is None else substeps, bounds=loop.bounds,
-                       hardware=loop.hardware, name=loop.name)
+    return loop.rebuilt(discretize(loop.controller, hold),
+                        substeps=10 if substeps is None else substeps, name=loop.name)
 
 
 class Simulator:

@@ -336,8 +336,7 @@ def verify(ctrl: CController, scenario: Scenario, *, python: RunResult | None = 
     Yp = controller_outputs(e, sig)
     err = {s: float(np.max(np.abs(Yc[:, i] - Yp[:, i]))) for i, s in enumerate(e.outputs)}
     scale = {s: float(np.max(np.abs(Yp[:, i]))) for i, s in enumerate(e.outputs)}
-    c_loop = closed_loop(c_system(ctrl), loop.plant, delta_max=loop.delta_max,
-                         substeps=loop.substeps, bounds=loop.bounds, hardware=loop.hardware)
+    c_loop = loop.rebuilt(c_system(ctrl))
     c = run(c_loop, scenario, label=f"{e.name} (C)/{scenario.name}")
     c.numerics["exported_c"] = {"step": f"{e.name}_step", "library": Path(ctrl.lib._name).name}
     return Agreement(e.name, scenario.name, e.sample_time, int(sig["time"].size), err, scale,

@@ -185,6 +185,15 @@ class ClosedLoop(ct.InterconnectedSystem):
                              f"scenario's duration {scenario.duration:g} s")
         return np.linspace(0.0, n * self.sample_time, n + 1)
 
+    def rebuilt(self, controller=None, **changes) -> ClosedLoop:
+        """This loop built again by :func:`closed_loop` with ``controller`` (default its own)
+        and keyword ``changes`` (e.g. ``hardware=``); the plant, deflection limits, RK4
+        sub-steps, bounds and hardware are kept unless changed."""
+        keep = {"delta_max": self.delta_max, "substeps": self.substeps or 10,
+                "bounds": self.bounds, "hardware": self.hardware}
+        return closed_loop(self.controller if controller is None else controller, self.plant,
+                           **{**keep, **changes})
+
     @property
     def limits(self):
         """Deprecated (0.2): :attr:`delta_max`."""

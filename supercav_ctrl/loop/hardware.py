@@ -221,9 +221,8 @@ def delay_block(hw: Hardware, dt=0) -> ct.StateSpace:
         unit = ct.ss(ct.tf(*ct.pade(1.0, int(hw.pade_order))))
         A, B, C, D = unit.A / hw.delay, unit.B / hw.delay, unit.C, unit.D
     n = A.shape[0]
-    Z = np.zeros_like(A)
-    return ct.ss(np.block([[A, Z], [Z, A]]), np.kron(np.eye(2), B), np.kron(np.eye(2), C),
-                 np.kron(np.eye(2), D), inputs=["delta_e_cmd", "delta_c_cmd"],
+    both = [np.kron(np.eye(2), M) for M in (A, B, C, D)]  # one per surface, block-diagonal
+    return ct.ss(*both, inputs=["delta_e_cmd", "delta_c_cmd"],
                  outputs=["delta_e_late", "delta_c_late"],
                  states=[f"{s}[{i}]" for s in ("delta_e", "delta_c") for i in range(n)],
                  name="delay", dt=dt)

@@ -51,7 +51,7 @@ import numpy as np
 
 from ..engine.compiler import compile_system
 from ..fractional.oustaloup import zpk_frequency_response
-from ..loop.assembly import ClosedLoop, ScenarioSignals, closed_loop
+from ..loop.assembly import ClosedLoop, ScenarioSignals
 from ..loop.hardware import RANGES, Hardware
 from ..loop.scenarios import Scenario
 from ..loop.scenarios import step as step_scenario
@@ -74,19 +74,13 @@ def frequency_grid(loop, n: int = 2000) -> np.ndarray:
     return np.logspace(-2.0, math.log10(top), n)
 
 
-def _fractional_specs(block, controller):
-    """``{(output, input): (alpha, m)}`` of an Oustaloup bank: output = s^m O_alpha(s) input
-    (strictly proper part), from the block's ``fractional_specs`` or, for the AFOSMC's bank,
-    from its settings (:func:`~supercav_ctrl.controllers.afosmc.fractional_bank`)."""
+def _fractional_specs(block):
+    """``({(output, input): (alpha, m)}, approximation)`` of a block that declares what its
+    outputs approximate -- output = s^m O_alpha(s) input (strictly proper part), the filters
+    ``approximation.zpk(alpha)`` -- as the AFOSMC's Oustaloup bank does
+    (:func:`~supercav_ctrl.controllers.afosmc.fractional_bank`); None for any other."""
     specs = getattr(block, "fractional_specs", None)
-    settings = getattr(controller, "settings", None)
-    if specs is None and block.name == f"{controller.name}_fractional" and \
-            hasattr(settings, "beta") and hasattr(settings, "oustaloup"):
-        b, d = settings.beta, settings.derivative == "consistent"
-        specs = {(f"De{i}_sp", f"e{i}"): (-b, 1) if d else (1 - b, 0) for i in (1, 2)}
-        specs.update({(f"{k}{i}_sp", f"{v}{i}"): (-b, 0) for k, v in (("Ie", "e"), ("Is", "s"))
-                      for i in (1, 2)})
-    return None if specs is None else (specs, settings.oustaloup)
+    return None if specs is None else (specs, block.oustaloup)
 
 
 @dataclasses.dataclass
@@ -130,8 +124,7 @@ class LinearLoop:
     @property
     def fractional(self) -> bool:
         """Whether the loop is continuous with Oustaloup filters (``exact=True`` applies)."""
-        return not self.loop.dt and any(_fractional_specs(b, self.loop.controller)
-                                        for b in self.loop.syslist)
+        return not self.loop.dt and any(_fractional_specs(b) for b in self.loop.syslist)
 
     @property
     def max_real_pole(self) -> float:
@@ -200,7 +193,7 @@ class LinearLoop:
             g = np.broadcast_to(D, (omega.size, no, ni)).astype(complex)
             if A.size:
                 g = g + C @ np.linalg.solve(s[:, None, None] * np.eye(A.shape[0]) - A, B)
-            if exact and not dt and (fr := _fractional_specs(blk, self.loop.controller)):
+            if exact and not dt and (fr := _fractional_specs(blk)):
                 for (out, inp), (alpha, m) in fr[0].items():
                     rational = zpk_frequency_response(*fr[1].zpk(alpha), omega)
                     g[:, blk.output_index[out], blk.input_index[inp]] += \
@@ -273,9 +266,7 @@ def linearize_loop(loop: ClosedLoop, scenario: Scenario | None = None, *, params
                          "(supercav-ctrl chattering), or set switching=sat or tanh")
     flown = loop
     if loop.hardware is not None and not loop.hardware.ideal:  # servos and delay need not be
-        flown = closed_loop(loop.controller, loop.plant, delta_max=loop.delta_max,  # stable
-                            substeps=loop.substeps or 10, bounds=loop.bounds,
-                            hardware=Hardware(gain=loop.hardware.gain))
+        flown = loop.rebuilt(hardware=Hardware(gain=loop.hardware.gain))  # stable
     hw_params = {k: v for k, v in (params or {}).items() if k in flown.params}
     resp = simulate(flown, scenario, engine="casadi", params=hw_params, **numerics)
     t = float(resp.time[-1])
@@ -473,8 +464,7 @@ def simulated_margin(loop: ClosedLoop, scenario: Scenario, kind: str, predicted:
 
     def ok(v):
         hw = base.replace(delay=base.delay + v) if kind == "delay" else base.replace(gain=v)
-        trial = closed_loop(loop.controller, loop.plant, delta_max=loop.delta_max,
-                            substeps=loop.substeps or 10, bounds=loop.bounds, hardware=hw)
+        trial = loop.rebuilt(hardware=hw)
         runs[0] += 1
         return holds(run(trial, scenario, engine="casadi", params=params), **check) == below
 
