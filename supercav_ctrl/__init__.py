@@ -16,6 +16,9 @@ The layout follows the architecture, imports flowing one way (``docs/architectur
 * :mod:`.cli` -- the ``supercav-ctrl`` command.
 """
 
+# ruff: noqa: F401 (the imports are the package's public names, ``__all__`` below)
+from inspect import ismodule as _ismodule
+
 from . import engine
 from ._version import __version__
 from .controllers import (
@@ -86,71 +89,14 @@ from .studies.robust import RobustResult, robust
 from .studies.sweep import SweepTable, sweep
 from .studies.tune import TuneResult, tune
 
+#: Every name imported above is public, and of the modules the five imported by name (the
+#: subpackages are reached through their own ``__all__``).
 __all__ = [
-    "ActuatorLimits",
-    "AFOSMCSettings",
-    "BIFURCATION_GAIN_SETS",
-    "BifurcationResult",
-    "BifurcationSettings",
-    "CONTROLLERS",
-    "CONTROLLER_OUSTALOUP",
-    "ClosedLoop",
-    "Coefficients",
-    "DesignSpace",
-    "DivergenceBounds",
-    "Hardware",
-    "INPUTS",
-    "LawSystem",
-    "LinearLoop",
-    "LoopResponse",
-    "NominalModel",
-    "OUTPUTS",
-    "OustaloupSettings",
-    "ReferenceSpec",
-    "RobustResult",
-    "RunResult",
-    "STATES",
-    "STWSMCSettings",
-    "Scenario",
-    "SimulationDiverged",
-    "SimulationFailed",
-    "StateFeedbackSettings",
-    "SweepTable",
-    "TuneResult",
-    "Trim",
-    "VARIANTS",
-    "VehicleParams",
     "__version__",
-    "afosmc",
-    "bifurcation",
-    "closed_loop",
-    "compile_system",
-    "discretize",
     "engine",
     "experiments",
-    "explore",
-    "export_c",
-    "grunwald_letnikov",
-    "lawsys",
-    "linearize",
-    "linearize_loop",
-    "loop_margins",
-    "make_controller",
     "metrics",
-    "oustaloup",
-    "oustaloup_bank",
-    "oustaloup_zpk",
-    "planing_force",
     "plotting",
-    "robust",
-    "run",
     "scenarios",
-    "simulate",
-    "state_feedback",
-    "stwsmc",
-    "supercav_plant",
-    "sweep",
-    "trim",
-    "tune",
-    "zpk_frequency_response",
+    *(name for name, obj in globals().items() if not name.startswith("_") and not _ismodule(obj)),
 ]
