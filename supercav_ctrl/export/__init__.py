@@ -9,27 +9,16 @@
   as a python-control system, which ``closed_loop`` and ``run`` fly like any other;
   :func:`replay`, :func:`verify` -- the C controller against the Python digital
   controller, open loop and in closed loop with the plant (:mod:`.harness`).
+
+The package's names are those of :mod:`.codegen` and :mod:`.harness` (their ``__all__``)
+and the deprecated :func:`find_compiler`.
 """
 
 from ..engine.cache import c_compiler
 from ..model.deprecation import warn
-from .codegen import (
-    MAX_SAMPLE_TIME,
-    STRICT_FLAGS,
-    ExportedController,
-    check_export_sample_time,
-    check_out_dir,
-    export_c,
-)
-from .harness import (
-    Agreement,
-    CController,
-    CompileError,
-    c_system,
-    compile_library,
-    replay,
-    verify,
-)
+from . import codegen, harness
+from .codegen import *  # noqa: F403 (their __all__, below)
+from .harness import *  # noqa: F403
 
 
 def find_compiler() -> str | None:
@@ -38,6 +27,4 @@ def find_compiler() -> str | None:
     return c_compiler()
 
 
-__all__ = ["Agreement", "CController", "CompileError", "ExportedController", "MAX_SAMPLE_TIME",
-           "STRICT_FLAGS", "c_system", "check_export_sample_time", "check_out_dir",
-           "compile_library", "export_c", "find_compiler", "replay", "verify"]
+__all__ = [*codegen.__all__, *harness.__all__, "find_compiler"]

@@ -61,7 +61,8 @@ from ..runs.files import metadata, write_json
 from . import text
 from .text import c_identifier, param_groups, unique_identifiers
 
-__all__ = ["export_c", "ExportedController", "MAX_SAMPLE_TIME", "check_export_sample_time",
+__all__ = ["export_c", "ExportedController", "MAX_SAMPLE_TIME", "STRICT_FLAGS",
+           "check_export_sample_time",
            "check_out_dir", "check_c_name", "void_unused_parameters", "declare_functions"]
 
 #: The largest sample time :func:`export_c` accepts [s].  Every controller of the
