@@ -14,7 +14,6 @@ filters' error at the sample time), the build and the memory.  Every file opens 
 from __future__ import annotations
 
 import datetime
-import math
 import re
 from collections import Counter
 from typing import TYPE_CHECKING
@@ -47,12 +46,10 @@ def unique_identifiers(prefix: str, labels) -> list[str]:
 
 # ----------------------------------------------------------------------------- text pieces
 def _c_double(v: float) -> str:
-    if math.isnan(v):
-        return "NAN"
-    if math.isinf(v):
-        return "INFINITY" if v > 0 else "-INFINITY"
-    text = repr(float(v))  # the shortest decimal that reads back as the same double
-    return text if any(c in text for c in ".e") else text + ".0"
+    """The shortest decimal that reads back as the same double (Python's ``repr``, which
+    always has a ``.`` or an exponent), C's macros for the non-finite ones."""
+    text = repr(float(v))
+    return {"nan": "NAN", "inf": "INFINITY", "-inf": "-INFINITY"}.get(text, text)
 
 
 def _comment(text: str) -> str:
@@ -107,9 +104,9 @@ def stamp() -> str:
 
 
 # ----------------------------------------------------------------------------- the files
-def _enum(constants, labels, describe_row) -> str:
-    rows = [f"    {c} = {i}, /* {_comment(describe_row(lab))} */"
-            for i, (c, lab) in enumerate(zip(constants, labels, strict=True))]
+def _enum(constants, comments) -> str:
+    rows = [f"    {c} = {i}, /* {_comment(text)} */"
+            for i, (c, text) in enumerate(zip(constants, comments, strict=True))]
     return "enum {\n" + "\n".join(rows) + "\n};\n" if rows else ""
 
 
@@ -143,19 +140,18 @@ def header(e: ExportedController, stamp: str) -> str:
         f"#define {up}_NP {e.nparams} /* run-time parameters, params.p[] */",
         "",
         "/* Inputs: in[" + up + "_IN_...] (loop signals, SI units). */",
-        _enum(e.input_constants, e.inputs, signal),
+        _enum(e.input_constants, map(signal, e.inputs)),
         "/* Outputs: out[" + up + "_OUT_...]. */",
-        _enum(e.output_constants, e.outputs, signal),
+        _enum(e.output_constants, map(signal, e.outputs)),
     ]
     if e.nx:
         lines += ["/* States: x[" + up + "_X_...] (zero at rest). */",
-                  _enum(e.state_constants, e.states, lambda s: s)]
+                  _enum(e.state_constants, e.states)]
     if e.nparams:
         lines += ["/* Parameters: params.p[" + up + "_P_...] (defaults: "
                   f"{n}_params_default). */",
                   _enum(e.param_constants, [f"{p} = {_c_double(float(v))}" for p, v in
-                                            zip(e.param_names, e.defaults, strict=True)],
-                        str)]
+                                            zip(e.param_names, e.defaults, strict=True)])]
     lines += [
         "/* The run-time parameters (gains, limits, filter matrices): change them between",
         "   steps; the defaults are the design's. */",
@@ -245,16 +241,13 @@ def source(e: ExportedController, stamp: str, casadi_code: str) -> str:
               "    state->arg[0] = &state->t;",
               "    state->arg[1] = state->x;",
               "    state->arg[2] = in;",
-              "    state->arg[3] = state->params.p;",
-              "    state->res[0] = out;",
-              f"    flag = {n}_casadi_output(state->arg, state->res, state->iw, state->w, 0);",
-              "    if (flag) return flag;"]
+              "    state->arg[3] = state->params.p;"]
+    for res, f in [("out", "output"), ("state->x_next", "update")][:2 if e.nx else 1]:
+        parts += [f"    state->res[0] = {res};",
+                  f"    flag = {n}_casadi_{f}(state->arg, state->res, state->iw, state->w, 0);",
+                  "    if (flag) return flag;"]
     if e.nx:
-        parts += ["    state->res[0] = state->x_next;",
-                  f"    flag = {n}_casadi_update(state->arg, state->res, state->iw, state->w, "
-                  "0);",
-                  "    if (flag) return flag;",
-                  f"    for (i = 0; i < {up}_NX; ++i) state->x[i] = state->x_next[i];"]
+        parts += [f"    for (i = 0; i < {up}_NX; ++i) state->x[i] = state->x_next[i];"]
     parts += ["    state->k += 1;", "    return 0;", "}", ""]
     return "\n".join(parts)
 
