@@ -272,8 +272,9 @@ class ExportedController:
 
     def param_index(self, key: str) -> int:
         """Index in ``params.p[]`` of the scalar parameter ``key`` (``lambda1`` or
-        ``afosmc_core.lambda1``); ``ValueError`` if none or several match."""
-        hits = [i for i, n in enumerate(self.param_names) if n == key or n.endswith("." + key)]
+        ``afosmc_core.lambda1``, as ``compiled.positions`` finds it); ``ValueError`` if none
+        or several match."""
+        hits = self.compiled.positions(key)
         if len(hits) != 1:
             raise InputError(f"parameter {key!r}: {len(hits)} entries match; parameters: "
                              + ", ".join(param_groups(self.param_names)))
