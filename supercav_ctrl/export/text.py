@@ -375,15 +375,12 @@ def _reflow(text: str, width: int = 100) -> str:
 
     out, fenced = [], False
     for block in text.split("\n\n"):
-        if block.count("```") % 2:
+        if block.count("```") % 2:  # a fence opens or closes: the block as it is
             fenced = not fenced
-            out.append(block)
-            continue
-        if fenced or block.lstrip().startswith(("|", "#", "```", "-")):
-            out.append(block)
-        else:
-            text = re.sub(r"`[^`]*`", lambda m: m.group(0).replace(" ", "\0"),
-                          " ".join(block.split()))
-            out.append(textwrap.fill(text, width, break_on_hyphens=False,
-                                     break_long_words=False).replace("\0", " "))
+        elif not fenced and not block.lstrip().startswith(("|", "#", "```", "-")):
+            words = re.sub(r"`[^`]*`", lambda m: m.group(0).replace(" ", "\0"),
+                           " ".join(block.split()))
+            block = textwrap.fill(words, width, break_on_hyphens=False,
+                                  break_long_words=False).replace("\0", " ")
+        out.append(block)
     return "\n\n".join(out)
