@@ -70,8 +70,8 @@ def param_groups(names) -> list[str]:
             for b, ix in _param_blocks(names).items()]
 
 
-def _signal_rows(constants, labels, outputs: bool = False) -> list[tuple]:
-    """README rows of signals: index, constant, name, unit, meaning (an output deflection is
+def _signal_table(constants, labels, outputs: bool = False) -> str:
+    """README table of signals: index, constant, name, unit, meaning (an output deflection is
     the command)."""
     rows = []
     for i, (c, lab) in enumerate(zip(constants, labels, strict=True)):
@@ -79,7 +79,7 @@ def _signal_rows(constants, labels, outputs: bool = False) -> list[tuple]:
         if outputs and lab in ("delta_e", "delta_c"):
             meaning += " commanded (the actuator's limits are not applied here)"
         rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
-    return rows
+    return _table(("index", "constant", "signal", "unit", "meaning"), rows)
 
 
 def _unit(label: str) -> tuple[str, str]:
@@ -330,13 +330,11 @@ init for another one. {time_text}
 
 ## Inputs `in[]`
 
-{_table(("index", "constant", "signal", "unit", "meaning"),
-        _signal_rows(e.input_constants, e.inputs))}
+{_signal_table(e.input_constants, e.inputs)}
 
 ## Outputs `out[]`
 
-{_table(("index", "constant", "signal", "unit", "meaning"),
-        _signal_rows(e.output_constants, e.outputs, outputs=True))}
+{_signal_table(e.output_constants, e.outputs, outputs=True)}
 
 ## Parameters `params.p[]`
 
