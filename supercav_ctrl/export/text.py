@@ -208,19 +208,16 @@ def source(e: ExportedController, stamp: str, casadi_code: str) -> str:
         "",
         "/* ---------------------------------------------------------------- interface */",
     ]
+    defaults = ["    params->p[0] = 0.0;"]  # the one unused entry
     if e.nparams:
         rows = [f"    {_c_double(float(v))}, /* {c} */"
                 for v, c in zip(e.defaults, e.param_constants, strict=True)]
-        parts += [f"static const double {n}_param_defaults[{up}_NP] = {{", *rows, "};", "",
-                  f"void {n}_params_default({n}_params *params) {{",
-                  "    int i;",
-                  f"    for (i = 0; i < {up}_NP; ++i) params->p[i] = {n}_param_defaults[i];",
-                  "}"]
-    else:
-        parts += [f"void {n}_params_default({n}_params *params) {{",
-                  "    params->p[0] = 0.0;",
-                  "}"]
-    parts += ["", f"void {n}_init({n}_state *state) {{"]
+        parts += [f"static const double {n}_param_defaults[{up}_NP] = {{", *rows, "};", ""]
+        defaults = ["    int i;",
+                    f"    for (i = 0; i < {up}_NP; ++i) params->p[i] = {n}_param_defaults[i];"]
+    parts += [f"void {n}_params_default({n}_params *params) {{", *defaults, "}",
+              "",
+              f"void {n}_init({n}_state *state) {{"]
     if e.nx:
         parts += ["    int i;",
                   f"    for (i = 0; i < {up}_NX; ++i) {{",
