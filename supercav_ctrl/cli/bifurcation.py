@@ -28,6 +28,7 @@ from ..model.errors import InputError
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.bifurcation import summary_table, write_bifurcation
+from ..runs.columns import field_docs
 from ..studies.bifurcation import (
     BIFURCATION_GAIN_SETS,
     MAX_SEEDS,
@@ -40,6 +41,28 @@ from .common import add_jobs_option, add_out_option, integer, prepare_out
 from .main import HelpFormatter, UsageError, add_common
 
 _DEFAULTS = BifurcationSettings()
+
+#: The :class:`BifurcationSettings` fields given on the command line, as ``--NAME`` (the
+#: field's name, dashed), with their argparse type; the others keep their defaults.
+_NUMERICS = {
+    "duration": {"type": float, "metavar": "S"},
+    "transient": {"type": float, "metavar": "S"},
+    "seeds": {"type": integer(1, MAX_SEEDS), "metavar": "N"},
+    "seed": {"type": integer(0)},
+    "ic_box": {"type": float, "nargs": 4, "metavar": ("Z", "W", "THETA", "Q")},
+    "integrator": {"choices": FLOW_INTEGRATORS},
+    "rtol": {"type": float},
+    "atol": {"type": float},
+    "output_dt": {"type": float, "metavar": "S"},
+    "edge_w0_max": {"type": float, "metavar": "W"},
+}
+#: Other spellings of an option (0.2's).
+_ALIASES = {"integrator": ("--method",)}
+
+
+def _help(doc: str) -> str:
+    """A field's documentation as the help of its option (no literal markup)."""
+    return doc[0].lower() + doc[1:].replace("``", "").rstrip(".")
 
 
 def register(sub) -> None:
@@ -76,34 +99,15 @@ def register(sub) -> None:
                    "the gains are designed at the changed nominal trim")
     p.add_argument("--variant", choices=VARIANTS, default="dk",
                    help="model variant ('appendix-a' is the paper's appendix as printed)")
-    p.add_argument("--duration", type=float, default=_DEFAULTS.duration, metavar="S",
-                   help="simulated time per run [s]")
-    p.add_argument("--transient", type=float, default=_DEFAULTS.transient, metavar="S",
-                   help="time discarded before classifying [s]")
-    p.add_argument("--seeds", type=integer(1, MAX_SEEDS), default=_DEFAULTS.seeds, metavar="N",
-                   help="initial conditions per mass (level flight, then N-1 random draws)")
-    p.add_argument("--seed", type=integer(0), default=_DEFAULTS.seed,
-                   help="seed of the random initial conditions")
-    p.add_argument("--ic-box", type=float, nargs=4, default=list(_DEFAULTS.ic_box),
-                   metavar=("Z", "W", "THETA", "Q"),
-                   help="half-widths of the initial-condition draws [m, m/s, rad, rad/s]")
-    p.add_argument("--integrator", "--method", default=_DEFAULTS.integrator,
-                   choices=FLOW_INTEGRATORS,
-                   help="integrator: casadi's cvodes, or a scipy solve_ivp method")
-    p.add_argument("--rtol", type=float, default=_DEFAULTS.rtol,
-                   help="relative tolerance of the integrator [-]")
-    p.add_argument("--atol", type=float, default=_DEFAULTS.atol,
-                   help="absolute tolerance of the integrator, in each state's unit (m, m/s, "
-                   "rad, rad/s)")
-    p.add_argument("--output-dt", type=float, default=_DEFAULTS.output_dt, metavar="S",
-                   help="sampling of the response [s]")
+    docs = field_docs(BifurcationSettings)
+    for name, kind in _NUMERICS.items():  # explained by the field's documentation
+        p.add_argument("--" + name.replace("_", "-"), *_ALIASES.get(name, ()),
+                       default=getattr(_DEFAULTS, name), help=_help(docs[name]), **kind)
     p.add_argument("--no-shooting", action="store_true",
                    help="skip the shooting/Floquet refinement of periodic motions")
     p.add_argument("--no-edge-tracking", action="store_true",
                    help="skip the search for the (unstable) periodic orbit on the edge of the "
                    "basin of attraction")
-    p.add_argument("--edge-w0-max", type=float, default=_DEFAULTS.edge_w0_max, metavar="W",
-                   help="largest initial heave velocity of the edge bisection [m/s]")
     add_out_option(p)
     add_jobs_option(p, "processes for the grid of masses x initial conditions")
     add_common(p)
@@ -147,11 +151,10 @@ def run(args) -> int:
         raise UsageError(f"--mass: {exc}") from None
     delta_max = _limits(args.delta_max)
     params = _params(args.param)
-    numerics = BifurcationSettings(
-        duration=args.duration, transient=args.transient, seeds=args.seeds, seed=args.seed,
-        ic_box=tuple(args.ic_box), output_dt=args.output_dt, integrator=args.integrator,
-        rtol=args.rtol, atol=args.atol, shooting=not args.no_shooting,
-        edge_tracking=not args.no_edge_tracking, edge_w0_max=args.edge_w0_max)
+    given = {name: getattr(args, name) for name in _NUMERICS}
+    numerics = BifurcationSettings(**given | {"ic_box": tuple(args.ic_box)},
+                                   shooting=not args.no_shooting,
+                                   edge_tracking=not args.no_edge_tracking)
     gain_sets = list(dict.fromkeys(args.gain_set))
     out = prepare_out(args.out)
     results = {name: bifurcation(masses, gain_set=name, delta_max=delta_max, vehicle=params,

@@ -191,7 +191,7 @@ class BifurcationSettings(SettingsMixin):
     seeds: int = 8
     """Initial conditions per mass: the level-flight trim, then ``seeds - 1`` random draws."""
     seed: int = 0
-    """Seed of the draws (numpy ``default_rng``); the same draws at every mass."""
+    """Seed of the draws (numpy's PCG64 generator); the same draws at every mass."""
     ic_box: tuple = (0.5, 2.5, 0.02, 1.0)
     """Half-widths of the uniform draws of (z [m], w [m/s], theta [rad], q [rad/s]) about
     level flight at depth 0; w beyond the planing onset (1.64 m/s) so that some runs start
@@ -199,7 +199,8 @@ class BifurcationSettings(SettingsMixin):
     output_dt: float = 1e-3
     """Sampling of the simulated response [s]."""
     integrator: str = "cvodes"
-    """Integrator (:data:`FLOW_INTEGRATORS`): casadi's cvodes, or a ``solve_ivp`` method."""
+    """Integrator: casadi's cvodes, or a ``solve_ivp`` method (as listed in
+    ``FLOW_INTEGRATORS``)."""
     rtol: float = 1e-8
     """Relative tolerance of the integrator [-]."""
     atol: float = 1e-10
