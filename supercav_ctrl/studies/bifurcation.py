@@ -377,9 +377,7 @@ class BifurcationResult:
 # ----------------------------------------------------------------------------- tables
 # The tables the command writes (supercav_ctrl.report.bifurcation), declared beside the
 # functions that make their rows; a column without a docstring is one of bifurcation.csv's.
-@table("bifurcation", "bifurcation.csv", "one gain set x mass x initial condition",
-       sparse=("diverged_reason", "w_extrema", "floquet_multipliers", "limit_cycle_stable"))
-class RUNS_TABLE:
+class _Runs:
     gain_set: str
     """[text] gain set of the controlled vehicle (default, soft, ...)"""
     mass_kg: float
@@ -448,6 +446,15 @@ class RUNS_TABLE:
     distance_to_equilibrium: float
     """[-] largest difference of a state from the equilibrium at the end, in that state's
     unit"""
+
+
+RUNS_TABLE = table("bifurcation", "bifurcation.csv", "one gain set x mass x initial condition",
+                   sparse=("diverged_reason", "w_extrema", "floquet_multipliers",
+                           "limit_cycle_stable"))(_Runs)
+#: A row of ``bifurcation.csv`` before anything is known of its run: its columns empty (0,
+#: False, nan or "", by their type), to be filled as far as the run goes.
+_BLANK_RUN = {name: {"str": "", "bool": False, "int": 0}.get(kind, math.nan)
+              for name, kind in _Runs.__annotations__.items() if name != "gain_set"}
 
 
 @table("bifurcation", "extrema.csv", "one point of the diagram")
@@ -550,80 +557,80 @@ def _shoot(flow, x0, period, dm, **options):
         return None
 
 
+def _states(pattern, x) -> dict:
+    """The states ``x`` as columns: ``pattern`` (``"{}0"``) filled with each state's name."""
+    return {pattern.format(name): v for name, v in zip(STATES, x, strict=True)}
+
+
+def _wc(flow, x):
+    """The transom immersion speed w_c of the state(s) ``x`` (states as rows)."""
+    return planing_velocity(x[1], x[3], flow.vehicle.coefficients, flow.variant)
+
+
+def _at_limit(flow, de, dc, tol):
+    """Where a deflection is at its limit (within ``tol`` rad)."""
+    lim = flow.delta_max.as_tuple()
+    return (np.abs(de) >= lim[0] - tol) | (np.abs(dc) >= lim[1] - tol)
+
+
 def _grid_runs(shared, items, _threads) -> list:
     """The batch's work: each ``((mass index, seed), (mass, dm, seed, x0, equilibrium))``
     flown, classified, its orbit refined; its row of ``bifurcation.csv`` and its extrema."""
-    flow, s, stop, c, onset = shared
+    flow, s, stop = shared
+    onset = flow.vehicle.planing_onset_speed
     out = []
     for key, (mass, dm, k, x0, eq) in items:
         traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
                              integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
-        motion = orbit = None
-        if traj.completed:
-            late = traj.t >= s.transient
-            motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
-                                     rel_tol=s.rel_tol)
-            if motion.kind == "periodic" and s.shooting:
-                tl, xl = traj.t[late], traj.x[:, late]
-                tmax, _ = local_extrema(tl, xl[1], "max")
-                i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
-                orbit = _shoot(flow, xl[:, i], motion.period, dm, tol=s.shooting_tol)
-        extrema = [] if motion is None else [
-            {"mass_kg": mass, "seed": int(k), "classification": motion.kind, "w": float(w)}
-            for w in motion.extrema]
-        out.append((key, (_run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c,
-                                       onset, s), extrema)))
+        late = traj.t >= s.transient
+        x_end = traj.x[:, -1]
+        wc = np.abs(_wc(flow, traj.x))
+        row = {**_BLANK_RUN, "mass_kg": mass, "mass_change_kg": dm, "seed": int(k),
+               **_states("{}0", x0), "max_abs_wc_transient": float(wc.max()),
+               "planed_in_transient": bool(np.any(wc[~late] > onset)),
+               **_states("final_{}", x_end)}
+        extrema = []
+        if not traj.completed:
+            row.update(classification="diverged", diverged_at_s=traj.t_stop,
+                       diverged_reason=s.bounds.reason(x_end, 0.0))
+            out.append((key, (row, extrema)))
+            continue
+        motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
+                                 rel_tol=s.rel_tol)
+        row.update(classification=motion.kind, trend=motion.trend,
+                   n_w_extrema=motion.n_extrema, w_extrema=_fmt_values(motion.extrema),
+                   w_min=float(traj.x[1, late].min()), w_max=float(traj.x[1, late].max()),
+                   period_s=motion.period, maxima_per_period=motion.maxima_per_period,
+                   max_abs_wc_late=float(wc[late].max()))
+        if eq.converged:
+            row["distance_to_equilibrium"] = float(np.max(np.abs(x_end - eq.state)))
+        if motion.kind == "periodic" and s.shooting:
+            tl, xl = traj.t[late], traj.x[:, late]
+            tmax, _ = local_extrema(tl, xl[1], "max")
+            i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
+            orbit = _shoot(flow, xl[:, i], motion.period, dm, tol=s.shooting_tol)
+            if orbit is not None:
+                row.update(orbit_converged=orbit.converged, orbit_period_s=orbit.period,
+                           orbit_residual=orbit.residual,
+                           floquet_multipliers=_fmt_complex(orbit.multipliers),
+                           floquet_max_nontrivial=orbit.max_nontrivial_modulus,
+                           limit_cycle_stable=orbit.stable if orbit.converged else "")
+        extrema = [{"mass_kg": mass, "seed": int(k), "classification": motion.kind,
+                    "w": float(w)} for w in motion.extrema]
+        out.append((key, (row, extrema)))
     return out
 
 
-def _run_columns(flow, mass, dm, k, x0, traj, motion, orbit, eq, c, onset, s):
-    late = traj.t >= s.transient
-    x_end = traj.x[:, -1]
-    wc_all = planing_velocity(traj.x[1], traj.x[3], c, flow.variant)
-    row = {
-        "mass_kg": float(mass), "mass_change_kg": float(dm), "seed": int(k),
-        "z0": x0[0], "w0": x0[1], "theta0": x0[2], "q0": x0[3],
-        "classification": "diverged" if not traj.completed else motion.kind,
-        "trend": "" if motion is None else motion.trend,
-        "diverged_at_s": math.nan if traj.completed else traj.t_stop,
-        "diverged_reason": "" if traj.completed else s.bounds.reason(x_end, 0.0),
-        "n_w_extrema": 0 if motion is None else motion.n_extrema,
-        "w_extrema": "" if motion is None else _fmt_values(motion.extrema),
-        "w_min": math.nan if motion is None else float(traj.x[1, late].min()),
-        "w_max": math.nan if motion is None else float(traj.x[1, late].max()),
-        "period_s": math.nan if motion is None else motion.period,
-        "maxima_per_period": 0 if motion is None else motion.maxima_per_period,
-        "orbit_converged": False, "orbit_period_s": math.nan, "orbit_residual": math.nan,
-        "floquet_multipliers": "", "floquet_max_nontrivial": math.nan,
-        "limit_cycle_stable": "",
-        "max_abs_wc_transient": float(np.abs(wc_all).max()),
-        "planed_in_transient": bool(np.any(np.abs(wc_all[~late]) > onset)),
-        "max_abs_wc_late": math.nan if motion is None else float(np.abs(wc_all[late]).max()),
-        "final_z": x_end[0], "final_w": x_end[1], "final_theta": x_end[2], "final_q": x_end[3],
-        "distance_to_equilibrium": float(np.max(np.abs(x_end - eq.state)))
-        if traj.completed and eq.converged else math.nan,
-    }
-    if orbit is not None:
-        row.update(orbit_converged=orbit.converged, orbit_period_s=orbit.period,
-                   orbit_residual=orbit.residual,
-                   floquet_multipliers=_fmt_complex(orbit.multipliers),
-                   floquet_max_nontrivial=orbit.max_nontrivial_modulus,
-                   limit_cycle_stable=orbit.stable if orbit.converged else "")
-    return row
-
-
-def _equilibrium_columns(flow, mass, dm, eq, c, onset):
+def _equilibrium_columns(flow, mass, dm, eq):
     x = eq.state
-    wc = float(planing_velocity(x[1], x[3], c, flow.variant))
+    wc = float(_wc(flow, x))
+    onset = flow.vehicle.planing_onset_speed
     de, dc = (float(v) for v in flow.deflections(x))
-    lim = flow.delta_max.as_tuple()
     row = {"mass_kg": float(mass), "mass_change_kg": float(dm),
-           "converged": eq.converged, "residual": eq.residual,
-           "z_eq": x[0], "w_eq": x[1], "theta_eq": x[2], "q_eq": x[3], "wc_eq": wc,
-           "planing_onset": onset, "kink_margin": onset - abs(wc),
-           "tail_in_cavity": abs(wc) <= onset,
-           "delta_e_eq": de, "delta_c_eq": dc,
-           "at_limit": bool(abs(de) >= lim[0] - 1e-12 or abs(dc) >= lim[1] - 1e-12),
+           "converged": eq.converged, "residual": eq.residual, **_states("{}_eq", x),
+           "wc_eq": wc, "planing_onset": onset, "kink_margin": onset - abs(wc),
+           "tail_in_cavity": abs(wc) <= onset, "delta_e_eq": de, "delta_c_eq": dc,
+           "at_limit": bool(_at_limit(flow, de, dc, 1e-12)),
            "max_real_eig": eq.max_real if eq.converged else math.nan,  # nan: not a root
            "stable": eq.stable}
     for i, lam in enumerate(eq.eigenvalues, 1):
@@ -632,7 +639,7 @@ def _equilibrium_columns(flow, mass, dm, eq, c, onset):
     return row
 
 
-def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
+def _edge_orbit(flow, mass, dm, previous, s, stop):
     """Edge of the basin along w0 and the periodic orbit on it (one row of ``orbits``)."""
     sim = {"output_dt": s.output_dt, "integrator": s.integrator, "rtol": s.rtol, "atol": s.atol}
     edge = track_edge(flow, lambda a: np.array([0.0, a, 0.0, 0.0]), 0.0, s.edge_w0_max, [dm],
@@ -653,7 +660,8 @@ def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
         return row, None
     t, x = orbit_samples(flow, orbit, [dm])
     w = x[1]
-    wc = planing_velocity(x[1], x[3], c, flow.variant)
+    wc = _wc(flow, x)
+    onset = flow.vehicle.planing_onset_speed
     amp = float(np.ptp(w))
     ext = []
     for kind in ("max", "min"):  # extrema over one period, the ends wrapped around
@@ -662,18 +670,15 @@ def _edge_orbit(flow, mass, dm, previous, s, stop, c, onset):
         ext.extend(v)
     ext = cluster(ext, 1e-4 * amp + s.eq_tol)
     de, dc = np.array([flow.deflections(xi) for xi in x.T]).T
-    lim = flow.delta_max.as_tuple()
-    at_limit = (np.abs(de) >= lim[0] - 1e-9) | (np.abs(dc) >= lim[1] - 1e-9)
     row.update({
         "period_s": orbit.period, "frequency_hz": 1.0 / orbit.period,
         "w_max": float(w.max()), "w_min": float(w.min()),
         "wc_max": float(wc.max()), "wc_min": float(wc.min()),
         "tail_slap": bool(wc.max() > onset and wc.min() < -onset),
         "planing_fraction": float(np.mean(np.abs(wc) > onset)),
-        "saturated_fraction": float(np.mean(at_limit)),
+        "saturated_fraction": float(np.mean(_at_limit(flow, de, dc, 1e-9))),
         "n_w_extrema": int(ext.size), "w_extrema": _fmt_values(ext),
-        "z0": orbit.state[0], "w0": orbit.state[1], "theta0": orbit.state[2],
-        "q0": orbit.state[3],
+        **_states("{}0", orbit.state),
         "floquet_multipliers": _fmt_complex(orbit.multipliers),
         "trivial_multiplier": float(abs(orbit.multipliers[orbit.trivial_index])),
         "floquet_max_nontrivial": orbit.max_nontrivial_modulus,
@@ -787,8 +792,6 @@ def bifurcation(masses, *, gain_set: str = "default",
     s = with_overrides(numerics, BifurcationSettings, numerics_changes, "bifurcation")
     flow = closed_loop_flow(vehicle, gain_set=gain_set, settings=settings, gain=gain,
                             delta_max=delta_max, variant=variant)
-    c = vehicle.coefficients
-    onset = vehicle.planing_onset_speed
     ics = s.initial_conditions()
     stop = _domain_stop(s.bounds)
     jobs = executor_of("local", parallel, None, jobs)
@@ -800,16 +803,15 @@ def bifurcation(masses, *, gain_set: str = "default",
         eq = _continued_equilibrium(flow, guess, dm)
         if eq.converged:
             guess = eq.state
-        equilibria.append(_equilibrium_columns(flow, mass, dm, eq, c, onset))
+        equilibria.append(_equilibrium_columns(flow, mass, dm, eq))
         if s.edge_tracking:
-            row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop, c,
-                                              onset)
+            row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop)
             orbits.append(row)
         items += [((m, k), (float(mass), dm, k, x0, eq)) for k, x0 in enumerate(ics)]
     mode, chunk = local_mode(parallel, "local", jobs, len(items), chunk=4)
     label = "custom" if settings is not None or gain is not None else gain_set
     done = run_batch([items[i:i + chunk] for i in range(0, len(items), chunk)], _grid_runs,
-                     (flow, s, stop, c, onset), parallel=mode, jobs=jobs,
+                     (flow, s, stop), parallel=mode, jobs=jobs,
                      progress=f"bifurcation {label}" if progress else None)
     runs = [done[key][0] for key, _item in items]
     extrema = [e for key, _item in items for e in done[key][1]]
