@@ -9,7 +9,7 @@ stable range at 25-27 kg.  This module repeats that study on our model:
   simulated from several seeded initial conditions long enough to pass the
   transient; the motion after it is classified (:func:`classify_motion`) and the
   local extrema of ``w`` and the period are recorded.  Periodic motions are
-  located precisely by shooting (:func:`periodic_orbit`) and their Floquet
+  located precisely by shooting (:func:`~.invariant_sets.periodic_orbit`) and their Floquet
   multipliers reported; the closed-loop equilibrium is found by a root solve
   and its eigenvalues reported (:func:`find_equilibrium`).  Because brute
   force only ever sees attractors, the edge of the basin of attraction is
@@ -72,8 +72,8 @@ from .invariant_sets import (
     find_equilibrium,
     orbit_from_edge,
     orbit_samples,
-    periodic_orbit,
     track_edge,
+    try_periodic_orbit,
 )
 
 __all__ = [
@@ -213,7 +213,7 @@ class BifurcationSettings(SettingsMixin):
     """Locate periodic motions by shooting and report their Floquet multipliers."""
     shooting_tol: float = 1e-8
     """Convergence tolerance of the shooting [-] (relative to the state; see
-    :func:`periodic_orbit`)."""
+    :func:`~.invariant_sets.periodic_orbit`)."""
     bounds: DivergenceBounds = dataclasses.field(default_factory=DivergenceBounds)
     """Domain of validity; leaving it ends a run as ``"diverged"``."""
     edge_tracking: bool = True
@@ -549,14 +549,6 @@ class ORBITS_TABLE:
     """[-] iterations of the shooting method"""
 
 
-def _shoot(flow, x0, period, dm, **options):
-    """:func:`periodic_orbit` at mass change ``dm``; None where the shooting fails."""
-    try:
-        return periodic_orbit(flow, x0, period, [dm], **options)
-    except (RuntimeError, ValueError):
-        return None
-
-
 def _states(pattern, x) -> dict:
     """The states ``x`` as columns: ``pattern`` (``"{}0"``) filled with each state's name."""
     return {pattern.format(name): v for name, v in zip(STATES, x, strict=True)}
@@ -608,7 +600,8 @@ def _grid_runs(shared, items, _threads) -> list:
             tl, xl = traj.t[late], traj.x[:, late]
             tmax, _ = local_extrema(tl, xl[1], "max")
             i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
-            orbit = _shoot(flow, xl[:, i], motion.period, dm, tol=s.shooting_tol)
+            orbit = try_periodic_orbit(flow, xl[:, i], motion.period, [dm],
+                                       tol=s.shooting_tol)
             if orbit is not None:
                 row.update(orbit_converged=orbit.converged, orbit_period_s=orbit.period,
                            orbit_residual=orbit.residual,
@@ -646,8 +639,8 @@ def _edge_orbit(flow, mass, dm, previous, s, stop):
                       stop=stop, horizon=s.edge_horizon, bisections=s.edge_bisections, **sim)
     orbit, how = None, ""
     if previous is not None:  # natural-parameter continuation from the previous mass
-        cand = _shoot(flow, previous.state, previous.period, dm, tol=s.shooting_tol,
-                      max_iter=15)
+        cand = try_periodic_orbit(flow, previous.state, previous.period, [dm],
+                                  tol=s.shooting_tol, max_iter=15)
         if cand is not None and cand.converged and 0.5 < cand.period / previous.period < 2:
             orbit, how = cand, "continuation"
     if orbit is None and edge is not None:
@@ -778,7 +771,7 @@ def bifurcation(masses, *, gain_set: str = "default",
     method; runs leaving ``numerics.bounds`` are ``"diverged"``, with the
     time); the w signal after ``transient`` s is classified by
     :func:`classify_motion`, and a periodic one is refined by
-    :func:`periodic_orbit` from the last sampled maximum of w.
+    :func:`~.invariant_sets.periodic_orbit` from the last sampled maximum of w.
     """
     t_start = _time.perf_counter()
     if isinstance(masses, str):

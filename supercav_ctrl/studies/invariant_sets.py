@@ -6,7 +6,8 @@ Built on the flows and trajectories of :mod:`.dynamics` (the bifurcation study,
 * :func:`find_equilibrium` -- a root of the right-hand side and the
   eigenvalues of its Jacobian there (:class:`Equilibrium`);
 * :func:`periodic_orbit` -- a periodic orbit by single shooting, with its
-  Floquet multipliers (:class:`PeriodicOrbit`);
+  Floquet multipliers (:class:`PeriodicOrbit`); :func:`try_periodic_orbit` -- the
+  same, None where the shooting fails;
 * :func:`track_edge` -- bisection of a family of initial states onto the edge
   of a basin of attraction; :func:`orbit_from_edge` -- the periodic orbit an
   edge run lingers in;
@@ -26,8 +27,8 @@ import numpy as np
 from ..model.errors import InputError
 from .dynamics import Flow, Trajectory, local_extrema, simulate_flow
 
-__all__ = ["Equilibrium", "PeriodicOrbit", "find_equilibrium", "periodic_orbit", "track_edge",
-           "orbit_from_edge", "orbit_samples"]
+__all__ = ["Equilibrium", "PeriodicOrbit", "find_equilibrium", "periodic_orbit",
+           "try_periodic_orbit", "track_edge", "orbit_from_edge", "orbit_samples"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,6 +206,15 @@ def periodic_orbit(flow: Flow, x0, period: float, p=None, *, tol: float = 1e-8,
                          converged=converged)
 
 
+def try_periodic_orbit(flow: Flow, x0, period: float, p=None, **options) -> PeriodicOrbit | None:
+    """:func:`periodic_orbit`, or None where the shooting fails (its integrator gives up on a
+    step, or the guess is an equilibrium): for guesses taken from simulations."""
+    try:
+        return periodic_orbit(flow, x0, period, p, **options)
+    except (RuntimeError, ValueError):
+        return None
+
+
 def track_edge(flow: Flow, x_of, lo: float, hi: float, p=None, *, stop: Callable,
                horizon: float, bisections: int = 44, **simulate_options):
     """Bisect a one-parameter family of initial states on the edge of a basin of attraction.
@@ -260,12 +270,9 @@ def orbit_from_edge(flow: Flow, traj: Trajectory, p=None, *, signal: int = 1,
         if not np.isfinite(mismatch[i]):
             break
         j = int(np.argmin(np.abs(traj.t - tmax[i])))
-        try:
-            orbit = periodic_orbit(flow, traj.x[:, j], float(dT[i]), p, max_iter=max_iter,
+        orbit = try_periodic_orbit(flow, traj.x[:, j], float(dT[i]), p, max_iter=max_iter,
                                    **shooting_options)
-        except (RuntimeError, ValueError):
-            continue
-        if orbit.converged:
+        if orbit is not None and orbit.converged:
             return orbit
     return None
 
