@@ -780,11 +780,10 @@ def bifurcation(masses, *, gain_set: str = "default",
     if masses.ndim != 1 or masses.size == 0 or not np.all(np.isfinite(masses) & (masses > 0)):
         raise InputError("bifurcation: masses must be a non-empty 1-D array of finite total "
                          "masses > 0 kg")
-    vehicle = vehicle or VehicleParams()
-    nominal = vehicle.mass
     s = with_overrides(numerics, BifurcationSettings, numerics_changes, "bifurcation")
     flow = closed_loop_flow(vehicle, gain_set=gain_set, settings=settings, gain=gain,
                             delta_max=delta_max, variant=variant)
+    nominal = flow.vehicle.mass  # the vehicle given, or the default one
     ics = s.initial_conditions()
     stop = _domain_stop(s.bounds)
     jobs = executor_of("local", parallel, None, jobs)
