@@ -22,7 +22,6 @@ der Pol oscillator and its time reversal).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Callable, Sequence
 
@@ -212,7 +211,9 @@ def _solve_ivp(flow, pl, x0, t_eval, method, rtol, atol, stop=None):
     if method in ("LSODA", "BDF", "Radau"):
         kw["jac"] = lambda t, x: flow.jacobian(x, pl)
     if stop is not None:
-        event = functools.partial(stop)  # made terminal, stop itself left as it is
+        def event(t, x):
+            return stop(t, x)
+
         event.terminal = True
         kw["events"] = event
     return solve_ivp(lambda t, x: np.array(flow.rhs(x.tolist(), pl, SCALAR), dtype=float),
