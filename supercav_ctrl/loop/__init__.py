@@ -5,7 +5,6 @@
 * :mod:`.signals` -- every signal of the loop: unit, meaning, how figures show it;
 * :mod:`.assembly` -- :func:`closed_loop`: any controller wired to the plant;
 * :mod:`.hardware` -- :class:`Hardware`: servos, rate limits and delay in the loop;
-* :mod:`.simulate` -- ``input_output_response`` on the loop (the reference path);
 * :mod:`.response` -- :class:`LoopResponse`, the ``TimeResponseData`` of a run, whose
   ``plot()`` draws the loop's key signals.
 """

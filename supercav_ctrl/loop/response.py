@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import control as ct
 
-__all__ = ["LoopResponse", "loop_response"]
+__all__ = ["LoopResponse"]
 
 
 class LoopResponse(ct.TimeResponseData):
@@ -73,11 +73,3 @@ class LoopResponse(ct.TimeResponseData):
 
         return plot_loop_response(self, signals, ax=ax, label=label, title=title, **kwargs)
 
-
-def loop_response(resp: ct.TimeResponseData) -> LoopResponse:
-    """``resp`` (from ``ct.input_output_response`` on a loop) as a :class:`LoopResponse`:
-    the same data and attributes, no input panels."""
-    out = LoopResponse.__new__(LoopResponse)
-    out.__dict__.update(resp.__dict__)
-    out.plot_inputs = False
-    return out
