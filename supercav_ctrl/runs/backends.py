@@ -291,17 +291,11 @@ class Casadi(Backend):
             chosen = "given"
         elif loop.sample_time is None and needs_hold(loop):
             opts["integrator"], chosen = "hold", "default for the ideal sign"
-        elif self.compiler() is not None:
+        elif c_compiler() is not None:
             opts["integrator"], chosen = "ndf", "default (a C compiler was found)"
         else:
             opts["integrator"], chosen = "cvodes", "default (no C compiler was found)"
         return opts, chosen
-
-    def compiler(self):
-        """The C compiler (:func:`~supercav_ctrl.engine.cache.c_compiler`), looked up once."""
-        if not hasattr(self, "_compiler"):
-            self._compiler = c_compiler()
-        return self._compiler
 
     @staticmethod
     def solver_record(sim) -> dict:
