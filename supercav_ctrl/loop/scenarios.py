@@ -107,11 +107,7 @@ class Scenario:
     @property
     def initial_mass_change(self) -> float:
         """Payload change in force at t = 0 [kg]."""
-        dm = 0.0
-        for t, value in self.mass_schedule:
-            if t <= 0.0:
-                dm = value
-        return dm
+        return next((dm for t, dm in reversed(self.mass_schedule) if t <= 0.0), 0.0)
 
     @property
     def has_disturbance(self) -> bool:
@@ -324,10 +320,8 @@ def disturbance(force: float = 200.0, *, moment: float = 0.0, start: float = 3.0
     >>> s.dist_force, s.dist_start, s.duration
     (100.0, 3.0, 5.0)
     """
-    base = step(**{k: kwargs.pop(k) for k in list(kwargs)
-                   if k in ("depth", "shape", "time", "pitch", "duration")})
-    return base.replace(name="disturbance", dist_force=float(force), dist_moment=float(moment),
-                        dist_start=float(start), dist_duration=float(hold), **kwargs)
+    return step(name="disturbance", dist_force=float(force), dist_moment=float(moment),
+                dist_start=float(start), dist_duration=float(hold), **kwargs)
 
 
 def beta_sweep(betas=(0.01, 0.05, 0.1, 0.2, 0.3), **kwargs) -> BetaSweep:
