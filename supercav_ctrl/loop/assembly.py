@@ -388,10 +388,8 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if late:
         connections += [[(i_act - 1, f"{s}_cmd"), commands[s]] for s in commands]
         commands = {s: (i_act - 1, f"{s}_late") for s in commands}
-    connections += [[(i_act, "delta_e_cmd"), commands["delta_e"]],
-                    [(i_act, "delta_c_cmd"), commands["delta_c"]],
-                    [(i_plant, "delta_e"), (i_act, "delta_e")],
-                    [(i_plant, "delta_c"), (i_act, "delta_c")]]
+    connections += [[(i_act, f"{s}_cmd"), commands[s]] for s in commands]
+    connections += [[(i_plant, s), (i_act, s)] for s in commands]
     connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
                     if sig in ENVIRONMENT_SIGNALS]
     connections += [[(i_sensor, sig), truth[sig]] for sig in measured]
