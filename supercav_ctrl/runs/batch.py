@@ -250,11 +250,10 @@ def run_batch(tasks, work, shared=None, *, executor: str = "local", parallel: st
     n_todo = sum(len(items) for items in tasks)
     total = total if total is not None else finished + n_todo
     results: dict = {}
-    bar = None
-    if progress and n_todo:
-        from tqdm.auto import tqdm
+    from tqdm.auto import tqdm
 
-        bar = tqdm(total=total, initial=finished, unit="sim", desc=progress, smoothing=0.1)
+    bar = tqdm(total=total, initial=finished, unit="sim", desc=progress, smoothing=0.1,
+               disable=not (progress and n_todo))
 
     def no_loss(key, reason):
         raise RuntimeError(f"{reason} running {key!r}")
@@ -273,8 +272,7 @@ def run_batch(tasks, work, shared=None, *, executor: str = "local", parallel: st
                                       f"space and run the same command with --resume to go "
                                       f"on") from None
             done += len(chunk)
-            if bar is not None:
-                bar.update(len(chunk))
+            bar.update(len(chunk))
             if callback is not None:
                 callback(done, total)
     except BaseException:
@@ -282,6 +280,5 @@ def run_batch(tasks, work, shared=None, *, executor: str = "local", parallel: st
             store.interrupted(done, **dict(meta or {}))
         raise
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     return results
