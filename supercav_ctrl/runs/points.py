@@ -56,20 +56,17 @@ def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
     value raises ``InputError`` naming it -- before anything is simulated.
     """
     casadi = BACKENDS["casadi"]
-    groups: dict = {}
+    sims, groups = {}, {}  # by loop structure and grid; by simulator
     for index, values in assignments:
         pt = space.point(values)
         gkey = (id(pt.loop), tuple(sorted(pt.params)), pt.scenario.duration,
                 pt.scenario.output_dt, pt.scenario.breakpoints, pt.scenario.reference.shape,
                 pt.scenario.reference.pitch)
-        g = groups.get(gkey)
-        if g is None:
+        if gkey not in sims:
             options, _chosen = casadi.engine_options(pt.loop, dict(engine_options or {}))
-            sim = get_simulator(pt.loop, pt.scenario, pt.params, **options)
-            key = next((k for k, other in groups.items() if other["sim"] is sim), None)
-            g = groups[gkey] = groups[key] if key is not None else \
-                {"sim": sim, "items": [], "id": len(groups)}
-        sim = g["sim"]
+            sims[gkey] = get_simulator(pt.loop, pt.scenario, pt.params, **options)
+        sim = sims[gkey]
+        g = groups.setdefault(id(sim), {"sim": sim, "items": [], "id": len(groups)})
         sim.check_scenario(pt.scenario, pt.vehicle)
         try:
             pvec = sim.pack(pt.loop, pt.params)
@@ -79,11 +76,10 @@ def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
         g["items"].append((index, (g["id"], pt.loop.initial_state(), pvec, pt.scenario,
                                    pt.delta_max, pt.loop.bounds, pt.vehicle,
                                    pt.loop.plant.variant)))
-    unique = {g["id"]: g for g in groups.values()}
-    runners = {k: g["sim"].runner(rows) for k, g in unique.items()}
-    tasks = [g["items"][i:i + chunk] for g in unique.values()
+    runners = {g["id"]: g["sim"].runner(rows) for g in groups.values()}
+    tasks = [g["items"][i:i + chunk] for g in groups.values()
              for i in range(0, len(g["items"]), chunk)]
-    return tasks, runners, [g["sim"] for g in unique.values()]
+    return tasks, runners, [g["sim"] for g in groups.values()]
 
 
 def _flights(runner, items, threads):
@@ -222,7 +218,6 @@ def study(space, values: list, *, table, names: tuple, columns: list, row, signa
             else {c: parse_cell(c, done[k][c], text) for c in columns}
             for i, k in enumerate(keys)]
     if store is not None:
-        store.finish([[format_cell(raw[i][c]) for c in columns] if i in raw
-                      else [done[k][c] for c in columns] for i, k in enumerate(keys)])
+        store.finish([raw[i] if i in raw else done[k] for i, k in enumerate(keys)])
     meta["simulated"] = len(todo)
     return rows, meta, store

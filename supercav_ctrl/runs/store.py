@@ -204,11 +204,12 @@ class TableStore:
             self.fh = None
 
     def finish(self, rows_in_order) -> None:
-        """Rewrite the table in the study's order (the file an uninterrupted run writes),
-        without the ``error`` column if every point finished."""
+        """Rewrite the table in the study's order (the file an uninterrupted run writes)
+        from its rows (dicts by column: the values of the points run now, the cells read
+        back of those an earlier run finished), without the ``error`` column if every
+        point finished."""
         self.close()
-        rows = [dict(zip(self.columns, r, strict=True)) for r in rows_in_order]
-        self.written = write_rows(self.path, rows, self.columns, optional=("error",))
+        self.written = write_rows(self.path, rows_in_order, self.columns, optional=("error",))
 
     def metadata(self, **fields) -> dict:
         """Write ``metadata.json``: the study's signature, ``fields`` and the table's
