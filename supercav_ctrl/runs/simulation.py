@@ -262,13 +262,12 @@ def run(controller, scenario: Scenario | None = None, *, engine: str = "python-c
 
     try:
         m = measure(fly, scenario)
-    except SimulationDiverged as exc:
-        part = signals(exc.response) if exc.response is not None else {}
-        return RunResult(label, name, scenario, "diverged", dict.fromkeys(METRIC_KEYS, math.nan),
-                         getattr(exc.response, "numerics", {}), part, str(exc), exc.time)
-    except SimulationFailed as exc:
-        return RunResult(label, name, scenario, "failed", dict.fromkeys(METRIC_KEYS, math.nan),
-                         {}, {}, str(exc), exc.time)
+    except (SimulationDiverged, SimulationFailed) as exc:  # a diverged run keeps its response
+        part = getattr(exc, "response", None)
+        status = "diverged" if isinstance(exc, SimulationDiverged) else "failed"
+        return RunResult(label, name, scenario, status, dict.fromkeys(METRIC_KEYS, math.nan),
+                         getattr(part, "numerics", {}), signals(part) if part is not None else {},
+                         str(exc), exc.time)
     resp = flown[0]
     return RunResult(label, name, scenario, "ok", m, resp.numerics, signals(resp), "",
                      float(resp.time[-1]))
