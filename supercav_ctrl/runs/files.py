@@ -74,11 +74,7 @@ def versions() -> dict:
     return {
         "supercav_ctrl": __version__,
         "python": platform.python_version(),
-        "control": control.__version__,
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "casadi": casadi.__version__,
-        "matplotlib": matplotlib.__version__,
+        **{lib.__name__: lib.__version__ for lib in (control, np, scipy, casadi, matplotlib)},
         "platform": platform.platform(),
     }
 
