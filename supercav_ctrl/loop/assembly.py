@@ -244,12 +244,10 @@ def _state_labels(controller, tail) -> list[str]:
     delim = ct.config.defaults["iosys.state_name_delim"]
     labels = [f"{controller.name}{delim}{s}" for s in controller.state_labels]
     labels += [f"{blk.name}{delim}{s}" for blk in tail for s in blk.state_labels]
-    seen = set()
-    for label in labels:
-        if label in seen:
-            raise InputError(f"closed_loop: two states of the loop are named {label!r}; "
-                             f"rename the controller's states or the controller")
-        seen.add(label)
+    twice = next((label for i, label in enumerate(labels) if label in labels[:i]), None)
+    if twice is not None:
+        raise InputError(f"closed_loop: two states of the loop are named {twice!r}; "
+                         f"rename the controller's states or the controller")
     return labels
 
 
