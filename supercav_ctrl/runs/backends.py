@@ -262,12 +262,6 @@ class PythonControlCompiled(PythonControl):
         return compiled_system(loop, scenario, params, jit=opts["jit"])
 
 
-def needs_hold(loop) -> bool:
-    """Whether a continuous loop must be simulated sample-and-hold: a built-in controller
-    with the ideal ``sign`` (variable-step solvers fail on it)."""
-    return getattr(getattr(loop.controller, "settings", None), "switching", None) == "sign"
-
-
 class Casadi(Backend):
     """The compiled engine (:class:`~supercav_ctrl.engine.Simulator`).
 
@@ -289,7 +283,8 @@ class Casadi(Backend):
         opts = self.options(options)
         if opts["integrator"] is not None:
             chosen = "given"
-        elif loop.sample_time is None and needs_hold(loop):
+        elif loop.sample_time is None and getattr(  # variable-step solvers fail on the sign
+                getattr(loop.controller, "settings", None), "switching", None) == "sign":
             opts["integrator"], chosen = "hold", "default for the ideal sign"
         elif c_compiler() is not None:
             opts["integrator"], chosen = "ndf", "default (a C compiler was found)"
