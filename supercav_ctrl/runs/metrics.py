@@ -1,7 +1,7 @@
 """Performance criteria of a depth manoeuvre (paper Sec. 4 and Table 1, made precise).
 
 All criteria are computed from a recorded trajectory -- a ``TimeResponseData``
-from :func:`~supercav_ctrl.closed_runs.backends` or the casadi engine, or a
+from :func:`~supercav_ctrl.simulate` on any engine, or a
 mapping of arrays -- so both engines share one definition.  The depth error is
 measured against the *command* (the step the operator asked for), not against
 the shaped reference: reference shaping is part of the design and its lag is
@@ -65,16 +65,9 @@ METRIC_ROWS = ("z", "w", "theta", "q", "planing_force", "delta_e", "delta_c", "d
                "delta_c_cmd", "z_cmd", "z_ref")
 
 
-def _metric_table() -> str:
-    w = max(len(k) for k in METRIC_KEYS) + 4
-    rule = f"{'=' * w}  {'=' * 7}  {'=' * max(len(d) for _, d in METRIC_DEFINITIONS.values())}"
-    rows = [rule, f"{'key':<{w}}  {'unit':<7}  definition", rule]
-    rows += [f"{'``' + k + '``':<{w}}  {u:<7}  {d}" for k, (u, d) in METRIC_DEFINITIONS.items()]
-    return "\n".join([*rows, rule])
-
-
-if __doc__:
-    __doc__ = __doc__.replace("{METRIC_TABLE}", _metric_table())
+if __doc__:  # the criteria listed from METRIC_DEFINITIONS: key [unit], then the definition
+    _rows = (f"``{k}`` [{u}]\n    {meaning}" for k, (u, meaning) in METRIC_DEFINITIONS.items())
+    __doc__ = __doc__.replace("{METRIC_TABLE}", "\n".join(_rows))
 
 
 def signals(resp) -> dict:
