@@ -61,12 +61,10 @@ class ReferenceSpec:
     """``"level"`` (theta_ref = 0, the paper's) or ``"flight-path"`` (theta_ref = -zdot_ref/V)."""
 
     def __post_init__(self):
-        if self.shape not in REFERENCE_SHAPES:
-            raise InputError(f"reference shape = {self.shape!r} is unknown; valid: "
-                             + ", ".join(map(repr, REFERENCE_SHAPES)))
-        if self.pitch not in PITCH_MODES:
-            raise InputError(f"reference pitch = {self.pitch!r} is unknown; valid: "
-                             + ", ".join(map(repr, PITCH_MODES)))
+        for name, valid in (("shape", REFERENCE_SHAPES), ("pitch", PITCH_MODES)):
+            if (value := getattr(self, name)) not in valid:
+                raise InputError(f"reference {name} = {value!r} is unknown; valid: "
+                                 + ", ".join(map(repr, valid)))
         if self.shape != "step" and not self.time > 0:
             raise InputError(f"reference time = {self.time!r} s is invalid: must be > 0 s "
                              f"for a shaped reference (use shape='step' for the raw step)")

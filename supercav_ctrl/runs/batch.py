@@ -60,12 +60,11 @@ DASK_RETRIES = 2
 
 def executor_of(executor: str, parallel: str, scheduler: str | None, jobs) -> int:
     """Check where a batch runs; the number of jobs (default: all cores)."""
-    if executor not in EXECUTORS:
-        raise InputError(f"executor = {executor!r} is unknown; valid: "
-                         + ", ".join(map(repr, EXECUTORS)))
-    if parallel not in PARALLEL_MODES:
-        raise InputError(f"parallel = {parallel!r} is unknown; valid: "
-                         + ", ".join(map(repr, PARALLEL_MODES)))
+    for name, value, valid in (("executor", executor, EXECUTORS),
+                               ("parallel", parallel, PARALLEL_MODES)):
+        if value not in valid:
+            raise InputError(f"{name} = {value!r} is unknown; valid: "
+                             + ", ".join(map(repr, valid)))
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
     jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
