@@ -244,12 +244,10 @@ def _state_labels(controller, tail) -> list[str]:
     delim = ct.config.defaults["iosys.state_name_delim"]
     labels = [f"{controller.name}{delim}{s}" for s in controller.state_labels]
     labels += [f"{blk.name}{delim}{s}" for blk in tail for s in blk.state_labels]
-    seen = set()
-    for label in labels:
-        if label in seen:
-            raise InputError(f"closed_loop: two states of the loop are named {label!r}; "
-                             f"rename the controller's states or the controller")
-        seen.add(label)
+    twice = next((label for i, label in enumerate(labels) if label in labels[:i]), None)
+    if twice is not None:
+        raise InputError(f"closed_loop: two states of the loop are named {twice!r}; "
+                         f"rename the controller's states or the controller")
     return labels
 
 
@@ -388,10 +386,8 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if late:
         connections += [[(i_act - 1, f"{s}_cmd"), commands[s]] for s in commands]
         commands = {s: (i_act - 1, f"{s}_late") for s in commands}
-    connections += [[(i_act, "delta_e_cmd"), commands["delta_e"]],
-                    [(i_act, "delta_c_cmd"), commands["delta_c"]],
-                    [(i_plant, "delta_e"), (i_act, "delta_e")],
-                    [(i_plant, "delta_c"), (i_act, "delta_c")]]
+    connections += [[(i_act, f"{s}_cmd"), commands[s]] for s in commands]
+    connections += [[(i_plant, s), (i_act, s)] for s in commands]
     connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
                     if sig in ENVIRONMENT_SIGNALS]
     connections += [[(i_sensor, sig), truth[sig]] for sig in measured]

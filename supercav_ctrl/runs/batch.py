@@ -60,12 +60,11 @@ DASK_RETRIES = 2
 
 def executor_of(executor: str, parallel: str, scheduler: str | None, jobs) -> int:
     """Check where a batch runs; the number of jobs (default: all cores)."""
-    if executor not in EXECUTORS:
-        raise InputError(f"executor = {executor!r} is unknown; valid: "
-                         + ", ".join(map(repr, EXECUTORS)))
-    if parallel not in PARALLEL_MODES:
-        raise InputError(f"parallel = {parallel!r} is unknown; valid: "
-                         + ", ".join(map(repr, PARALLEL_MODES)))
+    for name, value, valid in (("executor", executor, EXECUTORS),
+                               ("parallel", parallel, PARALLEL_MODES)):
+        if value not in valid:
+            raise InputError(f"{name} = {value!r} is unknown; valid: "
+                             + ", ".join(map(repr, valid)))
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
     jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
@@ -250,11 +249,10 @@ def run_batch(tasks, work, shared=None, *, executor: str = "local", parallel: st
     n_todo = sum(len(items) for items in tasks)
     total = total if total is not None else finished + n_todo
     results: dict = {}
-    bar = None
-    if progress and n_todo:
-        from tqdm.auto import tqdm
+    from tqdm.auto import tqdm
 
-        bar = tqdm(total=total, initial=finished, unit="sim", desc=progress, smoothing=0.1)
+    bar = tqdm(total=total, initial=finished, unit="sim", desc=progress, smoothing=0.1,
+               disable=not (progress and n_todo))
 
     def no_loss(key, reason):
         raise RuntimeError(f"{reason} running {key!r}")
@@ -273,8 +271,7 @@ def run_batch(tasks, work, shared=None, *, executor: str = "local", parallel: st
                                       f"space and run the same command with --resume to go "
                                       f"on") from None
             done += len(chunk)
-            if bar is not None:
-                bar.update(len(chunk))
+            bar.update(len(chunk))
             if callback is not None:
                 callback(done, total)
     except BaseException:
@@ -282,6 +279,5 @@ def run_batch(tasks, work, shared=None, *, executor: str = "local", parallel: st
             store.interrupted(done, **dict(meta or {}))
         raise
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     return results
