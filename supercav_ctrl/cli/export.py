@@ -15,7 +15,7 @@ from .common import (
     scenario_from,
     settings_from,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError, add_common
 
 #: Agreement the verification asks for: outputs (open-loop replay) and closed-loop metrics.
 OUTPUT_TOLERANCE = 1e-12
@@ -36,7 +36,6 @@ def register(sub) -> None:
         "and DIR/metadata.json. With --verify, compile it (cc -std=c99 -Wall -Wextra -Werror) "
         "and check it against the Python digital controller on a scenario: outputs sample by "
         "sample and the closed-loop metrics (exit 1 if they disagree).",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     p.add_argument("--sample-time", default=argparse.SUPPRESS, metavar="TS",

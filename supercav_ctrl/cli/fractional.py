@@ -22,7 +22,7 @@ from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
 from ..model.errors import InputError
 from ..report.fractional import summary_table, write_accuracy
 from .common import add_out_option, integer, number, prepare_out
-from .main import HelpFormatter, UsageError, add_common
+from .main import UsageError, add_common
 
 
 def register(sub) -> None:
@@ -33,7 +33,6 @@ def register(sub) -> None:
         "on [WB, WH] rad/s, compare them with the ideal (j omega)^alpha and with the exact "
         "zero-pole-gain product, and write DIR/bode.png, DIR/accuracy.csv and "
         "DIR/metadata.json.  Several orders, methods and alphas give one row each.",
-        formatter_class=HelpFormatter,
     )
     p.add_argument("--alpha", type=float, nargs="+", required=True, metavar="A",
                    help="fractional order(s), -1 < A < 1 (negative: fractional integral)")

@@ -52,7 +52,12 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse, with a bad flag reported as one line (``supercav-ctrl CMD: error: ...``)."""
+    """argparse, with a bad flag reported as one line (``supercav-ctrl CMD: error: ...``)
+    and the defaults shown by :class:`HelpFormatter` (the subcommands' parsers are of this
+    class too)."""
+
+    def __init__(self, *args, formatter_class=HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message):
         print(f"{self.prog}: error: {' '.join(message.split())}", file=sys.stderr)
@@ -64,7 +69,6 @@ def build_parser() -> argparse.ArgumentParser:
         prog="supercav-ctrl",
         description="Control design toolbox for a high-speed supercavitating vehicle "
         "(dive plane): model, fractional operators, AFOSMC/STWSMC experiments, sweeps.",
-        formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"supercav-ctrl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -9,7 +9,7 @@ import numpy as np
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS, linearize
 from .common import number
-from .main import HelpFormatter, UsageError, add_common
+from .main import UsageError, add_common
 
 
 def register(sub) -> None:
@@ -18,7 +18,6 @@ def register(sub) -> None:
         help="print the vehicle parameters, trim and open-loop eigenvalues",
         description="Print the parameter and derived-quantity table (with units), the "
         "level-flight trim inputs and the open-loop eigenvalues at the trim.",
-        formatter_class=HelpFormatter,
     )
     p.add_argument("--variant", choices=VARIANTS, default="dk",
                    help="model variant ('appendix-a' is the paper's appendix as printed)")

@@ -24,7 +24,7 @@ from .common import (
     number,
     prepare_out,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -40,7 +40,6 @@ def register(sub) -> None:
         "DIR/report.md and DIR/metadata.json, and print our Table 1 beside the paper's. With "
         "--actuator-bandwidth/-rate/-delay, Table 1 again behind that hardware "
         "(DIR/table1_hardware.csv, DIR/spec_hardware.csv).",
-        formatter_class=HelpFormatter,
     )
     p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="output directory (created): tables, figures, report.md, metadata.json, "

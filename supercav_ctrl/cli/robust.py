@@ -25,7 +25,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import HelpFormatter, UsageError, add_common
+from .main import UsageError, add_common
 
 
 def register(sub) -> None:
@@ -46,7 +46,6 @@ def register(sub) -> None:
         "the controller keeps its design model), mass_change [kg], disturbance [N], depth "
         "[m], delta_max [rad], a controller's gains and numeric settings.  A sample that "
         "diverged or that the solver gave up on fails every requirement.",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)

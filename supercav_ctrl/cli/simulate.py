@@ -20,7 +20,7 @@ from .common import (
     scenario_from,
     settings_from,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -31,7 +31,6 @@ def register(sub) -> None:
         "(--controller FILE.py:FACTORY) -- on one of the paper's scenarios (planing on, "
         "actuator limits on) and write DIR/response.csv, DIR/metrics.json and "
         "DIR/response.png; print the metrics. A diverged run exits with code 1.",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     p.add_argument("--beta", type=float, default=None,

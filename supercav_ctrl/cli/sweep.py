@@ -21,7 +21,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import HelpFormatter, UsageError, add_common
+from .main import UsageError, add_common
 
 
 def register(sub) -> None:
@@ -39,7 +39,6 @@ def register(sub) -> None:
         "[rad], or delta_e_max, delta_c_max), a constant payload change (mass_change [kg]), "
         "a disturbance force (disturbance [N], from t = 3 s) and the depth command "
         "(depth [m]).",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)

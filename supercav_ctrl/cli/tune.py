@@ -27,7 +27,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -39,7 +39,6 @@ def register(sub) -> None:
         "or METRIC>=VALUE (any metric: overshoot [%], settling_time [s], "
         "disturbance_attenuation [%], ...), then re-verify the optimum and the starting "
         "(paper) gains with the python-control path on the report scenarios.",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
