@@ -27,43 +27,36 @@ MAX_DURATION = 600.0
 MAX_SAMPLE_TIME = 0.1
 
 
-def integer(lo: int | None = None, hi: int | None = None, what: str = ""):
-    """An argparse type: an integer in [lo, hi] (the message states the range)."""
-    def parse(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if (lo is not None and v < lo) or (hi is not None and v > hi):
-            rng = (f">= {lo}" if hi is None else f"<= {hi}" if lo is None
-                   else f"in {lo} ... {hi:,}")
-            raise argparse.ArgumentTypeError(f"{v:,} is invalid: must be {rng}{what}")
-        return v
-    return parse
-
-
 def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = False,
-           what: str = ""):
-    """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo)."""
+           what: str = "", kind: type = float):
+    """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo); ``kind=int``: an
+    integer.  The message of a value outside states the range."""
+    noun, spec = ("an integer", ",") if kind is int else ("a number", "g")
+
     def parse(text):
         try:
-            v = float(text)
+            v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+            raise argparse.ArgumentTypeError(f"{text!r} is not {noun}") from None
         bad = not math.isfinite(v) or (lo is not None and (v <= lo if open_lo else v < lo)) \
             or (hi is not None and v > hi)
         if bad:
             if lo is None and hi is None:
                 rng = "finite"
             elif hi is None:
-                rng = f"{'>' if open_lo else '>='} {lo:g}"
+                rng = f"{'>' if open_lo else '>='} {lo:{spec}}"
             elif lo is None:
-                rng = f"finite and <= {hi:g}"
+                rng = f"finite and <= {hi:{spec}}"
             else:
-                rng = f"in {'(' if open_lo else '['}{lo:g}, {hi:g}]"
+                rng = f"in {'(' if open_lo else '['}{lo:{spec}}, {hi:{spec}}]"
             raise argparse.ArgumentTypeError(f"{text} is invalid: must be {rng}{what}")
         return v
     return parse
+
+
+def integer(lo: int | None = None, hi: int | None = None, what: str = ""):
+    """An argparse type: an integer in [lo, hi] (:func:`number` of ``kind=int``)."""
+    return number(lo, hi, what=what, kind=int)
 
 
 def add_tolerances(p: argparse.ArgumentParser) -> None:
