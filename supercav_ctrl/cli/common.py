@@ -17,7 +17,7 @@ from .main import UsageError
 __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
            "scenario_from", "parse_setting", "settings_from", "controller_from", "batch_from",
-           "integer", "number", "prepare_out", "check_dask", "check_scheduler",
+           "integer", "number", "checked", "prepare_out", "check_dask", "check_scheduler",
            "add_hardware_options", "hardware_from", "study_settings", "loop_from",
            "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
@@ -57,6 +57,15 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
 def integer(lo: int | None = None, hi: int | None = None, what: str = ""):
     """An argparse type: an integer in [lo, hi] (:func:`number` of ``kind=int``)."""
     return number(lo, hi, what=what, kind=int)
+
+
+def checked(flag: str, check, *args, errors=InputError, **kwargs):
+    """``check(*args, **kwargs)``; an ``errors`` exception it raises is the one-line usage
+    error ``FLAG: message``."""
+    try:
+        return check(*args, **kwargs)
+    except errors as exc:
+        raise UsageError(f"{flag}: {exc}") from None
 
 
 def add_tolerances(p: argparse.ArgumentParser) -> None:
@@ -244,13 +253,10 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
 
 def scenario_from(args, vehicle=None):
     """The :class:`~supercav_ctrl.scenarios.Scenario` of the scenario flags."""
-    try:
-        return make_scenario(args.scenario, seed=args.seed, disturbance_size=args.disturbance,
-                             vehicle=vehicle, shape=args.reference_shape,
-                             time=args.reference_time, pitch=args.pitch,
-                             duration=args.duration)
-    except ValueError as exc:
-        raise UsageError(f"scenario: {exc}") from None
+    return checked("scenario", make_scenario, args.scenario, seed=args.seed,
+                   disturbance_size=args.disturbance, vehicle=vehicle,
+                   shape=args.reference_shape, time=args.reference_time, pitch=args.pitch,
+                   duration=args.duration, errors=ValueError)
 
 
 def parse_setting(text: str) -> tuple[str, object]:
@@ -325,17 +331,12 @@ def hardware_from(args, sample_time: float | None = None):
         except ValueError:
             raise UsageError(f"--sensor-noise {text!r} is invalid: {sd!r} is not a "
                              f"number") from None
-    try:
-        hw = Hardware(bandwidth=args.actuator_bandwidth, damping=args.actuator_damping,
-                      rate=args.actuator_rate, delay=args.actuator_delay,
-                      pade_order=args.pade_order, noise=noise, seed=args.noise_seed)
-    except InputError as exc:
-        raise UsageError(f"--sensor-noise: {exc}") from None
+    hw = checked("--sensor-noise", Hardware, bandwidth=args.actuator_bandwidth,
+                 damping=args.actuator_damping, rate=args.actuator_rate,
+                 delay=args.actuator_delay, pade_order=args.pade_order, noise=noise,
+                 seed=args.noise_seed)
     if sample_time is not None and hw.delay:
-        try:
-            delay_block(hw, sample_time)
-        except ValueError as exc:
-            raise UsageError(f"--actuator-delay: {exc}") from None
+        checked("--actuator-delay", delay_block, hw, sample_time, errors=ValueError)
     return None if hw.ideal else hw
 
 

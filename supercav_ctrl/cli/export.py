@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
-
-from ..model.errors import InputError
 from .common import (
     add_controller_option,
     add_hardware_options,
     add_scenario_options,
+    checked,
     controller_from,
     hardware_from,
     parse_setting,
@@ -38,12 +36,12 @@ def register(sub) -> None:
         "sample and the closed-loop metrics (exit 1 if they disagree).",
     )
     add_controller_option(p)
-    p.add_argument("--sample-time", default=argparse.SUPPRESS, metavar="TS",
+    p.add_argument("--sample-time", required=True, metavar="TS",
                    help=f"sample time [s], 0 < TS <= {MAX_SAMPLE_TIME:g} (required)")
-    p.add_argument("--out", default=argparse.SUPPRESS, metavar="DIR",
+    p.add_argument("--out", required=True, metavar="DIR",
                    help="directory to write NAME.c, NAME.h, README.md, metadata.json into "
                    "(created; the export's files in it are replaced) (required)")
-    p.add_argument("--name", default=argparse.SUPPRESS, metavar="NAME",
+    p.add_argument("--name", metavar="NAME",
                    help="prefix of the C symbols (default: the controller's name)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a built-in controller setting (e.g. lambda1=20, switching=tanh)")
@@ -63,23 +61,10 @@ def register(sub) -> None:
 def run_command(args) -> int:
     from ..export.codegen import check_c_name, check_export_sample_time, check_out_dir, export_c
 
-    for flag in ("sample_time", "out", "name"):
-        setattr(args, flag, getattr(args, flag, None))
-    if args.sample_time is None:
-        raise UsageError("--sample-time TS [s] is required")
-    if args.out is None:
-        raise UsageError("--out DIR is required")
-    checks = [("--sample-time", check_export_sample_time, args.sample_time),
-              ("--out", check_out_dir, args.out)]
+    sample_time = checked("--sample-time", check_export_sample_time, args.sample_time)
+    out = checked("--out", check_out_dir, args.out)
     if args.name is not None:
-        checks.append(("--name", check_c_name, args.name))
-    checked = []
-    for flag, check, value in checks:  # each message names its flag
-        try:
-            checked.append(check(value))
-        except InputError as exc:
-            raise UsageError(f"{flag}: {exc}") from None
-    sample_time, out = checked[:2]
+        checked("--name", check_c_name, args.name)
     controller = controller_from(args)
     settings = settings_from(args)
     params = dict(parse_setting(t) for t in args.params)

@@ -19,9 +19,8 @@ from ..fractional import (
     oustaloup_accuracy,
 )
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
-from ..model.errors import InputError
 from ..report.fractional import summary_table, write_accuracy
-from .common import add_out_option, integer, number, prepare_out
+from .common import add_out_option, checked, integer, number, prepare_out
 from .main import UsageError, add_common
 
 
@@ -61,10 +60,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     wb, wh = args.band
-    try:
-        OustaloupSettings(wb=wb, wh=wh)
-    except InputError as exc:
-        raise UsageError(f"--band {wb:g} {wh:g}: {exc}") from None
+    checked(f"--band {wb:g} {wh:g}", OustaloupSettings, wb=wb, wh=wh)
     for method in args.method:  # every filter's settings, before any work
         for N in args.order:
             OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=args.b, d=args.d,
