@@ -16,8 +16,9 @@ from .main import UsageError
 
 __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
-           "scenario_from", "parse_setting", "settings_from", "controller_from", "batch_from",
-           "integer", "number", "checked", "prepare_out", "check_dask", "check_scheduler",
+           "scenario_from", "parse_setting", "number_settings", "settings_from",
+           "controller_from", "batch_from", "integer", "number", "checked", "prepare_out",
+           "check_scheduler",
            "add_hardware_options", "hardware_from", "study_settings", "loop_from",
            "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
@@ -31,7 +32,8 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
            what: str = "", kind: type = float):
     """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo); ``kind=int``: an
     integer.  The message of a value outside states the range."""
-    noun, spec = ("an integer", ",") if kind is int else ("a number", "g")
+    noun, spec, finite = (("an integer", ",", "") if kind is int
+                          else ("a number", "g", "finite and "))
 
     def parse(text):
         try:
@@ -44,9 +46,9 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
             if lo is None and hi is None:
                 rng = "finite"
             elif hi is None:
-                rng = f"{'>' if open_lo else '>='} {lo:{spec}}"
+                rng = f"{finite}{'>' if open_lo else '>='} {lo:{spec}}"
             elif lo is None:
-                rng = f"finite and <= {hi:{spec}}"
+                rng = f"{finite}<= {hi:{spec}}"
             else:
                 rng = f"in {'(' if open_lo else '['}{lo:{spec}}, {hi:{spec}}]"
             raise argparse.ArgumentTypeError(f"{text} is invalid: must be {rng}{what}")
@@ -137,7 +139,11 @@ def batch_from(args) -> dict:
     checks that fail before any work: Dask installed, the scheduler answering, ``--out``
     writable."""
     if args.executor == "dask":
-        check_dask()
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise UsageError('--executor dask needs Dask: python3 -m pip install '
+                             '"supercav_ctrl[dask]"') from None
         if args.scheduler:
             check_scheduler(args.scheduler)
     prepare_out(args.out)
@@ -162,15 +168,6 @@ def prepare_out(path, flag: str = "--out") -> Path:
         raise UsageError(f"{flag} {path}: cannot create or write the directory "
                          f"({exc.strerror or exc})") from None
     return path
-
-
-def check_dask() -> None:
-    """Dask is installed (``--executor dask``), else the exact command that installs it."""
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        raise UsageError('--executor dask needs Dask: python3 -m pip install '
-                         '"supercav_ctrl[dask]"') from None
 
 
 def check_scheduler(address: str, timeout: float = 3.0) -> None:
@@ -259,13 +256,11 @@ def scenario_from(args, vehicle=None):
                    duration=args.duration, errors=ValueError)
 
 
-def parse_setting(text: str) -> tuple[str, object]:
-    """``NAME=VALUE``: a number, true/false, none, or a word."""
-    if "=" not in text:
-        raise UsageError(f"--set {text!r} must be NAME=VALUE")
+def parse_setting(text: str, flag: str = "--set") -> tuple[str, object]:
+    """``NAME=VALUE`` of ``flag``: a number, true/false, none, or a word."""
     name, _, value = (t.strip() for t in text.partition("="))
     if not name or not value:
-        raise UsageError(f"--set {text!r} must be NAME=VALUE")
+        raise UsageError(f"{flag} {text!r} must be NAME=VALUE")
     low = value.lower()
     if low in ("true", "false"):
         return name, low == "true"
@@ -275,6 +270,18 @@ def parse_setting(text: str) -> tuple[str, object]:
         return name, float(value)
     except ValueError:
         return name, value
+
+
+def number_settings(texts, flag: str) -> dict:
+    """The ``NAME=NUMBER`` of a repeatable ``flag``, as a dict (a value that is not a number
+    is a one-line error naming the flag)."""
+    out = {}
+    for text in texts:
+        name, value = parse_setting(text, flag)
+        if not isinstance(value, float):
+            raise UsageError(f"{flag} {text!r} is invalid: {value!r} is not a number")
+        out[name] = value
+    return out
 
 
 def settings_from(args) -> dict:
@@ -321,16 +328,7 @@ def hardware_from(args, sample_time: float | None = None):
 
     if args.actuator_rate is not None and args.actuator_bandwidth is None:
         raise UsageError("--actuator-rate needs --actuator-bandwidth: a rate limit is a servo's")
-    noise = {}
-    for text in args.sensor_noise:
-        name, eq, sd = text.partition("=")
-        if not eq:
-            raise UsageError(f"--sensor-noise {text!r} is invalid: give SIGNAL=SD (z=0.01)")
-        try:
-            noise[name.strip()] = float(sd)
-        except ValueError:
-            raise UsageError(f"--sensor-noise {text!r} is invalid: {sd!r} is not a "
-                             f"number") from None
+    noise = number_settings(args.sensor_noise, "--sensor-noise")
     hw = checked("--sensor-noise", Hardware, bandwidth=args.actuator_bandwidth,
                  damping=args.actuator_damping, rate=args.actuator_rate,
                  delay=args.actuator_delay, pade_order=args.pade_order, noise=noise,

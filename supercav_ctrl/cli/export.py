@@ -9,7 +9,7 @@ from .common import (
     checked,
     controller_from,
     hardware_from,
-    parse_setting,
+    number_settings,
     scenario_from,
     settings_from,
 )
@@ -67,10 +67,7 @@ def run_command(args) -> int:
         checked("--name", check_c_name, args.name)
     controller = controller_from(args)
     settings = settings_from(args)
-    params = dict(parse_setting(t) for t in args.params)
-    bad = [k for k, v in params.items() if not isinstance(v, float)]
-    if bad:
-        raise UsageError(f"--param {bad[0]}: a parameter's value must be a number")
+    params = number_settings(args.params, "--param")
     scenario = scenario_from(args)
     hardware = hardware_from(args, sample_time)  # the hardware --verify flies both loops on
     cc = None
