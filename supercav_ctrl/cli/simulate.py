@@ -59,20 +59,20 @@ def register(sub) -> None:
     p.set_defaults(func=run_command)
 
 
+#: The flags that set a built-in controller's setting: the controllers each applies to (and
+#: their description in the error), or None for any.
+SETTING_FLAGS = {"beta": (("afosmc",), "the afosmc controller"),
+                 "switching": (("afosmc", "stwsmc"), "the sliding-mode controllers"),
+                 "delta_max": None, "sample_time": None}
+
+
 def controller_options(args) -> dict:
     opts = settings_from(args)
-    if args.beta is not None:
-        if args.controller != "afosmc":
-            raise UsageError("--beta applies to the afosmc controller only")
-        opts["beta"] = args.beta
-    if args.switching is not None:
-        if args.controller not in ("afosmc", "stwsmc"):
-            raise UsageError("--switching applies to the sliding-mode controllers only")
-        opts["switching"] = args.switching
-    if args.delta_max is not None:
-        opts["delta_max"] = args.delta_max
-    if args.sample_time is not None:
-        opts["sample_time"] = args.sample_time
+    for name, applies in SETTING_FLAGS.items():
+        if (value := getattr(args, name)) is not None:
+            if applies is not None and args.controller not in applies[0]:
+                raise UsageError(f"--{name} applies to {applies[1]} only")
+            opts[name] = value
     return opts
 
 
