@@ -9,7 +9,7 @@ import numpy as np
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS, linearize
 from .common import number
-from .main import UsageError, add_common
+from .main import add_common
 
 
 def register(sub) -> None:
@@ -21,7 +21,9 @@ def register(sub) -> None:
     )
     p.add_argument("--variant", choices=VARIANTS, default="dk",
                    help="model variant ('appendix-a' is the paper's appendix as printed)")
-    p.add_argument("--mass-change", type=number(), default=0.0, metavar="KG",
+    p.add_argument("--mass-change", default=0.0, metavar="KG",
+                   type=number(-VehicleParams().mass, open_lo=True,
+                               what=" kg: the mass must stay > 0"),
                    help="payload change added to the nominal mass [kg] (the mass must stay > 0)")
     add_common(p)
     p.set_defaults(func=run)
@@ -52,11 +54,7 @@ def format_report(vehicle: VehicleParams, variant: str, mass_change: float) -> s
 
 
 def run(args) -> int:
-    params = VehicleParams()
-    if not params.mass + args.mass_change > 0:
-        raise UsageError(f"--mass-change {args.mass_change:g} kg is invalid: the mass must stay "
-                         f"> 0, i.e. --mass-change > {-params.mass:.6g} kg")
-    text = format_report(params, args.variant, args.mass_change)
+    text = format_report(VehicleParams(), args.variant, args.mass_change)
     if not args.quiet:
         print(text)
     return 0
