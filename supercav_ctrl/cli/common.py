@@ -90,12 +90,6 @@ def add_tolerances(p: argparse.ArgumentParser) -> None:
                    "cvodes (default without one), or hold (sample-and-hold)")
 
 
-def tolerances_from(args) -> dict:
-    """The ``--rtol`` / ``--atol`` / ``--integrator`` given, as engine options."""
-    return {k: getattr(args, k) for k in ("rtol", "atol", "integrator")
-            if getattr(args, k, None) is not None}
-
-
 def add_out_option(p: argparse.ArgumentParser) -> None:
     """``--out DIR``, required: where a command writes its files."""
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
@@ -135,7 +129,8 @@ def add_batch_options(p: argparse.ArgumentParser, *, points: str, table: str) ->
 
 def batch_from(args) -> dict:
     """The batch options as keyword arguments of :func:`~supercav_ctrl.sweep` and
-    :func:`~supercav_ctrl.robust` (the command line recorded in the metadata), after the
+    :func:`~supercav_ctrl.robust` (the command line recorded in the metadata; the
+    ``--rtol`` / ``--atol`` / ``--integrator`` given as engine options), after the
     checks that fail before any work: Dask installed, the scheduler answering, ``--out``
     writable."""
     if args.executor == "dask":
@@ -150,7 +145,8 @@ def batch_from(args) -> dict:
     return dict(out=args.out, jobs=args.jobs, executor=args.executor, parallel=args.parallel,
                 scheduler=args.scheduler, resume=args.resume, jit=args.jit,
                 progress=not args.quiet, metadata={"command_line": args.command_line},
-                **tolerances_from(args))
+                **{k: v for k in ("rtol", "atol", "integrator")
+                   if (v := getattr(args, k)) is not None})
 
 
 def prepare_out(path, flag: str = "--out") -> Path:
@@ -248,9 +244,10 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
                    help="disturbance force from t = 3 s of the disturbance scenario [N]")
 
 
-def scenario_from(args, vehicle=None):
-    """The :class:`~supercav_ctrl.scenarios.Scenario` of the scenario flags."""
-    return checked("scenario", make_scenario, args.scenario, seed=args.seed,
+def scenario_from(args, vehicle=None, *, name: str | None = None):
+    """The :class:`~supercav_ctrl.scenarios.Scenario` of the scenario flags (``name``: that
+    scenario instead of ``--scenario``, with the same flags)."""
+    return checked("scenario", make_scenario, name or args.scenario, seed=args.seed,
                    disturbance_size=args.disturbance, vehicle=vehicle,
                    shape=args.reference_shape, time=args.reference_time, pitch=args.pitch,
                    duration=args.duration, errors=ValueError)

@@ -10,7 +10,6 @@ evaluation), ``DIR/metadata.json`` and ``DIR/response.png``.  See
 
 from __future__ import annotations
 
-import argparse
 import math
 
 from ..loop.scenarios import SCENARIOS
@@ -85,11 +84,10 @@ def run(args) -> int:
         raise UsageError("--free: name at least one parameter")
     bounds = dict(parse_bounds(b) for b in args.bounds)
     report = [s.strip() for s in args.report.split(",") if s.strip()]
-    for s in report:
-        if s not in SCENARIOS:
-            raise UsageError(f"--report: unknown scenario {s!r}")
+    if bad := [s for s in report if s not in SCENARIOS]:
+        raise UsageError(f"--report: unknown scenario {bad[0]!r}")
     # The report scenarios share the shaping and duration flags of the tuning scenario.
-    report = [scenario_from(argparse.Namespace(**{**vars(args), "scenario": s})) for s in report]
+    report = [scenario_from(args, name=s) for s in report]
     fixed = study_settings(args)
     controller = controller_from(args)
     problem = dict(objective=args.objective, free=free, bounds=bounds,
