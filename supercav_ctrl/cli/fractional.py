@@ -9,8 +9,6 @@ git revision, the command line).
 
 from __future__ import annotations
 
-import math
-
 from ..fractional import (
     FORMS,
     METHODS,
@@ -46,9 +44,9 @@ def register(sub) -> None:
                    help="state-space realization")
     p.add_argument("--b", type=float, default=10.0, help="refined filter constant b [-]")
     p.add_argument("--d", type=float, default=9.0, help="refined filter constant d [-]")
-    p.add_argument("--signal-band", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+    p.add_argument("--signal-band", type=number(0.0, open_lo=True), nargs=2, metavar=("LO", "HI"),
                    help="extra band [rad/s] to report errors over (e.g. the signals' bandwidth)")
-    p.add_argument("--window", type=float, nargs=2, default=None, metavar=("T0", "T1"),
+    p.add_argument("--window", type=number(0.0, open_lo=True), nargs=2, metavar=("T0", "T1"),
                    help="time window [s] of the step/ramp checks; if omitted, "
                    "[0.1, 1]/sqrt(WB WH)")
     p.add_argument("--points-per-decade", type=integer(10, 10_000), default=200, metavar="P",
@@ -70,11 +68,9 @@ def run(args) -> int:
             raise UsageError(f"--alpha {a:g} is invalid: the order alpha must be in (-1, 1)")
     for flag, pair, unit in (("--signal-band", args.signal_band, "rad/s"),
                              ("--window", args.window, "s")):
-        if pair is not None and not (math.isfinite(pair[0]) and math.isfinite(pair[1])
-                                     and 0 < pair[0] < pair[1]):
-            name = flag[2:].replace("-", "_")
-            raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {name} is invalid: need "
-                             f"0 < LO < HI [{unit}]")
+        if pair is not None and not pair[0] < pair[1]:
+            raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {flag[2:].replace('-', '_')} is "
+                             f"invalid: need 0 < LO < HI [{unit}]")
     out = prepare_out(args.out)
     # Build and measure everything before writing anything (bad input: no partial output).
     rows, filters = [], {}
