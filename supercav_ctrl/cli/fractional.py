@@ -59,10 +59,6 @@ def register(sub) -> None:
 def run(args) -> int:
     wb, wh = args.band
     checked(f"--band {wb:g} {wh:g}", OustaloupSettings, wb=wb, wh=wh)
-    for method in args.method:  # every filter's settings, before any work
-        for N in args.order:
-            OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=args.b, d=args.d,
-                              form=args.form)
     for a in args.alpha:
         if not -1 < a < 1:
             raise UsageError(f"--alpha {a:g} is invalid: the order alpha must be in (-1, 1)")
@@ -71,19 +67,15 @@ def run(args) -> int:
         if pair is not None and not pair[0] < pair[1]:
             raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {flag[2:].replace('-', '_')} is "
                              f"invalid: need 0 < LO < HI [{unit}]")
+    shape = dict(b=args.b, d=args.d, form=args.form)
+    # Every filter first (its settings checked before any output), then its accuracy; nothing
+    # is written before everything is measured (bad input: no partial output).
+    filters = {a: [(m, N, oustaloup(a, wb, wh, N, method=m, **shape))
+                   for m in args.method for N in args.order] for a in args.alpha}
     out = prepare_out(args.out)
-    # Build and measure everything before writing anything (bad input: no partial output).
-    rows, filters = [], {}
-    for alpha in args.alpha:
-        filters[alpha] = []
-        for method in args.method:
-            for N in args.order:
-                rows.append(oustaloup_accuracy(
-                    alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form,
-                    signal_band=args.signal_band, window=args.window,
-                    points_per_decade=args.points_per_decade))
-                filters[alpha].append((method, N, oustaloup(
-                    alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form)))
+    rows = [oustaloup_accuracy(a, wb, wh, N, method=m, **shape, signal_band=args.signal_band,
+                               window=args.window, points_per_decade=args.points_per_decade)
+            for a in args.alpha for m in args.method for N in args.order]
 
     inputs = {k: getattr(args, k) for k in ("alpha", "band", "order", "method", "form", "b",
                                             "d", "signal_band", "window", "points_per_decade")}
