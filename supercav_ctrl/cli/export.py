@@ -13,7 +13,7 @@ from .common import (
     scenario_from,
     settings_from,
 )
-from .main import RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 #: Agreement the verification asks for: outputs (open-loop replay) and closed-loop metrics.
 OUTPUT_TOLERANCE = 1e-12
@@ -54,7 +54,6 @@ def register(sub) -> None:
                    "4-10 s each for 10 s)")
     add_scenario_options(p)
     add_hardware_options(p)
-    add_common(p)
     p.set_defaults(func=run_command)
 
 

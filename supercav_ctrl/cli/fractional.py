@@ -19,7 +19,7 @@ from ..fractional import (
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
 from ..report.fractional import summary_table, write_accuracy
 from .common import add_out_option, checked, integer, number, prepare_out
-from .main import UsageError, add_common
+from .main import UsageError
 
 
 def register(sub) -> None:
@@ -52,7 +52,6 @@ def register(sub) -> None:
     p.add_argument("--points-per-decade", type=integer(10, 10_000), default=200, metavar="P",
                    help="density of the frequency and time grids")
     add_out_option(p)
-    add_common(p)
     p.set_defaults(func=run)
 
 

@@ -74,11 +74,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f".{name}", __package__).register(sub)
+    for p in sub.choices.values():  # last in each --help (a module may have added it itself)
+        if p.get_default("quiet") is None:
+            add_common(p)
     return parser
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:
-    """Flags every subcommand takes."""
+    """Flags every subcommand takes (:func:`build_parser` adds them to each)."""
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 

@@ -9,7 +9,6 @@ import numpy as np
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS, linearize
 from .common import number
-from .main import add_common
 
 
 def register(sub) -> None:
@@ -25,7 +24,6 @@ def register(sub) -> None:
                    type=number(-VehicleParams().mass, open_lo=True,
                                what=" kg: the mass must stay > 0"),
                    help="payload change added to the nominal mass [kg] (the mass must stay > 0)")
-    add_common(p)
     p.set_defaults(func=run)
 
 

@@ -24,7 +24,7 @@ from .common import (
     number,
     prepare_out,
 )
-from .main import RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 
 def register(sub) -> None:
@@ -56,7 +56,6 @@ def register(sub) -> None:
     p.add_argument("--update-doc", type=Path, default=None, metavar="MD",
                    help="replace the generated section of this Markdown file with the report")
     add_hardware_options(p)
-    add_common(p)
     p.set_defaults(func=run_command)
 
 

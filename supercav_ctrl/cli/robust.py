@@ -25,7 +25,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import UsageError, add_common
+from .main import UsageError
 
 
 def register(sub) -> None:
@@ -69,7 +69,6 @@ def register(sub) -> None:
                    help="do not fly the worst case again with python-control")
     add_settings_option(p)
     add_batch_options(p, points="samples", table="samples.csv")
-    add_common(p)
     p.set_defaults(func=run)
 
 

@@ -20,7 +20,7 @@ from .common import (
     scenario_from,
     settings_from,
 )
-from .main import RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 
 def register(sub) -> None:
@@ -55,7 +55,6 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write response.csv, metrics.json, metadata.json and response.png "
                    "here (created; default: print the metrics only)")
-    add_common(p)
     p.set_defaults(func=run_command)
 
 

@@ -21,7 +21,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import UsageError, add_common
+from .main import UsageError
 
 
 def register(sub) -> None:
@@ -50,7 +50,6 @@ def register(sub) -> None:
     p.add_argument("--max-points", type=integer(1, 100_000_000), default=MAX_POINTS,
                    metavar="N", help="largest grid accepted (a guard against a typo)")
     add_batch_options(p, points="points", table="sweep.csv")
-    add_common(p)
     p.set_defaults(func=run)
 
 

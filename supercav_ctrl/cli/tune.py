@@ -26,7 +26,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 
 def register(sub) -> None:
@@ -67,7 +67,6 @@ def register(sub) -> None:
     p.add_argument("--no-verify", action="store_true",
                    help="skip the python-control re-verification")
     add_out_option(p)
-    add_common(p)
     p.set_defaults(func=run)
 
 
