@@ -20,12 +20,12 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     batch_from,
+    check_unique,
     controller_from,
     integer,
     scenario_from,
     study_settings,
 )
-from .main import UsageError
 
 
 def register(sub) -> None:
@@ -87,10 +87,7 @@ def run(args) -> int:
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     uncertain = [parse_uncertain(u, space) for u in args.uncertain]
-    names = [u.name for u in uncertain]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise UsageError(f"--uncertain: {', '.join(dup)} given twice")
+    check_unique("--uncertain:", [u.name for u in uncertain])
     for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):
         space.point(corner)  # a box outside a field's or setting's range, before any output
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,

@@ -16,12 +16,12 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     batch_from,
+    check_unique,
     controller_from,
     integer,
     scenario_from,
     study_settings,
 )
-from .main import UsageError
 
 
 def register(sub) -> None:
@@ -61,11 +61,9 @@ def run(args) -> int:
     fixed = study_settings(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
-    grid = dict(parse_grid(g, space, args.max_points) for g in args.grid)
-    if len(grid) != len(args.grid):
-        names = [g.partition("=")[0].strip() for g in args.grid]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        raise UsageError(f"--grid: parameter {', '.join(dup)} given twice")
+    axes = [parse_grid(g, space, args.max_points) for g in args.grid]
+    check_unique("--grid: parameter", [name for name, _ in axes])
+    grid = dict(axes)
     grid_points(grid, args.max_points)
     for name, values in grid.items():  # every value where it lands, before any work
         for v in dict.fromkeys(values):
