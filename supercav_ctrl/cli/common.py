@@ -51,7 +51,8 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
                 rng = f"{finite}<= {hi:{spec}}"
             else:
                 rng = f"in {'(' if open_lo else '['}{lo:{spec}}, {hi:{spec}}]"
-            raise argparse.ArgumentTypeError(f"{text} is invalid: must be {rng}{what}")
+            shown = f"{v:,}" if kind is int else text
+            raise argparse.ArgumentTypeError(f"{shown} is invalid: must be {rng}{what}")
         return v
     return parse
 
