@@ -284,7 +284,7 @@ def number_settings(texts, flag: str) -> dict:
     for text in texts:
         name, value = parse_setting(text, flag)
         if not isinstance(value, float):
-            raise UsageError(f"{flag} {text!r} is invalid: {value!r} is not a number")
+            raise UsageError(f"{flag} {text!r} is invalid: {value!r} must be a number")
         out[name] = value
     return out
 

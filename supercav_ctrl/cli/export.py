@@ -36,9 +36,9 @@ def register(sub) -> None:
         "sample and the closed-loop metrics (exit 1 if they disagree).",
     )
     add_controller_option(p)
-    p.add_argument("--sample-time", required=True, metavar="TS",
+    p.add_argument("--sample-time", metavar="TS",
                    help=f"sample time [s], 0 < TS <= {MAX_SAMPLE_TIME:g} (required)")
-    p.add_argument("--out", required=True, metavar="DIR",
+    p.add_argument("--out", metavar="DIR",
                    help="directory to write NAME.c, NAME.h, README.md, metadata.json into "
                    "(created; the export's files in it are replaced) (required)")
     p.add_argument("--name", metavar="NAME",
@@ -60,6 +60,9 @@ def register(sub) -> None:
 def run_command(args) -> int:
     from ..export.codegen import check_c_name, check_export_sample_time, check_out_dir, export_c
 
+    for flag, value in (("--sample-time TS [s]", args.sample_time), ("--out DIR", args.out)):
+        if value is None:
+            raise UsageError(f"{flag} is required")
     sample_time = checked("--sample-time", check_export_sample_time, args.sample_time)
     out = checked("--out", check_out_dir, args.out)
     if args.name is not None:
