@@ -13,7 +13,6 @@ from .common import (
     add_hardware_options,
     add_scenario_options,
     add_settings_option,
-    controller_from,
     loop_from,
     number,
     prepare_out,
@@ -84,8 +83,7 @@ def run_command(args) -> int:
             raise UsageError(f"{flag} {ts:g} s is invalid: at most a tenth of --duration "
                              f"{scenario.duration:g} s")
     opts = controller_options(args)
-    controller = controller_from(args)
-    delta_max = opts.pop("delta_max", None) if controller not in CONTROLLERS else None
+    delta_max = opts.pop("delta_max", None) if args.controller not in CONTROLLERS else None
     loop, name, sample_time = loop_from(args, opts, delta_max)
     if args.out is not None:
         prepare_out(args.out)
