@@ -79,8 +79,6 @@ def run(args) -> int:
     from ..studies.tune import parse_bounds, tune, tuning_problem
 
     free = [n.strip() for n in args.free.split(",") if n.strip()]
-    if not free:
-        raise UsageError("--free: name at least one parameter")
     bounds = dict(parse_bounds(b) for b in args.bounds)
     report = [s.strip() for s in args.report.split(",") if s.strip()]
     if bad := [s for s in report if s not in SCENARIOS]:
