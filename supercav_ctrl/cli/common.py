@@ -16,8 +16,9 @@ from .main import UsageError
 
 __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
-           "scenario_from", "parse_setting", "settings_from", "controller_from", "batch_from",
-           "integer", "number", "prepare_out", "check_dask", "check_scheduler",
+           "scenario_from", "parse_setting", "number_settings", "settings_from",
+           "controller_from", "batch_from", "integer", "number", "checked", "check_unique",
+           "prepare_out", "check_scheduler",
            "add_hardware_options", "hardware_from", "study_settings", "loop_from",
            "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
@@ -27,43 +28,47 @@ MAX_DURATION = 600.0
 MAX_SAMPLE_TIME = 0.1
 
 
-def integer(lo: int | None = None, hi: int | None = None, what: str = ""):
-    """An argparse type: an integer in [lo, hi] (the message states the range)."""
-    def parse(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if (lo is not None and v < lo) or (hi is not None and v > hi):
-            rng = (f">= {lo}" if hi is None else f"<= {hi}" if lo is None
-                   else f"in {lo} ... {hi:,}")
-            raise argparse.ArgumentTypeError(f"{v:,} is invalid: must be {rng}{what}")
-        return v
-    return parse
-
-
 def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = False,
-           what: str = ""):
-    """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo)."""
+           what: str = "", kind: type = float):
+    """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo); ``kind=int``: an
+    integer.  The message of a value outside states the range."""
+    noun, spec, finite = (("an integer", ",", "") if kind is int
+                          else ("a number", "g", "finite and "))
+
     def parse(text):
         try:
-            v = float(text)
+            v = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+            raise argparse.ArgumentTypeError(f"{text!r} is not {noun}") from None
         bad = not math.isfinite(v) or (lo is not None and (v <= lo if open_lo else v < lo)) \
             or (hi is not None and v > hi)
         if bad:
             if lo is None and hi is None:
                 rng = "finite"
             elif hi is None:
-                rng = f"{'>' if open_lo else '>='} {lo:g}"
+                rng = f"{finite}{'>' if open_lo else '>='} {lo:{spec}}"
             elif lo is None:
-                rng = f"finite and <= {hi:g}"
+                rng = f"{finite}<= {hi:{spec}}"
             else:
-                rng = f"in {'(' if open_lo else '['}{lo:g}, {hi:g}]"
-            raise argparse.ArgumentTypeError(f"{text} is invalid: must be {rng}{what}")
+                rng = f"in {'(' if open_lo else '['}{lo:{spec}}, {hi:{spec}}]"
+            shown = f"{v:,}" if kind is int else text
+            raise argparse.ArgumentTypeError(f"{shown} is invalid: must be {rng}{what}")
         return v
     return parse
+
+
+def integer(lo: int | None = None, hi: int | None = None, what: str = ""):
+    """An argparse type: an integer in [lo, hi] (:func:`number` of ``kind=int``)."""
+    return number(lo, hi, what=what, kind=int)
+
+
+def checked(flag: str, check, *args, errors=InputError, **kwargs):
+    """``check(*args, **kwargs)``; an ``errors`` exception it raises is the one-line usage
+    error ``FLAG: message``."""
+    try:
+        return check(*args, **kwargs)
+    except errors as exc:
+        raise UsageError(f"{flag}: {exc}") from None
 
 
 def add_tolerances(p: argparse.ArgumentParser) -> None:
@@ -84,12 +89,6 @@ def add_tolerances(p: argparse.ArgumentParser) -> None:
                    help="what integrates a continuous loop: ndf, the engine's own "
                    "variable-order BDF in C (default where a C compiler exists), casadi's "
                    "cvodes (default without one), or hold (sample-and-hold)")
-
-
-def tolerances_from(args) -> dict:
-    """The ``--rtol`` / ``--atol`` / ``--integrator`` given, as engine options."""
-    return {k: getattr(args, k) for k in ("rtol", "atol", "integrator")
-            if getattr(args, k, None) is not None}
 
 
 def add_out_option(p: argparse.ArgumentParser) -> None:
@@ -131,18 +130,31 @@ def add_batch_options(p: argparse.ArgumentParser, *, points: str, table: str) ->
 
 def batch_from(args) -> dict:
     """The batch options as keyword arguments of :func:`~supercav_ctrl.sweep` and
-    :func:`~supercav_ctrl.robust` (the command line recorded in the metadata), after the
+    :func:`~supercav_ctrl.robust` (the command line recorded in the metadata; the
+    ``--rtol`` / ``--atol`` / ``--integrator`` given as engine options), after the
     checks that fail before any work: Dask installed, the scheduler answering, ``--out``
     writable."""
     if args.executor == "dask":
-        check_dask()
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise UsageError('--executor dask needs Dask: python3 -m pip install '
+                             '"supercav_ctrl[dask]"') from None
         if args.scheduler:
             check_scheduler(args.scheduler)
     prepare_out(args.out)
     return dict(out=args.out, jobs=args.jobs, executor=args.executor, parallel=args.parallel,
                 scheduler=args.scheduler, resume=args.resume, jit=args.jit,
                 progress=not args.quiet, metadata={"command_line": args.command_line},
-                **tolerances_from(args))
+                **{k: v for k in ("rtol", "atol", "integrator")
+                   if (v := getattr(args, k)) is not None})
+
+
+def check_unique(what: str, names: list) -> None:
+    """A one-line error ``WHAT NAME, ... given twice`` if a name is in ``names`` more than
+    once (an axis of ``sweep --grid``, an uncertain name of ``robust``)."""
+    if dup := sorted({n for n in names if names.count(n) > 1}):
+        raise UsageError(f"{what} {', '.join(dup)} given twice")
 
 
 def prepare_out(path, flag: str = "--out") -> Path:
@@ -160,15 +172,6 @@ def prepare_out(path, flag: str = "--out") -> Path:
         raise UsageError(f"{flag} {path}: cannot create or write the directory "
                          f"({exc.strerror or exc})") from None
     return path
-
-
-def check_dask() -> None:
-    """Dask is installed (``--executor dask``), else the exact command that installs it."""
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        raise UsageError('--executor dask needs Dask: python3 -m pip install '
-                         '"supercav_ctrl[dask]"') from None
 
 
 def check_scheduler(address: str, timeout: float = 3.0) -> None:
@@ -249,24 +252,20 @@ def add_scenario_options(p: argparse.ArgumentParser, *, default: str = "step") -
                    help="disturbance force from t = 3 s of the disturbance scenario [N]")
 
 
-def scenario_from(args, vehicle=None):
-    """The :class:`~supercav_ctrl.scenarios.Scenario` of the scenario flags."""
-    try:
-        return make_scenario(args.scenario, seed=args.seed, disturbance_size=args.disturbance,
-                             vehicle=vehicle, shape=args.reference_shape,
-                             time=args.reference_time, pitch=args.pitch,
-                             duration=args.duration)
-    except ValueError as exc:
-        raise UsageError(f"scenario: {exc}") from None
+def scenario_from(args, vehicle=None, *, name: str | None = None):
+    """The :class:`~supercav_ctrl.scenarios.Scenario` of the scenario flags (``name``: that
+    scenario instead of ``--scenario``, with the same flags)."""
+    return checked("scenario", make_scenario, name or args.scenario, seed=args.seed,
+                   disturbance_size=args.disturbance, vehicle=vehicle,
+                   shape=args.reference_shape, time=args.reference_time, pitch=args.pitch,
+                   duration=args.duration, errors=ValueError)
 
 
-def parse_setting(text: str) -> tuple[str, object]:
-    """``NAME=VALUE``: a number, true/false, none, or a word."""
-    if "=" not in text:
-        raise UsageError(f"--set {text!r} must be NAME=VALUE")
+def parse_setting(text: str, flag: str = "--set") -> tuple[str, object]:
+    """``NAME=VALUE`` of ``flag``: a number, true/false, none, or a word."""
     name, _, value = (t.strip() for t in text.partition("="))
     if not name or not value:
-        raise UsageError(f"--set {text!r} must be NAME=VALUE")
+        raise UsageError(f"{flag} {text!r} must be NAME=VALUE")
     low = value.lower()
     if low in ("true", "false"):
         return name, low == "true"
@@ -276,6 +275,18 @@ def parse_setting(text: str) -> tuple[str, object]:
         return name, float(value)
     except ValueError:
         return name, value
+
+
+def number_settings(texts, flag: str) -> dict:
+    """The ``NAME=NUMBER`` of a repeatable ``flag``, as a dict (a value that is not a number
+    is a one-line error naming the flag)."""
+    out = {}
+    for text in texts:
+        name, value = parse_setting(text, flag)
+        if not isinstance(value, float):
+            raise UsageError(f"{flag} {text!r} is invalid: {value!r} must be a number")
+        out[name] = value
+    return out
 
 
 def settings_from(args) -> dict:
@@ -322,27 +333,13 @@ def hardware_from(args, sample_time: float | None = None):
 
     if args.actuator_rate is not None and args.actuator_bandwidth is None:
         raise UsageError("--actuator-rate needs --actuator-bandwidth: a rate limit is a servo's")
-    noise = {}
-    for text in args.sensor_noise:
-        name, eq, sd = text.partition("=")
-        if not eq:
-            raise UsageError(f"--sensor-noise {text!r} is invalid: give SIGNAL=SD (z=0.01)")
-        try:
-            noise[name.strip()] = float(sd)
-        except ValueError:
-            raise UsageError(f"--sensor-noise {text!r} is invalid: {sd!r} is not a "
-                             f"number") from None
-    try:
-        hw = Hardware(bandwidth=args.actuator_bandwidth, damping=args.actuator_damping,
-                      rate=args.actuator_rate, delay=args.actuator_delay,
-                      pade_order=args.pade_order, noise=noise, seed=args.noise_seed)
-    except InputError as exc:
-        raise UsageError(f"--sensor-noise: {exc}") from None
+    noise = number_settings(args.sensor_noise, "--sensor-noise")
+    hw = checked("--sensor-noise", Hardware, bandwidth=args.actuator_bandwidth,
+                 damping=args.actuator_damping, rate=args.actuator_rate,
+                 delay=args.actuator_delay, pade_order=args.pade_order, noise=noise,
+                 seed=args.noise_seed)
     if sample_time is not None and hw.delay:
-        try:
-            delay_block(hw, sample_time)
-        except ValueError as exc:
-            raise UsageError(f"--actuator-delay: {exc}") from None
+        checked("--actuator-delay", delay_block, hw, sample_time, errors=ValueError)
     return None if hw.ideal else hw
 
 

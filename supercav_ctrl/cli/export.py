@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
-
-from ..model.errors import InputError
 from .common import (
     add_controller_option,
     add_hardware_options,
     add_scenario_options,
+    checked,
     controller_from,
     hardware_from,
-    parse_setting,
+    number_settings,
     scenario_from,
     settings_from,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 #: Agreement the verification asks for: outputs (open-loop replay) and closed-loop metrics.
 OUTPUT_TOLERANCE = 1e-12
@@ -36,15 +34,14 @@ def register(sub) -> None:
         "and DIR/metadata.json. With --verify, compile it (cc -std=c99 -Wall -Wextra -Werror) "
         "and check it against the Python digital controller on a scenario: outputs sample by "
         "sample and the closed-loop metrics (exit 1 if they disagree).",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
-    p.add_argument("--sample-time", default=argparse.SUPPRESS, metavar="TS",
+    p.add_argument("--sample-time", metavar="TS",
                    help=f"sample time [s], 0 < TS <= {MAX_SAMPLE_TIME:g} (required)")
-    p.add_argument("--out", default=argparse.SUPPRESS, metavar="DIR",
+    p.add_argument("--out", metavar="DIR",
                    help="directory to write NAME.c, NAME.h, README.md, metadata.json into "
                    "(created; the export's files in it are replaced) (required)")
-    p.add_argument("--name", default=argparse.SUPPRESS, metavar="NAME",
+    p.add_argument("--name", metavar="NAME",
                    help="prefix of the C symbols (default: the controller's name)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="fixed",
                    help="a built-in controller setting (e.g. lambda1=20, switching=tanh)")
@@ -57,36 +54,22 @@ def register(sub) -> None:
                    "4-10 s each for 10 s)")
     add_scenario_options(p)
     add_hardware_options(p)
-    add_common(p)
     p.set_defaults(func=run_command)
 
 
 def run_command(args) -> int:
     from ..export.codegen import check_c_name, check_export_sample_time, check_out_dir, export_c
 
-    for flag in ("sample_time", "out", "name"):
-        setattr(args, flag, getattr(args, flag, None))
-    if args.sample_time is None:
-        raise UsageError("--sample-time TS [s] is required")
-    if args.out is None:
-        raise UsageError("--out DIR is required")
-    checks = [("--sample-time", check_export_sample_time, args.sample_time),
-              ("--out", check_out_dir, args.out)]
+    for flag, value in (("--sample-time TS [s]", args.sample_time), ("--out DIR", args.out)):
+        if value is None:
+            raise UsageError(f"{flag} is required")
+    sample_time = checked("--sample-time", check_export_sample_time, args.sample_time)
+    out = checked("--out", check_out_dir, args.out)
     if args.name is not None:
-        checks.append(("--name", check_c_name, args.name))
-    checked = []
-    for flag, check, value in checks:  # each message names its flag
-        try:
-            checked.append(check(value))
-        except InputError as exc:
-            raise UsageError(f"{flag}: {exc}") from None
-    sample_time, out = checked[:2]
+        checked("--name", check_c_name, args.name)
     controller = controller_from(args)
     settings = settings_from(args)
-    params = dict(parse_setting(t) for t in args.params)
-    bad = [k for k, v in params.items() if not isinstance(v, float)]
-    if bad:
-        raise UsageError(f"--param {bad[0]}: a parameter's value must be a number")
+    params = number_settings(args.params, "--param")
     scenario = scenario_from(args)
     hardware = hardware_from(args, sample_time)  # the hardware --verify flies both loops on
     cc = None

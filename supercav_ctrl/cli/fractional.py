@@ -9,8 +9,6 @@ git revision, the command line).
 
 from __future__ import annotations
 
-import math
-
 from ..fractional import (
     FORMS,
     METHODS,
@@ -19,10 +17,9 @@ from ..fractional import (
     oustaloup_accuracy,
 )
 from ..fractional.oustaloup import BAND_LIMITS, MAX_BAND_RATIO, MAX_ORDER
-from ..model.errors import InputError
 from ..report.fractional import summary_table, write_accuracy
-from .common import add_out_option, integer, number, prepare_out
-from .main import HelpFormatter, UsageError, add_common
+from .common import add_out_option, checked, integer, number, prepare_out
+from .main import UsageError
 
 
 def register(sub) -> None:
@@ -33,7 +30,6 @@ def register(sub) -> None:
         "on [WB, WH] rad/s, compare them with the ideal (j omega)^alpha and with the exact "
         "zero-pole-gain product, and write DIR/bode.png, DIR/accuracy.csv and "
         "DIR/metadata.json.  Several orders, methods and alphas give one row each.",
-        formatter_class=HelpFormatter,
     )
     p.add_argument("--alpha", type=float, nargs="+", required=True, metavar="A",
                    help="fractional order(s), -1 < A < 1 (negative: fractional integral)")
@@ -48,51 +44,37 @@ def register(sub) -> None:
                    help="state-space realization")
     p.add_argument("--b", type=float, default=10.0, help="refined filter constant b [-]")
     p.add_argument("--d", type=float, default=9.0, help="refined filter constant d [-]")
-    p.add_argument("--signal-band", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+    p.add_argument("--signal-band", type=number(0.0, open_lo=True), nargs=2, metavar=("LO", "HI"),
                    help="extra band [rad/s] to report errors over (e.g. the signals' bandwidth)")
-    p.add_argument("--window", type=float, nargs=2, default=None, metavar=("T0", "T1"),
+    p.add_argument("--window", type=number(0.0, open_lo=True), nargs=2, metavar=("T0", "T1"),
                    help="time window [s] of the step/ramp checks; if omitted, "
                    "[0.1, 1]/sqrt(WB WH)")
     p.add_argument("--points-per-decade", type=integer(10, 10_000), default=200, metavar="P",
                    help="density of the frequency and time grids")
     add_out_option(p)
-    add_common(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     wb, wh = args.band
-    try:
-        OustaloupSettings(wb=wb, wh=wh)
-    except InputError as exc:
-        raise UsageError(f"--band {wb:g} {wh:g}: {exc}") from None
-    for method in args.method:  # every filter's settings, before any work
-        for N in args.order:
-            OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=args.b, d=args.d,
-                              form=args.form)
+    checked(f"--band {wb:g} {wh:g}", OustaloupSettings, wb=wb, wh=wh)
     for a in args.alpha:
         if not -1 < a < 1:
             raise UsageError(f"--alpha {a:g} is invalid: the order alpha must be in (-1, 1)")
     for flag, pair, unit in (("--signal-band", args.signal_band, "rad/s"),
                              ("--window", args.window, "s")):
-        if pair is not None and not (math.isfinite(pair[0]) and math.isfinite(pair[1])
-                                     and 0 < pair[0] < pair[1]):
-            name = flag[2:].replace("-", "_")
-            raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {name} is invalid: need "
-                             f"0 < LO < HI [{unit}]")
+        if pair is not None and not pair[0] < pair[1]:
+            raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {flag[2:].replace('-', '_')} is "
+                             f"invalid: need 0 < LO < HI [{unit}]")
+    shape = dict(b=args.b, d=args.d, form=args.form)
+    # Every filter first (its settings checked before any output), then its accuracy; nothing
+    # is written before everything is measured (bad input: no partial output).
+    filters = {a: [(m, N, oustaloup(a, wb, wh, N, method=m, **shape))
+                   for m in args.method for N in args.order] for a in args.alpha}
     out = prepare_out(args.out)
-    # Build and measure everything before writing anything (bad input: no partial output).
-    rows, filters = [], {}
-    for alpha in args.alpha:
-        filters[alpha] = []
-        for method in args.method:
-            for N in args.order:
-                rows.append(oustaloup_accuracy(
-                    alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form,
-                    signal_band=args.signal_band, window=args.window,
-                    points_per_decade=args.points_per_decade))
-                filters[alpha].append((method, N, oustaloup(
-                    alpha, wb, wh, N, method=method, b=args.b, d=args.d, form=args.form)))
+    rows = [oustaloup_accuracy(a, wb, wh, N, method=m, **shape, signal_band=args.signal_band,
+                               window=args.window, points_per_decade=args.points_per_decade)
+            for a in args.alpha for m in args.method for N in args.order]
 
     inputs = {k: getattr(args, k) for k in ("alpha", "band", "order", "method", "form", "b",
                                             "d", "signal_band", "window", "points_per_decade")}

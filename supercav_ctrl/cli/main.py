@@ -52,7 +52,12 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse, with a bad flag reported as one line (``supercav-ctrl CMD: error: ...``)."""
+    """argparse, with a bad flag reported as one line (``supercav-ctrl CMD: error: ...``)
+    and the defaults shown by :class:`HelpFormatter` (the subcommands' parsers are of this
+    class too)."""
+
+    def __init__(self, *args, formatter_class=HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message):
         print(f"{self.prog}: error: {' '.join(message.split())}", file=sys.stderr)
@@ -64,17 +69,19 @@ def build_parser() -> argparse.ArgumentParser:
         prog="supercav-ctrl",
         description="Control design toolbox for a high-speed supercavitating vehicle "
         "(dive plane): model, fractional operators, AFOSMC/STWSMC experiments, sweeps.",
-        formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"supercav-ctrl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f".{name}", __package__).register(sub)
+    for p in sub.choices.values():  # last in each --help (a module may have added it itself)
+        if p.get_default("quiet") is None:
+            add_common(p)
     return parser
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:
-    """Flags every subcommand takes."""
+    """Flags every subcommand takes (:func:`build_parser` adds them to each)."""
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 

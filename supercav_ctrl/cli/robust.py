@@ -20,12 +20,12 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     batch_from,
+    check_unique,
     controller_from,
     integer,
     scenario_from,
     study_settings,
 )
-from .main import HelpFormatter, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -46,7 +46,6 @@ def register(sub) -> None:
         "the controller keeps its design model), mass_change [kg], disturbance [N], depth "
         "[m], delta_max [rad], a controller's gains and numeric settings.  A sample that "
         "diverged or that the solver gave up on fails every requirement.",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
@@ -70,7 +69,6 @@ def register(sub) -> None:
                    help="do not fly the worst case again with python-control")
     add_settings_option(p)
     add_batch_options(p, points="samples", table="samples.csv")
-    add_common(p)
     p.set_defaults(func=run)
 
 
@@ -89,10 +87,7 @@ def run(args) -> int:
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     uncertain = [parse_uncertain(u, space) for u in args.uncertain]
-    names = [u.name for u in uncertain]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise UsageError(f"--uncertain: {', '.join(dup)} given twice")
+    check_unique("--uncertain:", [u.name for u in uncertain])
     for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):
         space.point(corner)  # a box outside a field's or setting's range, before any output
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,

@@ -13,14 +13,13 @@ from .common import (
     add_hardware_options,
     add_scenario_options,
     add_settings_option,
-    controller_from,
     loop_from,
     number,
     prepare_out,
     scenario_from,
     settings_from,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 
 def register(sub) -> None:
@@ -31,7 +30,6 @@ def register(sub) -> None:
         "(--controller FILE.py:FACTORY) -- on one of the paper's scenarios (planing on, "
         "actuator limits on) and write DIR/response.csv, DIR/metrics.json and "
         "DIR/response.png; print the metrics. A diverged run exits with code 1.",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     p.add_argument("--beta", type=float, default=None,
@@ -56,24 +54,23 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write response.csv, metrics.json, metadata.json and response.png "
                    "here (created; default: print the metrics only)")
-    add_common(p)
     p.set_defaults(func=run_command)
+
+
+#: The flags that set a built-in controller's setting: the controllers each applies to (and
+#: their description in the error), or None for any.
+SETTING_FLAGS = {"beta": (("afosmc",), "the afosmc controller"),
+                 "switching": (("afosmc", "stwsmc"), "the sliding-mode controllers"),
+                 "delta_max": None, "sample_time": None}
 
 
 def controller_options(args) -> dict:
     opts = settings_from(args)
-    if args.beta is not None:
-        if args.controller != "afosmc":
-            raise UsageError("--beta applies to the afosmc controller only")
-        opts["beta"] = args.beta
-    if args.switching is not None:
-        if args.controller not in ("afosmc", "stwsmc"):
-            raise UsageError("--switching applies to the sliding-mode controllers only")
-        opts["switching"] = args.switching
-    if args.delta_max is not None:
-        opts["delta_max"] = args.delta_max
-    if args.sample_time is not None:
-        opts["sample_time"] = args.sample_time
+    for name, applies in SETTING_FLAGS.items():
+        if (value := getattr(args, name)) is not None:
+            if applies is not None and args.controller not in applies[0]:
+                raise UsageError(f"--{name} applies to {applies[1]} only")
+            opts[name] = value
     return opts
 
 
@@ -86,8 +83,7 @@ def run_command(args) -> int:
             raise UsageError(f"{flag} {ts:g} s is invalid: at most a tenth of --duration "
                              f"{scenario.duration:g} s")
     opts = controller_options(args)
-    controller = controller_from(args)
-    delta_max = opts.pop("delta_max", None) if controller not in CONTROLLERS else None
+    delta_max = opts.pop("delta_max", None) if args.controller not in CONTROLLERS else None
     loop, name, sample_time = loop_from(args, opts, delta_max)
     if args.out is not None:
         prepare_out(args.out)

@@ -16,12 +16,12 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     batch_from,
+    check_unique,
     controller_from,
     integer,
     scenario_from,
     study_settings,
 )
-from .main import HelpFormatter, UsageError, add_common
 
 
 def register(sub) -> None:
@@ -39,7 +39,6 @@ def register(sub) -> None:
         "[rad], or delta_e_max, delta_c_max), a constant payload change (mass_change [kg]), "
         "a disturbance force (disturbance [N], from t = 3 s) and the depth command "
         "(depth [m]).",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
@@ -51,7 +50,6 @@ def register(sub) -> None:
     p.add_argument("--max-points", type=integer(1, 100_000_000), default=MAX_POINTS,
                    metavar="N", help="largest grid accepted (a guard against a typo)")
     add_batch_options(p, points="points", table="sweep.csv")
-    add_common(p)
     p.set_defaults(func=run)
 
 
@@ -63,11 +61,9 @@ def run(args) -> int:
     fixed = study_settings(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
-    grid = dict(parse_grid(g, space, args.max_points) for g in args.grid)
-    if len(grid) != len(args.grid):
-        names = [g.partition("=")[0].strip() for g in args.grid]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        raise UsageError(f"--grid: parameter {', '.join(dup)} given twice")
+    axes = [parse_grid(g, space, args.max_points) for g in args.grid]
+    check_unique("--grid: parameter", [name for name, _ in axes])
+    grid = dict(axes)
     grid_points(grid, args.max_points)
     for name, values in grid.items():  # every value where it lands, before any work
         for v in dict.fromkeys(values):

@@ -10,7 +10,6 @@ evaluation), ``DIR/metadata.json`` and ``DIR/response.png``.  See
 
 from __future__ import annotations
 
-import argparse
 import math
 
 from ..loop.scenarios import SCENARIOS
@@ -27,7 +26,7 @@ from .common import (
     scenario_from,
     study_settings,
 )
-from .main import HelpFormatter, RunFailed, UsageError, add_common
+from .main import RunFailed, UsageError
 
 
 def register(sub) -> None:
@@ -39,7 +38,6 @@ def register(sub) -> None:
         "or METRIC>=VALUE (any metric: overshoot [%], settling_time [s], "
         "disturbance_attenuation [%], ...), then re-verify the optimum and the starting "
         "(paper) gains with the python-control path on the report scenarios.",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_scenario_options(p)
@@ -69,7 +67,6 @@ def register(sub) -> None:
     p.add_argument("--no-verify", action="store_true",
                    help="skip the python-control re-verification")
     add_out_option(p)
-    add_common(p)
     p.set_defaults(func=run)
 
 
@@ -82,15 +79,12 @@ def run(args) -> int:
     from ..studies.tune import parse_bounds, tune, tuning_problem
 
     free = [n.strip() for n in args.free.split(",") if n.strip()]
-    if not free:
-        raise UsageError("--free: name at least one parameter")
     bounds = dict(parse_bounds(b) for b in args.bounds)
     report = [s.strip() for s in args.report.split(",") if s.strip()]
-    for s in report:
-        if s not in SCENARIOS:
-            raise UsageError(f"--report: unknown scenario {s!r}")
+    if bad := [s for s in report if s not in SCENARIOS]:
+        raise UsageError(f"--report: unknown scenario {bad[0]!r}")
     # The report scenarios share the shaping and duration flags of the tuning scenario.
-    report = [scenario_from(argparse.Namespace(**{**vars(args), "scenario": s})) for s in report]
+    report = [scenario_from(args, name=s) for s in report]
     fixed = study_settings(args)
     controller = controller_from(args)
     problem = dict(objective=args.objective, free=free, bounds=bounds,
