@@ -38,7 +38,7 @@ from ..studies.bifurcation import (
 )
 from ..studies.dynamics import FLOW_INTEGRATORS
 from .common import add_jobs_option, add_out_option, integer, prepare_out
-from .main import HelpFormatter, UsageError, add_common
+from .main import UsageError
 
 _DEFAULTS = BifurcationSettings()
 
@@ -78,7 +78,6 @@ def register(sub) -> None:
         "periodic orbit on it.  Writes DIR/bifurcation.csv, DIR/extrema.csv, "
         "DIR/eigenvalues.csv, DIR/orbits.csv, DIR/bifurcation.png and DIR/metadata.json "
         "(docs/bifurcation.md).",
-        formatter_class=HelpFormatter,
     )
     p.add_argument("--mass", required=True, metavar="LO:HI:N",
                    help="total vehicle masses [kg]: N values from LO to HI inclusive "
@@ -110,7 +109,6 @@ def register(sub) -> None:
                    "basin of attraction")
     add_out_option(p)
     add_jobs_option(p, "processes for the grid of masses x initial conditions")
-    add_common(p)
     p.set_defaults(func=run)
 
 

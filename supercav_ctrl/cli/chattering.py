@@ -15,7 +15,7 @@ from .common import (
     scenario_from,
     settings_from,
 )
-from .main import HelpFormatter, UsageError, add_common
+from .main import UsageError
 
 
 def register(sub) -> None:
@@ -29,7 +29,6 @@ def register(sub) -> None:
         "switching=sign (digital at 1e-4 s) behind the same hardware: frequency and "
         "amplitudes of s and the fin, predicted and simulated, in DIR/chattering.csv "
         "(docs/frequency.md).",
-        formatter_class=HelpFormatter,
     )
     p.add_argument("--controllers", default="afosmc,stwsmc", metavar="NAME,...",
                    help="built-in sliding-mode controllers (afosmc, stwsmc)")
@@ -43,7 +42,6 @@ def register(sub) -> None:
     add_scenario_options(p)
     add_hardware_options(p)
     add_out_option(p)
-    add_common(p)
     p.set_defaults(func=run_command)
 
 

@@ -74,9 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f".{name}", __package__).register(sub)
-    for p in sub.choices.values():  # last in each --help (a module may have added it itself)
-        if p.get_default("quiet") is None:
-            add_common(p)
+    for p in sub.choices.values():  # last in each --help
+        add_common(p)
     return parser
 
 

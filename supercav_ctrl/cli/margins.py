@@ -17,7 +17,7 @@ from .common import (
     scenario_from,
     settings_from,
 )
-from .main import HelpFormatter, RunFailed, add_common
+from .main import RunFailed
 
 
 def register(sub) -> None:
@@ -32,7 +32,6 @@ def register(sub) -> None:
         "DIR/bode.png, DIR/nyquist.png and DIR/metadata.json. With --verify, find by "
         "bisection the delay and the gain on both commands at which the nonlinear loop is "
         "lost, beside the predicted ones (docs/frequency.md).",
-        formatter_class=HelpFormatter,
     )
     add_controller_option(p)
     add_settings_option(p)
@@ -42,7 +41,6 @@ def register(sub) -> None:
                    help="check the uniform delay and gain margins in the nonlinear loop "
                    "(bisection on the compiled engine, about 20 runs)")
     add_out_option(p)
-    add_common(p)
     p.set_defaults(func=run_command)
 
 
