@@ -2,8 +2,8 @@
 
 Version 0.3 gave every concept one name (``docs/architecture.md``, *Names*).  What a
 user's code called in 0.2 still works in 0.3: a renamed keyword argument through
-:func:`renamed`, a renamed function or class through :func:`alias`; each use warns once
-per place, naming what to write instead.  They go in 0.4.
+:func:`renamed`, a renamed function or class through a wrapper that calls :func:`warn`;
+each use warns once per place, naming what to write instead.  They go in 0.4.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import warnings
 
-__all__ = ["renamed", "alias", "warn"]
+__all__ = ["renamed", "warn"]
 
 
 def warn(old: str, new: str, stacklevel: int = 3) -> None:
@@ -41,15 +41,3 @@ def renamed(**names):
 
     return decorate
 
-
-def alias(fn, old: str):
-    """``fn`` under its old name ``old``, warning at each call."""
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        warn(old, fn.__name__)
-        return fn(*args, **kwargs)
-
-    wrapper.__name__ = old
-    wrapper.__doc__ = f"Deprecated alias of :func:`{fn.__name__}` (goes in 0.4)."
-    return wrapper
