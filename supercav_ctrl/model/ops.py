@@ -24,26 +24,25 @@ import numpy as np
 __all__ = ["NUMPY", "SCALAR", "casadi_ops"]
 
 
+#: The functions of every namespace, besides ``name`` and ``stack`` (a vector of items).
+FUNCTIONS = ("sqrt", "fabs", "fmax", "fmin", "tanh", "sign", "exp", "log", "cos", "fmod",
+             "if_else")
+
+
+def _namespace(name, module, stack, **own):
+    """A math namespace: each of :data:`FUNCTIONS` from ``own`` if given there, else the
+    function of that name in ``module``."""
+    return SimpleNamespace(name=name, stack=stack,
+                           **{f: own[f] if f in own else getattr(module, f) for f in FUNCTIONS})
+
+
 def _np_stack(items):
     return np.array(items, dtype=float)
 
 
 #: numpy back end (floats and arrays, element-wise).
-NUMPY = SimpleNamespace(
-    name="numpy",
-    sqrt=np.sqrt,
-    fabs=np.abs,
-    fmax=np.maximum,
-    fmin=np.minimum,
-    tanh=np.tanh,
-    sign=np.sign,
-    exp=np.exp,
-    log=np.log,
-    cos=np.cos,
-    fmod=np.fmod,
-    if_else=np.where,
-    stack=_np_stack,
-)
+NUMPY = _namespace("numpy", np, _np_stack, fabs=np.abs, fmax=np.maximum, fmin=np.minimum,
+                   if_else=np.where)
 
 
 def _sc_sign(v):
@@ -65,21 +64,8 @@ def _sc_fmin(a, b):
 #: Scalar back end (Python floats): the same meaning as :data:`NUMPY` on scalars,
 #: several times faster inside right-hand sides that python-control calls
 #: thousands of times.  Not for arrays.
-SCALAR = SimpleNamespace(
-    name="scalar",
-    sqrt=math.sqrt,
-    fabs=abs,
-    fmax=_sc_fmax,
-    fmin=_sc_fmin,
-    tanh=math.tanh,
-    sign=_sc_sign,
-    exp=math.exp,
-    log=math.log,
-    cos=math.cos,
-    fmod=math.fmod,
-    if_else=_sc_if_else,
-    stack=_np_stack,
-)
+SCALAR = _namespace("scalar", math, _np_stack, fabs=abs, fmax=_sc_fmax, fmin=_sc_fmin,
+                    sign=_sc_sign, if_else=_sc_if_else)
 
 
 @functools.cache
@@ -94,21 +80,7 @@ def casadi_ops():
         # arguments only.
         return u / ca.sqrt(ca.fmax(u, 1e-300))
 
-    return SimpleNamespace(
-        name="casadi",
-        sqrt=sqrt,
-        fabs=ca.fabs,
-        fmax=ca.fmax,
-        fmin=ca.fmin,
-        tanh=ca.tanh,
-        sign=ca.sign,
-        exp=ca.exp,
-        log=ca.log,
-        cos=ca.cos,
-        fmod=ca.fmod,
-        if_else=ca.if_else,
-        stack=lambda items: ca.vertcat(*items),
-    )
+    return _namespace("casadi", ca, lambda items: ca.vertcat(*items), sqrt=sqrt)
 
 
 def __getattr__(name):  # module-level lazy attribute: supercav_ctrl.mathops.CASADI
