@@ -14,7 +14,7 @@ import numpy as np
 
 from ..model.deprecation import renamed, warn
 from ..model.discretize import discretize
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -182,10 +182,7 @@ class SettingsMixin:
                     raise InputError(f"{self._label} {name} = {v!r} is invalid: must be "
                                      f"finite and {bound}")
         for name, valid in (choices or {}).items():
-            v = getattr(self, name)
-            if v not in valid:
-                raise InputError(f"{self._label} {name} = {v!r} is unknown; valid: "
-                                 + ", ".join(map(repr, valid)))
+            check_choice(f"{self._label} {name}", getattr(self, name), valid)
         if not isinstance(self.delta_max, ActuatorLimits):
             object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
 

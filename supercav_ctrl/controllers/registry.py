@@ -27,7 +27,7 @@ from pathlib import Path
 import control as ct
 
 from ..model.deprecation import renamed, warn
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from .afosmc import AFOSMCSettings, afosmc
 from .common import ActuatorLimits
 from .state_feedback import StateFeedbackSettings, state_feedback
@@ -90,10 +90,7 @@ CONTROLLERS = {
 
 def controller_spec(name: str) -> ControllerSpec:
     """The spec of a built-in controller (``ValueError`` listing the valid names)."""
-    if name not in CONTROLLERS:
-        raise InputError(f"controller = {name!r} is unknown; valid: "
-                         + ", ".join(map(repr, CONTROLLERS)))
-    return CONTROLLERS[name]
+    return CONTROLLERS[check_choice("controller", name, CONTROLLERS)]
 
 
 def spec_of(controller) -> ControllerSpec | None:

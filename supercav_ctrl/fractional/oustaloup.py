@@ -38,7 +38,7 @@ from collections.abc import Sequence
 import control as ct
 import numpy as np
 
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 
 __all__ = [
@@ -126,14 +126,6 @@ def _check_order(N) -> int:
     return n
 
 
-def _check_choice(name: str, value, valid: tuple, what: str) -> str:
-    if value not in valid:
-        raise InputError(
-            f"{name} = {value!r} is not {what}; valid {name}s: " + ", ".join(map(repr, valid))
-        )
-    return value
-
-
 def _check_bd(b, d, wb, wh) -> tuple[float, float]:
     b = _real("b", b)
     d = _real("d", d)
@@ -182,8 +174,8 @@ class OustaloupSettings:
     def __post_init__(self):
         _check_band(self.wb, self.wh)
         _check_order(self.N)
-        _check_choice("method", self.method, METHODS, "an approximation method")
-        _check_choice("form", self.form, FORMS, "a realization")
+        check_choice("method", self.method, METHODS)
+        check_choice("form", self.form, FORMS)
         if self.method == "refined":
             _check_bd(self.b, self.d, self.wb, self.wh)
 
@@ -313,7 +305,7 @@ def oustaloup_zpk(
     alpha = _check_alpha(alpha)
     wb, wh = _check_band(wb, wh)
     N = _check_order(N)
-    _check_choice("method", method, METHODS, "an approximation method")
+    check_choice("method", method, METHODS)
     if method == "refined":
         b, d = _check_bd(b, d, wb, wh)
     if alpha == 0.0:

@@ -10,7 +10,7 @@ line reports it as one line with exit code 2, and lets any other exception
 
 from __future__ import annotations
 
-__all__ = ["InputError", "OutputError"]
+__all__ = ["InputError", "OutputError", "check_choice"]
 
 
 class InputError(ValueError):
@@ -21,3 +21,11 @@ class OutputError(OSError):
     """Results could not be written (a full disk, a file that went away): the message names
     the file, what was kept and how to go on.  The command line reports it as one line
     with exit code 1."""
+
+
+def check_choice(name: str, value, valid):
+    """``value`` if it is one of ``valid``, else :class:`InputError` naming ``name``, the
+    value and the valid choices (the one wording of every choice check)."""
+    if value not in valid:
+        raise InputError(f"{name} = {value!r} is unknown; valid: " + ", ".join(map(repr, valid)))
+    return value

@@ -30,7 +30,7 @@ import control as ct
 import numpy as np
 
 from .deprecation import renamed
-from .errors import InputError
+from .errors import InputError, check_choice
 from .fielddoc import document_fields
 from .lawsys import LawSystem
 from .ops import NUMPY, casadi_ops
@@ -68,12 +68,7 @@ VARIANTS = ("dk", "appendix-a")
 
 def check_variant(variant: str) -> str:
     """Return ``variant`` if it is a known model variant, else raise ``ValueError``."""
-    if variant not in VARIANTS:
-        raise InputError(
-            f"variant = {variant!r} is not a model variant; valid variants: "
-            + ", ".join(repr(v) for v in VARIANTS)
-        )
-    return variant
+    return check_choice("variant", variant, VARIANTS)
 
 
 # ----------------------------------------------------------------------------- equations
