@@ -21,6 +21,8 @@ import inspect
 import linecache
 import re
 
+from .errors import check_choice
+
 __all__ = ["document_fields", "field_docs"]
 
 #: Sections numpydoc places after "Parameters" and "Attributes" (the new section
@@ -120,12 +122,9 @@ def _default_text(cls, name, value, source) -> str:
 
 
 def _runtime_default(cls, name):
-    """The field's plain default, or ``dataclasses.MISSING`` (none, or a factory)."""
+    """The field's plain default, or ``dataclasses.MISSING`` (none, or a factory): a
+    dataclass keeps a plain default as the class attribute (a factory's it deletes)."""
     missing = dataclasses.MISSING
-    if dataclasses.is_dataclass(cls):
-        for f in dataclasses.fields(cls):
-            if f.name == name:
-                return f.default
     defaults = getattr(cls, "_field_defaults", None)  # typing.NamedTuple
     if defaults is not None:
         return defaults.get(name, missing)
@@ -156,8 +155,7 @@ def document_fields(cls=None, *, section: str = "Parameters"):
     type
         ``cls``, its ``__doc__`` extended (the class is not otherwise changed).
     """
-    if section not in _AFTER:
-        raise ValueError(f"section = {section!r} must be 'Parameters' or 'Attributes'")
+    check_choice("section", section, _AFTER)
 
     def decorate(klass):
         docs = field_docs(klass)
