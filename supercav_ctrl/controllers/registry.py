@@ -27,6 +27,7 @@ from pathlib import Path
 import control as ct
 
 from ..model.deprecation import renamed, warn
+from ..model.discretize import discretize
 from ..model.errors import InputError, check_choice
 from .afosmc import AFOSMCSettings, afosmc
 from .common import ActuatorLimits
@@ -197,8 +198,6 @@ def takes_vehicle(factory) -> str | None:
 def call_factory(factory, vehicle=None):
     """A controller factory called with the design ``vehicle`` if it takes one (and one
     is given), else with no arguments."""
-    if getattr(factory, "_builtin", False):
-        return factory(vehicle)
     key = takes_vehicle(factory) if vehicle is not None else None
     if key == "params":
         warn(f"a controller factory's params= argument ({factory.__name__})", "vehicle=")
@@ -225,8 +224,6 @@ def resolve_controller(controller, *, vehicle=None, variant: str = "dk",
         def factory(vehicle=None, _spec=spec, _s=system.settings):
             return _spec.factory(vehicle, variant=variant, settings=_s, sample_time=sample_time)
 
-        factory._builtin = True
-
         return system, spec, factory
     if isinstance(controller, str):
         controller = load_factory(controller)
@@ -249,8 +246,6 @@ def resolve_controller(controller, *, vehicle=None, variant: str = "dk",
         raise TypeError(f"the controller factory returned {type(system).__name__}, not a "
                         f"python-control system")
     if sample_time is not None and (system.dt == 0 or system.dt is None):
-        from ..model.discretize import discretize
-
         system = discretize(system, sample_time)
     return system, spec_of(system), factory
 
