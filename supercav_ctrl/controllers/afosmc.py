@@ -56,7 +56,7 @@ from .common import (
     NominalModel,
     SettingsMixin,
     allocate,
-    check_allocation_matrix,
+    design,
     finish,
     law_params,
     law_settings,
@@ -64,7 +64,6 @@ from .common import (
     settings_class,
     switch,
     tracking_errors,
-    with_overrides,
 )
 
 __all__ = ["AFOSMCSettings", "afosmc", "afosmc_law", "fractional_bank", "ADAPTATIONS",
@@ -322,11 +321,9 @@ def afosmc(
     >>> ctrl.settings.beta, ctrl.output_labels[:2]
     (0.1, ['delta_e', 'delta_c'])
     """
-    settings = with_overrides(settings, AFOSMCSettings, gains, "afosmc")
-    model = NominalModel(vehicle, variant)
-    check_allocation_matrix(model.B, settings.allocation)
+    settings, model, limited = design(settings, AFOSMCSettings, gains, "afosmc", vehicle,
+                                      variant)
     bank, direct = fractional_bank(settings, f"{name}_fractional")
-    limited = settings.delta_max.limited
     kw = dict(switching=settings.switching, adaptation=settings.adaptation,
               allocation=settings.allocation)
 

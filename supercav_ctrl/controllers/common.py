@@ -211,6 +211,23 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     return settings.replace(**overrides) if overrides else settings
 
 
+def design(settings, settings_cls, overrides: dict, factory: str, vehicle, variant):
+    """What a controller factory starts from: ``(settings, model, limited)``, its settings
+    (:func:`with_overrides`), its design model and whether any allocation limit is finite.
+
+    The prioritized allocations need both surfaces to act on the priority row (the name
+    ``allocation`` is validated by the settings).
+    """
+    settings = with_overrides(settings, settings_cls, overrides, factory)
+    model = NominalModel(vehicle, variant)
+    if settings.allocation != "clip":
+        row = model.B[1 if settings.allocation == "pitch-priority" else 0]
+        if row[0] == 0 or row[1] == 0:
+            raise InputError(f"allocation = {settings.allocation!r} needs both surfaces to act "
+                             f"on the priority channel; use allocation='clip'")
+    return settings, model, settings.delta_max.limited
+
+
 def law_params(settings, names) -> dict:
     """python-control parameters of a controller law: the numeric settings ``names`` and the
     allocation limits (:func:`limits_params`)."""
@@ -331,13 +348,3 @@ def saturate(delta, limits, ops=NUMPY):
     """
     lim = limits.as_tuple() if hasattr(limits, "as_tuple") else tuple(limits)
     return tuple(ops.fmax(-lim[i], ops.fmin(lim[i], delta[i])) for i in range(2))
-
-
-def check_allocation_matrix(B, allocation: str) -> None:
-    """The prioritized allocations need both surfaces to act on the priority row (the name
-    ``allocation`` is validated by the settings)."""
-    if allocation != "clip":
-        row = B[1 if allocation == "pitch-priority" else 0]
-        if row[0] == 0 or row[1] == 0:
-            raise InputError(f"allocation = {allocation!r} needs both surfaces to act on the "
-                             f"priority channel; use allocation='clip'")

@@ -38,13 +38,12 @@ from .common import (
     NominalModel,
     SettingsMixin,
     allocate,
-    check_allocation_matrix,
+    design,
     finish,
     law_settings,
     limits_from,
     limits_params,
     settings_class,
-    with_overrides,
 )
 
 __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr_gain",
@@ -120,6 +119,14 @@ def state_feedback_law(x, ref, K, delta_trim, V, limits, model: NominalModel, op
     return allocate(demand, B, model.Binv, limits, ops, allocation)
 
 
+def _finite(value, what: str, shape=(2, 4)) -> np.ndarray:
+    """``value`` as a float array of ``shape``, else ``ValueError`` naming it (``what``)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise InputError(f"{what} must be finite, of shape {shape}, got shape {a.shape}")
+    return a
+
+
 @renamed(params="vehicle")
 def state_feedback(
     vehicle: VehicleParams | None = None,
@@ -167,25 +174,16 @@ def state_feedback(
     ValueError
         For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
-    settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
-    K = lqr_gain(vehicle, settings, variant=variant) if gain is None else np.asarray(gain, float)
-    if K.shape != (2, 4) or not np.all(np.isfinite(K)):
-        raise InputError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
+    settings, model, limited = design(settings, StateFeedbackSettings, weights,
+                                      "state_feedback", vehicle, variant)
+    K = lqr_gain(vehicle, settings, variant=variant) if gain is None else _finite(gain, "gain")
     tr = trim(vehicle, variant=variant)
-    model = NominalModel(vehicle, variant)
-    check_allocation_matrix(model.B, settings.allocation)
-    limited = settings.delta_max.limited
     allocation = settings.allocation
 
     def numeric(params):
         law_settings(settings, (), params)  # validates the limits
-        K = np.asarray(params.get("gain"), dtype=float)
-        trim_d = np.asarray(params.get("delta_trim"), dtype=float)
-        if K.shape != (2, 4) or not np.all(np.isfinite(K)):
-            raise InputError(f"state feedback parameter gain must be a finite 2 x 4 matrix, "
-                             f"got shape {K.shape}")
-        if trim_d.shape != (2,) or not np.all(np.isfinite(trim_d)):
-            raise InputError("state feedback parameter delta_trim must be 2 finite numbers")
+        K = _finite(params.get("gain"), "state feedback parameter gain")
+        trim_d = _finite(params.get("delta_trim"), "state feedback parameter delta_trim", (2,))
         return {"gain": K, "delta_trim": trim_d,
                 **{k: float(params[k]) for k in ALLOCATION_PARAMS}}
 

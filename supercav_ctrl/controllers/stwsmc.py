@@ -32,7 +32,7 @@ from .common import (
     NominalModel,
     SettingsMixin,
     allocate,
-    check_allocation_matrix,
+    design,
     finish,
     law_params,
     law_settings,
@@ -40,7 +40,6 @@ from .common import (
     settings_class,
     switch,
     tracking_errors,
-    with_overrides,
 )
 
 __all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS", "ANTI_WINDUP"]
@@ -217,10 +216,8 @@ def stwsmc(
     >>> ctrl.state_labels, ctrl.params["k1"]
     (['nu1', 'nu2'], 150.0)
     """
-    settings = with_overrides(settings, STWSMCSettings, gains, "stwsmc")
-    model = NominalModel(vehicle, variant)
-    check_allocation_matrix(model.B, settings.allocation)
-    limited = settings.delta_max.limited
+    settings, model, limited = design(settings, STWSMCSettings, gains, "stwsmc", vehicle,
+                                      variant)
     kw = dict(switching=settings.switching, allocation=settings.allocation,
               anti_windup=settings.anti_windup)
 
