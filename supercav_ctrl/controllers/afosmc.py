@@ -262,7 +262,7 @@ AFOSMC_GAINS = ("lambda1", "lambda2", "eta1", "eta2", "gamma1", "gamma2", "k1", 
 AFOSMC_OUTPUTS = ("delta_e", "delta_c", "s1", "s2", "e1", "e2", "alpha1", "alpha2")
 
 
-@renamed(params="vehicle")
+@renamed(params="vehicle", limits="delta_max")
 def afosmc(
     vehicle: VehicleParams | None = None,
     *,
@@ -293,7 +293,8 @@ def afosmc(
         ``De1_sp[0]``, ...); in a loop they read ``{name}_dalpha1``, ...
     **gains
         Override fields of ``settings`` (:class:`AFOSMCSettings`: ``beta``,
-        ``lambda1``, ``k2``, ``switching``, ``limits``, ...).
+        ``lambda1``, ``k2``, ``switching``, ``delta_max``, ...; 0.2's ``limits``
+        is ``delta_max``, with a warning).
 
     Returns
     -------

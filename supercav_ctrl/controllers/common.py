@@ -12,7 +12,7 @@ import operator
 
 import numpy as np
 
-from ..model.deprecation import renamed, warn
+from ..model.deprecation import renamed
 from ..model.discretize import discretize
 from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
@@ -201,9 +201,6 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     """``settings`` (default ``settings_cls()``) with keyword overrides; unknown names are a
     ``TypeError``, as in python-control."""
     settings = settings or settings_cls()
-    if "limits" in overrides:  # 0.2's name
-        warn(f"{factory}(limits=...)", "delta_max=")
-        overrides["delta_max"] = overrides.pop("limits")
     unknown = set(overrides) - {f.name for f in dataclasses.fields(settings_cls)}
     if unknown:
         raise TypeError(f"{factory}() got unknown keyword argument(s): "

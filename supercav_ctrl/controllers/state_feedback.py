@@ -127,7 +127,7 @@ def _finite(value, what: str, shape=(2, 4)) -> np.ndarray:
     return a
 
 
-@renamed(params="vehicle")
+@renamed(params="vehicle", limits="delta_max")
 def state_feedback(
     vehicle: VehicleParams | None = None,
     *,
@@ -156,7 +156,8 @@ def state_feedback(
     name : str
         System name.
     **weights
-        Override :class:`StateFeedbackSettings` fields (``z_scale``, ``limits``, ...).
+        Override :class:`StateFeedbackSettings` fields (``z_scale``, ``delta_max``, ...; 0.2's
+        ``limits`` is ``delta_max``, with a warning).
 
     Returns
     -------

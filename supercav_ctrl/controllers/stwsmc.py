@@ -157,7 +157,7 @@ def stwsmc_law(x, ref, nu, g, model: NominalModel, ops=NUMPY, *, switching="sat"
 STWSMC_GAINS = ("lambda1", "lambda2", "k1", "k2", "ki1", "ki2", "phi1", "phi2", "kaw")
 
 
-@renamed(params="vehicle")
+@renamed(params="vehicle", limits="delta_max")
 def stwsmc(
     vehicle: VehicleParams | None = None,
     *,
@@ -188,7 +188,8 @@ def stwsmc(
         System name.
     **gains
         Override fields of ``settings`` (``lambda1``, ``k1``, ``ki2``, ``switching``,
-        ``limits``, ``anti_windup``, ...).
+        ``delta_max``, ``anti_windup``, ...; 0.2's ``limits`` is ``delta_max``,
+        with a warning).
 
     Returns
     -------
