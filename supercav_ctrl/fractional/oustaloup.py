@@ -32,7 +32,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-import operator
 from collections.abc import Sequence
 
 import control as ct
@@ -93,54 +92,6 @@ MAX_BAND_RATIO = 1e10
 MAX_ORDER = 40
 
 
-def _check_band(wb, wh) -> tuple[float, float]:
-    wb = _real("wb", wb)
-    wh = _real("wh", wh)
-    lo, hi = BAND_LIMITS
-    if not lo <= wb:
-        raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be >= {lo:g} rad/s")
-    if not wh > wb:
-        raise InputError(
-            f"wh = {wh!r} is invalid: the upper band edge must exceed wb = {wb!r} rad/s"
-        )
-    if not wh <= hi:
-        raise InputError(f"wh = {wh!r} is invalid: the upper band edge must be <= {hi:g} rad/s")
-    if not wh / wb <= MAX_BAND_RATIO:
-        raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans {math.log10(wh / wb):.1f} "
-                         f"decades: at most {math.log10(MAX_BAND_RATIO):g}")
-    return wb, wh
-
-
-def _check_order(N) -> int:
-    if isinstance(N, bool):
-        raise InputError(f"N = {N!r} is invalid: must be an integer >= 1")
-    try:
-        n = operator.index(N)
-    except TypeError:
-        raise InputError(
-            f"N = {N!r} is invalid: must be an integer >= 1 (the filter has 2N+1 "
-            f"poles and zeros)"
-        ) from None
-    if not 1 <= n <= MAX_ORDER:
-        raise InputError(f"N = {n!r} is invalid: must be an integer in 1 ... {MAX_ORDER}")
-    return n
-
-
-def _check_bd(b, d, wb, wh) -> tuple[float, float]:
-    b = _real("b", b)
-    d = _real("d", d)
-    if not b > 0:
-        raise InputError(f"b = {b!r} is invalid: the refined filter needs b > 0")
-    if not d > 0:
-        raise InputError(f"d = {d!r} is invalid: the refined filter needs d > 0")
-    if not d * wb / b < b * wh / d:
-        raise InputError(
-            f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "
-            f"refined filter needs d wb / b < b wh / d, i.e. (d/b)^2 < wh/wb"
-        )
-    return b, d
-
-
 # ----------------------------------------------------------------------------- settings
 @document_fields
 @dataclasses.dataclass(frozen=True)
@@ -172,12 +123,42 @@ class OustaloupSettings:
     """State-space form: ``"cascade"`` (first-order sections) or ``"modal"`` (diagonal)."""
 
     def __post_init__(self):
-        _check_band(self.wb, self.wh)
-        _check_order(self.N)
+        wb, wh = _real("wb", self.wb), _real("wh", self.wh)
+        lo, hi = BAND_LIMITS
+        if not lo <= wb:
+            raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be >= {lo:g} "
+                             f"rad/s")
+        if not wh > wb:
+            raise InputError(
+                f"wh = {wh!r} is invalid: the upper band edge must exceed wb = {wb!r} rad/s"
+            )
+        if not wh <= hi:
+            raise InputError(f"wh = {wh!r} is invalid: the upper band edge must be <= {hi:g} "
+                             f"rad/s")
+        if not wh / wb <= MAX_BAND_RATIO:
+            raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans "
+                             f"{math.log10(wh / wb):.1f} decades: at most "
+                             f"{math.log10(MAX_BAND_RATIO):g}")
+        N = self.N
+        if isinstance(N, bool) or not isinstance(N, numbers.Integral):
+            raise InputError(f"N = {N!r} is invalid: must be an integer >= 1 (the filter has "
+                             f"2N+1 poles and zeros)")
+        if not 1 <= N <= MAX_ORDER:
+            raise InputError(f"N = {N!r} is invalid: must be an integer in 1 ... {MAX_ORDER}")
         check_choice("method", self.method, METHODS)
         check_choice("form", self.form, FORMS)
-        if self.method == "refined":
-            _check_bd(self.b, self.d, self.wb, self.wh)
+        if self.method != "refined":
+            return
+        b, d = _real("b", self.b), _real("d", self.d)
+        if not b > 0:
+            raise InputError(f"b = {b!r} is invalid: the refined filter needs b > 0")
+        if not d > 0:
+            raise InputError(f"d = {d!r} is invalid: the refined filter needs d > 0")
+        if not d * wb / b < b * wh / d:
+            raise InputError(
+                f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "
+                f"refined filter needs d wb / b < b wh / d, i.e. (d/b)^2 < wh/wb"
+            )
 
     def replace(self, **changes) -> OustaloupSettings:
         """Return a copy with some fields changed (validated again)."""
@@ -303,11 +284,8 @@ def oustaloup_zpk(
     exact up to |R(j sqrt(wb wh))| - 1 (below 4e-6 dB for the default band).
     """
     alpha = _check_alpha(alpha)
-    wb, wh = _check_band(wb, wh)
-    N = _check_order(N)
-    check_choice("method", method, METHODS)
-    if method == "refined":
-        b, d = _check_bd(b, d, wb, wh)
+    OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d)  # validates the rest
+    wb, wh, N = float(wb), float(wh), int(N)
     if alpha == 0.0:
         return np.zeros(0), np.zeros(0), 1.0
 
@@ -316,6 +294,7 @@ def oustaloup_zpk(
         zeros, poles, gain = -zero_w, -pole_w, wh**alpha
     else:
         a = alpha if alpha > 0 else 1.0 + alpha  # order of the refined differentiator
+        b, d = float(b), float(d)
         wb_r, wh_r = d * wb / b, b * wh / d
         zero_w, pole_w = _oustaloup_roots(a, wb_r, wh_r, N)
         quad = _quadratic_roots(d * (1.0 - a), b * wh, d * a * wb * wh)
