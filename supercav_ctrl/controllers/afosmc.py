@@ -35,7 +35,6 @@ D^-beta are Oustaloup filters (:mod:`supercav_ctrl.fractional`) in one
 
 from __future__ import annotations
 
-import dataclasses
 from types import SimpleNamespace
 
 import control as ct
@@ -44,7 +43,6 @@ import numpy as np
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.deprecation import renamed
 from ..model.errors import InputError
-from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -116,8 +114,6 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
 
 
 @settings_class
-@document_fields
-@dataclasses.dataclass(frozen=True)
 class AFOSMCSettings(SettingsMixin):
     """Gains and numerics of the AFOSMC (defaults: the paper's gains; docs/controllers.md).
 

@@ -152,8 +152,10 @@ class NominalModel:
 
 
 def settings_class(cls):
-    """A controller's settings dataclass that still takes 0.2's ``limits=`` (now
-    ``delta_max=``), with a warning."""
+    """Class decorator of a controller's settings: a frozen dataclass whose fields' docstrings
+    ``help()`` shows (:func:`~supercav_ctrl.model.fielddoc.document_fields`) and that still
+    takes 0.2's ``limits=`` (now ``delta_max=``), with a warning."""
+    cls = document_fields(dataclasses.dataclass(frozen=True)(cls))
     cls.__init__ = renamed(limits="delta_max")(cls.__init__)
     return cls
 

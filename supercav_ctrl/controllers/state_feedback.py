@@ -18,14 +18,11 @@ allocation as the sliding-mode controllers (plain clipping diverges on the raw
 
 from __future__ import annotations
 
-import dataclasses
-
 import control as ct
 import numpy as np
 
 from ..model.deprecation import renamed
 from ..model.errors import InputError
-from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -51,8 +48,6 @@ __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr
 
 
 @settings_class
-@document_fields
-@dataclasses.dataclass(frozen=True)
 class StateFeedbackSettings(SettingsMixin):
     """Bryson's-rule LQR weights (acceptable excursions) and the deflection limits.
 

@@ -14,13 +14,11 @@ margin against the planing acceleration the switching term must dominate.
 
 from __future__ import annotations
 
-import dataclasses
 from types import SimpleNamespace
 
 import control as ct
 
 from ..model.deprecation import renamed
-from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -49,8 +47,6 @@ ANTI_WINDUP = ("back-calculation", "conditional", "off")
 
 
 @settings_class
-@document_fields
-@dataclasses.dataclass(frozen=True)
 class STWSMCSettings(SettingsMixin):
     """Gains and numerics of the STWSMC (the paper gives none; docs/controllers.md).
 
