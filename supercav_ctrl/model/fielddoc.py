@@ -131,14 +131,6 @@ def _runtime_default(cls, name):
     return getattr(cls, name, missing)
 
 
-def _fields(cls) -> list[str]:
-    if dataclasses.is_dataclass(cls):
-        return [f.name for f in dataclasses.fields(cls)]
-    if hasattr(cls, "_fields"):  # typing.NamedTuple
-        return list(cls._fields)
-    return list(getattr(cls, "__annotations__", {}))
-
-
 def document_fields(cls=None, *, section: str = "Parameters"):
     """Class decorator: add the fields' docstrings to the class docstring (numpydoc).
 
@@ -153,7 +145,9 @@ def document_fields(cls=None, *, section: str = "Parameters"):
     Returns
     -------
     type
-        ``cls``, its ``__doc__`` extended (the class is not otherwise changed).
+        ``cls``, its ``__doc__`` extended (the class is not otherwise changed): every
+        annotated field of :func:`field_docs`, in its order (the bases' first, as dataclasses
+        and ``NamedTuple`` order their fields).
     """
     check_choice("section", section, _AFTER)
 
@@ -162,10 +156,7 @@ def document_fields(cls=None, *, section: str = "Parameters"):
         if not docs:
             return klass
         entries = []
-        for name in _fields(klass):
-            if name not in docs:
-                continue
-            typ, default, doc = docs[name]
+        for name, (typ, default, doc) in docs.items():
             head = f"{name} : {typ}" + (f", default {default}" if default is not None else "")
             body = "\n".join("    " + line if line else "" for line in (doc or "").splitlines())
             entries.append(head + ("\n" + body if body else ""))
