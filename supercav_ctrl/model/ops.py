@@ -4,8 +4,8 @@ Every equation of the toolbox (vehicle dynamics, planing force, control laws,
 scenario signals) is written as plain arithmetic over a small namespace of
 functions passed in as ``ops``.  :data:`NUMPY` evaluates the equations on
 floats and numpy arrays (python-control systems, metrics, plotting);
-:data:`CASADI` evaluates the *same code* on casadi symbols (the compiled fast
-engine, automatic differentiation for linearization and shooting).
+:func:`casadi_ops` evaluates the *same code* on casadi symbols (the compiled
+fast engine, automatic differentiation for linearization and shooting).
 
 Only functions whose meaning is identical in both back ends belong here.
 Comparisons (``a > b``) are written directly in the equations; they give
@@ -82,8 +82,3 @@ def casadi_ops():
 
     return _namespace("casadi", ca, lambda items: ca.vertcat(*items), sqrt=sqrt)
 
-
-def __getattr__(name):  # module-level lazy attribute: supercav_ctrl.mathops.CASADI
-    if name == "CASADI":
-        return casadi_ops()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -109,7 +109,7 @@ def vehicle_rhs(x, u, c: Coefficients, ops=NUMPY, *, variant: str = "dk", planin
     c : Coefficients
         ``VehicleParams(...).coefficients``.
     ops : namespace
-        :data:`supercav_ctrl.mathops.NUMPY` or the casadi namespace.
+        :data:`supercav_ctrl.model.ops.NUMPY` or the casadi namespace.
     variant : {"dk", "appendix-a"}
         Model variant (checked by the caller).
     planing : bool
