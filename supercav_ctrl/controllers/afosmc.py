@@ -35,7 +35,6 @@ D^-beta are Oustaloup filters (:mod:`supercav_ctrl.fractional`) in one
 
 from __future__ import annotations
 
-import dataclasses
 from types import SimpleNamespace
 
 import control as ct
@@ -44,7 +43,6 @@ import numpy as np
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.deprecation import renamed
 from ..model.errors import InputError
-from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -56,7 +54,7 @@ from .common import (
     NominalModel,
     SettingsMixin,
     allocate,
-    check_allocation_matrix,
+    design,
     finish,
     law_params,
     law_settings,
@@ -64,7 +62,6 @@ from .common import (
     settings_class,
     switch,
     tracking_errors,
-    with_overrides,
 )
 
 __all__ = ["AFOSMCSettings", "afosmc", "afosmc_law", "fractional_bank", "ADAPTATIONS",
@@ -117,8 +114,6 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
 
 
 @settings_class
-@document_fields
-@dataclasses.dataclass(frozen=True)
 class AFOSMCSettings(SettingsMixin):
     """Gains and numerics of the AFOSMC (defaults: the paper's gains; docs/controllers.md).
 
@@ -263,7 +258,7 @@ AFOSMC_GAINS = ("lambda1", "lambda2", "eta1", "eta2", "gamma1", "gamma2", "k1", 
 AFOSMC_OUTPUTS = ("delta_e", "delta_c", "s1", "s2", "e1", "e2", "alpha1", "alpha2")
 
 
-@renamed(params="vehicle")
+@renamed(params="vehicle", limits="delta_max")
 def afosmc(
     vehicle: VehicleParams | None = None,
     *,
@@ -294,7 +289,8 @@ def afosmc(
         ``De1_sp[0]``, ...); in a loop they read ``{name}_dalpha1``, ...
     **gains
         Override fields of ``settings`` (:class:`AFOSMCSettings`: ``beta``,
-        ``lambda1``, ``k2``, ``switching``, ``limits``, ...).
+        ``lambda1``, ``k2``, ``switching``, ``delta_max``, ...; 0.2's ``limits``
+        is ``delta_max``, with a warning).
 
     Returns
     -------
@@ -322,11 +318,9 @@ def afosmc(
     >>> ctrl.settings.beta, ctrl.output_labels[:2]
     (0.1, ['delta_e', 'delta_c'])
     """
-    settings = with_overrides(settings, AFOSMCSettings, gains, "afosmc")
-    model = NominalModel(vehicle, variant)
-    check_allocation_matrix(model.B, settings.allocation)
+    settings, model, limited = design(settings, AFOSMCSettings, gains, "afosmc", vehicle,
+                                      variant)
     bank, direct = fractional_bank(settings, f"{name}_fractional")
-    limited = settings.delta_max.limited
     kw = dict(switching=settings.switching, adaptation=settings.adaptation,
               allocation=settings.allocation)
 

@@ -12,9 +12,9 @@ import operator
 
 import numpy as np
 
-from ..model.deprecation import renamed, warn
+from ..model.deprecation import renamed
 from ..model.discretize import discretize
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -152,8 +152,10 @@ class NominalModel:
 
 
 def settings_class(cls):
-    """A controller's settings dataclass that still takes 0.2's ``limits=`` (now
-    ``delta_max=``), with a warning."""
+    """Class decorator of a controller's settings: a frozen dataclass whose fields' docstrings
+    ``help()`` shows (:func:`~supercav_ctrl.model.fielddoc.document_fields`) and that still
+    takes 0.2's ``limits=`` (now ``delta_max=``), with a warning."""
+    cls = document_fields(dataclasses.dataclass(frozen=True)(cls))
     cls.__init__ = renamed(limits="delta_max")(cls.__init__)
     return cls
 
@@ -182,10 +184,7 @@ class SettingsMixin:
                     raise InputError(f"{self._label} {name} = {v!r} is invalid: must be "
                                      f"finite and {bound}")
         for name, valid in (choices or {}).items():
-            v = getattr(self, name)
-            if v not in valid:
-                raise InputError(f"{self._label} {name} = {v!r} is unknown; valid: "
-                                 + ", ".join(map(repr, valid)))
+            check_choice(f"{self._label} {name}", getattr(self, name), valid)
         if not isinstance(self.delta_max, ActuatorLimits):
             object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
 
@@ -204,14 +203,28 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     """``settings`` (default ``settings_cls()``) with keyword overrides; unknown names are a
     ``TypeError``, as in python-control."""
     settings = settings or settings_cls()
-    if "limits" in overrides:  # 0.2's name
-        warn(f"{factory}(limits=...)", "delta_max=")
-        overrides["delta_max"] = overrides.pop("limits")
     unknown = set(overrides) - {f.name for f in dataclasses.fields(settings_cls)}
     if unknown:
         raise TypeError(f"{factory}() got unknown keyword argument(s): "
                         + ", ".join(sorted(unknown)))
     return settings.replace(**overrides) if overrides else settings
+
+
+def design(settings, settings_cls, overrides: dict, factory: str, vehicle, variant):
+    """What a controller factory starts from: ``(settings, model, limited)``, its settings
+    (:func:`with_overrides`), its design model and whether any allocation limit is finite.
+
+    The prioritized allocations need both surfaces to act on the priority row (the name
+    ``allocation`` is validated by the settings).
+    """
+    settings = with_overrides(settings, settings_cls, overrides, factory)
+    model = NominalModel(vehicle, variant)
+    if settings.allocation != "clip":
+        row = model.B[1 if settings.allocation == "pitch-priority" else 0]
+        if row[0] == 0 or row[1] == 0:
+            raise InputError(f"allocation = {settings.allocation!r} needs both surfaces to act "
+                             f"on the priority channel; use allocation='clip'")
+    return settings, model, settings.delta_max.limited
 
 
 def law_params(settings, names) -> dict:
@@ -334,13 +347,3 @@ def saturate(delta, limits, ops=NUMPY):
     """
     lim = limits.as_tuple() if hasattr(limits, "as_tuple") else tuple(limits)
     return tuple(ops.fmax(-lim[i], ops.fmin(lim[i], delta[i])) for i in range(2))
-
-
-def check_allocation_matrix(B, allocation: str) -> None:
-    """The prioritized allocations need both surfaces to act on the priority row (the name
-    ``allocation`` is validated by the settings)."""
-    if allocation != "clip":
-        row = B[1 if allocation == "pitch-priority" else 0]
-        if row[0] == 0 or row[1] == 0:
-            raise InputError(f"allocation = {allocation!r} needs both surfaces to act on the "
-                             f"priority channel; use allocation='clip'")

@@ -18,14 +18,11 @@ allocation as the sliding-mode controllers (plain clipping diverges on the raw
 
 from __future__ import annotations
 
-import dataclasses
-
 import control as ct
 import numpy as np
 
 from ..model.deprecation import renamed
 from ..model.errors import InputError
-from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -38,13 +35,12 @@ from .common import (
     NominalModel,
     SettingsMixin,
     allocate,
-    check_allocation_matrix,
+    design,
     finish,
     law_settings,
     limits_from,
     limits_params,
     settings_class,
-    with_overrides,
 )
 
 __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr_gain",
@@ -52,8 +48,6 @@ __all__ = ["StateFeedbackSettings", "state_feedback", "state_feedback_law", "lqr
 
 
 @settings_class
-@document_fields
-@dataclasses.dataclass(frozen=True)
 class StateFeedbackSettings(SettingsMixin):
     """Bryson's-rule LQR weights (acceptable excursions) and the deflection limits.
 
@@ -120,7 +114,15 @@ def state_feedback_law(x, ref, K, delta_trim, V, limits, model: NominalModel, op
     return allocate(demand, B, model.Binv, limits, ops, allocation)
 
 
-@renamed(params="vehicle")
+def _finite(value, what: str, shape=(2, 4)) -> np.ndarray:
+    """``value`` as a float array of ``shape``, else ``ValueError`` naming it (``what``)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise InputError(f"{what} must be finite, of shape {shape}, got shape {a.shape}")
+    return a
+
+
+@renamed(params="vehicle", limits="delta_max")
 def state_feedback(
     vehicle: VehicleParams | None = None,
     *,
@@ -149,7 +151,8 @@ def state_feedback(
     name : str
         System name.
     **weights
-        Override :class:`StateFeedbackSettings` fields (``z_scale``, ``limits``, ...).
+        Override :class:`StateFeedbackSettings` fields (``z_scale``, ``delta_max``, ...; 0.2's
+        ``limits`` is ``delta_max``, with a warning).
 
     Returns
     -------
@@ -167,25 +170,16 @@ def state_feedback(
     ValueError
         For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
-    settings = with_overrides(settings, StateFeedbackSettings, weights, "state_feedback")
-    K = lqr_gain(vehicle, settings, variant=variant) if gain is None else np.asarray(gain, float)
-    if K.shape != (2, 4) or not np.all(np.isfinite(K)):
-        raise InputError(f"gain must be a finite 2 x 4 matrix, got shape {K.shape}")
+    settings, model, limited = design(settings, StateFeedbackSettings, weights,
+                                      "state_feedback", vehicle, variant)
+    K = lqr_gain(vehicle, settings, variant=variant) if gain is None else _finite(gain, "gain")
     tr = trim(vehicle, variant=variant)
-    model = NominalModel(vehicle, variant)
-    check_allocation_matrix(model.B, settings.allocation)
-    limited = settings.delta_max.limited
     allocation = settings.allocation
 
     def numeric(params):
         law_settings(settings, (), params)  # validates the limits
-        K = np.asarray(params.get("gain"), dtype=float)
-        trim_d = np.asarray(params.get("delta_trim"), dtype=float)
-        if K.shape != (2, 4) or not np.all(np.isfinite(K)):
-            raise InputError(f"state feedback parameter gain must be a finite 2 x 4 matrix, "
-                             f"got shape {K.shape}")
-        if trim_d.shape != (2,) or not np.all(np.isfinite(trim_d)):
-            raise InputError("state feedback parameter delta_trim must be 2 finite numbers")
+        K = _finite(params.get("gain"), "state feedback parameter gain")
+        trim_d = _finite(params.get("delta_trim"), "state feedback parameter delta_trim", (2,))
         return {"gain": K, "delta_trim": trim_d,
                 **{k: float(params[k]) for k in ALLOCATION_PARAMS}}
 

@@ -14,13 +14,11 @@ margin against the planing acceleration the switching term must dominate.
 
 from __future__ import annotations
 
-import dataclasses
 from types import SimpleNamespace
 
 import control as ct
 
 from ..model.deprecation import renamed
-from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -32,7 +30,7 @@ from .common import (
     NominalModel,
     SettingsMixin,
     allocate,
-    check_allocation_matrix,
+    design,
     finish,
     law_params,
     law_settings,
@@ -40,7 +38,6 @@ from .common import (
     settings_class,
     switch,
     tracking_errors,
-    with_overrides,
 )
 
 __all__ = ["STWSMCSettings", "stwsmc", "stwsmc_law", "STWSMC_GAINS", "ANTI_WINDUP"]
@@ -50,8 +47,6 @@ ANTI_WINDUP = ("back-calculation", "conditional", "off")
 
 
 @settings_class
-@document_fields
-@dataclasses.dataclass(frozen=True)
 class STWSMCSettings(SettingsMixin):
     """Gains and numerics of the STWSMC (the paper gives none; docs/controllers.md).
 
@@ -158,7 +153,7 @@ def stwsmc_law(x, ref, nu, g, model: NominalModel, ops=NUMPY, *, switching="sat"
 STWSMC_GAINS = ("lambda1", "lambda2", "k1", "k2", "ki1", "ki2", "phi1", "phi2", "kaw")
 
 
-@renamed(params="vehicle")
+@renamed(params="vehicle", limits="delta_max")
 def stwsmc(
     vehicle: VehicleParams | None = None,
     *,
@@ -189,7 +184,8 @@ def stwsmc(
         System name.
     **gains
         Override fields of ``settings`` (``lambda1``, ``k1``, ``ki2``, ``switching``,
-        ``limits``, ``anti_windup``, ...).
+        ``delta_max``, ``anti_windup``, ...; 0.2's ``limits`` is ``delta_max``,
+        with a warning).
 
     Returns
     -------
@@ -217,10 +213,8 @@ def stwsmc(
     >>> ctrl.state_labels, ctrl.params["k1"]
     (['nu1', 'nu2'], 150.0)
     """
-    settings = with_overrides(settings, STWSMCSettings, gains, "stwsmc")
-    model = NominalModel(vehicle, variant)
-    check_allocation_matrix(model.B, settings.allocation)
-    limited = settings.delta_max.limited
+    settings, model, limited = design(settings, STWSMCSettings, gains, "stwsmc", vehicle,
+                                      variant)
     kw = dict(switching=settings.switching, allocation=settings.allocation,
               anti_windup=settings.anti_windup)
 

@@ -21,6 +21,8 @@ import inspect
 import linecache
 import re
 
+from .errors import check_choice
+
 __all__ = ["document_fields", "field_docs"]
 
 #: Sections numpydoc places after "Parameters" and "Attributes" (the new section
@@ -120,24 +122,13 @@ def _default_text(cls, name, value, source) -> str:
 
 
 def _runtime_default(cls, name):
-    """The field's plain default, or ``dataclasses.MISSING`` (none, or a factory)."""
+    """The field's plain default, or ``dataclasses.MISSING`` (none, or a factory): a
+    dataclass keeps a plain default as the class attribute (a factory's it deletes)."""
     missing = dataclasses.MISSING
-    if dataclasses.is_dataclass(cls):
-        for f in dataclasses.fields(cls):
-            if f.name == name:
-                return f.default
     defaults = getattr(cls, "_field_defaults", None)  # typing.NamedTuple
     if defaults is not None:
         return defaults.get(name, missing)
     return getattr(cls, name, missing)
-
-
-def _fields(cls) -> list[str]:
-    if dataclasses.is_dataclass(cls):
-        return [f.name for f in dataclasses.fields(cls)]
-    if hasattr(cls, "_fields"):  # typing.NamedTuple
-        return list(cls._fields)
-    return list(getattr(cls, "__annotations__", {}))
 
 
 def document_fields(cls=None, *, section: str = "Parameters"):
@@ -154,20 +145,18 @@ def document_fields(cls=None, *, section: str = "Parameters"):
     Returns
     -------
     type
-        ``cls``, its ``__doc__`` extended (the class is not otherwise changed).
+        ``cls``, its ``__doc__`` extended (the class is not otherwise changed): every
+        annotated field of :func:`field_docs`, in its order (the bases' first, as dataclasses
+        and ``NamedTuple`` order their fields).
     """
-    if section not in _AFTER:
-        raise ValueError(f"section = {section!r} must be 'Parameters' or 'Attributes'")
+    check_choice("section", section, _AFTER)
 
     def decorate(klass):
         docs = field_docs(klass)
         if not docs:
             return klass
         entries = []
-        for name in _fields(klass):
-            if name not in docs:
-                continue
-            typ, default, doc = docs[name]
+        for name, (typ, default, doc) in docs.items():
             head = f"{name} : {typ}" + (f", default {default}" if default is not None else "")
             body = "\n".join("    " + line if line else "" for line in (doc or "").splitlines())
             entries.append(head + ("\n" + body if body else ""))
