@@ -102,21 +102,18 @@ class Uncertain:
         return truncnorm.ppf(u, -t, t, loc=self.a, scale=self.b)
 
     def as_dict(self) -> dict:
-        lo, hi = self.box
         if self.distribution == "uniform":
             return {"distribution": "uniform", "low": self.a, "high": self.b}
         return {"distribution": "normal", "mean": self.a, "sd": self.b,
-                "truncated_to": [lo, hi]}
+                "truncated_to": list(self.box)}
 
 
 def _number(text: str, spec: str) -> float:
+    """``text`` as a float (a finite one is :class:`Uncertain`'s check)."""
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise InputError(f"uncertain {spec!r}: {text.strip()!r} is not a number") from None
-    if not math.isfinite(value):
-        raise InputError(f"uncertain {spec!r}: {text.strip()!r} is not a finite number")
-    return value
 
 
 def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
@@ -135,12 +132,7 @@ def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
         dist = "uniform"
     if len(parts) != 2 or not all(parts):
         raise InputError(f"uncertain {spec!r} must be NAME=LO:HI or NAME=normal:MEAN:SD")
-    a, b = _number(parts[0], spec), _number(parts[1], spec)
-    if dist == "uniform" and not a < b:
-        raise InputError(f"uncertain {spec!r}: need LO < HI (got {a!r} >= {b!r})")
-    if dist == "normal" and not b > 0:
-        raise InputError(f"uncertain {spec!r}: the standard deviation must be > 0 (got {b!r})")
-    unc = Uncertain(name, dist, a, b)
+    unc = Uncertain(name, dist, _number(parts[0], spec), _number(parts[1], spec))
     if space is not None:
         _check_name(unc.name, space, spec)
     return unc
