@@ -81,13 +81,29 @@ MAX_POINTS = 100_000
 
 def _number(text: str, spec: str) -> float:
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise InputError(f"grid {spec!r}: {text.strip()!r} is not a number") from None
-    if not abs(value) <= MAX_VALUE:
-        raise InputError(f"grid {spec!r}: {text.strip()} is out of range: a grid value must be "
-                         f"finite with |value| <= {MAX_VALUE:g}")
-    return value
+
+
+def _clean(where: str, name: str, values) -> list:
+    """The values of axis ``name`` as numbers (integers on an integer axis); an
+    ``InputError`` starting with ``where`` for one that is not a number, not an integer on
+    an integer axis, or beyond :data:`MAX_VALUE`."""
+    clean = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.number)):
+            raise InputError(f"{where}: {v!r} is not a number")
+        v = float(v)
+        if not abs(v) <= MAX_VALUE:
+            raise InputError(f"{where}: {v!r} is out of range: a grid value must be finite "
+                             f"with |value| <= {MAX_VALUE:g}")
+        if name in INTEGER_AXES:
+            if v != round(v):
+                raise InputError(f"{where}: {name} takes integer values, got {v!r}")
+            v = int(round(v))
+        clean.append(v)
+    return clean
 
 
 def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
@@ -113,7 +129,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
         parts = body.split(":")
         if len(parts) != 3:
             raise InputError(f"grid {spec!r}: a range is LO:HI:N (three fields)")
-        lo, hi = _number(parts[0], spec), _number(parts[1], spec)
+        lo, hi = _clean(f"grid {spec!r}", "", (_number(parts[0], spec), _number(parts[1], spec)))
         try:
             n = int(parts[2])
         except ValueError:
@@ -133,11 +149,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
         if any(not t.strip() for t in items):
             raise InputError(f"grid {spec!r}: empty value in the list")
         values = [_number(t, spec) for t in items]
-    if name in INTEGER_AXES:
-        if any(v != round(v) for v in values):
-            raise InputError(f"grid {spec!r}: {name} takes integer values")
-        values = [int(round(v)) for v in values]
-    return name, values
+    return name, _clean(f"grid {spec!r}", name, values)
 
 
 def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
@@ -157,20 +169,7 @@ def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
         values = [values] if np.ndim(values) == 0 else list(values)
         if not values:
             raise InputError(f"grid {name}: empty range")
-        clean = []
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.number)):
-                raise InputError(f"grid {name}: {v!r} is not a number")
-            v = float(v)
-            if not abs(v) <= MAX_VALUE:
-                raise InputError(f"grid {name}: {v!r} is out of range: a grid value must be "
-                                 f"finite with |value| <= {MAX_VALUE:g}")
-            if name in INTEGER_AXES:
-                if v != round(v):
-                    raise InputError(f"grid {name}: takes integer values, got {v!r}")
-                v = int(round(v))
-            clean.append(v)
-        out[name] = clean
+        out[name] = _clean(f"grid {name}", name, values)
     return out
 
 
