@@ -280,14 +280,13 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
     free = tuple(free)
     if not free:
         raise InputError("free: name at least one parameter to tune")
-    for name in free:
-        if name not in tunable:
-            raise InputError(f"free: {name!r} is not a tunable parameter of "
-                             f"{space.controller_name}; valid: " + ", ".join(tunable))
     if len(set(free)) != len(free):
         raise InputError("free: a parameter is named twice")
     box = {}
     for name in free:
+        if name not in tunable:
+            raise InputError(f"free: {name!r} is not a tunable parameter of "
+                             f"{space.controller_name}; valid: " + ", ".join(tunable))
         box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
         if not box[name][0] < box[name][1]:
             raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
@@ -299,12 +298,10 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
     x_start = np.array([np.clip(start[n], *box[n]) for n in free])
     # Validate the box corners once (a bound outside a setting's range is a usage error).
     for corner in np.array([box[n] for n in free]).T:
+        values = dict(zip(free, map(float, corner), strict=True))
         try:
-            pt = space.point(dict(zip(free, map(float, corner), strict=True)))
-            space.settings_of(dict(zip(free, map(float, corner), strict=True)))
-            from ..engine.compiler import compile_system
-
-            compile_system(pt.loop, pt.params).pack(pt.loop, pt.params)
+            space.check(values)
+            space.settings_of(values)
         except ValueError as exc:
             raise InputError(f"bounds: {exc}") from None
     return TuningProblem(space, free, box, cons, start, x_start)
@@ -399,28 +396,32 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     res = ev.metrics([x_best])[0]
     best = dict(zip(free, map(float, x_best), strict=True))
     start_pt, best_pt = space.point({}), space.point(best)
-    report, verified, traces = [], None, {}
-    reports = [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
-               for s in report_scenarios]
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
-    for rs in reports:
-        for label, pt in (("start", start_pt), ("tuned", best_pt)):
+    flights = {}
+
+    def fly(rs, label, engine):
+        """The run of the start or the optimum on ``rs`` with ``engine`` (each flown once),
+        and its wall time [s]."""
+        if (rs, label, engine) not in flights:
+            pt = start_pt if label == "start" else best_pt
+            t0 = _time.perf_counter()
+            r = run(pt.loop, rs, engine=engine, params=pt.params,
+                    **(opts if engine == "casadi" else {}))
+            flights[rs, label, engine] = r, _time.perf_counter() - t0
+        return flights[rs, label, engine]
+
+    report = []
+    for rs in report_scenarios:
+        rs = make_scenario(rs, seed=seed, vehicle=space.vehicle) if isinstance(rs, str) else rs
+        for label in ("start", "tuned"):
             for engine in ("casadi", "python-control") if verify else ("casadi",):
-                t0 = _time.perf_counter()
-                r = run(pt.loop, rs, engine=engine, params=pt.params,
-                        **(opts if engine == "casadi" else {}))
+                r, wall = fly(rs, label, engine)
                 report.append({"scenario": rs.name, "gains": label, "engine": engine,
                                "status": r.status, **r.metrics, "error": r.message,
-                               "wall_time": _time.perf_counter() - t0})
-                if engine == "casadi" and rs == scen:
-                    traces[label] = r.signals
-                if verify and label == "tuned" and engine == "python-control" and rs == scen:
-                    verified = dict(r.metrics)
-    if verify and verified is None:
-        verified = dict(run(best_pt.loop, scen, params=best_pt.params).metrics)
-    for label, pt in (("start", start_pt), ("tuned", best_pt)):
-        if label not in traces:  # the tuning scenario is not one of the report's
-            traces[label] = run(pt.loop, scen, engine="casadi", params=pt.params, **opts).signals
+                               "wall_time": wall})
+    # the tuning scenario's signals and re-verification (flown here if not reported)
+    traces = {label: fly(scen, label, "casadi")[0].signals for label in ("start", "tuned")}
+    verified = dict(fly(scen, "tuned", "python-control")[0].metrics) if verify else None
     return TuneResult(
         controller=controller_label(controller), scenario=scen, objective=objective,
         free=free, bounds=box, constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons),
