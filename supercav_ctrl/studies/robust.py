@@ -158,32 +158,31 @@ class RobustResult(TableRows):
 
 
 # ----------------------------------------------------------------------------- summary
+#: The summary's entry of all the requirements, as a requirement.
+_ALL = ("all", "every requirement that applies", None, None, None, None)
+
+
 def _summarize_requirements(rows, requirements, scenario, confidence, interval):
+    finished = [r for r in rows if r["status"] == "ok"]
     out = []
-    finished = sum(r["status"] == "ok" for r in rows)
-    for key, text, paper_scenario, metric, test, threshold in (*requirements,
-                                                              ("all", None, None, None, None,
-                                                               None)):
+    for key, text, paper_scenario, metric, test, threshold in (*requirements, _ALL):
         cells = [r[f"pass_{key}"] for r in rows]
-        passed, failed, na = cells.count("pass"), cells.count("fail"), cells.count("n/a")
-        entry = {"requirement": key}
+        # not applicable: no sample judged it, or it is undefined on every finished one
+        applicable = ("pass" in cells or "fail" in cells) and not (
+            finished and all(r[f"pass_{key}"] == "n/a" for r in finished))
+        passed, failed = (cells.count("pass"), cells.count("fail")) if applicable else (0, 0)
+        entry = {"requirement": key, "description": text}
         if key != "all":
-            entry.update(description=text, metric=metric, test=test,
-                         threshold=float(threshold), unit=METRIC_UNITS[metric],
-                         measured_on=scenario.name,
+            entry.update(metric=metric, test=test, threshold=float(threshold),
+                         unit=METRIC_UNITS[metric], measured_on=scenario.name,
                          paper_scenario=paper_scenario)
-        else:
-            entry.update(description="every requirement that applies")
-        na_finished = sum(r[f"pass_{key}"] == "n/a" for r in rows if r["status"] == "ok")
-        applicable = passed + failed > 0 and not (finished > 0 and na_finished == finished)
-        if not applicable:
-            passed = failed = 0
-        n = passed + failed  # > 0 if applicable
-        entry.update(applicable=applicable, n=n, passed=passed, failed=failed,
-                     not_finished=len(rows) - finished, undefined=na if applicable else 0)
+        entry.update(applicable=applicable, n=passed + failed, passed=passed, failed=failed,
+                     not_finished=len(rows) - len(finished),
+                     undefined=cells.count("n/a") if applicable else 0)
         if applicable:
-            entry["probability"] = passed / n
-            entry["interval"] = list(proportion_interval(passed, n, confidence, interval))
+            entry["probability"] = passed / (passed + failed)
+            entry["interval"] = list(proportion_interval(passed, passed + failed, confidence,
+                                                         interval))
         else:
             entry.update(probability=None, interval=None,
                          note=f"{metric} is not defined on this scenario ({scenario.name}) or "
