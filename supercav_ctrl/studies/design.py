@@ -239,20 +239,17 @@ class DesignSpace:
 
     def _point(self, values: dict) -> Point:
         settings, nominal, params, vehicle, hardware = {}, {}, {}, {}, {}
+        # the values each kind of name collects: by name, or by the field it names
+        by_name = {"param": params, "setting": settings}
+        by_field = {"vehicle": vehicle, "nominal": nominal, "actuator": hardware}
         lim = self.delta_max
         scen = self.scenario
         for name, v in values.items():
             kind = self.kind(name)
-            if kind == "param":
-                params[name] = v
-            elif kind == "setting":
-                settings[name] = v
-            elif kind == "vehicle":
-                vehicle[name.partition(".")[2]] = v
-            elif kind == "nominal":
-                nominal[name.partition(".")[2]] = v
-            elif kind == "actuator":
-                hardware[name.partition(".")[2]] = float(v)
+            if kind in by_name:
+                by_name[kind][name] = v
+            elif kind in by_field:
+                by_field[kind][name.partition(".")[2]] = float(v) if kind == "actuator" else v
             elif kind == "limit":  # delta_max: both surfaces; delta_e_max, delta_c_max: one
                 lim = ActuatorLimits(v, v) if name == "delta_max" else \
                     dataclasses.replace(lim, **{name: v})
@@ -327,10 +324,8 @@ class DesignSpace:
         None for a user's controller."""
         if self.spec is None:
             return None
-        changes = {k: v for k, v in values.items()
-                   if self.kind(k) in ("param", "setting") and k not in OUSTALOUP_AXES
-                   and hasattr(self.base_settings, k)}
-        changes.update({k: v for k, v in values.items() if k in OUSTALOUP_AXES})
+        changes = {k: v for k, v in values.items() if self.kind(k) in ("param", "setting")
+                   and (k in OUSTALOUP_AXES or hasattr(self.base_settings, k))}
         return self.spec.with_settings(self.base_settings, changes)
 
     def describe(self) -> dict:
