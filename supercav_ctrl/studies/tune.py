@@ -437,25 +437,21 @@ def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=Non
     costs) over ``bounds``: the whole population at once, no polish, ``options`` passed on;
     with ``progress``, a bar of the generations (``postfix()``: the fields it shows)."""
     from scipy.optimize import differential_evolution
+    from tqdm.auto import tqdm
 
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=maxiter, unit="gen", desc=desc)
+    bar = tqdm(total=maxiter, unit="gen", desc=desc, disable=not progress)
 
     def step(*_args, **_kw):  # returns None: a true value would stop the search
         bar.update(1)
-        if postfix is not None:
+        if postfix is not None and progress:
             bar.set_postfix(postfix())
 
     try:  # scipy passes the population as (names, S)
         return differential_evolution(lambda X: cost(np.asarray(X).T), bounds, maxiter=maxiter,
                                       vectorized=True, updating="deferred", polish=False,
-                                      callback=step if bar is not None else None, **options)
+                                      callback=step, **options)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
 
 
 def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
@@ -539,17 +535,13 @@ def _ipopt(ev, box, x_start, cons, maxiter):
     absf = ca.sqrt(e**2 + eps**2)
     vals = {"iae": absf, "ise": e**2, "itae": absf * ca.DM(T[None, :])}[ev.objective]
     J = ca.sum2(0.5 * (vals[:, :-1] + vals[:, 1:]) * ca.DM(w[None, :]))
-    g, lbg, ubg = [], [], []
-    for _n, _op, v in cons:
-        g.append(ca.transpose((z - depth) * np.sign(depth) / abs(depth) * 100.0))
-        lbg.append(-np.inf * np.ones(T.size))
-        ubg.append(v * np.ones(T.size))
-    nlp = {"x": u, "f": J, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
+    over = ca.transpose(e * np.sign(depth) / abs(depth) * 100.0)  # overshoot [%], each sample
+    nlp = {"x": u, "f": J, "g": ca.vertcat(*[over] * len(cons)) if cons else ca.MX(0, 1)}
     solver = ca.nlpsol("tune", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
                                               "ipopt.sb": "yes", "ipopt.max_iter": int(maxiter),
                                               "ipopt.hessian_approximation": "limited-memory"})
-    sol = solver(x0=(x_start - lo) / (hi - lo), lbx=0.0, ubx=1.0,
-                 lbg=np.concatenate(lbg) if lbg else [], ubg=np.concatenate(ubg) if ubg else [])
+    sol = solver(x0=(x_start - lo) / (hi - lo), lbx=0.0, ubx=1.0, lbg=-np.inf,
+                 ubg=np.repeat([v for *_, v in cons], T.size))
     stats = solver.stats()
     x_best = lo + np.array(sol["x"]).ravel() * (hi - lo)
     ev(x_best[None, :])
