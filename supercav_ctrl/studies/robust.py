@@ -252,7 +252,6 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
         return np.array([-_badness(r, metric) for r in res])
 
     t0 = _time.perf_counter()
-    search = ""
     if rows[worst_sample]["status"] == "diverged":
         search = f"skipped: sample {worst_sample} diverged, the worst outcome there is"
     else:

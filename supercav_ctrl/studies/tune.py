@@ -411,8 +411,8 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         return flights[rs, label, engine]
 
     report = []
-    for rs in report_scenarios:
-        rs = make_scenario(rs, seed=seed, vehicle=space.vehicle) if isinstance(rs, str) else rs
+    for rs in [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
+               for s in report_scenarios]:
         for label in ("start", "tuned"):
             for engine in ("casadi", "python-control") if verify else ("casadi",):
                 r, wall = fly(rs, label, engine)

@@ -122,15 +122,10 @@ def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
     With ``space`` the name is checked against its names.  Raises ``ValueError``
     (one line) for a malformed spec, an unknown name, LO >= HI or SD <= 0.
     """
-    if "=" not in spec:
-        raise InputError(f"uncertain {spec!r} must be NAME=LO:HI or NAME=normal:MEAN:SD")
-    name, _, body = (t.strip() for t in spec.partition("="))
+    name, sep, body = (t.strip() for t in spec.partition("="))
     parts = [t.strip() for t in body.split(":")]
-    if parts and parts[0].lower() in DISTRIBUTIONS:
-        dist, parts = parts[0].lower(), parts[1:]
-    else:
-        dist = "uniform"
-    if len(parts) != 2 or not all(parts):
+    dist = parts.pop(0).lower() if parts[0].lower() in DISTRIBUTIONS else "uniform"
+    if not sep or len(parts) != 2 or not all(parts):
         raise InputError(f"uncertain {spec!r} must be NAME=LO:HI or NAME=normal:MEAN:SD")
     unc = Uncertain(name, dist, _number(parts[0], spec), _number(parts[1], spec))
     if space is not None:
@@ -149,10 +144,10 @@ def _check_name(name: str, space: DesignSpace, spec: str) -> None:
 
 
 def _normalize_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]:
-    if uncertain is None or (not isinstance(uncertain, str) and len(uncertain) == 0):
-        raise InputError("robust: give at least one uncertain name (NAME=LO:HI)")
     if isinstance(uncertain, (str, Uncertain)):
         uncertain = [uncertain]
+    if not uncertain:  # None, or no name
+        raise InputError("robust: give at least one uncertain name (NAME=LO:HI)")
     items = []
     if isinstance(uncertain, Mapping):
         for name, dist in uncertain.items():
@@ -161,9 +156,9 @@ def _normalize_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]
             elif isinstance(dist, str):
                 items.append(parse_uncertain(f"{name}={dist}"))
             elif len(dist) == 3 and isinstance(dist[0], str):
-                items.append(Uncertain(name, dist[0], dist[1], dist[2]))
+                items.append(Uncertain(name, *dist))
             elif len(dist) == 2:
-                items.append(Uncertain(name, "uniform", dist[0], dist[1]))
+                items.append(Uncertain(name, "uniform", *dist))
             else:
                 raise InputError(f"uncertain {name}: give (LO, HI) or ('normal', MEAN, SD)")
     else:
