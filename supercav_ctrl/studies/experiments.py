@@ -59,13 +59,11 @@ def _run_job(job: Job) -> RunResult:
     if job.hardware is None:
         return run(job.controller, job.scenario, engine=job.engine, planing=job.planing,
                    label=job.label, settings=dict(job.options))
-    from ..controllers.registry import resolve_controller
-    from ..loop.assembly import closed_loop
-    from ..model.vehicle import supercav_plant
+    from .design import DesignSpace
 
-    ctrl, _spec, _ = resolve_controller(job.controller, settings=dict(job.options))
-    loop = closed_loop(ctrl, supercav_plant(planing=job.planing), hardware=job.hardware)
-    return run(loop, job.scenario, engine=job.engine, label=job.label)
+    space = DesignSpace(job.controller, job.scenario, planing=job.planing,
+                        settings={**dict(job.options), "hardware": job.hardware})
+    return run(space.loop, job.scenario, engine=job.engine, label=job.label)
 
 
 def _run_jobs(_shared, items, _threads) -> list:
