@@ -416,11 +416,10 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     if engine_options:  # numerics other than the defaults (recorded only then)
         signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
 
-    def row(index, res):
-        return {"sample": index, **values[index], **{m: res[m] for m in METRIC_KEYS},
-                **{f"pass_{k}": v for k, v in judge(res, requirements,
-                                                    space.point(values[index]).scenario).items()},
-                "status": res["status"], "error": res["error"]}
+    def row(index, res):  # the study keeps the columns, in their order
+        cells = judge(res, requirements, space.point(values[index]).scenario)
+        return {"sample": index, **values[index], **res,
+                **{f"pass_{k}": v for k, v in cells.items()}}
 
     rows, meta, output = study(
         space, values, table=TABLE, names=("sample", *names), columns=columns, row=row,

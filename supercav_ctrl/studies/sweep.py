@@ -129,7 +129,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
         parts = body.split(":")
         if len(parts) != 3:
             raise InputError(f"grid {spec!r}: a range is LO:HI:N (three fields)")
-        lo, hi = _clean(f"grid {spec!r}", "", (_number(parts[0], spec), _number(parts[1], spec)))
+        lo, hi = _clean(f"grid {spec!r}", name, (_number(parts[0], spec), _number(parts[1], spec)))
         try:
             n = int(parts[2])
         except ValueError:
