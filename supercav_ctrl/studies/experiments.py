@@ -56,9 +56,7 @@ class Job:
 
 
 def _run_job(job: Job) -> RunResult:
-    if job.hardware is None:
-        return run(job.controller, job.scenario, engine=job.engine, planing=job.planing,
-                   label=job.label, settings=dict(job.options))
+    """The job's run, on the loop a study wires for its controller, plant and hardware."""
     from .design import DesignSpace
 
     space = DesignSpace(job.controller, job.scenario, planing=job.planing,
