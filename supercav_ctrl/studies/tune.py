@@ -280,14 +280,13 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
     free = tuple(free)
     if not free:
         raise InputError("free: name at least one parameter to tune")
-    for name in free:
-        if name not in tunable:
-            raise InputError(f"free: {name!r} is not a tunable parameter of "
-                             f"{space.controller_name}; valid: " + ", ".join(tunable))
     if len(set(free)) != len(free):
         raise InputError("free: a parameter is named twice")
     box = {}
     for name in free:
+        if name not in tunable:
+            raise InputError(f"free: {name!r} is not a tunable parameter of "
+                             f"{space.controller_name}; valid: " + ", ".join(tunable))
         box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
         if not box[name][0] < box[name][1]:
             raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
@@ -299,12 +298,10 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
     x_start = np.array([np.clip(start[n], *box[n]) for n in free])
     # Validate the box corners once (a bound outside a setting's range is a usage error).
     for corner in np.array([box[n] for n in free]).T:
+        values = dict(zip(free, map(float, corner), strict=True))
         try:
-            pt = space.point(dict(zip(free, map(float, corner), strict=True)))
-            space.settings_of(dict(zip(free, map(float, corner), strict=True)))
-            from ..engine.compiler import compile_system
-
-            compile_system(pt.loop, pt.params).pack(pt.loop, pt.params)
+            space.check(values)
+            space.settings_of(values)
         except ValueError as exc:
             raise InputError(f"bounds: {exc}") from None
     return TuningProblem(space, free, box, cons, start, x_start)
@@ -399,28 +396,32 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     res = ev.metrics([x_best])[0]
     best = dict(zip(free, map(float, x_best), strict=True))
     start_pt, best_pt = space.point({}), space.point(best)
-    report, verified, traces = [], None, {}
-    reports = [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
-               for s in report_scenarios]
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
-    for rs in reports:
-        for label, pt in (("start", start_pt), ("tuned", best_pt)):
+    flights = {}
+
+    def fly(rs, label, engine):
+        """The run of the start or the optimum on ``rs`` with ``engine`` (each flown once),
+        and its wall time [s]."""
+        if (rs, label, engine) not in flights:
+            pt = start_pt if label == "start" else best_pt
+            t0 = _time.perf_counter()
+            r = run(pt.loop, rs, engine=engine, params=pt.params,
+                    **(opts if engine == "casadi" else {}))
+            flights[rs, label, engine] = r, _time.perf_counter() - t0
+        return flights[rs, label, engine]
+
+    report = []
+    for rs in [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
+               for s in report_scenarios]:
+        for label in ("start", "tuned"):
             for engine in ("casadi", "python-control") if verify else ("casadi",):
-                t0 = _time.perf_counter()
-                r = run(pt.loop, rs, engine=engine, params=pt.params,
-                        **(opts if engine == "casadi" else {}))
+                r, wall = fly(rs, label, engine)
                 report.append({"scenario": rs.name, "gains": label, "engine": engine,
                                "status": r.status, **r.metrics, "error": r.message,
-                               "wall_time": _time.perf_counter() - t0})
-                if engine == "casadi" and rs == scen:
-                    traces[label] = r.signals
-                if verify and label == "tuned" and engine == "python-control" and rs == scen:
-                    verified = dict(r.metrics)
-    if verify and verified is None:
-        verified = dict(run(best_pt.loop, scen, params=best_pt.params).metrics)
-    for label, pt in (("start", start_pt), ("tuned", best_pt)):
-        if label not in traces:  # the tuning scenario is not one of the report's
-            traces[label] = run(pt.loop, scen, engine="casadi", params=pt.params, **opts).signals
+                               "wall_time": wall})
+    # the tuning scenario's signals and re-verification (flown here if not reported)
+    traces = {label: fly(scen, label, "casadi")[0].signals for label in ("start", "tuned")}
+    verified = dict(fly(scen, "tuned", "python-control")[0].metrics) if verify else None
     return TuneResult(
         controller=controller_label(controller), scenario=scen, objective=objective,
         free=free, bounds=box, constraints=tuple(f"{n}{op}{v:g}" for n, op, v in cons),
@@ -436,25 +437,21 @@ def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=Non
     costs) over ``bounds``: the whole population at once, no polish, ``options`` passed on;
     with ``progress``, a bar of the generations (``postfix()``: the fields it shows)."""
     from scipy.optimize import differential_evolution
+    from tqdm.auto import tqdm
 
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=maxiter, unit="gen", desc=desc)
+    bar = tqdm(total=maxiter, unit="gen", desc=desc, disable=not progress)
 
     def step(*_args, **_kw):  # returns None: a true value would stop the search
         bar.update(1)
-        if postfix is not None:
+        if postfix is not None and progress:
             bar.set_postfix(postfix())
 
     try:  # scipy passes the population as (names, S)
         return differential_evolution(lambda X: cost(np.asarray(X).T), bounds, maxiter=maxiter,
                                       vectorized=True, updating="deferred", polish=False,
-                                      callback=step if bar is not None else None, **options)
+                                      callback=step, **options)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
 
 
 def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
@@ -538,17 +535,13 @@ def _ipopt(ev, box, x_start, cons, maxiter):
     absf = ca.sqrt(e**2 + eps**2)
     vals = {"iae": absf, "ise": e**2, "itae": absf * ca.DM(T[None, :])}[ev.objective]
     J = ca.sum2(0.5 * (vals[:, :-1] + vals[:, 1:]) * ca.DM(w[None, :]))
-    g, lbg, ubg = [], [], []
-    for _n, _op, v in cons:
-        g.append(ca.transpose((z - depth) * np.sign(depth) / abs(depth) * 100.0))
-        lbg.append(-np.inf * np.ones(T.size))
-        ubg.append(v * np.ones(T.size))
-    nlp = {"x": u, "f": J, "g": ca.vertcat(*g) if g else ca.MX(0, 1)}
+    over = ca.transpose(e * np.sign(depth) / abs(depth) * 100.0)  # overshoot [%], each sample
+    nlp = {"x": u, "f": J, "g": ca.vertcat(*[over] * len(cons)) if cons else ca.MX(0, 1)}
     solver = ca.nlpsol("tune", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False,
                                               "ipopt.sb": "yes", "ipopt.max_iter": int(maxiter),
                                               "ipopt.hessian_approximation": "limited-memory"})
-    sol = solver(x0=(x_start - lo) / (hi - lo), lbx=0.0, ubx=1.0,
-                 lbg=np.concatenate(lbg) if lbg else [], ubg=np.concatenate(ubg) if ubg else [])
+    sol = solver(x0=(x_start - lo) / (hi - lo), lbx=0.0, ubx=1.0, lbg=-np.inf,
+                 ubg=np.repeat([v for *_, v in cons], T.size))
     stats = solver.stats()
     x_best = lo + np.array(sol["x"]).ravel() * (hi - lo)
     ev(x_best[None, :])
