@@ -22,6 +22,10 @@ __all__ = ["plot_bode_vs_ideal", "plot_bifurcation"]
 
 
 # ----------------------------------------------------------------------------- fractional
+#: The y labels of the four panels of :func:`plot_bode_vs_ideal`.
+_BODE_LABELS = ("magnitude [dB]", "phase [deg]", "magnitude error [dB]", "phase error [deg]")
+
+
 def _fit_ylim(ax, lo, hi):
     peak = 0.0
     for line in ax.get_lines():
@@ -86,12 +90,10 @@ def plot_bode_vs_ideal(
 
         _, axes = plt.subplots(4, 1, sharex=True, figsize=(7, 9), layout="constrained")
     ax_m, ax_p, ax_em, ax_ep = axes
-    lines = [
-        ax_m.semilogx(omega, 20 * np.log10(np.abs(G)), label=label, **line_kwargs)[0],
-        ax_p.semilogx(omega, np.degrees(np.angle(G)), label=label, **line_kwargs)[0],
-        ax_em.semilogx(omega, c["magnitude_error"], label=label, **line_kwargs)[0],
-        ax_ep.semilogx(omega, c["phase_error"], label=label, **line_kwargs)[0],
-    ]
+    curves = (20 * np.log10(np.abs(G)), np.degrees(np.angle(G)), c["magnitude_error"],
+              c["phase_error"])
+    lines = [ax.semilogx(omega, y, label=label, **line_kwargs)[0]
+             for ax, y in zip(axes, curves, strict=True)]
     if ideal:
         ideal_label = f"ideal (j\u03c9)^{alpha:g}"
         ax_m.semilogx(omega, 20 * alpha * np.log10(omega), "k--", lw=1, label=ideal_label)
@@ -104,13 +106,10 @@ def plot_bode_vs_ideal(
         if lo < hi:  # zoom the error panels on the inner band (all lines drawn so far)
             for ax in (ax_em, ax_ep):
                 _fit_ylim(ax, lo, hi)
-    ax_m.set_ylabel("magnitude [dB]")
-    ax_p.set_ylabel("phase [deg]")
-    ax_em.set_ylabel("magnitude error [dB]")
-    ax_ep.set_ylabel("phase error [deg]")
-    ax_ep.set_xlabel("frequency \u03c9 [rad/s]")
-    for ax in axes:
+    for ax, ylabel in zip(axes, _BODE_LABELS, strict=True):
+        ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
+    ax_ep.set_xlabel("frequency \u03c9 [rad/s]")
     return lines
 
 
@@ -144,29 +143,26 @@ def plot_bifurcation(result, axes=None, *, label: str | None = None, paper_band=
     styles = {"equilibrium": dict(color="k", marker=".", s=6),
               "periodic": dict(color="C3", marker=".", s=8),
               "other": dict(color="C0", marker=".", s=3)}
-    for kind, st in styles.items():
-        pts = [(e["mass_kg"], e["w"]) for e in result.extrema if e["classification"] == kind]
-        if pts:
-            m, w = np.array(pts).T
-            arts.append(ax1.scatter(m, w, label=kind, **st))
     found = [o for o in result.orbits if o["orbit_found"]]
-    for stable in (False, True):
-        pts = [(o["mass_kg"], float(v)) for o in found if bool(o["stable"]) == stable
+    orbit_w = [(o["mass_kg"], float(v), bool(o["stable"])) for o in found
                for v in o["w_extrema"].split(";")]
+    groups = [(kind, [(e["mass_kg"], e["w"]) for e in result.extrema
+                      if e["classification"] == kind], st) for kind, st in styles.items()]
+    groups += [(f"{'stable' if stable else 'unstable'} periodic orbit (edge)",
+                [(m, w) for m, w, s in orbit_w if s == stable],
+                dict(s=14, marker="o", edgecolors="C3", facecolors="C3" if stable else "none"))
+               for stable in (False, True)]
+    for name, pts, st in groups:
         if pts:
             m, w = np.array(pts).T
-            arts.append(ax1.scatter(m, w, s=14, marker="o", edgecolors="C3",
-                                    facecolors="C3" if stable else "none",
-                                    label=("stable" if stable else "unstable")
-                                    + " periodic orbit (edge)"))
+            arts.append(ax1.scatter(m, w, label=name, **st))
     div = sorted({r["mass_kg"] for r in result.runs if r["classification"] == "diverged"})
     if div:
         arts.append(ax1.scatter(div, [0.97] * len(div), marker="x", color="0.5",
                                 transform=ax1.get_xaxis_transform(), clip_on=False,
                                 label="diverged (some ICs)"))
     onset = result.equilibria[0]["planing_onset"] if result.equilibria else math.nan
-    w_all = [abs(e["w"]) for e in result.extrema] + [
-        abs(float(v)) for o in found for v in o["w_extrema"].split(";")]
+    w_all = [abs(e["w"]) for e in result.extrema] + [abs(w) for _, w, _ in orbit_w]
     if w_all and max(w_all) > 0.5 * onset:
         for sgn in (1, -1):
             ax1.axhline(sgn * onset, color="C1", lw=0.8, ls=":")
@@ -191,7 +187,6 @@ def plot_bifurcation(result, axes=None, *, label: str | None = None, paper_band=
     if finite and max(finite) > 0 and max(finite) - min(finite) > 50:
         ax2.set_yscale("symlog", linthresh=1.0)
     ax2.set_ylabel("max Re(eigenvalue) [1/s]")
-    ax2.set_xlabel("total vehicle mass [kg]")
     fl = [(o["mass_kg"], o["floquet_max_nontrivial"]) for o in found] + [
         (r["mass_kg"], r["floquet_max_nontrivial"]) for r in result.runs
         if r["orbit_converged"]]
@@ -218,7 +213,6 @@ def plot_bifurcation(result, axes=None, *, label: str | None = None, paper_band=
                 arts.append(ax3.bar(m, n, width, bottom=bottom, color=color, label=kind))
             bottom += n
         ax3.set_ylabel("initial conditions")
-        ax3.set_xlabel("total vehicle mass [kg]")
         ax3.legend(fontsize="x-small", loc="lower left")
         edge = [(o["mass_kg"], o["edge_w0"]) for o in result.orbits
                 if math.isfinite(o["edge_w0"])]
@@ -227,5 +221,5 @@ def plot_bifurcation(result, axes=None, *, label: str | None = None, paper_band=
             em, ew = np.array(edge).T
             arts += tw3.plot(em, ew, "-", color="C1", lw=1.2)
             tw3.set_ylabel("edge w0 [m/s]", color="C1")
-        ax2.set_xlabel("")
+    axes[-1].set_xlabel("total vehicle mass [kg]")
     return arts
