@@ -288,7 +288,8 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
 
     ``signals`` None: :data:`RESPONSE_PANELS` and the :data:`ENVIRONMENT_PANELS`
     whose signal is not zero; a name picks its panel (``"delta_e"``: the fin
-    and its command), a tuple of names is one panel.
+    and its command), a tuple of names is one panel.  A name the response lacks (or an
+    empty panel) is an InputError naming it.
     """
     from ..model.errors import InputError
 
@@ -297,23 +298,14 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
         chosen = [p for p in RESPONSE_PANELS if p[0] in sig]
         chosen += [p for p in ENVIRONMENT_PANELS if p[0] in sig and np.any(sig[p[0]] != 0)]
     else:
-        if isinstance(signals, str):
-            signals = [signals]
         chosen = []
-        for item in signals:
-            if isinstance(item, str):
-                if item not in sig:
-                    raise InputError(f"signals: {item!r} is not a signal of the response; "
-                                     f"signals: {', '.join(k for k in sig if k != 'time')}")
-                chosen.append(by_first.get(item, (item,)))
-            else:
-                panel = tuple(item)
-                missing = [n for n in panel if n not in sig]
-                if not panel or missing:
-                    raise InputError(f"signals: the panel {panel!r} names no signal or "
-                                     f"{', '.join(map(repr, missing))}, not signals of the "
-                                     f"response")
-                chosen.append(panel)
+        for item in [signals] if isinstance(signals, str) else signals:
+            named = (item,) if isinstance(item, str) else tuple(item)
+            bad = next((repr(n) for n in named if n not in sig), None if named else "()")
+            if bad is not None:
+                raise InputError(f"signals: {bad} is not a signal of the response; signals: "
+                                 f"{', '.join(k for k in sig if k != 'time')}")
+            chosen.append(by_first.get(item, named) if isinstance(item, str) else named)
     return [tuple(n for n in p if n in sig) for p in chosen]
 
 
