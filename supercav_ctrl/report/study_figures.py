@@ -81,12 +81,10 @@ def sweep_figures(table, out) -> list:
     xa = sorted({r[a] for r in rows})
     xb = sorted({r[b] for r in rows})
     for m, label in FIGURE_METRICS[:3]:
-        Z = np.full((len(xb), len(xa)), np.nan)
-        for r in rows:
-            if r["status"] != "ok" or not math.isfinite(r[m]):
-                continue
-            i, j = xb.index(r[b]), xa.index(r[a])
-            Z[i, j] = r[m] if math.isnan(Z[i, j]) else min(Z[i, j], r[m])
+        done = [r for r in rows if r["status"] == "ok" and math.isfinite(r[m])]
+        Z = np.full((len(xb), len(xa)), np.nan)  # the best of each cell (fmin skips nan)
+        np.fmin.at(Z, ([xb.index(r[b]) for r in done], [xa.index(r[a]) for r in done]),
+                   [r[m] for r in done])
         fig = Figure(figsize=(7, 5.5), layout="constrained")
         ax = fig.subplots()
         im = ax.imshow(Z, origin="lower", aspect="auto", interpolation="nearest",
@@ -266,6 +264,7 @@ def authority_figure(rows, path, *, verified=None, reach=None):
     fig = Figure(figsize=(10, 7), layout="constrained")
     panels = fig.subplots(2, 2, sharex=True).ravel()
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    largest = max(r["delta_max"] for r in rows)
     spec = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"),
             ("settling_time", "settling time (2 %) [s]"), ("overshoot", "overshoot [%]"))
     for ax, (m, label) in zip(panels, spec, strict=True):
@@ -279,11 +278,10 @@ def authority_figure(rows, path, *, verified=None, reach=None):
             for (vc, vd), vm in (verified or {}).items():
                 if vc == c and math.isfinite(vm.get(m, math.nan)):
                     ax.plot([vd], [vm[m]], "o", mfc="none", mec="k", ms=8)
-        ax.axvspan(0.5, max(r["delta_max"] for r in rows), color="0.95", zorder=0)
+        ax.axvspan(0.5, largest, color="0.95", zorder=0)
         ax.set_ylabel(label)
         ax.set_xscale("log")
-        ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= max(r["delta_max"]
-                                                                     for r in rows)]
+        ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= largest]
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         ax.minorticks_off()
         ax.grid(True, alpha=0.3)
