@@ -24,14 +24,8 @@ COMMANDS = ("simulate", "reproduce", "sweep", "tune", "robust", "fractional", "b
 
 def columns_of(table) -> list[tuple[str, str, str]]:
     """``(column, unit, meaning)`` of each column (or family) of a declared table."""
-    out = []
-    for c in table.columns:
-        if c in FAMILIES:
-            out.append((c, *FAMILIES[c]))
-        else:
-            entry = table.describe(c)
-            out.append((c, entry["unit"], entry["meaning"]))
-    return out
+    return [(c, *(FAMILIES[c] if c in FAMILIES else table.describe(c).values()))
+            for c in table.columns]
 
 
 def _row(name, unit, meaning) -> str:
