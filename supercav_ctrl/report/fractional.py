@@ -110,10 +110,8 @@ def summary_table(rows: list[dict]) -> str:
     cols = [c for c in SUMMARY if any(c[0] in r for r in rows)]
     lines = ["| " + " | ".join(title for _, title, _ in cols) + " |",
              "|" + "|".join("---" for _ in cols) + "|"]
-    for row in rows:
-        cells = ["nan" if isinstance(row[key], float) and math.isnan(row[key])
-                 else fmt.format(row[key]) for key, _, fmt in cols]
-        lines.append("| " + " | ".join(cells) + " |")
+    for row in rows:  # a nan cell is "nan" in every format
+        lines.append("| " + " | ".join(fmt.format(row[key]) for key, _, fmt in cols) + " |")
     return "\n".join(lines)
 
 
