@@ -185,8 +185,8 @@ def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
             ax.plot(x[m], y[m], ".", ms=3, color=color,
                     label=f"{req['requirement']}: {cell} ({m.sum()})" if req else None)
     top = np.nanmax(y[finite]) if finite.any() else 1.0
-    if (~ok).any() or (ok & np.isinf(y)).any():
-        m = ~ok | (ok & np.isinf(y))
+    m = ~ok | (ok & np.isinf(y))
+    if m.any():
         ax.plot(x[m], np.full(m.sum(), top), "x", color="red", ms=5,
                 label="not finished / infinite")
     if req is not None:
