@@ -225,11 +225,9 @@ def _label_panels(axes, panels) -> None:
             a.invert_yaxis()  # depth is down
     for a in axes.flat[n:]:
         a.set_visible(False)
-    for col in range(axes.shape[1]):
-        rows = [r for r in range(axes.shape[0]) if r * axes.shape[1] + col < n]
-        if rows:
-            axes[rows[-1], col].set_xlabel("time [s]")
-            axes[rows[-1], col].xaxis.set_tick_params(labelbottom=True)  # over a hidden panel
+    for a in axes.flat[max(n - axes.shape[1], 0):n]:  # the last panel of each column
+        a.set_xlabel("time [s]")
+        a.xaxis.set_tick_params(labelbottom=True)  # over a hidden panel
 
 
 def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
