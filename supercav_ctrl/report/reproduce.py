@@ -272,9 +272,8 @@ def update_doc(path, report: str) -> None:
     path = Path(path)
     text = path.read_text() if path.exists() else ""
     pattern = re.compile(re.escape(BEGIN) + ".*?" + re.escape(END), re.S)
-    if pattern.search(text):
-        text = pattern.sub(lambda _m: report, text)
-    else:
+    text, found = pattern.subn(lambda _m: report, text)
+    if not found:
         text = text.rstrip() + "\n\n" + report + "\n"
     path.write_text(text)
 
