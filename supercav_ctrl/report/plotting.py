@@ -149,14 +149,14 @@ def payload_schedule(scenario, window=None) -> tuple[np.ndarray, np.ndarray]:
     return np.array(times), np.array(values)
 
 
-def _given_axes(ax, n: int, name: str) -> np.ndarray:
-    """``ax`` (given as the parameter ``name``) as a 2-D array of at least ``n`` axes (a
-    sequence: a column)."""
+def _given_axes(ax, n: int, name: str):
+    """(figure, axes): ``ax`` (given as the parameter ``name``) as a 2-D array of at least
+    ``n`` axes (a sequence: a column), and their figure."""
     axes = np.asarray(ax, dtype=object)
     axes = axes.reshape(-1, 1) if axes.ndim < 2 else axes
     if axes.size < n:
         raise ValueError(f"{name}: {n} panels need as many axes, got {axes.size}")
-    return axes
+    return axes.flat[0].figure, axes
 
 
 def _same_line(line, x, y) -> bool:
@@ -250,8 +250,7 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
         fig = plt.figure(figsize=(5.2 * ncols, 2.6 * math.ceil(len(names) / ncols) + 0.6))
         axes = fig.subplots(math.ceil(len(names) / ncols), ncols, sharex=True, squeeze=False)
     else:
-        axes = _given_axes(axes, len(names), "axes")
-        fig = axes.flat[0].figure
+        fig, axes = _given_axes(axes, len(names), "axes")
     drawn = [() if schedule and p[0] == "mass_change" else p for p in panels]
     for k, (label, sig) in enumerate(runs.items()):
         _draw(axes, drawn, sig, label, k, paper=True)
@@ -313,8 +312,7 @@ def _response_axes(ax, panels):
     import matplotlib.pyplot as plt
 
     if ax is not None:
-        axes = _given_axes(ax, len(panels), "ax")
-        return axes.flat[0].figure, axes, False
+        return *_given_axes(ax, len(panels), "ax"), False
     fig = plt.gcf() if plt.get_fignums() else None
     if fig is not None and getattr(fig, "_loop_panels", None) == panels:
         return fig, fig._loop_axes, False
