@@ -130,13 +130,12 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
         import matplotlib.pyplot as plt
 
         ax = plt.subplots(figsize=(5, 3.4), layout="constrained")[1]
-    data = {}
-    for label, res in results.items():
-        v = np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
-        data[label] = (v, len(res.rows) - v.size)
-    finite = np.concatenate([v[np.isfinite(v)] for v, _ in data.values()] or [np.zeros(0)])
+    values = {label: np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
+              for label, res in results.items()}
+    finite = np.concatenate([v[np.isfinite(v)] for v in values.values()] or [np.zeros(0)])
     edges = np.histogram_bin_edges(finite, bins=bins) if finite.size else bins
-    for k, (label, (v, unfinished)) in enumerate(data.items()):
+    for k, (label, v) in enumerate(values.items()):
+        unfinished = len(results[label].rows) - v.size
         req = _requirement_of(results[label], metric)
         text = label
         if req is not None and req["probability"] is not None:
