@@ -307,22 +307,23 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
 
 
 def _response_axes(ax, panels):
-    """(figure, axes array, fresh) for a response's panels: ``ax``, the current figure if
-    it holds the same panels (python-control's rule), else a new pyplot figure."""
+    """(figure, axes array) for a response's panels: ``ax``, the current figure if it holds
+    the same panels (python-control's rule), else a new pyplot figure (which records the
+    labels of the responses drawn on it, ``_loop_labels``, for its title)."""
     import matplotlib.pyplot as plt
 
     if ax is not None:
-        return *_given_axes(ax, len(panels), "ax"), False
+        return _given_axes(ax, len(panels), "ax")
     fig = plt.gcf() if plt.get_fignums() else None
     if fig is not None and getattr(fig, "_loop_panels", None) == panels:
-        return fig, fig._loop_axes, False
+        return fig, fig._loop_axes
     ncols = 2 if len(panels) > 3 else 1
     nrows = math.ceil(len(panels) / ncols)
     if fig is None or fig.axes:
         fig = plt.figure(figsize=(5.2 * ncols, 1.9 * nrows + 1.0), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
     fig._loop_panels, fig._loop_axes, fig._loop_labels = panels, axes, []
-    return fig, axes, True
+    return fig, axes
 
 
 def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None, title=None,
@@ -341,15 +342,15 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
     own, sig = next(iter(runs.items()))
     label = label or own
     panels = response_panels(sig, signals)
-    fig, axes, fresh = _response_axes(ax, panels)
-    drawn = getattr(fig, "_loop_labels", None)
+    fig, axes = _response_axes(ax, panels)
+    drawn = getattr(fig, "_loop_labels", None)  # a figure of responses: their labels
     lines = _draw(axes, panels, sig, label, len(drawn) if drawn is not None else 0, **kwargs)
     _label_panels(axes, panels)
     if drawn is not None:
         drawn.append(label)
-    if title is None and (fresh or drawn is not None):
-        names = ", ".join(dict.fromkeys(drawn or [label]))
-        title = names + (f" on {scenario.name}" if scenario is not None else "")
+        if title is None:
+            title = ", ".join(dict.fromkeys(drawn)) + (f" on {scenario.name}"
+                                                       if scenario is not None else "")
     if title:
         fig.suptitle(title, fontsize="medium")
     return ct.ControlPlot(lines, axes, fig)
