@@ -8,6 +8,8 @@ table (:data:`~supercav_ctrl.runs.columns.TABLES`).
 
 from __future__ import annotations
 
+import itertools
+
 from ..controllers.registry import CONTROLLERS
 from ..loop.signals import SIGNALS
 from ..model.params import VehicleParams
@@ -45,17 +47,15 @@ def outputs_markdown() -> str:
              "typed, the inputs, the numerics and, under `files`, each CSV's columns with "
              "their unit and meaning (the tables below).", "", CONVENTIONS, ""]
     order = sorted(TABLES.values(), key=lambda t: (COMMANDS + (t.command,)).index(t.command))
-    command = None
-    for t in order:
-        if t.command != command:
-            command = t.command
-            lines += [f"## `supercav-ctrl {command}`", ""]
-        lines += [f"### `{t.name}`", "", f"A row: {t.row}.", ""]
-        same = next((o for o in order if o.command == t.command and o.columns == t.columns), t)
-        if same is not t:
-            lines += [f"Columns: those of `{same.name}`.", ""]
-            continue
-        lines += [*head, *(_row(*c) for c in columns_of(t)), ""]
+    for command, tables in itertools.groupby(order, key=lambda t: t.command):
+        lines += [f"## `supercav-ctrl {command}`", ""]
+        for t in tables:
+            lines += [f"### `{t.name}`", "", f"A row: {t.row}.", ""]
+            same = next((o for o in order if o.command == command and o.columns == t.columns), t)
+            if same is not t:
+                lines += [f"Columns: those of `{same.name}`.", ""]
+                continue
+            lines += [*head, *(_row(*c) for c in columns_of(t)), ""]
     lines += ["## Metrics", "", "Defined in `supercav_ctrl/runs/metrics.py`.", "", *head]
     lines += [_row(k, *v) for k, v in METRIC_DEFINITIONS.items()]
     lines += ["", "## Signals", "", "Defined in `supercav_ctrl/loop/signals.py`.", "", *head]
