@@ -98,15 +98,12 @@ def plot_bode_vs_ideal(
         ideal_label = f"ideal (j\u03c9)^{alpha:g}"
         ax_m.semilogx(omega, 20 * alpha * np.log10(omega), "k--", lw=1, label=ideal_label)
         ax_p.semilogx(omega, np.full_like(omega, 90.0 * alpha), "k--", lw=1, label=ideal_label)
-    if band:
-        for ax in axes:
-            for edge in band:
-                ax.axvline(edge, color="0.6", ls=":", lw=1)
-        lo, hi = 10.0 * band[0], band[1] / 10.0
-        if lo < hi:  # zoom the error panels on the inner band (all lines drawn so far)
-            for ax in (ax_em, ax_ep):
-                _fit_ylim(ax, lo, hi)
+    if band and 10.0 * band[0] < band[1] / 10.0:  # zoom the error panels on the inner band
+        for ax in (ax_em, ax_ep):  # (all lines drawn so far; the band's edges lie outside it)
+            _fit_ylim(ax, 10.0 * band[0], band[1] / 10.0)
     for ax, ylabel in zip(axes, _BODE_LABELS, strict=True):
+        for edge in band or ():
+            ax.axvline(edge, color="0.6", ls=":", lw=1)
         ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
     ax_ep.set_xlabel("frequency \u03c9 [rad/s]")
