@@ -137,16 +137,10 @@ def payload_schedule(scenario, window=None) -> tuple[np.ndarray, np.ndarray]:
     (0, each change, the end) and the payload change from each on [kg]; within
     ``window`` (t0, t1) if given."""
     t0, t1 = (0.0, scenario.duration) if window is None else map(float, window)
-    times, values = [t0], [0.0]
-    for tk, dmk in scenario.mass_schedule:
-        if tk <= t0:
-            values[0] = float(dmk)
-        elif tk < t1:
-            times.append(float(tk))
-            values.append(float(dmk))
-    times.append(t1)
-    values.append(values[-1])
-    return np.array(times), np.array(values)
+    before = [float(dm) for tk, dm in scenario.mass_schedule if tk <= t0]
+    inside = [(float(tk), float(dm)) for tk, dm in scenario.mass_schedule if t0 < tk < t1]
+    values = [before[-1] if before else 0.0, *(dm for _, dm in inside)]
+    return np.array([t0, *(tk for tk, _ in inside), t1]), np.array([*values, values[-1]])
 
 
 def _given_axes(ax, n: int, name: str):
