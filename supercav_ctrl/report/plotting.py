@@ -137,26 +137,20 @@ def payload_schedule(scenario, window=None) -> tuple[np.ndarray, np.ndarray]:
     (0, each change, the end) and the payload change from each on [kg]; within
     ``window`` (t0, t1) if given."""
     t0, t1 = (0.0, scenario.duration) if window is None else map(float, window)
-    times, values = [t0], [0.0]
-    for tk, dmk in scenario.mass_schedule:
-        if tk <= t0:
-            values[0] = float(dmk)
-        elif tk < t1:
-            times.append(float(tk))
-            values.append(float(dmk))
-    times.append(t1)
-    values.append(values[-1])
-    return np.array(times), np.array(values)
+    before = [float(dm) for tk, dm in scenario.mass_schedule if tk <= t0]
+    inside = [(float(tk), float(dm)) for tk, dm in scenario.mass_schedule if t0 < tk < t1]
+    values = [before[-1] if before else 0.0, *(dm for _, dm in inside)]
+    return np.array([t0, *(tk for tk, _ in inside), t1]), np.array([*values, values[-1]])
 
 
-def _given_axes(ax, n: int, name: str) -> np.ndarray:
-    """``ax`` (given as the parameter ``name``) as a 2-D array of at least ``n`` axes (a
-    sequence: a column)."""
+def _given_axes(ax, n: int, name: str):
+    """(figure, axes): ``ax`` (given as the parameter ``name``) as a 2-D array of at least
+    ``n`` axes (a sequence: a column), and their figure."""
     axes = np.asarray(ax, dtype=object)
     axes = axes.reshape(-1, 1) if axes.ndim < 2 else axes
     if axes.size < n:
         raise ValueError(f"{name}: {n} panels need as many axes, got {axes.size}")
-    return axes
+    return axes.flat[0].figure, axes
 
 
 def _same_line(line, x, y) -> bool:
@@ -225,11 +219,9 @@ def _label_panels(axes, panels) -> None:
             a.invert_yaxis()  # depth is down
     for a in axes.flat[n:]:
         a.set_visible(False)
-    for col in range(axes.shape[1]):
-        rows = [r for r in range(axes.shape[0]) if r * axes.shape[1] + col < n]
-        if rows:
-            axes[rows[-1], col].set_xlabel("time [s]")
-            axes[rows[-1], col].xaxis.set_tick_params(labelbottom=True)  # over a hidden panel
+    for a in axes.flat[max(n - axes.shape[1], 0):n]:  # the last panel of each column
+        a.set_xlabel("time [s]")
+        a.xaxis.set_tick_params(labelbottom=True)  # over a hidden panel
 
 
 def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
@@ -252,8 +244,7 @@ def plot_signals(runs: dict, names, *, axes=None, title: str | None = None,
         fig = plt.figure(figsize=(5.2 * ncols, 2.6 * math.ceil(len(names) / ncols) + 0.6))
         axes = fig.subplots(math.ceil(len(names) / ncols), ncols, sharex=True, squeeze=False)
     else:
-        axes = _given_axes(axes, len(names), "axes")
-        fig = axes.flat[0].figure
+        fig, axes = _given_axes(axes, len(names), "axes")
     drawn = [() if schedule and p[0] == "mass_change" else p for p in panels]
     for k, (label, sig) in enumerate(runs.items()):
         _draw(axes, drawn, sig, label, k, paper=True)
@@ -288,7 +279,8 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
 
     ``signals`` None: :data:`RESPONSE_PANELS` and the :data:`ENVIRONMENT_PANELS`
     whose signal is not zero; a name picks its panel (``"delta_e"``: the fin
-    and its command), a tuple of names is one panel.
+    and its command), a tuple of names is one panel.  A name the response lacks (or an
+    empty panel) is an InputError naming it.
     """
     from ..model.errors import InputError
 
@@ -297,44 +289,35 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
         chosen = [p for p in RESPONSE_PANELS if p[0] in sig]
         chosen += [p for p in ENVIRONMENT_PANELS if p[0] in sig and np.any(sig[p[0]] != 0)]
     else:
-        if isinstance(signals, str):
-            signals = [signals]
         chosen = []
-        for item in signals:
-            if isinstance(item, str):
-                if item not in sig:
-                    raise InputError(f"signals: {item!r} is not a signal of the response; "
-                                     f"signals: {', '.join(k for k in sig if k != 'time')}")
-                chosen.append(by_first.get(item, (item,)))
-            else:
-                panel = tuple(item)
-                missing = [n for n in panel if n not in sig]
-                if not panel or missing:
-                    raise InputError(f"signals: the panel {panel!r} names no signal or "
-                                     f"{', '.join(map(repr, missing))}, not signals of the "
-                                     f"response")
-                chosen.append(panel)
+        for item in [signals] if isinstance(signals, str) else signals:
+            named = (item,) if isinstance(item, str) else tuple(item)
+            bad = next((repr(n) for n in named if n not in sig), None if named else "()")
+            if bad is not None:
+                raise InputError(f"signals: {bad} is not a signal of the response; signals: "
+                                 f"{', '.join(k for k in sig if k != 'time')}")
+            chosen.append(by_first.get(item, named) if isinstance(item, str) else named)
     return [tuple(n for n in p if n in sig) for p in chosen]
 
 
 def _response_axes(ax, panels):
-    """(figure, axes array, fresh) for a response's panels: ``ax``, the current figure if
-    it holds the same panels (python-control's rule), else a new pyplot figure."""
+    """(figure, axes array) for a response's panels: ``ax``, the current figure if it holds
+    the same panels (python-control's rule), else a new pyplot figure (which records the
+    labels of the responses drawn on it, ``_loop_labels``, for its title)."""
     import matplotlib.pyplot as plt
 
     if ax is not None:
-        axes = _given_axes(ax, len(panels), "ax")
-        return axes.flat[0].figure, axes, False
+        return _given_axes(ax, len(panels), "ax")
     fig = plt.gcf() if plt.get_fignums() else None
     if fig is not None and getattr(fig, "_loop_panels", None) == panels:
-        return fig, fig._loop_axes, False
+        return fig, fig._loop_axes
     ncols = 2 if len(panels) > 3 else 1
     nrows = math.ceil(len(panels) / ncols)
     if fig is None or fig.axes:
         fig = plt.figure(figsize=(5.2 * ncols, 1.9 * nrows + 1.0), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
     fig._loop_panels, fig._loop_axes, fig._loop_labels = panels, axes, []
-    return fig, axes, True
+    return fig, axes
 
 
 def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None, title=None,
@@ -353,15 +336,15 @@ def plot_loop_response(resp, signals=None, *, ax=None, label: str | None = None,
     own, sig = next(iter(runs.items()))
     label = label or own
     panels = response_panels(sig, signals)
-    fig, axes, fresh = _response_axes(ax, panels)
-    drawn = getattr(fig, "_loop_labels", None)
+    fig, axes = _response_axes(ax, panels)
+    drawn = getattr(fig, "_loop_labels", None)  # a figure of responses: their labels
     lines = _draw(axes, panels, sig, label, len(drawn) if drawn is not None else 0, **kwargs)
     _label_panels(axes, panels)
     if drawn is not None:
         drawn.append(label)
-    if title is None and (fresh or drawn is not None):
-        names = ", ".join(dict.fromkeys(drawn or [label]))
-        title = names + (f" on {scenario.name}" if scenario is not None else "")
+        if title is None:
+            title = ", ".join(dict.fromkeys(drawn)) + (f" on {scenario.name}"
+                                                       if scenario is not None else "")
     if title:
         fig.suptitle(title, fontsize="medium")
     return ct.ControlPlot(lines, axes, fig)

@@ -81,12 +81,10 @@ def sweep_figures(table, out) -> list:
     xa = sorted({r[a] for r in rows})
     xb = sorted({r[b] for r in rows})
     for m, label in FIGURE_METRICS[:3]:
-        Z = np.full((len(xb), len(xa)), np.nan)
-        for r in rows:
-            if r["status"] != "ok" or not math.isfinite(r[m]):
-                continue
-            i, j = xb.index(r[b]), xa.index(r[a])
-            Z[i, j] = r[m] if math.isnan(Z[i, j]) else min(Z[i, j], r[m])
+        done = [r for r in rows if r["status"] == "ok" and math.isfinite(r[m])]
+        Z = np.full((len(xb), len(xa)), np.nan)  # the best of each cell (fmin skips nan)
+        np.fmin.at(Z, ([xb.index(r[b]) for r in done], [xa.index(r[a]) for r in done]),
+                   [r[m] for r in done])
         fig = Figure(figsize=(7, 5.5), layout="constrained")
         ax = fig.subplots()
         im = ax.imshow(Z, origin="lower", aspect="auto", interpolation="nearest",
@@ -132,13 +130,12 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
         import matplotlib.pyplot as plt
 
         ax = plt.subplots(figsize=(5, 3.4), layout="constrained")[1]
-    data = {}
-    for label, res in results.items():
-        v = np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
-        data[label] = (v, len(res.rows) - v.size)
-    finite = np.concatenate([v[np.isfinite(v)] for v, _ in data.values()] or [np.zeros(0)])
+    values = {label: np.array([r[metric] for r in res.rows if r["status"] == "ok"], float)
+              for label, res in results.items()}
+    finite = np.concatenate([v[np.isfinite(v)] for v in values.values()] or [np.zeros(0)])
     edges = np.histogram_bin_edges(finite, bins=bins) if finite.size else bins
-    for k, (label, (v, unfinished)) in enumerate(data.items()):
+    for k, (label, v) in enumerate(values.items()):
+        unfinished = len(results[label].rows) - v.size
         req = _requirement_of(results[label], metric)
         text = label
         if req is not None and req["probability"] is not None:
@@ -187,8 +184,8 @@ def plot_robust_scatter(result, metric: str, name: str, *, ax=None):
             ax.plot(x[m], y[m], ".", ms=3, color=color,
                     label=f"{req['requirement']}: {cell} ({m.sum()})" if req else None)
     top = np.nanmax(y[finite]) if finite.any() else 1.0
-    if (~ok).any() or (ok & np.isinf(y)).any():
-        m = ~ok | (ok & np.isinf(y))
+    m = ~ok | (ok & np.isinf(y))
+    if m.any():
         ax.plot(x[m], np.full(m.sum(), top), "x", color="red", ms=5,
                 label="not finished / infinite")
     if req is not None:
@@ -266,6 +263,7 @@ def authority_figure(rows, path, *, verified=None, reach=None):
     fig = Figure(figsize=(10, 7), layout="constrained")
     panels = fig.subplots(2, 2, sharex=True).ravel()
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    largest = max(r["delta_max"] for r in rows)
     spec = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"),
             ("settling_time", "settling time (2 %) [s]"), ("overshoot", "overshoot [%]"))
     for ax, (m, label) in zip(panels, spec, strict=True):
@@ -279,11 +277,10 @@ def authority_figure(rows, path, *, verified=None, reach=None):
             for (vc, vd), vm in (verified or {}).items():
                 if vc == c and math.isfinite(vm.get(m, math.nan)):
                     ax.plot([vd], [vm[m]], "o", mfc="none", mec="k", ms=8)
-        ax.axvspan(0.5, max(r["delta_max"] for r in rows), color="0.95", zorder=0)
+        ax.axvspan(0.5, largest, color="0.95", zorder=0)
         ax.set_ylabel(label)
         ax.set_xscale("log")
-        ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= max(r["delta_max"]
-                                                                     for r in rows)]
+        ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= largest]
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         ax.minorticks_off()
         ax.grid(True, alpha=0.3)
