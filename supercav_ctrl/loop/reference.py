@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 
@@ -62,9 +62,7 @@ class ReferenceSpec:
 
     def __post_init__(self):
         for name, valid in (("shape", REFERENCE_SHAPES), ("pitch", PITCH_MODES)):
-            if (value := getattr(self, name)) not in valid:
-                raise InputError(f"reference {name} = {value!r} is unknown; valid: "
-                                 + ", ".join(map(repr, valid)))
+            check_choice(f"reference {name}", getattr(self, name), valid)
         if self.shape != "step" and not self.time > 0:
             raise InputError(f"reference time = {self.time!r} s is invalid: must be > 0 s "
                              f"for a shaped reference (use shape='step' for the raw step)")

@@ -42,7 +42,7 @@ from ..loop.assembly import ClosedLoop
 from ..loop.response import LoopResponse
 from ..loop.scenarios import Scenario
 from ..model.domain import SimulationDiverged, SimulationFailed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 
 __all__ = ["Backend", "BACKENDS", "INTEGRATORS", "backend", "record", "respond", "run_params"]
 
@@ -367,8 +367,6 @@ BACKENDS = {b.name: b for b in (PythonControl(), PythonControlCompiled(), Casadi
 
 def backend(engine: str) -> Backend:
     """The back end called ``engine`` (an ``InputError`` listing them for any other)."""
-    if engine not in BACKENDS:
-        raise InputError(f"engine = {engine!r} is unknown; valid: "
-                         + ", ".join(map(repr, BACKENDS)))
+    check_choice("engine", engine, tuple(BACKENDS))
     return BACKENDS[engine]
 

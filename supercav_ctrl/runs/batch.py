@@ -34,7 +34,7 @@ import multiprocessing as mp
 import os
 from collections.abc import Mapping
 
-from ..model.errors import InputError, OutputError
+from ..model.errors import InputError, OutputError, check_choice
 
 __all__ = ["run_batch", "local_mode", "executor_of", "PARALLEL_MODES", "PROCESS_POINTS",
            "EXECUTORS", "DASK_RETRIES"]
@@ -62,9 +62,7 @@ def executor_of(executor: str, parallel: str, scheduler: str | None, jobs) -> in
     """Check where a batch runs; the number of jobs (default: all cores)."""
     for name, value, valid in (("executor", executor, EXECUTORS),
                                ("parallel", parallel, PARALLEL_MODES)):
-        if value not in valid:
-            raise InputError(f"{name} = {value!r} is unknown; valid: "
-                             + ", ".join(map(repr, valid)))
+        check_choice(name, value, valid)
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
     jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)

@@ -51,7 +51,7 @@ from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
 from ..model.deprecation import renamed
 from ..model.domain import DivergenceBounds
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -141,9 +141,8 @@ def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "d
         raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
     if settings is not None and not isinstance(settings, StateFeedbackSettings):
         raise TypeError("settings must be a StateFeedbackSettings")
-    if settings is None and gain_set not in BIFURCATION_GAIN_SETS:
-        raise InputError(f"gain_set = {gain_set!r} is unknown; valid: "
-                         + ", ".join(map(repr, BIFURCATION_GAIN_SETS)))
+    if settings is None:
+        check_choice("gain_set", gain_set, tuple(BIFURCATION_GAIN_SETS))
     s = settings or BIFURCATION_GAIN_SETS[gain_set]
     lim = s.delta_max if isinstance(delta_max, str) and delta_max == "default" else \
         ActuatorLimits.coerce(delta_max)
@@ -248,9 +247,7 @@ class BifurcationSettings(SettingsMixin):
         if int(self.edge_bisections) != self.edge_bisections or self.edge_bisections < 1:
             raise InputError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
                              " must be an integer >= 1")
-        if self.integrator not in FLOW_INTEGRATORS:
-            raise InputError(f"BifurcationSettings.integrator = {self.integrator!r} is unknown; "
-                             "valid: " + ", ".join(FLOW_INTEGRATORS))
+        check_choice("BifurcationSettings.integrator", self.integrator, FLOW_INTEGRATORS)
 
     def initial_conditions(self) -> np.ndarray:
         """``seeds x 4`` initial states: level flight at depth 0 first, then the draws."""

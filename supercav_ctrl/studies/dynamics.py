@@ -29,7 +29,7 @@ import numpy as np
 
 from ..engine.failures import quiet_stderr
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.ops import SCALAR, casadi_ops
 
 __all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "FLOW_INTEGRATORS",
@@ -250,9 +250,7 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
     if not duration > 0 or not output_dt > 0:
         raise InputError(f"simulate_flow: duration = {duration!r} and output_dt = "
                          f"{output_dt!r} s must be > 0")
-    if integrator not in FLOW_INTEGRATORS:
-        raise InputError(f"simulate_flow: integrator = {integrator!r} is unknown; valid: "
-                         + ", ".join(FLOW_INTEGRATORS))
+    check_choice("simulate_flow: integrator", integrator, FLOW_INTEGRATORS)
     pl = flow._p(p)
     n = int(round(duration / output_dt))
     t_eval = np.linspace(0.0, n * output_dt, n + 1)

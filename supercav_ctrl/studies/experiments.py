@@ -22,7 +22,7 @@ import os
 import numpy as np
 
 from ..loop import scenarios as scen
-from ..model.errors import InputError
+from ..model.errors import check_choice
 from ..runs.batch import run_batch
 from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
 from ..runs.simulation import RunResult, run
@@ -178,9 +178,7 @@ def requirement_met(test: str, threshold: float, value: float) -> bool | None:
     a metric undefined on the run (no disturbance to attenuate, no steady-state
     window) -- gives None.
     """
-    if test not in REQUIREMENT_TESTS:
-        raise InputError(f"requirement test {test!r} is unknown; valid: "
-                         + ", ".join(REQUIREMENT_TESTS))
+    check_choice("requirement test", test, tuple(REQUIREMENT_TESTS))
     if math.isnan(value):
         return None
     return bool(value < threshold if test == "<" else value <= threshold if test == "<="

@@ -62,7 +62,7 @@ import numpy as np
 
 from ..loop.scenarios import Scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..runs.batch import executor_of
 from ..runs.columns import Table
@@ -378,8 +378,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed = {seed!r} must be an integer >= 0")
     seed = int(seed)
-    if interval not in INTERVALS:
-        raise InputError(f"interval = {interval!r} is unknown; valid: " + ", ".join(INTERVALS))
+    check_choice("interval", interval, INTERVALS)
     if not 0 < confidence < 1:
         raise InputError(f"confidence = {confidence!r} must be in (0, 1)")
     if worst is not None and worst not in METRIC_KEYS:

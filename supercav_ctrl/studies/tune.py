@@ -44,7 +44,7 @@ import numpy as np
 from ..engine.cache import c_compiler
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..runs.metrics import METRIC_KEYS
 from ..runs.points import JIT_POINTS, controller_label, evaluate
@@ -269,12 +269,8 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
         raise InputError(f"maxiter x popsize x free = {maxiter} x {popsize} x {len(tuple(free))}"
                          f" = {n_eval} evaluations, more than {MAX_EVALUATIONS}: lower "
                          f"--maxiter or --popsize")
-    if objective not in OBJECTIVES:
-        raise InputError(f"objective = {objective!r} is unknown; valid: "
-                         + ", ".join(map(repr, OBJECTIVES)))
-    if search not in SEARCHES:
-        raise InputError(f"search = {search!r} is unknown; valid: "
-                         + ", ".join(map(repr, SEARCHES)))
+    check_choice("objective", objective, OBJECTIVES)
+    check_choice("search", search, SEARCHES)
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
     tunable = [n for n in space.axis_names() if space.kind(n) != "scenario"]
     free = tuple(free)

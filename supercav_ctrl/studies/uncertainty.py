@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..runs.metrics import defined_on
 from .design import INTEGER_AXES, DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
@@ -183,8 +183,7 @@ def draw(uncertain: Sequence[Uncertain], samples: int, seed: int,
     """
     from scipy.stats import qmc
 
-    if sampler not in SAMPLERS:
-        raise InputError(f"sampler = {sampler!r} is unknown; valid: " + ", ".join(SAMPLERS))
+    check_choice("sampler", sampler, SAMPLERS)
     cls = qmc.Sobol if sampler == "sobol" else qmc.LatinHypercube
     try:
         design = cls(len(uncertain), scramble=True, rng=seed)
@@ -202,8 +201,7 @@ def proportion_interval(passed: int, n: int, confidence: float = 0.95,
     ``"clopper-pearson"`` (exact, conservative) or ``"wilson"`` (score)."""
     from scipy.stats import binomtest
 
-    if interval not in INTERVALS:
-        raise InputError(f"interval = {interval!r} is unknown; valid: " + ", ".join(INTERVALS))
+    check_choice("interval", interval, INTERVALS)
     ci = binomtest(int(passed), int(n)).proportion_ci(
         confidence_level=confidence, method="exact" if interval == "clopper-pearson" else "wilson")
     return float(ci.low), float(ci.high)
