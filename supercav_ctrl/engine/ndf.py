@@ -59,10 +59,10 @@ NDF_FLAGS = (("ndf_rhs", "-O2"), ("ndf_jac", "-Og"), ("ndf_out", "-O2"), ("ndf",
 _CODES = {-1: "the step size became too small", -2: "a zero pivot in the Newton matrix",
           -3: "too many steps", -4: "out of memory"}
 
-_D = ctypes.POINTER(ctypes.c_double)
-_I32 = ctypes.POINTER(ctypes.c_int)
-_I64 = ctypes.POINTER(ctypes.c_longlong)
-_L = ctypes.POINTER(ctypes.c_long)
+#: The library's array arguments: numpy arrays passed as they are (ctypes checks the type,
+#: numpy that they are contiguous).
+_D, _I32, _I64, _L = (np.ctypeslib.ndpointer(t, flags="C_CONTIGUOUS")
+                      for t in (np.float64, np.int32, np.int64, np.int_))
 
 
 class NDFFailed(SimulationFailed):
@@ -181,12 +181,10 @@ class NDFLibrary:
             with tempfile.NamedTemporaryFile(dir=where, suffix=".tmp", delete=False) as f:
                 f.write(zlib.decompress(self.binary))
             os.replace(f.name, path)  # atomic: another process sees all of it or nothing
-        lib = self._lib = ctypes.CDLL(str(path))
-        lib.ndf_segment.restype = ctypes.c_int
+        lib = self._lib = ctypes.CDLL(str(path))  # both functions return an int (the default)
         lib.ndf_segment.argtypes = [ctypes.c_int, _D, _D, ctypes.c_int, _D, ctypes.c_double,
                                     ctypes.c_double, ctypes.c_long, _I64, _I64, ctypes.c_int,
                                     _I32, _I32, _I32, _I32, ctypes.c_int, _D, _L, _D]
-        lib.ndf_outputs.restype = ctypes.c_int
         lib.ndf_outputs.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, _D, _D,
                                     ctypes.c_int, _D, _I32, ctypes.c_int, _D]
 
@@ -211,15 +209,11 @@ class NDFLibrary:
         if not X.flags.c_contiguous or X.shape[0] < trec.size or X.shape[1] != self.n:
             raise ValueError("ndf: the state buffer must be C-contiguous, records x states")
         stats = np.zeros(5, dtype=np.int_)
-        reached = ctypes.c_double(0.0)
-        rc = lib.ndf_segment(self.n, x0.ctypes.data_as(_D), P.ctypes.data_as(_D), trec.size,
-                             trec.ctypes.data_as(_D), rtol, atol, max_steps,
-                             self.colind.ctypes.data_as(_I64), self.row.ctypes.data_as(_I64),
-                             self.nnz, self.lptr.ctypes.data_as(_I32),
-                             self.lidx.ctypes.data_as(_I32), self.uptr.ctypes.data_as(_I32),
-                             self.uidx.ctypes.data_as(_I32), self.szw, X.ctypes.data_as(_D),
-                             stats.ctypes.data_as(_L), ctypes.byref(reached))
-        return rc, stats, reached.value
+        reached = np.zeros(1)
+        rc = lib.ndf_segment(self.n, x0, P, trec.size, trec, rtol, atol, max_steps, self.colind,
+                             self.row, self.nnz, self.lptr, self.lidx, self.uptr, self.uidx,
+                             self.szw, X, stats, reached)
+        return rc, stats, float(reached[0])
 
     def outputs(self, T, X, Ps, pidx, Y):
         """Outputs at the records into ``Y`` (len(T) x ny, C-contiguous), record k evaluated
@@ -231,9 +225,7 @@ class NDFLibrary:
         if not (X.flags.c_contiguous and Y.flags.c_contiguous) or X.shape[0] < T.size \
                 or Y.shape[0] < T.size or Y.shape[1] != self.ny:
             raise ValueError("ndf: the buffers must be C-contiguous, records x values")
-        lib.ndf_outputs(self.n, self.ny, T.size, T.ctypes.data_as(_D), X.ctypes.data_as(_D),
-                        Ps.shape[1], Ps.ctypes.data_as(_D), pidx.ctypes.data_as(_I32),
-                        self.szw, Y.ctypes.data_as(_D))
+        lib.ndf_outputs(self.n, self.ny, T.size, T, X, Ps.shape[1], Ps, pidx, self.szw, Y)
         return Y
 
 
