@@ -33,6 +33,7 @@ could open a half-written one).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import platform
@@ -76,17 +77,20 @@ def cache_dir() -> Path | None:
     return Path(base) / "supercav_ctrl" / "compiled"
 
 
+def _entries(root: Path | None) -> list[Path]:
+    """The cache's files (none where caching is off), the most recently used first."""
+    if root is None or not root.is_dir():
+        return []
+    return sorted((f for pattern in _PATTERNS for f in root.glob(pattern)),
+                  key=lambda f: f.stat().st_mtime, reverse=True)
+
+
 def clear_cache() -> int:
     """Remove every cached function; the number of files removed."""
-    root = cache_dir()
-    if root is None or not root.is_dir():
-        return 0
-    n = 0
-    for pattern in _PATTERNS:
-        for f in root.glob(pattern):
-            f.unlink(missing_ok=True)
-            n += 1
-    return n
+    files = _entries(cache_dir())
+    for f in files:
+        f.unlink(missing_ok=True)
+    return len(files)
 
 
 def _key(functions, *parts) -> str:
@@ -101,13 +105,6 @@ def _key(functions, *parts) -> str:
     for fn in functions if isinstance(functions, (list, tuple)) else [functions]:
         h.update(fn.serialize().encode())
     return h.hexdigest()
-
-
-def _prune(root: Path) -> None:
-    files = sorted((f for pattern in _PATTERNS for f in root.glob(pattern)),
-                   key=lambda f: f.stat().st_mtime, reverse=True)
-    for f in files[MAX_ENTRIES:]:
-        f.unlink(missing_ok=True)
 
 
 def cached(name: str, build, load=bytes, dump=bytes) -> tuple[object, bool, bytes | None]:
@@ -142,34 +139,30 @@ def cached(name: str, build, load=bytes, dump=bytes) -> tuple[object, bool, byte
         except Exception:  # damaged or from an incompatible build: compiled again
             path.unlink(missing_ok=True)
         else:
-            try:
+            with contextlib.suppress(OSError):
                 os.utime(path)  # recently used: kept by the pruning
-            except OSError:
-                pass
             return value, True, data
     value = build()
     data = dump(value)
-    _write(root, path, data)
+    with contextlib.suppress(OSError):  # a cache that cannot be written: no caching
+        root.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, data)
+        for f in _entries(root)[MAX_ENTRIES:]:
+            f.unlink(missing_ok=True)
     return value, False, data
 
 
-def _write(root: Path, path: Path, data: bytes) -> None:
-    """``data`` to ``path`` atomically; the cache pruned.  A cache that cannot be written
-    only means no caching."""
-    tmp = None
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=root, suffix=".tmp", delete=False) as f:
-            tmp = f.name
+def write_atomic(path: Path, data: bytes) -> None:
+    """``data`` to ``path`` atomically: a reader (another process) sees the old file or the
+    whole new one, never a part; the temporary file is removed if the write fails."""
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
+        try:
             f.write(data)
-        os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
-        tmp = None
-        _prune(root)
-    except OSError:
-        pass
-    finally:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
+            f.close()
+            os.replace(f.name, path)
+        except BaseException:
+            Path(f.name).unlink(missing_ok=True)
+            raise
 
 
 # ----------------------------------------------------------------------------- binaries

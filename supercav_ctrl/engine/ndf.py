@@ -42,7 +42,7 @@ import numpy as np
 
 from ..model.domain import SimulationFailed
 from ..model.errors import InputError
-from .cache import _key, c_compiler, cached, compile_directory
+from .cache import _key, c_compiler, cached, compile_directory, write_atomic
 from .runner import Runner, local_times
 
 __all__ = ["NDFLibrary", "NDFRunner", "NDFFailed", "NDF_FLAGS"]
@@ -178,9 +178,7 @@ class NDFLibrary:
         where = compile_directory() or tempfile.mkdtemp(prefix="supercav_ctrl_ndf_")
         path = Path(where) / f"ndf_{self.key[:32]}.so"
         if not path.is_file():
-            with tempfile.NamedTemporaryFile(dir=where, suffix=".tmp", delete=False) as f:
-                f.write(zlib.decompress(self.binary))
-            os.replace(f.name, path)  # atomic: another process sees all of it or nothing
+            write_atomic(path, zlib.decompress(self.binary))
         lib = self._lib = ctypes.CDLL(str(path))  # both functions return an int (the default)
         lib.ndf_segment.argtypes = [ctypes.c_int, _D, _D, ctypes.c_int, _D, ctypes.c_double,
                                     ctypes.c_double, ctypes.c_long, _I64, _I64, ctypes.c_int,
