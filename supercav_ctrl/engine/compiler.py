@@ -120,9 +120,7 @@ def _numbers(value) -> tuple[list, object]:
 def _own(sys, passed: dict) -> dict:
     """A block's parameters as python-control resolves them: its own defaults, then what is
     passed (to a block inside an interconnection: the interconnection's resolved ones)."""
-    local = dict(sys.params)
-    local.update(passed)
-    return local
+    return {**sys.params, **passed}
 
 
 def _law_numbers(block, eff):
@@ -346,16 +344,13 @@ class _Builder:
         ca = self.ca
         mats = []
         for label, M in zip("ABCD", (sys.A, sys.B, sys.C, sys.D), strict=True):
-            M = np.asarray(M, dtype=float)
-            rows, cols = np.nonzero(M.T)  # column-major order: casadi's
-            n = rows.size
-            syms = [self.param(f"{path}.{label}[{r},{c}]") for r, c in zip(cols, rows,
-                                                                          strict=True)]
-            sp = ca.Sparsity.triplet(M.shape[0], M.shape[1], cols.tolist(), rows.tolist())
-            mats.append(ca.SX(sp, ca.vertcat(*syms)) if n else ca.SX(M.shape[0], M.shape[1]))
+            S = ca.SX(*np.shape(M))
+            for c, r in zip(*np.nonzero(np.asarray(M).T), strict=True):  # column-major: casadi's
+                S[r, c] = self.param(f"{path}.{label}[{r},{c}]")
+            mats.append(S)
         A, B, C, D = mats
-        xv = ca.vertcat(*x) if x else ca.SX(0, 1)
-        uv = ca.vertcat(*u) if u else ca.SX(0, 1)
+        xv = ca.vertcat(*x)
+        uv = ca.vertcat(*u)
         # dense: an all-zero row of a matrix (a fin-only feed-forward D = [[k], [0]]) would
         # leave a structural zero that casadi cannot substitute into the blocks it feeds
         upd = ca.densify(A @ xv + B @ uv) if sys.nstates else ca.SX(0, 1)
@@ -368,8 +363,8 @@ class _Builder:
         first = len(self.params)
         q, _sig = _flatten(value, path, self.param)
         syms = [sym for _name, sym in self.params[first:]]
-        xo = np.array(x, dtype=object) if x else np.zeros(0, dtype=object)
-        uo = np.array(u, dtype=object) if u else np.zeros(0, dtype=object)
+        xo = np.array(x, dtype=object)
+        uo = np.array(u, dtype=object)
         upd = _to_list(_trace_call(sys, sys.updfcn, "update", self.t, xo, uo, q),
                        sys.nstates, sys, "update") if sys.nstates else []
         if sys.outfcn is None:
@@ -378,11 +373,8 @@ class _Builder:
             out = _to_list(_trace_call(sys, sys.outfcn, "output", self.t, xo, uo, q),
                            sys.noutputs, sys, "output")
         if self.verify:
-            sub = ca.Function("trace", [self.t, ca.vertcat(*x) if x else ca.SX(0, 1),
-                                        ca.vertcat(*u) if u else ca.SX(0, 1),
-                                        ca.vertcat(*syms) if syms else ca.SX(0, 1)],
-                              [ca.vertcat(*upd) if upd else ca.SX(0, 1),
-                               ca.vertcat(*out) if out else ca.SX(0, 1)])
+            sub = ca.Function("trace", [self.t, ca.vertcat(*x), ca.vertcat(*u), ca.vertcat(*syms)],
+                              [ca.vertcat(*upd), ca.vertcat(*out)])
             _verify(sys, sub, value, sys.nstates, sys.ninputs)
         return upd, out
 
@@ -398,9 +390,7 @@ class _Builder:
             ui = [ui_sym[k] for k in range(sub.ninputs)]
             upd, out = self.block(sub, f"{path}.{sub.name}" if path else sub.name, xi, ui,
                                   _own(sub, eff))
-            yv = ca.vertcat(*out) if out else ca.SX(0, 1)
-            feed = bool(sub.ninputs) and bool(out) and \
-                any(ca.depends_on(yv, ui_sym[k]) for k in range(sub.ninputs))
+            feed = bool(sub.ninputs) and bool(out) and ca.depends_on(ca.vertcat(*out), ui_sym)
             parts.append({"u_sym": ui_sym, "upd": upd, "out": out, "feed": feed})
         n_out = sum(s.noutputs for s in subs)
         owner = [i for i, s in enumerate(subs) for _ in range(s.noutputs)]
@@ -410,11 +400,13 @@ class _Builder:
 
         def inputs_of(i):
             off = sys.input_offset[i]
-            vals = []
-            for k in range(off, off + subs[i].ninputs):
-                acc = _weighted(imap[k], u, _weighted(cmap[k], Y))
-                vals.append(ca.densify(acc if isinstance(acc, ca.SX) else ca.SX(acc)))
-            return vals
+            return [ca.densify(ca.SX(_weighted(imap[k], u, _weighted(cmap[k], Y))))
+                    for k in range(off, off + subs[i].ninputs)]
+
+        def substituted(i, exprs, ui):
+            """Block ``i``'s ``exprs`` with its input symbols replaced by its inputs ``ui``."""
+            v = ca.substitute(ca.vertcat(*exprs), parts[i]["u_sym"], ca.vertcat(*ui))
+            return [v[k] for k in range(len(exprs))]
 
         state = ["new"] * len(subs)
 
@@ -432,9 +424,7 @@ class _Builder:
                 for k in range(off, off + subs[i].ninputs):
                     for j in np.flatnonzero(cmap[k]):
                         visit(owner[j], (*trail, i))
-                ui = inputs_of(i)
-                yv = ca.substitute(ca.vertcat(*out), parts[i]["u_sym"], ca.vertcat(*ui))
-                out = [yv[k] for k in range(len(out))]
+                out = substituted(i, out, inputs_of(i))
             o = sys.output_offset[i]
             Y[o:o + len(out)] = out
             state[i] = "done"
@@ -446,17 +436,9 @@ class _Builder:
             ui = inputs_of(i)
             off = sys.input_offset[i]
             U[off:off + sub.ninputs] = ui
-            if parts[i]["upd"]:
-                uv = ca.substitute(ca.vertcat(*parts[i]["upd"]), parts[i]["u_sym"],
-                                   ca.vertcat(*ui)) if ui else ca.vertcat(*parts[i]["upd"])
-                upd_all += [uv[k] for k in range(sub.nstates)]
+            upd_all += substituted(i, parts[i]["upd"], ui)
         ylist = Y + U
-        omap = np.asarray(sys.output_map)
-        outs = []
-        for r in range(omap.shape[0]):
-            acc = _weighted(omap[r], ylist)
-            outs.append(acc if isinstance(acc, ca.SX) else ca.SX(acc))
-        return upd_all, outs
+        return upd_all, [ca.SX(_weighted(row, ylist)) for row in np.asarray(sys.output_map)]
 
 
 class CompiledSystem:
@@ -510,16 +492,14 @@ class CompiledSystem:
             upd, out = b.block(sys, sys.name, xs, us, _own(sys, params))
         self.exogenous = tuple((path, kind, labels) for path, kind, labels, _ in b.exogenous)
         self.nr = sum(len(labels) for _, _, labels in self.exogenous)
-        r = ca.vertcat(*[sym for *_, sym in b.exogenous]) if b.exogenous else ca.SX(0, 1)
-        p = ca.vertcat(*[s for _, s in b.params]) if b.params else ca.SX(0, 1)
+        r = ca.vertcat(*[sym for *_, sym in b.exogenous])
+        p = ca.vertcat(*[s for _, s in b.params])
         self.np = int(p.numel())
         self.param_names = tuple(name for name, _ in b.params)
-        upd_v = ca.vertcat(*upd) if upd else ca.SX(0, 1)
-        out_v = ca.vertcat(*out) if out else ca.SX(0, 1)
-        self.update = ca.Function("update", [b.t, x, r, p], [upd_v], ["t", "x", "r", "p"],
-                                  ["x_next" if self.dt else "xdot"])
-        self.output = ca.Function("output", [b.t, x, r, p], [out_v], ["t", "x", "r", "p"],
-                                  ["y"])
+        self.update = ca.Function("update", [b.t, x, r, p], [ca.vertcat(*upd)],
+                                  ["t", "x", "r", "p"], ["x_next" if self.dt else "xdot"])
+        self.output = ca.Function("output", [b.t, x, r, p], [ca.vertcat(*out)],
+                                  ["t", "x", "r", "p"], ["y"])
         self.compile_time = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ parameters
