@@ -78,14 +78,6 @@ class NDFFailed(SimulationFailed):
         return self.message
 
 
-def _compiler() -> str:
-    cc = c_compiler()
-    if cc is None:
-        raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler (cc, "
-                         "gcc or clang on the PATH, or $CC); use integrator='cvodes'")
-    return cc
-
-
 def lu_pattern(sparsity, n: int):
     """Rows below and columns right of each pivot of I - cJ, eliminated without pivoting in
     the natural order, fill included: ``(lptr, lidx, uptr, uidx)`` and the fill count."""
@@ -148,7 +140,10 @@ class NDFLibrary:
         with its flags (:data:`NDF_FLAGS`), the parts side by side, then linked."""
         import casadi as ca
 
-        cc = _compiler()
+        cc = c_compiler()
+        if cc is None:
+            raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler "
+                             "(cc, gcc or clang on the PATH, or $CC); use integrator='cvodes'")
         flags = dict(NDF_FLAGS)
         with tempfile.TemporaryDirectory() as tmp:
             sources = {"ndf": SOURCE}
@@ -186,11 +181,8 @@ class NDFLibrary:
         lib.ndf_outputs.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, _D, _D,
                                     ctypes.c_int, _D, _I32, ctypes.c_int, _D]
 
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_lib"] = None
-        state.pop("functions", None)  # the binary carries them
-        return state
+    def __getstate__(self):  # the binary carries the functions; loaded again on arrival
+        return {k: v for k, v in self.__dict__.items() if k not in ("_lib", "functions")}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -249,10 +241,9 @@ class NDFRunner(Runner):
     def _buffers(self):
         """This thread's state and output buffers (reused by :meth:`run`: fresh memory of
         this size costs more in page faults than the outputs themselves)."""
-        buf = getattr(self._local, "buf", None)
-        if buf is None:
-            buf = self._local.buf = self._new_buffers()
-        return buf
+        if not hasattr(self._local, "buf"):
+            self._local.buf = self._new_buffers()
+        return self._local.buf
 
     def _new_buffers(self):
         # one row more than the grid: a segment whose end is not a grid time writes it there
@@ -275,9 +266,7 @@ class NDFRunner(Runner):
         X[0] = np.asarray(x0, dtype=float).reshape(-1)
         p = np.asarray(p, dtype=float).reshape(-1)
         pidx = np.zeros(T.size, dtype=np.int32)
-        Ps = np.empty((len(self._plan), p.size + S.shape[0]))
-        Ps[:, :p.size] = p
-        Ps[:, p.size:] = np.asarray(S, dtype=float).T
+        Ps = np.column_stack([np.tile(p, (len(self._plan), 1)), np.asarray(S, dtype=float).T])
         k = 1  # the next record
         last = len(self._plan) - 1
         counts = np.zeros(4, dtype=np.int64)
@@ -327,9 +316,7 @@ class NDFRunner(Runner):
         return [Xs, Y] if self.states else [Y]
 
     def __getstate__(self):
-        state = dict(self.__dict__)
-        state.pop("_local", None)
-        return state
+        return {k: v for k, v in self.__dict__.items() if k != "_local"}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
