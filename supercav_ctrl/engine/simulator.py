@@ -208,11 +208,11 @@ class Simulator:
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
         self._ps = self.model_loop.plant_states
         c = self.compiled
+        x = ca.SX.sym("x", self.nx)
+        p = ca.SX.sym("p", self.np)
         if not self.fixed_step:
             self.time = scenario.timepts
             t = ca.SX.sym("t")
-            x = ca.SX.sym("x", self.nx)
-            p = ca.SX.sym("p", self.np)
             s = ca.SX.sym("s", len(_SEGMENT_ROWS))
             spec = SimpleNamespace(depth=s[0], shape=self._ref_shape[0], time=s[1],
                                    pitch=self._ref_shape[1])
@@ -265,8 +265,6 @@ class Simulator:
             self.block_steps = self.block_records * self.every
             self.nblocks = math.ceil(nrec / self.block_records)
             self.sample_times = np.arange(self.nblocks * self.block_steps) * Ts
-            x = ca.SX.sym("x", self.nx)
-            p = ca.SX.sym("p", self.np)
             d = ca.SX.sym("d", 1 + c.nr)  # time and exogenous signals at the sample
             r = d[1:]
             x_next = c.update(d[0], x, r, p)
@@ -286,36 +284,33 @@ class Simulator:
     # ------------------------------------------------------------------ compiled pieces
     def _cvodes(self, jit: bool) -> list:
         """The cvodes integrators of the segments, compiled to C if ``jit`` (built once)."""
-        if jit in self._integrators:
-            return self._integrators[jit]
-        opts = dict(self._cvodes_opts)
-        if jit:
-            # cvodes compiles the right-hand side and its Jacobian (about 1 s at -Og;
-            # compiling only the right-hand side is faster to build but runs about 25 %
-            # slower).
-            opts.update(jit_options(_JIT_INTEGRATOR_FLAGS))
-        shared: dict = {}
-        out = self._integrators[jit] = []
-        for a, _b, tout, _e in self.segments:
-            local = tuple(local_times(tout, a))
-            if local not in shared:
-                shared[local] = self._integrator(f"segment{len(shared)}", local, opts, jit)
-            out.append(shared[local])
-        return out
+        if jit not in self._integrators:
+            shared: dict = {}
+            for a, _b, tout, _e in self.segments:
+                local = tuple(local_times(tout, a))
+                if local not in shared:
+                    shared[local] = self._integrator(f"segment{len(shared)}", local, jit)
+            self._integrators[jit] = [shared[tuple(local_times(tout, a))]
+                                      for a, _b, tout, _e in self.segments]
+        return self._integrators[jit]
 
-    def _integrator(self, name: str, grid, opts: dict, jit: bool):
+    def _integrator(self, name: str, grid, jit: bool = False):
+        """A cvodes integrator from the segment's own time 0 to the times ``grid``."""
         import casadi as ca
 
-        if not jit:
-            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid), opts)
+        opts = dict(self._cvodes_opts)
         # casadi writes a compiled integrator's C source to the current directory and, its
         # objects going to the private directory, never removes it: the source gets a name
         # of ours, removed once compiled (casadi is told not to).
         source = f"jit_supercav_{uuid.uuid4().hex}"
+        if jit:
+            # cvodes compiles the right-hand side and its Jacobian (about 1 s at -Og;
+            # compiling only the right-hand side is faster to build but runs about 25 %
+            # slower).
+            opts.update(jit_options(_JIT_INTEGRATOR_FLAGS), jit_name=source,
+                        jit_temp_suffix=False, jit_cleanup=False)
         try:
-            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid),
-                                 {**opts, "jit_name": source, "jit_temp_suffix": False,
-                                  "jit_cleanup": False})
+            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid), opts)
         finally:
             Path(source + ".c").unlink(missing_ok=True)
 
@@ -541,12 +536,10 @@ class Simulator:
                 except RuntimeError:
                     t = a
                 t = t if np.isfinite(t) else a
-                good = tout[(tout < t) & (tout <= self.time[-1])]
-                if end_extra:
-                    good = good[good < tout[-1]]
+                grid = tout[:-1] if end_extra else tout
+                good = grid[grid < t]
                 if good.size:  # the grid before the failure, integrated again
-                    part = self._integrator("partial", local_times(good, a),
-                                            self._cvodes_opts, False)
+                    part = self._integrator("partial", local_times(good, a))
                     try:
                         with quiet_casadi():
                             cols.append(part(x0=xa, p=P)["xf"].full())
