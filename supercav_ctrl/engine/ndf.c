@@ -14,9 +14,9 @@
 
 typedef long long int casadi_int;
 
-extern int ndf_rhs(const double **arg, double **res, casadi_int *iw, double *w, int mem);
-extern int ndf_jac(const double **arg, double **res, casadi_int *iw, double *w, int mem);
-extern int ndf_out(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+/* casadi's generated functions: (arg, res, iw, w, mem) */
+typedef int Generated(const double **arg, double **res, casadi_int *iw, double *w, int mem);
+extern Generated ndf_rhs, ndf_jac, ndf_out;
 
 #define MAX_ORDER 5
 #define NEWTON_MAXITER 4
@@ -45,18 +45,12 @@ static double rms(int n, const double *v, const double *scale) {
     return sqrt(s / n);
 }
 
-static void rhs(Ctx *c, double t, const double *x, double *f) {
+/* The right-hand side or the Jacobian's nonzeros at (t, x) into out; counted. */
+static void eval(Ctx *c, Generated *fn, double t, const double *x, double *out, long *count) {
     const double *arg[3] = {&t, x, c->P};
-    double *res[1] = {f};
-    ndf_rhs(arg, res, 0, c->w, 0);
-    c->nrhs++;
-}
-
-static void jac(Ctx *c, double t, const double *x) {
-    const double *arg[3] = {&t, x, c->P};
-    double *res[1] = {c->jv};
-    ndf_jac(arg, res, 0, c->w, 0);
-    c->njev++;
+    double *res[1] = {out};
+    fn(arg, res, 0, c->w, 0);
+    (*count)++;
 }
 
 /* W = I - cc J, factorized in place (L unit lower, U upper); 0 on a zero pivot. */
@@ -179,14 +173,14 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
     int next = 0, rc = NDF_OK;
     long since = 0;  /* steps since the last record */
     memcpy(y, x0, vec * sizeof(double));
-    rhs(&c, t, y, f);
+    eval(&c, ndf_rhs, t, y, f, &c.nrhs);
     /* the first step: scipy's select_initial_step (order 1) */
     for (int i = 0; i < n; i++) scale[i] = atol + fabs(y[i]) * rtol;
     double d0 = rms(n, y, scale), d1 = rms(n, f, scale);
     double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
     if (h0 > t_bound) h0 = t_bound;
     for (int i = 0; i < n; i++) tmp[i] = y[i] + h0 * f[i];
-    rhs(&c, h0, tmp, dy);
+    eval(&c, ndf_rhs, h0, tmp, dy, &c.nrhs);
     for (int i = 0; i < n; i++) dy[i] -= f[i];
     double d2 = rms(n, dy, scale) / h0;
     double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? fmax(1e-6, h0 * 1e-3)
@@ -195,7 +189,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
     double newton_tol = fmax(10 * 2.220446049250313e-16 / rtol, fmin(0.03, sqrt(rtol)));
     for (int i = 0; i < n; i++) { D[i] = y[i]; D[n + i] = f[i] * h_abs; }
     int order = 1, n_equal = 0, have_lu = 0;
-    jac(&c, t, y);
+    eval(&c, ndf_jac, t, y, c.jv, &c.njev);
     while (t < t_bound) {
         if (since >= max_steps) { rc = NDF_TOO_MANY_STEPS; goto done; }
         double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
@@ -239,7 +233,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
                 int k;
                 converged = 0;
                 for (k = 0; k < NEWTON_MAXITER; k++) {
-                    rhs(&c, t_new, ynew, f);
+                    eval(&c, ndf_rhs, t_new, ynew, f, &c.nrhs);
                     int finite = 1;
                     for (int i = 0; i < n; i++) if (!isfinite(f[i])) { finite = 0; break; }
                     if (!finite) break;
@@ -258,7 +252,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
                 }
                 n_iter = k + 1;
                 if (converged || current_jac) break;
-                jac(&c, t_new, ypred);
+                eval(&c, ndf_jac, t_new, ypred, c.jv, &c.njev);
                 have_lu = 0;
                 current_jac = 1;
             }
