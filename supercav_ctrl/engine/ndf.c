@@ -39,9 +39,10 @@ typedef struct {
     long nrhs, njev, nlu, nsteps;
 } Ctx;
 
-static double rms(int n, const double *v, const double *scale) {
+/* The scaled root mean square of e * v (the product rounded first, as scipy's). */
+static double rms(int n, double e, const double *v, const double *scale) {
     double s = 0.0;
-    for (int i = 0; i < n; i++) { double r = v[i] / scale[i]; s += r * r; }
+    for (int i = 0; i < n; i++) { double r = e * v[i] / scale[i]; s += r * r; }
     return sqrt(s / n);
 }
 
@@ -176,13 +177,13 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
     eval(&c, ndf_rhs, t, y, f, &c.nrhs);
     /* the first step: scipy's select_initial_step (order 1) */
     for (int i = 0; i < n; i++) scale[i] = atol + fabs(y[i]) * rtol;
-    double d0 = rms(n, y, scale), d1 = rms(n, f, scale);
+    double d0 = rms(n, 1.0, y, scale), d1 = rms(n, 1.0, f, scale);
     double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
     if (h0 > t_bound) h0 = t_bound;
     for (int i = 0; i < n; i++) tmp[i] = y[i] + h0 * f[i];
     eval(&c, ndf_rhs, h0, tmp, dy, &c.nrhs);
     for (int i = 0; i < n; i++) dy[i] -= f[i];
-    double d2 = rms(n, dy, scale) / h0;
+    double d2 = rms(n, 1.0, dy, scale) / h0;
     double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? fmax(1e-6, h0 * 1e-3)
                                              : pow(0.01 / fmax(d1, d2), 0.5);
     double h_abs = fmin(fmin(100 * h0, h1), t_bound);
@@ -239,7 +240,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
                     if (!finite) break;
                     for (int i = 0; i < n; i++) dy[i] = cc * f[i] - psi[i] - d[i];
                     solve(&c, dy);
-                    double dn = rms(n, dy, scale);
+                    double dn = rms(n, 1.0, dy, scale);
                     double rate = dn_old < 0 ? -1.0 : dn / dn_old;
                     if (rate >= 0 && (rate >= 1 ||
                         pow(rate, NEWTON_MAXITER - k) / (1 - rate) * dn > newton_tol)) break;
@@ -264,11 +265,8 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
                 continue;
             }
             safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + n_iter);
-            for (int i = 0; i < n; i++) {
-                scale[i] = atol + rtol * fabs(ynew[i]);
-                tmp[i] = econst[order] * d[i];
-            }
-            error_norm = rms(n, tmp, scale);
+            for (int i = 0; i < n; i++) scale[i] = atol + rtol * fabs(ynew[i]);
+            error_norm = rms(n, econst[order], d, scale);
             if (error_norm > 1) {
                 double factor = fmax(MIN_FACTOR, safety * pow(error_norm, -1.0 / (order + 1)));
                 h_abs *= factor;
@@ -290,15 +288,9 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
         for (int j = order; j >= 0; j--)
             for (int i = 0; i < n; i++) D[j * n + i] += D[(j + 1) * n + i];
         if (n_equal >= order + 1) {  /* a new order and step size */
-            double em = INFINITY, ep = INFINITY;
-            if (order > 1) {
-                for (int i = 0; i < n; i++) tmp[i] = econst[order - 1] * D[order * n + i];
-                em = rms(n, tmp, scale);
-            }
-            if (order < MAX_ORDER) {
-                for (int i = 0; i < n; i++) tmp[i] = econst[order + 1] * D[(order + 2) * n + i];
-                ep = rms(n, tmp, scale);
-            }
+            double em = order > 1 ? rms(n, econst[order - 1], D + order * n, scale) : INFINITY;
+            double ep = order < MAX_ORDER ? rms(n, econst[order + 1], D + (order + 2) * n, scale)
+                                          : INFINITY;
             double fm = pow(em, -1.0 / order), f0 = pow(error_norm, -1.0 / (order + 1)),
                    fp = pow(ep, -1.0 / (order + 2));
             int delta = -1;  /* numpy's argmax: the first of equal factors */
