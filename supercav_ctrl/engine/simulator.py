@@ -458,16 +458,12 @@ class Simulator:
                 out.append((x0, self.time[:1], P))
             X = integ(x0=xa, p=ca.vertcat(P, a))["xf"]
             xa = X[:, -1]
-            Xk = X[:, :-1] if end_extra else X
-            tk = tout[:-1] if end_extra else tout
-            if not end_extra and i < last:  # the sample at the breakpoint: the next segment's
-                Xk, tk, X_b, t_b = Xk[:, :-1], tk[:-1], Xk[:, -1], tk[-1:]
-            else:
-                X_b = None
-            if tk.size:
-                out.append((Xk, tk, P))
-            if X_b is not None:
-                out.append((X_b, t_b, ca.vertcat(p, S[:, i + 1])))
+            m = tout.size - int(end_extra)  # the grid samples of the segment
+            own = m - int(not end_extra and i < last)  # one at the breakpoint: the next one's
+            if own:
+                out.append((X[:, :own], tout[:own], P))
+            if own < m:
+                out.append((X[:, own:m], tout[own:m], ca.vertcat(p, S[:, i + 1])))
         return out
 
     def _output_map(self, idx, n, jit: bool | None = None):
@@ -527,6 +523,7 @@ class Simulator:
         for i, (integ, (a, _b, tout, end_extra)) in enumerate(
                 zip(self._cvodes(False), self.segments, strict=True)):
             P = np.concatenate([p, S[:, i], [a]])  # the segment's start: its time origin
+            m = tout.size - int(end_extra)  # the grid samples of the segment
             try:
                 with quiet_casadi():
                     X = integ(x0=xa, p=P)["xf"].full()
@@ -536,8 +533,7 @@ class Simulator:
                 except RuntimeError:
                     t = a
                 t = t if np.isfinite(t) else a
-                grid = tout[:-1] if end_extra else tout
-                good = grid[grid < t]
+                good = tout[:m][tout[:m] < t]
                 if good.size:  # the grid before the failure, integrated again
                     part = self._integrator("partial", local_times(good, a))
                     try:
@@ -548,9 +544,8 @@ class Simulator:
                         pass
                 return t, np.concatenate(times), np.hstack(cols)
             xa = X[:, -1]
-            keep = X[:, :-1] if end_extra else X
-            times.append(tout[:-1] if end_extra else tout)
-            cols.append(keep)
+            times.append(tout[:m])
+            cols.append(X[:, :m])
         return float(self.time[-1]), np.concatenate(times), np.hstack(cols)
 
 
