@@ -74,10 +74,7 @@ def _exogenous(exogenous, ref, env) -> list:
     """The exogenous vector r in the compiled order (``exogenous``: a
     :class:`~supercav_ctrl.engine.compiler.CompiledSystem`'s), from the reference and
     environment signals."""
-    parts = []
-    for _path, kind, _labels in exogenous:
-        parts += list(ref) if kind == "reference" else list(env)
-    return parts
+    return [v for _path, kind, _labels in exogenous for v in (ref if kind == "reference" else env)]
 
 
 def _scenario_inputs(spec, scenario: Scenario) -> list[np.ndarray]:
@@ -114,15 +111,13 @@ class Runner:
         self.blocks = blocks  # None (one cvodes call) or (nblocks, steps, records)
         self._maps = {}
 
-    def __getstate__(self):
-        state = {k: v for k, v in self.__dict__.items() if k not in ("fn", "_maps", "_blob")}
-        state["fn"] = self._blob if self._blob is not None else compress(self.fn)
+    def __getstate__(self):  # the function travels as its compressed serialization
+        state = {k: v for k, v in self.__dict__.items() if k not in ("fn", "_maps")}
+        state["_blob"] = self._blob if self._blob is not None else compress(self.fn)
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self._blob = state.pop("fn")
-        del self.__dict__["fn"]
         self.fn = decompress(self._blob)
         self._maps = {}
 
