@@ -376,17 +376,15 @@ class Simulator:
                 self.ndf_library(), rows, idx, states, self.segments, self.time,
                 self._input_spec, self.rtol, self.atol, self.max_num_steps)
             return runner
+        fn = self._run_function(idx, states, False)  # with jit: what keys the compiled one
         blob = None
         if self.jit:  # compiled to C, or loaded compiled from the disk cache
             t0 = _time.perf_counter()
-            plain = self._run_function(idx, states, False)
-            fn, hit, blob = cached(f"{_key(plain, JIT_KEY)}.casadi.z",
+            fn, hit, blob = cached(f"{_key(fn, JIT_KEY)}.casadi.z",
                                    lambda: self._run_function(idx, states, True),
                                    decompress, compress)
             self.from_cache = hit if not self._runners else self.from_cache and hit
             self.compile_time += _time.perf_counter() - t0
-        else:
-            fn = self._run_function(idx, states, False)
         blocks = None if not self.fixed_step else \
             (self.nblocks, self.block_steps, self.time.size)
         runner = self._runners[key] = Runner(fn, rows, states, self._input_spec, self.time,
