@@ -44,10 +44,10 @@ class _Evaluator:
         self.fn = fn
         self.buf, self.ev = fn.buffer()
         self.t = np.zeros(1)
-        # a matrix result is column-major in casadi: filled as its transpose, returned as is
+        # a matrix result is column-major in casadi: filled as its transpose, returned
+        # transposed (a vector's .T is itself)
         rows, cols = fn.size_out(0)
         self.shape = (rows,) if cols == 1 else (cols, rows)
-        self.transpose = cols != 1
 
     def __call__(self, t, x):
         self.t[0] = t
@@ -57,7 +57,7 @@ class _Evaluator:
         self.buf.set_arg(1, memoryview(x))
         self.buf.set_res(0, memoryview(out))
         self.ev()
-        return out.T if self.transpose else out
+        return out.T
 
 
 def scenario_signals(compiled, loop, scenario: Scenario, t):

@@ -557,11 +557,11 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
     held = loop.sample_time is None and options.get("integrator") == "hold"
     run = (held and options.get("hold"), _time_key(scenario, loop.sample_time is None and not held),
            tuple(sorted((k, v) for k, v in options.items() if k != "hold")))
+    # a loop's own simulators, by run (with parameter overrides: a throwaway dict)
     mine = loop.__dict__.setdefault("_simulators", {}) if not params else {}
     if run in mine and mine[run] in _SIMULATORS.values():  # this loop's own, still kept
         return mine[run]
     key = (structure_of(loop, params), loop.bounds, *run)
-    sim = remembered(_SIMULATORS, key, lambda: Simulator(loop, scenario, params, **options))
-    if not params:
-        mine[run] = sim
+    mine[run] = sim = remembered(_SIMULATORS, key,
+                                 lambda: Simulator(loop, scenario, params, **options))
     return sim
