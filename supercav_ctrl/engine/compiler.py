@@ -257,7 +257,6 @@ def _verify(block, fn_sym, value, nx, nu, rng_seed=20261215):
     points += [(float(rng.uniform(0, 5)), rng.normal(0, 0.1, nx), rng.normal(0, 0.1, nu))
                for _ in range(3)]
     pvec = np.array(_numbers(value)[0], dtype=float)
-    checked = 0
     for t, x, u in points:
         try:
             ref_u = np.asarray(block.updfcn(t, x, u, value), dtype=float).ravel() \
@@ -280,8 +279,6 @@ def _verify(block, fn_sym, value, nx, nu, rng_seed=20261215):
                     f"depends on values the trace cannot see (float(), math.*, a Python "
                     f"branch): write it with numpy functions or declare it with "
                     f"supercav_ctrl.lawsys")
-        checked += 1
-    return checked
 
 
 # ----------------------------------------------------------------------------- compiling
