@@ -81,23 +81,19 @@ class NDFFailed(SimulationFailed):
 def lu_pattern(sparsity, n: int):
     """Rows below and columns right of each pivot of I - cJ, eliminated without pivoting in
     the natural order, fill included: ``(lptr, lidx, uptr, uidx)`` and the fill count."""
-    A = np.eye(n, dtype=bool)
-    colind, row = sparsity.colind(), sparsity.row()
-    for j in range(n):
-        A[row[colind[j]:colind[j + 1]], j] = True
+    import casadi as ca
+
+    A = np.eye(n, dtype=bool) | (ca.DM.ones(sparsity).full() != 0)
     before = int(A.sum())
-    lidx, uidx, lptr, uptr = [], [], [0], [0]
     for k in range(n):  # column k below and row k right of the pivot are final from here on
         rows = np.nonzero(A[k + 1:, k])[0] + k + 1
         cols = np.nonzero(A[k, k + 1:])[0] + k + 1
-        if rows.size and cols.size:
-            A[np.ix_(rows, cols)] = True
-        lidx += rows.tolist()
-        uidx += cols.tolist()
-        lptr.append(len(lidx))
-        uptr.append(len(uidx))
-    arrays = tuple(np.array(v, dtype=np.int32) for v in (lptr, lidx, uptr, uidx))
-    return arrays, int(A.sum()) - before
+        A[np.ix_(rows, cols)] = True
+    L = np.tril(A, -1)  # per pivot: the rows of its column below it, in order
+    U = np.triu(A, 1)  # and the columns of its row right of it
+    arrays = (np.r_[0, np.cumsum(L.sum(axis=0))], np.nonzero(L.T)[1],
+              np.r_[0, np.cumsum(U.sum(axis=1))], np.nonzero(U)[1])
+    return tuple(a.astype(np.int32) for a in arrays), int(A.sum()) - before
 
 
 class NDFLibrary:
