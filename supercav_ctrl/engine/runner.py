@@ -126,13 +126,11 @@ class Runner:
         return _scenario_inputs(self.input_spec, scenario)
 
     def _mapped(self, n: int, threads: int) -> BufferedCall:
-        key = (n, threads)
-        call = self._maps.get(key)
-        if call is None:
+        if (n, threads) not in self._maps:
             fn = self.fn if n == 1 else (self.fn.map(n, "thread", threads) if threads > 1
                                          else self.fn.map(n))
-            call = self._maps[key] = BufferedCall(fn)
-        return call
+            self._maps[n, threads] = BufferedCall(fn)
+        return self._maps[n, threads]
 
     def run(self, x0s, ps, inputs, threads: int = 1):
         """Outputs of ``n`` points: ``Y`` (n x rows x time), and ``X`` (n x nx x time) first
