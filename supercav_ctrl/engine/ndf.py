@@ -42,7 +42,7 @@ import numpy as np
 
 from ..model.domain import SimulationFailed
 from ..model.errors import InputError
-from .cache import _key, c_compiler, cached, compile_directory
+from .cache import _key, c_compiler, cached, compile_directory, write_atomic
 from .runner import Runner, local_times
 
 __all__ = ["NDFLibrary", "NDFRunner", "NDFFailed", "NDF_FLAGS"]
@@ -59,10 +59,10 @@ NDF_FLAGS = (("ndf_rhs", "-O2"), ("ndf_jac", "-Og"), ("ndf_out", "-O2"), ("ndf",
 _CODES = {-1: "the step size became too small", -2: "a zero pivot in the Newton matrix",
           -3: "too many steps", -4: "out of memory"}
 
-_D = ctypes.POINTER(ctypes.c_double)
-_I32 = ctypes.POINTER(ctypes.c_int)
-_I64 = ctypes.POINTER(ctypes.c_longlong)
-_L = ctypes.POINTER(ctypes.c_long)
+#: The library's array arguments: numpy arrays passed as they are (ctypes checks the type,
+#: numpy that they are contiguous).
+_D, _I32, _I64, _L = (np.ctypeslib.ndpointer(t, flags="C_CONTIGUOUS")
+                      for t in (np.float64, np.int32, np.int64, np.int_))
 
 
 class NDFFailed(SimulationFailed):
@@ -78,34 +78,22 @@ class NDFFailed(SimulationFailed):
         return self.message
 
 
-def _compiler() -> str:
-    cc = c_compiler()
-    if cc is None:
-        raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler (cc, "
-                         "gcc or clang on the PATH, or $CC); use integrator='cvodes'")
-    return cc
-
-
 def lu_pattern(sparsity, n: int):
     """Rows below and columns right of each pivot of I - cJ, eliminated without pivoting in
     the natural order, fill included: ``(lptr, lidx, uptr, uidx)`` and the fill count."""
-    A = np.eye(n, dtype=bool)
-    colind, row = sparsity.colind(), sparsity.row()
-    for j in range(n):
-        A[row[colind[j]:colind[j + 1]], j] = True
+    import casadi as ca
+
+    A = np.eye(n, dtype=bool) | (ca.DM.ones(sparsity).full() != 0)
     before = int(A.sum())
-    lidx, uidx, lptr, uptr = [], [], [0], [0]
     for k in range(n):  # column k below and row k right of the pivot are final from here on
         rows = np.nonzero(A[k + 1:, k])[0] + k + 1
         cols = np.nonzero(A[k, k + 1:])[0] + k + 1
-        if rows.size and cols.size:
-            A[np.ix_(rows, cols)] = True
-        lidx += rows.tolist()
-        uidx += cols.tolist()
-        lptr.append(len(lidx))
-        uptr.append(len(uidx))
-    arrays = tuple(np.array(v, dtype=np.int32) for v in (lptr, lidx, uptr, uidx))
-    return arrays, int(A.sum()) - before
+        A[np.ix_(rows, cols)] = True
+    L = np.tril(A, -1)  # per pivot: the rows of its column below it, in order
+    U = np.triu(A, 1)  # and the columns of its row right of it
+    arrays = (np.r_[0, np.cumsum(L.sum(axis=0))], np.nonzero(L.T)[1],
+              np.r_[0, np.cumsum(U.sum(axis=1))], np.nonzero(U)[1])
+    return tuple(a.astype(np.int32) for a in arrays), int(A.sum()) - before
 
 
 class NDFLibrary:
@@ -148,7 +136,10 @@ class NDFLibrary:
         with its flags (:data:`NDF_FLAGS`), the parts side by side, then linked."""
         import casadi as ca
 
-        cc = _compiler()
+        cc = c_compiler()
+        if cc is None:
+            raise InputError("integrator='ndf' compiles the loop to C and needs a C compiler "
+                             "(cc, gcc or clang on the PATH, or $CC); use integrator='cvodes'")
         flags = dict(NDF_FLAGS)
         with tempfile.TemporaryDirectory() as tmp:
             sources = {"ndf": SOURCE}
@@ -178,23 +169,16 @@ class NDFLibrary:
         where = compile_directory() or tempfile.mkdtemp(prefix="supercav_ctrl_ndf_")
         path = Path(where) / f"ndf_{self.key[:32]}.so"
         if not path.is_file():
-            with tempfile.NamedTemporaryFile(dir=where, suffix=".tmp", delete=False) as f:
-                f.write(zlib.decompress(self.binary))
-            os.replace(f.name, path)  # atomic: another process sees all of it or nothing
-        lib = self._lib = ctypes.CDLL(str(path))
-        lib.ndf_segment.restype = ctypes.c_int
+            write_atomic(path, zlib.decompress(self.binary))
+        lib = self._lib = ctypes.CDLL(str(path))  # both functions return an int (the default)
         lib.ndf_segment.argtypes = [ctypes.c_int, _D, _D, ctypes.c_int, _D, ctypes.c_double,
                                     ctypes.c_double, ctypes.c_long, _I64, _I64, ctypes.c_int,
                                     _I32, _I32, _I32, _I32, ctypes.c_int, _D, _L, _D]
-        lib.ndf_outputs.restype = ctypes.c_int
         lib.ndf_outputs.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, _D, _D,
                                     ctypes.c_int, _D, _I32, ctypes.c_int, _D]
 
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_lib"] = None
-        state.pop("functions", None)  # the binary carries them
-        return state
+    def __getstate__(self):  # the binary carries the functions; loaded again on arrival
+        return {k: v for k, v in self.__dict__.items() if k not in ("_lib", "functions")}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -211,15 +195,11 @@ class NDFLibrary:
         if not X.flags.c_contiguous or X.shape[0] < trec.size or X.shape[1] != self.n:
             raise ValueError("ndf: the state buffer must be C-contiguous, records x states")
         stats = np.zeros(5, dtype=np.int_)
-        reached = ctypes.c_double(0.0)
-        rc = lib.ndf_segment(self.n, x0.ctypes.data_as(_D), P.ctypes.data_as(_D), trec.size,
-                             trec.ctypes.data_as(_D), rtol, atol, max_steps,
-                             self.colind.ctypes.data_as(_I64), self.row.ctypes.data_as(_I64),
-                             self.nnz, self.lptr.ctypes.data_as(_I32),
-                             self.lidx.ctypes.data_as(_I32), self.uptr.ctypes.data_as(_I32),
-                             self.uidx.ctypes.data_as(_I32), self.szw, X.ctypes.data_as(_D),
-                             stats.ctypes.data_as(_L), ctypes.byref(reached))
-        return rc, stats, reached.value
+        reached = np.zeros(1)
+        rc = lib.ndf_segment(self.n, x0, P, trec.size, trec, rtol, atol, max_steps, self.colind,
+                             self.row, self.nnz, self.lptr, self.lidx, self.uptr, self.uidx,
+                             self.szw, X, stats, reached)
+        return rc, stats, float(reached[0])
 
     def outputs(self, T, X, Ps, pidx, Y):
         """Outputs at the records into ``Y`` (len(T) x ny, C-contiguous), record k evaluated
@@ -231,9 +211,7 @@ class NDFLibrary:
         if not (X.flags.c_contiguous and Y.flags.c_contiguous) or X.shape[0] < T.size \
                 or Y.shape[0] < T.size or Y.shape[1] != self.ny:
             raise ValueError("ndf: the buffers must be C-contiguous, records x values")
-        lib.ndf_outputs(self.n, self.ny, T.size, T.ctypes.data_as(_D), X.ctypes.data_as(_D),
-                        Ps.shape[1], Ps.ctypes.data_as(_D), pidx.ctypes.data_as(_I32),
-                        self.szw, Y.ctypes.data_as(_D))
+        lib.ndf_outputs(self.n, self.ny, T.size, T, X, Ps.shape[1], Ps, pidx, self.szw, Y)
         return Y
 
 
@@ -259,10 +237,9 @@ class NDFRunner(Runner):
     def _buffers(self):
         """This thread's state and output buffers (reused by :meth:`run`: fresh memory of
         this size costs more in page faults than the outputs themselves)."""
-        buf = getattr(self._local, "buf", None)
-        if buf is None:
-            buf = self._local.buf = self._new_buffers()
-        return buf
+        if not hasattr(self._local, "buf"):
+            self._local.buf = self._new_buffers()
+        return self._local.buf
 
     def _new_buffers(self):
         # one row more than the grid: a segment whose end is not a grid time writes it there
@@ -285,9 +262,7 @@ class NDFRunner(Runner):
         X[0] = np.asarray(x0, dtype=float).reshape(-1)
         p = np.asarray(p, dtype=float).reshape(-1)
         pidx = np.zeros(T.size, dtype=np.int32)
-        Ps = np.empty((len(self._plan), p.size + S.shape[0]))
-        Ps[:, :p.size] = p
-        Ps[:, p.size:] = np.asarray(S, dtype=float).T
+        Ps = np.column_stack([np.tile(p, (len(self._plan), 1)), np.asarray(S, dtype=float).T])
         k = 1  # the next record
         last = len(self._plan) - 1
         counts = np.zeros(4, dtype=np.int64)
@@ -337,9 +312,7 @@ class NDFRunner(Runner):
         return [Xs, Y] if self.states else [Y]
 
     def __getstate__(self):
-        state = dict(self.__dict__)
-        state.pop("_local", None)
-        return state
+        return {k: v for k, v in self.__dict__.items() if k != "_local"}
 
     def __setstate__(self, state):
         self.__dict__.update(state)

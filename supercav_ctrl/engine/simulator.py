@@ -208,11 +208,11 @@ class Simulator:
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
         self._ps = self.model_loop.plant_states
         c = self.compiled
+        x = ca.SX.sym("x", self.nx)
+        p = ca.SX.sym("p", self.np)
         if not self.fixed_step:
             self.time = scenario.timepts
             t = ca.SX.sym("t")
-            x = ca.SX.sym("x", self.nx)
-            p = ca.SX.sym("p", self.np)
             s = ca.SX.sym("s", len(_SEGMENT_ROWS))
             spec = SimpleNamespace(depth=s[0], shape=self._ref_shape[0], time=s[1],
                                    pitch=self._ref_shape[1])
@@ -265,8 +265,6 @@ class Simulator:
             self.block_steps = self.block_records * self.every
             self.nblocks = math.ceil(nrec / self.block_records)
             self.sample_times = np.arange(self.nblocks * self.block_steps) * Ts
-            x = ca.SX.sym("x", self.nx)
-            p = ca.SX.sym("p", self.np)
             d = ca.SX.sym("d", 1 + c.nr)  # time and exogenous signals at the sample
             r = d[1:]
             x_next = c.update(d[0], x, r, p)
@@ -286,36 +284,33 @@ class Simulator:
     # ------------------------------------------------------------------ compiled pieces
     def _cvodes(self, jit: bool) -> list:
         """The cvodes integrators of the segments, compiled to C if ``jit`` (built once)."""
-        if jit in self._integrators:
-            return self._integrators[jit]
-        opts = dict(self._cvodes_opts)
-        if jit:
-            # cvodes compiles the right-hand side and its Jacobian (about 1 s at -Og;
-            # compiling only the right-hand side is faster to build but runs about 25 %
-            # slower).
-            opts.update(jit_options(_JIT_INTEGRATOR_FLAGS))
-        shared: dict = {}
-        out = self._integrators[jit] = []
-        for a, _b, tout, _e in self.segments:
-            local = tuple(local_times(tout, a))
-            if local not in shared:
-                shared[local] = self._integrator(f"segment{len(shared)}", local, opts, jit)
-            out.append(shared[local])
-        return out
+        if jit not in self._integrators:
+            shared: dict = {}
+            for a, _b, tout, _e in self.segments:
+                local = tuple(local_times(tout, a))
+                if local not in shared:
+                    shared[local] = self._integrator(f"segment{len(shared)}", local, jit)
+            self._integrators[jit] = [shared[tuple(local_times(tout, a))]
+                                      for a, _b, tout, _e in self.segments]
+        return self._integrators[jit]
 
-    def _integrator(self, name: str, grid, opts: dict, jit: bool):
+    def _integrator(self, name: str, grid, jit: bool = False):
+        """A cvodes integrator from the segment's own time 0 to the times ``grid``."""
         import casadi as ca
 
-        if not jit:
-            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid), opts)
+        opts = dict(self._cvodes_opts)
         # casadi writes a compiled integrator's C source to the current directory and, its
         # objects going to the private directory, never removes it: the source gets a name
         # of ours, removed once compiled (casadi is told not to).
         source = f"jit_supercav_{uuid.uuid4().hex}"
+        if jit:
+            # cvodes compiles the right-hand side and its Jacobian (about 1 s at -Og;
+            # compiling only the right-hand side is faster to build but runs about 25 %
+            # slower).
+            opts.update(jit_options(_JIT_INTEGRATOR_FLAGS), jit_name=source,
+                        jit_temp_suffix=False, jit_cleanup=False)
         try:
-            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid),
-                                 {**opts, "jit_name": source, "jit_temp_suffix": False,
-                                  "jit_cleanup": False})
+            return ca.integrator(name, "cvodes", self._dae, 0.0, list(grid), opts)
         finally:
             Path(source + ".c").unlink(missing_ok=True)
 
@@ -381,17 +376,15 @@ class Simulator:
                 self.ndf_library(), rows, idx, states, self.segments, self.time,
                 self._input_spec, self.rtol, self.atol, self.max_num_steps)
             return runner
+        fn = self._run_function(idx, states, False)  # with jit: what keys the compiled one
         blob = None
         if self.jit:  # compiled to C, or loaded compiled from the disk cache
             t0 = _time.perf_counter()
-            plain = self._run_function(idx, states, False)
-            fn, hit, blob = cached(f"{_key(plain, JIT_KEY)}.casadi.z",
+            fn, hit, blob = cached(f"{_key(fn, JIT_KEY)}.casadi.z",
                                    lambda: self._run_function(idx, states, True),
                                    decompress, compress)
             self.from_cache = hit if not self._runners else self.from_cache and hit
             self.compile_time += _time.perf_counter() - t0
-        else:
-            fn = self._run_function(idx, states, False)
         blocks = None if not self.fixed_step else \
             (self.nblocks, self.block_steps, self.time.size)
         runner = self._runners[key] = Runner(fn, rows, states, self._input_spec, self.time,
@@ -463,16 +456,12 @@ class Simulator:
                 out.append((x0, self.time[:1], P))
             X = integ(x0=xa, p=ca.vertcat(P, a))["xf"]
             xa = X[:, -1]
-            Xk = X[:, :-1] if end_extra else X
-            tk = tout[:-1] if end_extra else tout
-            if not end_extra and i < last:  # the sample at the breakpoint: the next segment's
-                Xk, tk, X_b, t_b = Xk[:, :-1], tk[:-1], Xk[:, -1], tk[-1:]
-            else:
-                X_b = None
-            if tk.size:
-                out.append((Xk, tk, P))
-            if X_b is not None:
-                out.append((X_b, t_b, ca.vertcat(p, S[:, i + 1])))
+            m = tout.size - int(end_extra)  # the grid samples of the segment
+            own = m - int(not end_extra and i < last)  # one at the breakpoint: the next one's
+            if own:
+                out.append((X[:, :own], tout[:own], P))
+            if own < m:
+                out.append((X[:, own:m], tout[own:m], ca.vertcat(p, S[:, i + 1])))
         return out
 
     def _output_map(self, idx, n, jit: bool | None = None):
@@ -532,6 +521,7 @@ class Simulator:
         for i, (integ, (a, _b, tout, end_extra)) in enumerate(
                 zip(self._cvodes(False), self.segments, strict=True)):
             P = np.concatenate([p, S[:, i], [a]])  # the segment's start: its time origin
+            m = tout.size - int(end_extra)  # the grid samples of the segment
             try:
                 with quiet_casadi():
                     X = integ(x0=xa, p=P)["xf"].full()
@@ -541,12 +531,9 @@ class Simulator:
                 except RuntimeError:
                     t = a
                 t = t if np.isfinite(t) else a
-                good = tout[(tout < t) & (tout <= self.time[-1])]
-                if end_extra:
-                    good = good[good < tout[-1]]
+                good = tout[:m][tout[:m] < t]
                 if good.size:  # the grid before the failure, integrated again
-                    part = self._integrator("partial", local_times(good, a),
-                                            self._cvodes_opts, False)
+                    part = self._integrator("partial", local_times(good, a))
                     try:
                         with quiet_casadi():
                             cols.append(part(x0=xa, p=P)["xf"].full())
@@ -555,9 +542,8 @@ class Simulator:
                         pass
                 return t, np.concatenate(times), np.hstack(cols)
             xa = X[:, -1]
-            keep = X[:, :-1] if end_extra else X
-            times.append(tout[:-1] if end_extra else tout)
-            cols.append(keep)
+            times.append(tout[:m])
+            cols.append(X[:, :m])
         return float(self.time[-1]), np.concatenate(times), np.hstack(cols)
 
 
@@ -571,11 +557,11 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
     held = loop.sample_time is None and options.get("integrator") == "hold"
     run = (held and options.get("hold"), _time_key(scenario, loop.sample_time is None and not held),
            tuple(sorted((k, v) for k, v in options.items() if k != "hold")))
+    # a loop's own simulators, by run (with parameter overrides: a throwaway dict)
     mine = loop.__dict__.setdefault("_simulators", {}) if not params else {}
     if run in mine and mine[run] in _SIMULATORS.values():  # this loop's own, still kept
         return mine[run]
     key = (structure_of(loop, params), loop.bounds, *run)
-    sim = remembered(_SIMULATORS, key, lambda: Simulator(loop, scenario, params, **options))
-    if not params:
-        mine[run] = sim
+    mine[run] = sim = remembered(_SIMULATORS, key,
+                                 lambda: Simulator(loop, scenario, params, **options))
     return sim
