@@ -55,7 +55,7 @@ from ..loop.reference import reference_signals
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..model.discretize import check_sample_time, discretize
 from ..model.domain import SimulationFailed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..model.ops import casadi_ops
 from ..model.vehicle import mass_change_error
 from .cache import _key, cached, compress, decompress
@@ -182,9 +182,7 @@ class Simulator:
         if not isinstance(loop, ClosedLoop):
             raise TypeError(f"the casadi engine simulates a ClosedLoop from closed_loop(), got "
                             f"{type(loop).__name__}")
-        if integrator not in INTEGRATORS:
-            raise InputError(f"integrator = {integrator!r} is unknown; valid: "
-                             + ", ".join(map(repr, INTEGRATORS)))
+        check_choice("integrator", integrator, INTEGRATORS)
         self.loop = loop
         self.held = integrator == "hold" and loop.sample_time is None
         self.model_loop = held_loop(loop, hold, substeps) if self.held else loop
