@@ -57,6 +57,7 @@ from ..controllers.registry import describe, resolve_controller
 from ..engine.compiler import compile_system
 from ..model.discretize import DISCRETIZATIONS, check_sample_time, discretization_of, discretize
 from ..model.errors import InputError
+from ..runs.backends import check_params
 from ..runs.files import metadata, write_json
 from . import text
 from .text import c_identifier, param_groups, unique_identifiers
@@ -329,6 +330,8 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
         Unknown controller or setting, sample time out of range, ``out`` not a
         writable directory, a name that is not a C identifier -- all before
         anything is generated or written.
+    TypeError
+        ``params`` not a dict.
     """
     Ts = check_export_sample_time(sample_time)
     directory = check_out_dir(out)
@@ -337,10 +340,7 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
     ctrl, _spec, _factory = resolve_controller(controller, settings=settings)
     continuous = ctrl if ctrl.dt in (0, None) else None
     system = discretize(ctrl, Ts)
-    unknown = sorted(set(params or {}) - set(system.params))
-    if unknown:
-        raise InputError(f"params: {', '.join(map(repr, unknown))} is not a parameter of "
-                         f"{system.name!r}; parameters: {', '.join(sorted(system.params))}")
+    check_params(params, system, repr(system.name))
     if name is None:
         name = c_identifier(ctrl.name).lower()
         name = name if re.match(r"[a-z_]", name) and name not in _C_KEYWORDS else f"c_{name}"

@@ -44,7 +44,8 @@ from ..loop.scenarios import Scenario
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError, check_choice
 
-__all__ = ["Backend", "BACKENDS", "INTEGRATORS", "backend", "record", "respond", "run_params"]
+__all__ = ["Backend", "BACKENDS", "INTEGRATORS", "backend", "check_params", "record", "respond",
+           "run_params"]
 
 #: Every ``integrator=`` value and the back ends that take it: ``solve_ivp``'s methods
 #: for the python-control paths; for the engine its own BDF in C (``ndf``), casadi's
@@ -63,19 +64,24 @@ INTEGRATORS = {
 JACOBIAN_METHODS = ("LSODA", "Radau")
 
 
-def run_params(loop, scenario: Scenario, params: dict | None = None) -> dict:
-    """The python-control parameters of a run: the caller's overrides, checked, and the
-    scenario."""
+def check_params(params, system, of: str = "the loop") -> dict:
+    """A copy of ``params``, python-control parameter overrides of ``system``, checked: a
+    dict (else ``TypeError``) of its parameters (else ``InputError`` naming them and ``of``,
+    who has them)."""
     if params is not None and not isinstance(params, dict):
         raise TypeError(f"params must be a dict of python-control parameters, got "
                         f"{type(params).__name__}")
-    out = dict(params or {})
-    unknown = sorted(set(out) - set(loop.params))
+    unknown = sorted(set(params or {}) - set(system.params))
     if unknown:
-        raise InputError(f"params: {', '.join(map(repr, unknown))} is not a parameter of the "
-                         f"loop; parameters: {', '.join(sorted(loop.params))}")
-    out["scenario"] = scenario
-    return out
+        raise InputError(f"params: {', '.join(map(repr, unknown))} is not a parameter of "
+                         f"{of}; parameters: {', '.join(sorted(system.params))}")
+    return dict(params or {})
+
+
+def run_params(loop, scenario: Scenario, params: dict | None = None) -> dict:
+    """The python-control parameters of a run: the caller's overrides, checked
+    (:func:`check_params`), and the scenario."""
+    return {**check_params(params, loop), "scenario": scenario}
 
 
 def record(loop, scenario, **solver) -> dict:
