@@ -16,7 +16,6 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     batch_from,
-    check_unique,
     controller_from,
     integer,
     scenario_from,
@@ -55,16 +54,13 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..studies.design import DesignSpace
-    from ..studies.sweep import grid_points, parse_grid, sweep
+    from ..studies.sweep import check_grid, sweep
 
     controller = controller_from(args)
     fixed = study_settings(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
-    axes = [parse_grid(g, space, args.max_points) for g in args.grid]
-    check_unique("--grid: parameter", [name for name, _ in axes])
-    grid = dict(axes)
-    grid_points(grid, args.max_points)
+    grid = check_grid(args.grid, space, args.max_points)
     for name, values in grid.items():  # every value where it lands, before any work
         for v in dict.fromkeys(values):
             space.check({name: v})

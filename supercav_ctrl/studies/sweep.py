@@ -47,8 +47,8 @@ from ..runs.points import controller_label, study
 from ..runs.store import STATUSES, TableRows
 from .design import INTEGER_AXES, DesignSpace
 
-__all__ = ["sweep", "SweepTable", "parse_grid", "axis_names", "grid_points", "MAX_POINTS",
-           "MAX_VALUE", "TABLE"]
+__all__ = ["sweep", "SweepTable", "parse_grid", "check_grid", "axis_names", "grid_points",
+           "MAX_POINTS", "MAX_VALUE", "TABLE"]
 
 #: ``sweep.csv``: what a row is and its columns.
 TABLE = Table("sweep", "sweep.csv", "one grid point",
@@ -152,13 +152,19 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
     return name, _clean(f"grid {spec!r}", name, values)
 
 
-def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
+def check_grid(grid, space: DesignSpace, max_points: int = MAX_POINTS) -> dict[str, list]:
+    """The axes of a grid -- ``{name: values}``, or ``"NAME=SPEC"`` strings (:func:`parse_grid`)
+    -- checked: at least one, each a name of ``space`` given once, with numbers (integers on
+    an integer axis) within :data:`MAX_VALUE`, and at most ``max_points`` points
+    (:func:`grid_points`).  Returns ``{name: values}``; raises ``InputError`` naming the
+    problem."""
     if isinstance(grid, str):
         grid = [grid]
     if not grid:  # None or no axis
         raise InputError("sweep: give at least one grid axis")
     out: dict[str, list] = {}
-    items = grid.items() if isinstance(grid, Mapping) else [parse_grid(g, space) for g in grid]
+    items = (grid.items() if isinstance(grid, Mapping)
+             else [parse_grid(g, space, max_points) for g in grid])
     for name, values in items:
         if name in out:
             raise InputError(f"grid: parameter {name!r} given twice")
@@ -170,6 +176,7 @@ def _normalize_grid(grid, space: DesignSpace) -> dict[str, list]:
         if not values:
             raise InputError(f"grid {name}: empty range")
         out[name] = _clean(f"grid {name}", name, values)
+    grid_points(out, max_points)
     return out
 
 
@@ -309,9 +316,9 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     jobs = executor_of(executor, parallel, scheduler, jobs)
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle,
                         planing=planing)
-    grid = _normalize_grid(grid, space)
+    grid = check_grid(grid, space, max_points)
     names = tuple(grid)
-    values = [dict(zip(names, v, strict=True)) for v in grid_points(grid, max_points)]
+    values = [dict(zip(names, v, strict=True)) for v in itertools.product(*grid.values())]
     signature = {"controller": controller_label(controller),
                  "scenario": space.scenario.as_dict(), "grid": grid,
                  "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
