@@ -73,8 +73,9 @@ def run(args) -> int:
                    for m in args.method for N in args.order] for a in args.alpha}
     out = prepare_out(args.out)
     rows = [oustaloup_accuracy(a, wb, wh, N, method=m, **shape, signal_band=args.signal_band,
-                               window=args.window, points_per_decade=args.points_per_decade)
-            for a in args.alpha for m in args.method for N in args.order]
+                               window=args.window, points_per_decade=args.points_per_decade,
+                               sys=sys)
+            for a in args.alpha for m, N, sys in filters[a]]
 
     inputs = {k: getattr(args, k) for k in ("alpha", "band", "order", "method", "form", "b",
                                             "d", "signal_band", "window", "points_per_decade")}

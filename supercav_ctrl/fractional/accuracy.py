@@ -106,6 +106,7 @@ def oustaloup_accuracy(
     signal_band: tuple[float, float] | None = None,
     window: tuple[float, float] | None = None,
     points_per_decade: int = 200,
+    sys=None,
 ) -> dict:
     """Accuracy of a filter against the ideal operator, in frequency and in time.
 
@@ -122,6 +123,9 @@ def oustaloup_accuracy(
         band).
     points_per_decade : int
         Density of the logarithmic frequency and time grids.
+    sys : control.StateSpace, optional
+        The filter :func:`oustaloup` builds from these arguments, already built (not
+        built again).
 
     Returns
     -------
@@ -149,7 +153,8 @@ def oustaloup_accuracy(
     from scipy.special import gamma
 
     zeros, poles, gain = oustaloup_zpk(alpha, wb, wh, N, method=method, b=b, d=d)
-    sys = oustaloup(alpha, wb, wh, N, method=method, b=b, d=d, form=form)
+    if sys is None:
+        sys = oustaloup(alpha, wb, wh, N, method=method, b=b, d=d, form=form)
     wc = math.sqrt(wb * wh)
     refined = method == "refined"
     row = dict(alpha=float(alpha), method=method, N=int(N), wb=float(wb), wh=float(wh),
