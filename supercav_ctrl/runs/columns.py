@@ -181,13 +181,17 @@ class Table:
     sparse : tuple of str
         Columns kept although they may be empty on every row of a small study (they do
         not apply there), so that the table's columns do not depend on what it found.
+    types : dict, optional
+        ``{column: type}``, as written (``"float"``, ``"str | None"``, ...): the field
+        types of a table declared by :func:`table` (empty for one declared here).
     """
 
     def __init__(self, command: str, name: str, row: str, columns, own=None, *,
-                 optional=OPTIONAL_COLUMNS, sparse=()):
+                 optional=OPTIONAL_COLUMNS, sparse=(), types=None):
         self.command, self.name, self.row = command, name, row
         self.columns, self.own = list(columns), dict(own or {})
         self.optional, self.sparse = tuple(optional), tuple(sparse)
+        self.types = dict(types or {})
         TABLES[(command, name)] = self
 
     def names(self, *families) -> list[str]:
@@ -259,12 +263,14 @@ def table(command: str, name: str, row: str, *, sparse=()):
     :class:`~supercav_ctrl.VehicleParams`) gives its ``[unit]`` and meaning; a field
     without one is a shared name (:func:`describe`) or another table's of the command.
     A field typed ``... | None`` is optional: left out of the file when no row has
-    anything in it.  The class is replaced by its table (it is only the declaration).
+    anything in it.  The class is replaced by its table (it is only the declaration),
+    which keeps the fields' types (:attr:`Table.types`: a blank row by type, for one).
     """
     def declare(cls) -> Table:
         docs = field_docs(cls)
         optional = [f for f, ann in cls.__annotations__.items() if "None" in str(ann)]
         return Table(command, name, row, list(cls.__annotations__),
                      {f: _unit_and_meaning(doc) for f, doc in docs.items()},
-                     optional=(*OPTIONAL_COLUMNS, *optional), sparse=sparse)
+                     optional=(*OPTIONAL_COLUMNS, *optional), sparse=sparse,
+                     types=cls.__annotations__)
     return declare

@@ -374,7 +374,9 @@ class BifurcationResult:
 # ----------------------------------------------------------------------------- tables
 # The tables the command writes (supercav_ctrl.report.bifurcation), declared beside the
 # functions that make their rows; a column without a docstring is one of bifurcation.csv's.
-class _Runs:
+@table("bifurcation", "bifurcation.csv", "one gain set x mass x initial condition",
+       sparse=("diverged_reason", "w_extrema", "floquet_multipliers", "limit_cycle_stable"))
+class RUNS_TABLE:
     gain_set: str
     """[text] gain set of the controlled vehicle (default, soft, ...)"""
     mass_kg: float
@@ -445,13 +447,10 @@ class _Runs:
     unit"""
 
 
-RUNS_TABLE = table("bifurcation", "bifurcation.csv", "one gain set x mass x initial condition",
-                   sparse=("diverged_reason", "w_extrema", "floquet_multipliers",
-                           "limit_cycle_stable"))(_Runs)
 #: A row of ``bifurcation.csv`` before anything is known of its run: its columns empty (0,
 #: False, nan or "", by their type), to be filled as far as the run goes.
 _BLANK_RUN = {name: {"str": "", "bool": False, "int": 0}.get(kind, math.nan)
-              for name, kind in _Runs.__annotations__.items() if name != "gain_set"}
+              for name, kind in RUNS_TABLE.types.items() if name != "gain_set"}
 
 
 @table("bifurcation", "extrema.csv", "one point of the diagram")
