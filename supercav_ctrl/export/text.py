@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 from ..loop.assembly import SIGNAL_UNITS
 from ..model.discretize import DISCRETIZATIONS, discretization_of
-from ..runs.files import git_revision
+from ..runs.files import git_revision, markdown_table
 
 if TYPE_CHECKING:
     from .codegen import ExportedController
@@ -79,17 +79,11 @@ def _signal_table(constants, labels, outputs: bool = False) -> str:
         if outputs and lab in ("delta_e", "delta_c"):
             meaning += " commanded (the actuator's limits are not applied here)"
         rows.append((i, f"`{c}`", f"`{lab}`", unit, meaning))
-    return _table(("index", "constant", "signal", "unit", "meaning"), rows)
+    return markdown_table(("index", "constant", "signal", "unit", "meaning"), rows)
 
 
 def _unit(label: str) -> tuple[str, str]:
     return SIGNAL_UNITS.get(label, ("(not known to the toolbox)", "an output of your controller"))
-
-
-def _table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
 
 
 def stamp() -> str:
@@ -277,7 +271,7 @@ def readme(e: ExportedController, stamp: str, errors: list[dict]) -> str:
             f"zero-order hold; each filter's direct term acts on the current sample. Against the "
             f"continuous filters at TS = {e.sample_time:g} s (the discrete filter at "
             f"z = exp(j w TS) against the exact one):\n\n"
-            + _table(("order", "band [rad/s]", "largest relative error", "dB", "deg"), rows)
+            + markdown_table(("order", "band [rad/s]", "largest relative error", "dB", "deg"), rows)
             + "\n\nThe differentiator's large error in band is its direct term, which the "
             "hold does not delay while it delays the rest; `docs/export.md` of supercav_ctrl "
             "measures what it does to the closed loop.\n")
@@ -335,7 +329,7 @@ init for another one. {time_text}
 
 ## Parameters `params.p[]`
 
-{_table(("index", "constant", "python-control name", "default"), par_rows)}
+{markdown_table(("index", "constant", "python-control name", "default"), par_rows)}
 
 {("Arrays (filter matrices, gain matrices) are stored entry by entry; their names are "
   "`NAME[i,j]`, the constants `..._I_J`. They follow from the design (a new beta, band or "
@@ -352,7 +346,7 @@ The C code is casadi's code generation of the toolbox's digital controller
 `discretize(controller, {e.sample_time:g})`, compiled by `compile_system` -- the same controller
 `closed_loop(discretize(controller, TS))` simulates in Python. Block by block:
 
-{_table(("block", "discrete-time form"), disc_rows)}
+{markdown_table(("block", "discrete-time form"), disc_rows)}
 {fractional}
 ## Memory
 

@@ -9,6 +9,7 @@ import re
 from pathlib import Path
 
 from ..runs.columns import Table, table
+from ..runs.files import markdown_table as _markdown_table
 from ..runs.files import metadata, write_json
 from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
@@ -124,9 +125,8 @@ def _fmt(v, nd=4):
 
 
 def markdown_table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
+    """:func:`~supercav_ctrl.runs.files.markdown_table` with the report's cells (:func:`_fmt`)."""
+    return _markdown_table(header, rows, _fmt)
 
 
 def table1_markdown(rows) -> str:

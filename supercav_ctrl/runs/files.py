@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["require_pandas", "git_revision", "versions", "metadata", "write_json", "write_rows",
-           "json_safe", "format_cell", "OPTIONAL_COLUMNS"]
+           "json_safe", "format_cell", "markdown_table", "OPTIONAL_COLUMNS"]
 
 
 def require_pandas():
@@ -134,6 +134,14 @@ def write_rows(path, rows: list[dict], fieldnames=None, *,
         for r in rows:
             w.writerow({k: format_cell(r.get(k)) for k in fieldnames})
     return fieldnames
+
+
+def markdown_table(header, rows, cell=str) -> str:
+    """A Markdown table: the ``header`` line, the rule, then a line per row of ``rows``, each
+    value written by ``cell`` (default ``str``)."""
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(cell(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
 
 
 def format_cell(value) -> str:
