@@ -16,6 +16,7 @@ from pathlib import Path
 from ..model.vehicle import STATES
 from ..runs.files import metadata, write_json
 from ..studies.bifurcation import EQUILIBRIA_TABLE, EXTREMA_TABLE, ORBITS_TABLE, RUNS_TABLE
+from .tables import markdown_table
 
 __all__ = ["write_bifurcation", "summary_table", "NUMERICS"]
 
@@ -62,9 +63,9 @@ def _outcome(mass) -> tuple:
 
 def summary_table(results: dict) -> str:
     """Markdown table: consecutive masses with the same outcome merged into one row."""
-    head = ("| gain set | masses [kg] | equilibrium | periodic | other | diverged | "
-            "w_eq [m/s] | max Re(eig) [1/s] | tail in cavity |")
-    lines = [head, "|" + "---|" * 9]
+    head = ["gain set", "masses [kg]", "equilibrium", "periodic", "other", "diverged",
+            "w_eq [m/s]", "max Re(eig) [1/s]", "tail in cavity"]
+    rows = []
     for name, res in results.items():
         for key, group in itertools.groupby(zip(res.summary(), res.equilibria, strict=True),
                                             _outcome):
@@ -74,11 +75,10 @@ def summary_table(results: dict) -> str:
             re = [e["max_real_eig"] for _, e in members]
             n = res.numerics.seeds
             span = f"{m[0]:.4g}" if len(m) == 1 else f"{m[0]:.4g}-{m[-1]:.4g}"
-            lines.append(
-                f"| {name} | {span} | {key[0]}/{n} | {key[1]}/{n} | {key[2]}/{n} | "
-                f"{key[3]}/{n} | {min(w):+.4f} .. {max(w):+.4f} | "
-                f"{min(re):+.3g} .. {max(re):+.3g} | {'yes' if key[5] else 'no'} |")
-    return "\n".join(lines)
+            rows.append([name, span, *(f"{k}/{n}" for k in key[:4]),
+                         f"{min(w):+.4f} .. {max(w):+.4f}", f"{min(re):+.3g} .. {max(re):+.3g}",
+                         "yes" if key[5] else "no"])
+    return markdown_table(head, rows)
 
 
 def write_bifurcation(out, results: dict, *, inputs: dict, command_line: str | None = None

@@ -11,6 +11,7 @@ import numpy as np
 from ..runs.columns import table
 from ..runs.files import metadata, write_json
 from .analysis_plots import plot_bode_vs_ideal
+from .tables import markdown_table
 
 __all__ = ["ACCURACY", "summary_table", "write_accuracy"]
 
@@ -108,11 +109,9 @@ SUMMARY = (
 def summary_table(rows: list[dict]) -> str:
     """Markdown table of the main accuracy columns (what ``docs/fractional.md`` quotes)."""
     cols = [c for c in SUMMARY if any(c[0] in r for r in rows)]
-    lines = ["| " + " | ".join(title for _, title, _ in cols) + " |",
-             "|" + "|".join("---" for _ in cols) + "|"]
-    for row in rows:  # a nan cell is "nan" in every format
-        lines.append("| " + " | ".join(fmt.format(row[key]) for key, _, fmt in cols) + " |")
-    return "\n".join(lines)
+    # a nan cell is "nan" in every format
+    return markdown_table([title for _, title, _ in cols],
+                          ([fmt.format(row[key]) for key, _, fmt in cols] for row in rows))
 
 
 def write_figure(path, filters: dict, band) -> None:

@@ -13,6 +13,8 @@ from ..runs.files import metadata, write_json
 from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
+from .tables import markdown_table
+from .tables import number as _number
 
 __all__ = ["TABLE1", "TABLE1_DESIGNED", "TABLE1_HARDWARE", "SPEC", "SPEC_DESIGNED",
            "SPEC_HARDWARE", "AUTHORITY", "AUTHORITY_BETA",
@@ -111,22 +113,18 @@ AUTHORITY_BETA = Table(
 
 
 # ----------------------------------------------------------------------------- Markdown
-def _fmt(v, nd=4):
+def _cell(v) -> str:
+    """A cell of the report's tables: a requirement's pass/FAIL, ``not settled`` for an
+    infinite metric (the settling time), ``—`` for nan."""
     if isinstance(v, bool):
         return "pass" if v else "FAIL"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "—"
-        if math.isinf(v):
-            return "not settled"
-        return f"{v:.{nd}g}"
-    return str(v)
+    if isinstance(v, float) and math.isinf(v):
+        return "not settled"
+    return _number(v, missing="—") if isinstance(v, float) else str(v)
 
 
-def markdown_table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
+def _table(header, rows) -> str:
+    return markdown_table(header, rows, _cell)
 
 
 def table1_markdown(rows) -> str:
@@ -137,7 +135,7 @@ def table1_markdown(rows) -> str:
              r["settling_time"], r["overshoot"], r["steady_state_error"], r["chattering"],
              r["time_saturated"], r["peak_planing_force"], r["disturbance_attenuation"],
              r["status"]] for r in rows]
-    return markdown_table(header, body)
+    return _table(header, body)
 
 
 def spec_markdown(rows) -> str:
@@ -146,7 +144,7 @@ def spec_markdown(rows) -> str:
              f"{r['test']} {r['threshold']:g} {r['unit']}",
              r["afosmc_value"], r["afosmc_pass"], r["stwsmc_value"], r["stwsmc_pass"]]
             for r in rows]
-    return markdown_table(header, body)
+    return _table(header, body)
 
 
 _SHORT = {"afosmc": "AFOSMC", "stwsmc": "STWSMC", "state-feedback": "SF"}
@@ -176,7 +174,7 @@ def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
            "",
            "Paper gains, planing on, both surfaces limited to ±δmax in the actuator and in the "
            "controllers' allocation; compiled engine (`authority.csv`, `authority.png`).",
-           "", markdown_table(header, body), ""]
+           "", _table(header, body), ""]
     out += _reach(reach)
     if crossover:
         out.append("- AFOSMC and STWSMC exchange places on IAE at ±"
@@ -194,12 +192,11 @@ def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
                        if k.startswith("overshoot_beta="))
         out += ["", "Fig. 5's trend against authority (AFOSMC overshoot [%] for each β; the "
                 "paper: lower β overshoots more, higher β is slower):", "",
-                markdown_table(["planing", "reference", "±δmax [rad]",
-                                *(f"β = {b:g}" for b in betas), "overshoot with β",
-                                "rise time with β"],
-                               [[("on" if r["planing"] else "off"), r["reference"],
-                                 r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
-                                 r["overshoot_trend"], r["rise_trend"]] for r in beta_rows])]
+                _table(["planing", "reference", "±δmax [rad]",
+                        *(f"β = {b:g}" for b in betas), "overshoot with β", "rise time with β"],
+                       [[("on" if r["planing"] else "off"), r["reference"],
+                         r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
+                         r["overshoot_trend"], r["rise_trend"]] for r in beta_rows])]
     return out
 
 
@@ -240,8 +237,8 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
         "",
         "### Fig. 5 — AFOSMC against the fractional order β (raw step)",
         "",
-        markdown_table(["β", "status", "IAE", "ISE", "settling [s]", "overshoot [%]",
-                        "rise [s]"], beta_rows),
+        _table(["β", "status", "IAE", "ISE", "settling [s]", "overshoot [%]", "rise [s]"],
+               beta_rows),
     ]
     adapt = [[text, by[label].status, *(by[label].metrics[m] for m in _ADAPTATION_METRICS)]
              for text, label in (("paper gains γ = (0.01, 0.005)", "afosmc/mass_change"),
@@ -249,8 +246,8 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
              if label in by]
     if adapt:
         parts += ["", "### Adaptation — AFOSMC on the payload scenario with and without it", "",
-                  markdown_table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]",
-                                  "final error [m]"], adapt)]
+                  _table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]", "final error [m]"],
+                         adapt)]
     if authority is not None:
         parts += ["", *authority_markdown(*authority)]
     if table1(results, suffix="designed"):
