@@ -11,8 +11,6 @@ figures.  See :func:`supercav_ctrl.robust`.
 
 from __future__ import annotations
 
-import math
-
 from .common import (
     add_batch_options,
     add_controller_option,
@@ -72,12 +70,8 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _fmt(v, nd=3) -> str:
-    return "n/a" if v is None or not (isinstance(v, float) and math.isfinite(v)) \
-        else f"{v:.{nd}g}"
-
-
 def run(args) -> int:
+    from ..report.tables import markdown_table, number
     from ..studies.design import DesignSpace
     from ..studies.robust import robust
     from ..studies.uncertainty import parse_uncertain
@@ -102,20 +96,20 @@ def run(args) -> int:
         print(f"{len(result)} samples of {result.controller} on {s['scenario']}: "
               + ", ".join(f"{v} {k}" for k, v in s["counts"].items())
               + f"; {s['simulated']} simulated in {s['sample_time']:.1f} s")
-        print(f"| requirement (judged on {s['scenario']}) | P(pass) | 95 % interval | n |")
-        print("|---|---|---|---|")
-        for r in [*result.requirements, s["all"]]:
-            ci = r["interval"]
-            print(f"| {r['description']} | {_fmt(r['probability'])} | "
-                  + (f"[{ci[0]:.3g}, {ci[1]:.3g}]" if ci else "n/a") + f" | {r['n']} |")
+        print(markdown_table([f"requirement (judged on {s['scenario']})", "P(pass)",
+                              "95 % interval", "n"],
+                             [[r["description"], number(r["probability"], 3, "n/a"),
+                               ("[{:.3g}, {:.3g}]".format(*r["interval"]) if r["interval"]
+                                else "n/a"), r["n"]]
+                              for r in [*result.requirements, s["all"]]]))
         w = result.worst
         if w is not None:
             where = ", ".join(f"{n} = {w[n]:.5g}" for n in result.names)
             ver = w.get("verified") or {}
-            print(f"worst {w['metric']} ({w['direction']}): {_fmt(w[w['metric']], 5)} "
+            print(f"worst {w['metric']} ({w['direction']}): {number(w[w['metric']], 5, 'n/a')} "
                   f"({w['status']}) at {where}; found by {w['found_by']}, "
                   f"{w['evaluations']} evaluations"
-                  + (f"; python-control: {_fmt(ver.get(w['metric']), 5)} ({ver['status']})"
+                  + (f"; python-control: {number(ver.get(w['metric']), 5, 'n/a')} ({ver['status']})"
                      if ver else ""))
         print(f"wrote {args.out}/samples.csv, summary.json, metadata.json and figures")
     return 0

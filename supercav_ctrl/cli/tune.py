@@ -10,8 +10,6 @@ evaluation), ``DIR/metadata.json`` and ``DIR/response.png``.  See
 
 from __future__ import annotations
 
-import math
-
 from ..loop.scenarios import SCENARIOS
 from .common import (
     add_controller_option,
@@ -70,11 +68,8 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _fmt(v) -> str:
-    return "nan" if not (isinstance(v, float) and math.isfinite(v)) else f"{v:.4g}"
-
-
 def run(args) -> int:
+    from ..report.tables import markdown_table, number
     from ..report.tune import write_result
     from ..studies.tune import parse_bounds, tune, tuning_problem
 
@@ -104,18 +99,18 @@ def run(args) -> int:
               + "  (start: " + ", ".join(f"{k} = {v:.5g}" for k, v in result.start.items())
               + ")")
         ver = result.verified
-        print(f"{obj}: {_fmt(result.metrics[obj])} (casadi), "
-              + (f"{_fmt(ver[obj])} (python-control)" if ver else "not re-verified")
+        print(f"{obj}: {number(result.metrics[obj])} (casadi), "
+              + (f"{number(ver[obj])} (python-control)" if ver else "not re-verified")
               + ("" if result.feasible else "; constraints NOT met"))
         for name, side in result.active_bounds.items():
             lo, hi = result.bounds[name]
             print(f"{name} = {result.best[name]:.5g} sits on its {side} bound ({lo:g}, "
                   f"{hi:g}): the optimum may lie beyond; widen it (--bounds {name}=LO:HI)")
-        print("| scenario | gains | engine | IAE | ISE | overshoot % | settling s |")
-        print("|---|---|---|---|---|---|---|")
-        for r in result.report:
-            print(f"| {r['scenario']} | {r['gains']} | {r['engine']} | {_fmt(r['iae'])} | "
-                  f"{_fmt(r['ise'])} | {_fmt(r['overshoot'])} | {_fmt(r['settling_time'])} |")
+        metrics = ("iae", "ise", "overshoot", "settling_time")
+        print(markdown_table(["scenario", "gains", "engine", "IAE", "ISE", "overshoot %",
+                              "settling s"],
+                             [[r["scenario"], r["gains"], r["engine"],
+                               *(number(r[m]) for m in metrics)] for r in result.report]))
         print(f"wrote {args.out}/tune.json, report.csv, history.csv, metadata.json, response.png")
     if not result.feasible:
         raise RunFailed(f"the constraints are not met at the best point found "
