@@ -12,15 +12,15 @@ from __future__ import annotations
 import io
 import math
 
-from ..report.plotting import signal_axis
+from ..report.plotting import _REFERENCES, RESPONSE_PANELS, signal_axis
 
 __all__ = ["PANELS", "ResponseFigure"]
 
-#: Panels of the explorer: the loop's signal first, then what it follows (references grey,
-#: commands dashed); a panel whose first signal the loop does not have is left out.
-PANELS = (("z", "z_ref", "z_cmd"), ("theta", "theta_ref"), ("delta_e", "delta_e_cmd"),
-          ("delta_c", "delta_c_cmd"), ("planing_force",), ("s1",), ("s2",))
-_REFERENCES = ("z_ref", "z_cmd", "theta_ref")
+#: Panels of the explorer: those of
+#: :data:`~supercav_ctrl.report.plotting.RESPONSE_PANELS` (the loop's signal first, then
+#: what it follows; references grey, commands dashed) but the velocities, then the sliding
+#: variables; a panel whose first signal the loop does not have is left out.
+PANELS = (*(p for p in RESPONSE_PANELS if p[0] not in ("w", "q")), ("s1",), ("s2",))
 _PIN = {"color": "0.62", "lw": 1.0, "zorder": 1}
 
 
