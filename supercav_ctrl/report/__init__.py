@@ -10,7 +10,8 @@ they write, :class:`~supercav_ctrl.runs.columns.Table`): :mod:`.simulate`,
 :mod:`.reproduce`, :mod:`.tune`, :mod:`.fractional`, :mod:`.bifurcation`; ``sweep`` and
 ``robust`` write their tables as they run (:class:`~supercav_ctrl.runs.store.TableStore`)
 and their figures with :mod:`.study_figures`.  :mod:`.outputs` generates
-``docs/outputs.md`` from every declaration.
+``docs/outputs.md`` from every declaration; :mod:`.tables` writes the Markdown tables the
+commands print and the reports carry.
 """
 
 from . import analysis_plots, plotting, study_figures

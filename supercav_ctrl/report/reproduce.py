@@ -14,7 +14,6 @@ from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
 from .tables import markdown_table
-from .tables import number as _number
 
 __all__ = ["TABLE1", "TABLE1_DESIGNED", "TABLE1_HARDWARE", "SPEC", "SPEC_DESIGNED",
            "SPEC_HARDWARE", "AUTHORITY", "AUTHORITY_BETA",
@@ -118,13 +117,9 @@ def _cell(v) -> str:
     infinite metric (the settling time), ``—`` for nan."""
     if isinstance(v, bool):
         return "pass" if v else "FAIL"
-    if isinstance(v, float) and math.isinf(v):
-        return "not settled"
-    return _number(v, missing="—") if isinstance(v, float) else str(v)
-
-
-def _table(header, rows) -> str:
-    return markdown_table(header, rows, _cell)
+    if isinstance(v, float) and not math.isfinite(v):
+        return "—" if math.isnan(v) else "not settled"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def table1_markdown(rows) -> str:
@@ -135,7 +130,7 @@ def table1_markdown(rows) -> str:
              r["settling_time"], r["overshoot"], r["steady_state_error"], r["chattering"],
              r["time_saturated"], r["peak_planing_force"], r["disturbance_attenuation"],
              r["status"]] for r in rows]
-    return _table(header, body)
+    return markdown_table(header, body, _cell)
 
 
 def spec_markdown(rows) -> str:
@@ -144,7 +139,7 @@ def spec_markdown(rows) -> str:
              f"{r['test']} {r['threshold']:g} {r['unit']}",
              r["afosmc_value"], r["afosmc_pass"], r["stwsmc_value"], r["stwsmc_pass"]]
             for r in rows]
-    return _table(header, body)
+    return markdown_table(header, body, _cell)
 
 
 _SHORT = {"afosmc": "AFOSMC", "stwsmc": "STWSMC", "state-feedback": "SF"}
@@ -174,7 +169,7 @@ def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
            "",
            "Paper gains, planing on, both surfaces limited to ±δmax in the actuator and in the "
            "controllers' allocation; compiled engine (`authority.csv`, `authority.png`).",
-           "", _table(header, body), ""]
+           "", markdown_table(header, body, _cell), ""]
     out += _reach(reach)
     if crossover:
         out.append("- AFOSMC and STWSMC exchange places on IAE at ±"
@@ -192,11 +187,13 @@ def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
                        if k.startswith("overshoot_beta="))
         out += ["", "Fig. 5's trend against authority (AFOSMC overshoot [%] for each β; the "
                 "paper: lower β overshoots more, higher β is slower):", "",
-                _table(["planing", "reference", "±δmax [rad]",
-                        *(f"β = {b:g}" for b in betas), "overshoot with β", "rise time with β"],
-                       [[("on" if r["planing"] else "off"), r["reference"],
-                         r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
-                         r["overshoot_trend"], r["rise_trend"]] for r in beta_rows])]
+                markdown_table(["planing", "reference", "±δmax [rad]",
+                                *(f"β = {b:g}" for b in betas), "overshoot with β",
+                                "rise time with β"],
+                               [[("on" if r["planing"] else "off"), r["reference"],
+                                 r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
+                                 r["overshoot_trend"], r["rise_trend"]] for r in beta_rows],
+                               _cell)]
     return out
 
 
@@ -237,8 +234,8 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
         "",
         "### Fig. 5 — AFOSMC against the fractional order β (raw step)",
         "",
-        _table(["β", "status", "IAE", "ISE", "settling [s]", "overshoot [%]", "rise [s]"],
-               beta_rows),
+        markdown_table(["β", "status", "IAE", "ISE", "settling [s]", "overshoot [%]",
+                        "rise [s]"], beta_rows, _cell),
     ]
     adapt = [[text, by[label].status, *(by[label].metrics[m] for m in _ADAPTATION_METRICS)]
              for text, label in (("paper gains γ = (0.01, 0.005)", "afosmc/mass_change"),
@@ -246,8 +243,8 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
              if label in by]
     if adapt:
         parts += ["", "### Adaptation — AFOSMC on the payload scenario with and without it", "",
-                  _table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]", "final error [m]"],
-                         adapt)]
+                  markdown_table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]",
+                                  "final error [m]"], adapt, _cell)]
     if authority is not None:
         parts += ["", *authority_markdown(*authority)]
     if table1(results, suffix="designed"):
