@@ -9,8 +9,7 @@ import re
 from pathlib import Path
 
 from ..runs.columns import Table, table
-from ..runs.files import markdown_table as _markdown_table
-from ..runs.files import metadata, write_json
+from ..runs.files import markdown_table, metadata, write_json
 from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
@@ -112,21 +111,14 @@ AUTHORITY_BETA = Table(
 
 
 # ----------------------------------------------------------------------------- Markdown
-def _fmt(v, nd=4):
+def _cell(v) -> str:
+    """A cell of the report's tables: a requirement's pass/FAIL, ``not settled`` for an
+    infinite metric (the settling time), ``—`` for nan."""
     if isinstance(v, bool):
         return "pass" if v else "FAIL"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "—"
-        if math.isinf(v):
-            return "not settled"
-        return f"{v:.{nd}g}"
-    return str(v)
-
-
-def markdown_table(header, rows) -> str:
-    """:func:`~supercav_ctrl.runs.files.markdown_table` with the report's cells (:func:`_fmt`)."""
-    return _markdown_table(header, rows, _fmt)
+    if isinstance(v, float) and not math.isfinite(v):
+        return "—" if math.isnan(v) else "not settled"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def table1_markdown(rows) -> str:
@@ -137,7 +129,7 @@ def table1_markdown(rows) -> str:
              r["settling_time"], r["overshoot"], r["steady_state_error"], r["chattering"],
              r["time_saturated"], r["peak_planing_force"], r["disturbance_attenuation"],
              r["status"]] for r in rows]
-    return markdown_table(header, body)
+    return markdown_table(header, body, _cell)
 
 
 def spec_markdown(rows) -> str:
@@ -146,7 +138,7 @@ def spec_markdown(rows) -> str:
              f"{r['test']} {r['threshold']:g} {r['unit']}",
              r["afosmc_value"], r["afosmc_pass"], r["stwsmc_value"], r["stwsmc_pass"]]
             for r in rows]
-    return markdown_table(header, body)
+    return markdown_table(header, body, _cell)
 
 
 _SHORT = {"afosmc": "AFOSMC", "stwsmc": "STWSMC", "state-feedback": "SF"}
@@ -176,7 +168,7 @@ def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
            "",
            "Paper gains, planing on, both surfaces limited to ±δmax in the actuator and in the "
            "controllers' allocation; compiled engine (`authority.csv`, `authority.png`).",
-           "", markdown_table(header, body), ""]
+           "", markdown_table(header, body, _cell), ""]
     out += _reach(reach)
     if crossover:
         out.append("- AFOSMC and STWSMC exchange places on IAE at ±"
@@ -199,7 +191,8 @@ def authority_markdown(rows, reach, crossover, beta_rows) -> list[str]:
                                 "rise time with β"],
                                [[("on" if r["planing"] else "off"), r["reference"],
                                  r["delta_max"], *(r[f"overshoot_beta={b:g}"] for b in betas),
-                                 r["overshoot_trend"], r["rise_trend"]] for r in beta_rows])]
+                                 r["overshoot_trend"], r["rise_trend"]] for r in beta_rows],
+                               _cell)]
     return out
 
 
@@ -241,7 +234,7 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
         "### Fig. 5 — AFOSMC against the fractional order β (raw step)",
         "",
         markdown_table(["β", "status", "IAE", "ISE", "settling [s]", "overshoot [%]",
-                        "rise [s]"], beta_rows),
+                        "rise [s]"], beta_rows, _cell),
     ]
     adapt = [[text, by[label].status, *(by[label].metrics[m] for m in _ADAPTATION_METRICS)]
              for text, label in (("paper gains γ = (0.01, 0.005)", "afosmc/mass_change"),
@@ -250,7 +243,7 @@ def report_markdown(results, authority=None, *, engine: str, wall: float,
     if adapt:
         parts += ["", "### Adaptation — AFOSMC on the payload scenario with and without it", "",
                   markdown_table(["AFOSMC", "status", "IAE", "ISE", "SSE [%]",
-                                  "final error [m]"], adapt)]
+                                  "final error [m]"], adapt, _cell)]
     if authority is not None:
         parts += ["", *authority_markdown(*authority)]
     if table1(results, suffix="designed"):

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["require_pandas", "git_revision", "versions", "metadata", "write_json", "write_rows",
-           "json_safe", "format_cell", "markdown_table", "OPTIONAL_COLUMNS"]
+           "json_safe", "format_cell", "markdown_table", "number", "OPTIONAL_COLUMNS"]
 
 
 def require_pandas():
@@ -142,6 +142,12 @@ def markdown_table(header, rows, cell=str) -> str:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out += ["| " + " | ".join(cell(c) for c in r) + " |" for r in rows]
     return "\n".join(out)
+
+
+def number(v, nd: int = 4, missing: str = "nan") -> str:
+    """A table cell of a printed summary: ``v`` to ``nd`` significant digits, ``missing`` for
+    anything but a finite float (None, nan, inf, a value that is not a float)."""
+    return f"{v:.{nd}g}" if isinstance(v, float) and math.isfinite(v) else missing
 
 
 def format_cell(value) -> str:
