@@ -42,7 +42,7 @@ import numpy as np
 
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -181,8 +181,7 @@ class AFOSMCSettings(SettingsMixin):
     _label = "AFOSMC"
 
     def __post_init__(self):
-        if not 0 < self.beta < 1:
-            raise InputError(f"AFOSMC beta = {self.beta!r} is invalid: must be in (0, 1)")
+        check_number("AFOSMC beta", self.beta, 0, 1, open_low=True, open_high=True)
         self._check(positive=("lambda1", "lambda2", "phi1", "phi2"),
                     nonnegative=("eta1", "eta2", "gamma1", "gamma2", "k1", "k2"),
                     choices={"switching": SWITCHING, "adaptation": ADAPTATIONS,

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import operator
 
 import numpy as np
 
 from ..model.deprecation import renamed
 from ..model.discretize import discretize
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -176,13 +175,9 @@ class SettingsMixin:
 
     def _check(self, *, positive=(), nonnegative=(), choices=None):
         """Raise ``ValueError`` naming the field, its value and the allowed range."""
-        for names, holds, bound in ((positive, operator.gt, "> 0"),
-                                    (nonnegative, operator.ge, ">= 0")):
-            for name in names:
-                v = getattr(self, name)
-                if not (holds(v, 0) and math.isfinite(v)):
-                    raise InputError(f"{self._label} {name} = {v!r} is invalid: must be "
-                                     f"finite and {bound}")
+        for name in (*positive, *nonnegative):
+            check_number(f"{self._label} {name}", getattr(self, name), 0,
+                         open_low=name in positive)
         for name, valid in (choices or {}).items():
             check_choice(f"{self._label} {name}", getattr(self, name), valid)
         if not isinstance(self.delta_max, ActuatorLimits):

@@ -10,7 +10,7 @@ import operator
 
 import numpy as np
 
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from .oustaloup import _real
 
 __all__ = ["grunwald_letnikov_weights", "grunwald_letnikov"]
@@ -29,9 +29,7 @@ def grunwald_letnikov_weights(alpha: float, n: int) -> np.ndarray:
         Number of weights (>= 0).
     """
     alpha = _real("alpha", alpha)
-    n = operator.index(n)
-    if n < 0:
-        raise InputError(f"n = {n!r} is invalid: must be >= 0")
+    n = check_number("n", operator.index(n), 0)
     factors = np.ones(n)
     j = np.arange(1, n)
     factors[1:] = 1.0 - (alpha + 1.0) / j
@@ -74,9 +72,7 @@ def grunwald_letnikov(f, h: float, alpha: float, *, axis: int = -1) -> np.ndarra
     Long signals are convolved with the FFT (absolute error ~ 1e-15 times the
     largest term), short ones directly.
     """
-    h = _real("h", h)
-    if not h > 0:
-        raise InputError(f"h = {h!r} is invalid: the sample time must be > 0 s")
+    h = check_number("h", _real("h", h), 0, open_low=True, unit="s")
     alpha = _real("alpha", alpha)
     f = np.asarray(f, dtype=float)
     if f.ndim == 0:

@@ -37,7 +37,7 @@ from collections.abc import Sequence
 import control as ct
 import numpy as np
 
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 
 __all__ = [
@@ -67,10 +67,7 @@ _POLE_GAP = 1e-9
 def _real(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise InputError(f"{name} = {value!r} is not finite")
-    return value
+    return check_number(name, float(value))
 
 
 def _check_alpha(alpha) -> float:
@@ -149,11 +146,8 @@ class OustaloupSettings:
         check_choice("form", self.form, FORMS)
         if self.method != "refined":
             return
-        b, d = _real("b", self.b), _real("d", self.d)
-        if not b > 0:
-            raise InputError(f"b = {b!r} is invalid: the refined filter needs b > 0")
-        if not d > 0:
-            raise InputError(f"d = {d!r} is invalid: the refined filter needs d > 0")
+        b = check_number("b", _real("b", self.b), 0, open_low=True)
+        d = check_number("d", _real("d", self.d), 0, open_low=True)
         if not d * wb / b < b * wh / d:
             raise InputError(
                 f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "

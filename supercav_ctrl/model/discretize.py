@@ -28,7 +28,7 @@ import math
 import control as ct
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, check_number
 from .lawsys import LawSystem
 
 __all__ = ["discretize", "discretization_of", "rk4_discretize", "rk4", "check_sample_time",
@@ -49,9 +49,7 @@ def check_sample_time(sample_time, name: str = "sample_time") -> float:
         Ts = float(sample_time)
     except (TypeError, ValueError):
         raise InputError(f"{name} = {sample_time!r} s is invalid: must be a number > 0") from None
-    if not (Ts > 0 and math.isfinite(Ts)):
-        raise InputError(f"{name} = {sample_time!r} s is invalid: must be finite and > 0")
-    return Ts
+    return check_number(name, Ts, 0, open_low=True, unit="s")
 
 
 def _is_continuous(sys) -> bool:
@@ -219,8 +217,7 @@ def rk4_discretize(sys: LawSystem, dt: float, substeps: int = 10, check=None) ->
     a diverging run; it sees the state at the start of each sample.
     """
     dt = check_sample_time(dt, "dt")
-    if int(substeps) != substeps or substeps < 1:
-        raise InputError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
+    check_number("substeps", substeps, 1, integer=True)
     if not isinstance(sys, LawSystem):
         raise TypeError(f"rk4_discretize needs a LawSystem, got {type(sys).__name__}")
     n = int(substeps)

@@ -10,7 +10,10 @@ line reports it as one line with exit code 2, and lets any other exception
 
 from __future__ import annotations
 
-__all__ = ["InputError", "OutputError", "check_choice"]
+import math
+import numbers
+
+__all__ = ["InputError", "OutputError", "check_choice", "check_number"]
 
 
 class InputError(ValueError):
@@ -29,3 +32,26 @@ def check_choice(name: str, value, valid):
     if value not in valid:
         raise InputError(f"{name} = {value!r} is unknown; valid: " + ", ".join(map(repr, valid)))
     return value
+
+
+def check_number(name: str, value, low=None, high=None, *, integer=False, open_low=False,
+                 open_high=False, unit=""):
+    """``value`` if it is a finite real number (``integer``: a whole one, returned as an
+    ``int``) within ``low`` and ``high`` (each bound allowed unless ``open_low`` /
+    ``open_high``; None: unbounded), else :class:`InputError` naming ``name``, the value and
+    the allowed range in ``unit`` (the one wording of every range check)."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool) \
+            and math.isfinite(value) and (not integer or value == int(value)) \
+            and (low is None or (value > low if open_low else value >= low)) \
+            and (high is None or (value < high if open_high else value <= high)):
+        return int(value) if integer else value
+    bound = [f"{b:,}" if isinstance(b, int) else f"{b:g}" for b in (low or 0, high or 0)]
+    if high is None:
+        rng = "" if low is None else f" {'>' if open_low else '>='} {bound[0]}"
+    elif low is None:
+        rng = f" {'<' if open_high else '<='} {bound[1]}"
+    else:
+        rng = f" in {'(' if open_low else '['}{bound[0]}, {bound[1]}{')' if open_high else ']'}"
+    kind = "an integer" if integer else "finite" + (" and" if rng else "")
+    raise InputError(f"{name} = {value!r} is invalid: must be {kind}{rng}"
+                     + (f" {unit}" if unit else ""))

@@ -11,7 +11,7 @@ import math
 from functools import cached_property
 from typing import NamedTuple
 
-from .errors import InputError
+from .errors import InputError, check_number
 from .fielddoc import document_fields
 
 __all__ = ["VehicleParams", "Coefficients"]
@@ -99,14 +99,9 @@ class VehicleParams:
             "Cx0": "-", "L": "m", "m": "-", "n": "-", "Rn": "m", "R": "m",
             "V": "m/s", "sigma": "-", "rho": "kg/m^3",
         }
-        for name, unit in positive.items():
-            value = getattr(self, name)
-            if not value > 0:
-                raise InputError(
-                    f"VehicleParams.{name} = {value!r} is invalid: must be > 0 {unit}"
-                )
-        if self.g < 0:
-            raise InputError(f"VehicleParams.g = {self.g!r} is invalid: must be >= 0 m/s^2")
+        for name, unit in {**positive, "g": "m/s^2"}.items():
+            check_number(f"VehicleParams.{name}", getattr(self, name), 0,
+                         open_low=name != "g", unit=unit)
         # Cavity formulas (paper A6-A10): 1 - 4.5 sigma/(1 + sigma) > 0.
         sigma_max = 1.0 / 3.5
         if not self.sigma < sigma_max:
