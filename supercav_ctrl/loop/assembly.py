@@ -48,7 +48,7 @@ from ..controllers.common import ActuatorLimits, saturate
 from ..model.deprecation import renamed, warn
 from ..model.discretize import rk4_discretize
 from ..model.domain import DivergenceBounds, SimulationDiverged
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY, SCALAR
 from ..model.vehicle import INPUTS as PLANT_INPUTS
@@ -326,8 +326,7 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
         delta_max = own if isinstance(own, ActuatorLimits) else ActuatorLimits()
     delta_max = ActuatorLimits.coerce(delta_max)
     bounds = bounds or DivergenceBounds()
-    if int(substeps) != substeps or substeps < 1:
-        raise InputError(f"substeps = {substeps!r} is invalid: must be an integer >= 1")
+    check_number("substeps", substeps, 1, integer=True)
     sys_dt = 0 if dt is None else dt
     loop_plant = plant
     if dt is not None:

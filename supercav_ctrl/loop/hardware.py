@@ -43,7 +43,7 @@ import numpy as np
 
 from ..controllers.common import ActuatorLimits, saturate
 from ..model.discretize import rk4_discretize
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 
@@ -109,22 +109,15 @@ class Hardware:
             v = getattr(self, name)
             if v is None and name in ("bandwidth", "rate"):
                 continue
-            ok = isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) \
-                and (v >= lo if closed else v > lo) and v <= hi \
-                and (name != "pade_order" or v == int(v))
-            if not ok:
-                kind = "an integer" if name == "pade_order" else "a number"
-                raise InputError(f"Hardware.{name} = {v!r} is invalid: must be {kind} in "
-                                 f"{'[' if closed else '('}{lo:g}, {hi:g}] {unit}")
+            check_number(f"Hardware.{name}", v, lo, hi, integer=name == "pade_order",
+                         open_low=not closed, unit=unit)
         noise = self.noise.items() if isinstance(self.noise, dict) else self.noise
         object.__setattr__(self, "noise", tuple(sorted((str(k), v) for k, v in noise)))
         for name, sd in self.noise:
             if name not in SENSED:
                 raise InputError(f"Hardware.noise: no sensed signal {name!r}; noise may be "
                                  f"added to {', '.join(SENSED)}")
-            if not (isinstance(sd, numbers.Real) and 0 <= sd <= NOISE_MAX):
-                raise InputError(f"Hardware.noise[{name!r}] = {sd!r} is invalid: must be a "
-                                 f"standard deviation in [0, {NOISE_MAX:g}]")
+            check_number(f"Hardware.noise[{name!r}]", sd, 0, NOISE_MAX)  # standard deviation
         if not (isinstance(self.seed, numbers.Integral) and 0 <= self.seed < 2 ** 32):
             raise InputError(f"Hardware.seed = {self.seed!r} is invalid: must be an integer "
                              f"in [0, 2**32)")

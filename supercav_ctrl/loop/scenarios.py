@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -78,8 +78,7 @@ class Scenario:
     def __post_init__(self):
         if not isinstance(self.reference, ReferenceSpec):
             raise TypeError("Scenario.reference must be a ReferenceSpec")
-        if not (self.duration > 0 and math.isfinite(self.duration)):
-            raise InputError(f"Scenario.duration = {self.duration!r} s is invalid: must be > 0")
+        check_number("Scenario.duration", self.duration, 0, open_low=True, unit="s")
         if not 0 < self.output_dt <= self.duration / 10:
             raise InputError(f"Scenario.output_dt = {self.output_dt!r} s is invalid: must be "
                              f"in (0, duration/10]")
@@ -92,8 +91,7 @@ class Scenario:
         if not self.dist_duration > 0:
             raise InputError(f"Scenario.dist_duration = {self.dist_duration!r} s must be > 0")
         for field in ("dist_start", "dist_force", "dist_moment"):
-            if not math.isfinite(getattr(self, field)):
-                raise InputError(f"Scenario.{field} must be finite")
+            check_number(f"Scenario.{field}", getattr(self, field))
 
     def replace(self, **changes) -> Scenario:
         return dataclasses.replace(self, **changes)
@@ -262,11 +260,9 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     (0.5, 19)
     """
     mass = (vehicle if vehicle is not None else VehicleParams()).mass
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"mass_change: seed = {seed!r} is invalid: must be an integer >= 0")
-    if not 0 <= small < 1 or not 0 <= large < 1:
-        raise InputError(f"mass_change: small = {small!r} and large = {large!r} must be "
-                         f"fractions of the mass in [0, 1)")
+    seed = check_number("mass_change: seed", seed, 0, integer=True)
+    check_number("mass_change: small", small, 0, 1, open_high=True)  # fractions of the mass
+    check_number("mass_change: large", large, 0, 1, open_high=True)
     if not interval > 0:
         raise InputError(f"mass_change: interval = {interval!r} s must be > 0")
     base = step(**{k: kwargs.pop(k) for k in list(kwargs)

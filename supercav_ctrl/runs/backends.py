@@ -42,7 +42,7 @@ from ..loop.assembly import ClosedLoop
 from ..loop.response import LoopResponse
 from ..loop.scenarios import Scenario
 from ..model.domain import SimulationDiverged, SimulationFailed
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 
 __all__ = ["Backend", "BACKENDS", "INTEGRATORS", "backend", "record", "respond", "run_params"]
 
@@ -117,13 +117,6 @@ def respond(loop, scenario, time, outputs, states, numerics, params) -> LoopResp
     return resp
 
 
-def _positive(name: str, value, integer: bool = False) -> None:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    if not ok or not (math.isfinite(value) and value > 0) or (integer and value != int(value)):
-        kind = "an integer >= 1" if integer else "a finite number > 0"
-        raise InputError(f"{name} = {value!r} is invalid: must be {kind}")
-
-
 class Backend:
     """A way to simulate a closed loop on a scenario: the run contract.
 
@@ -150,10 +143,10 @@ class Backend:
                              f"valid: {', '.join(map(repr, valid))}")
         for key in ("rtol", "atol", "hold"):
             if key in opts:
-                _positive(key, opts[key])
+                check_number(key, opts[key], 0, open_low=True)
         for key in ("substeps", "max_num_steps"):
             if opts.get(key) is not None:
-                _positive(key, opts[key], integer=True)
+                check_number(key, opts[key], 1, integer=True)
         if "max_step" in opts and not (isinstance(opts["max_step"], (int, float))
                                        and opts["max_step"] > 0):
             raise InputError(f"max_step = {opts['max_step']!r} is invalid: must be > 0")

@@ -34,7 +34,7 @@ import multiprocessing as mp
 import os
 from collections.abc import Mapping
 
-from ..model.errors import InputError, OutputError, check_choice
+from ..model.errors import InputError, OutputError, check_choice, check_number
 
 __all__ = ["run_batch", "local_mode", "executor_of", "PARALLEL_MODES", "PROCESS_POINTS",
            "EXECUTORS", "DASK_RETRIES"]
@@ -65,10 +65,7 @@ def executor_of(executor: str, parallel: str, scheduler: str | None, jobs) -> in
         check_choice(name, value, valid)
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
-    jobs = int(jobs) if jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise InputError(f"jobs = {jobs} must be >= 1")
-    return jobs
+    return check_number("jobs", int(jobs) if jobs is not None else (os.cpu_count() or 1), 1)
 
 
 def local_mode(parallel: str, executor: str, jobs: int, points: int,
