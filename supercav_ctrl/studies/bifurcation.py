@@ -51,7 +51,7 @@ from ..engine.compiler import compile_system
 from ..loop.assembly import closed_loop
 from ..model.deprecation import renamed
 from ..model.domain import DivergenceBounds
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -234,9 +234,7 @@ class BifurcationSettings(SettingsMixin):
         if not 0 < self.output_dt <= (self.duration - self.transient) / 20:
             raise InputError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
                              "(0, (duration - transient)/20]")
-        if int(self.seeds) != self.seeds or not 1 <= self.seeds <= MAX_SEEDS:
-            raise InputError(f"BifurcationSettings.seeds = {self.seeds!r} must be an "
-                             f"integer in 1 ... {MAX_SEEDS}")
+        check_number("BifurcationSettings.seeds", self.seeds, 1, MAX_SEEDS, integer=True)
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
             raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
                              "half-widths >= 0 (z, w, theta, q)")
@@ -244,9 +242,8 @@ class BifurcationSettings(SettingsMixin):
                   "edge_horizon"):
             if not getattr(self, f) > 0:
                 raise InputError(f"BifurcationSettings.{f} = {getattr(self, f)!r} must be > 0")
-        if int(self.edge_bisections) != self.edge_bisections or self.edge_bisections < 1:
-            raise InputError(f"BifurcationSettings.edge_bisections = {self.edge_bisections!r}"
-                             " must be an integer >= 1")
+        check_number("BifurcationSettings.edge_bisections", self.edge_bisections, 1,
+                     integer=True)
         check_choice("BifurcationSettings.integrator", self.integrator, FLOW_INTEGRATORS)
 
     def initial_conditions(self) -> np.ndarray:

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..engine.failures import quiet_stderr
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.ops import SCALAR, casadi_ops
 
 __all__ = ["MOTION_KINDS", "Flow", "Trajectory", "Motion", "FLOW_INTEGRATORS",
@@ -73,13 +73,9 @@ class Flow:
 
     def __init__(self, rhs: Callable, n_states: int, n_params: int = 0, *,
                  state_names: Sequence[str] | None = None):
-        if int(n_states) != n_states or n_states < 1:
-            raise InputError(f"Flow: n_states = {n_states!r} must be an integer >= 1")
-        if int(n_params) != n_params or n_params < 0:
-            raise InputError(f"Flow: n_params = {n_params!r} must be an integer >= 0")
         self.rhs = rhs
-        self.n_states = int(n_states)
-        self.n_params = int(n_params)
+        self.n_states = check_number("Flow: n_states", n_states, 1, integer=True)
+        self.n_params = check_number("Flow: n_params", n_params, 0, integer=True)
         self.state_names = tuple(state_names) if state_names is not None else tuple(
             f"x{i}" for i in range(self.n_states))
         if len(self.state_names) != self.n_states:
@@ -247,9 +243,8 @@ def simulate_flow(flow: Flow, x0, duration: float, p=None, *, output_dt: float =
     Trajectory
         ``completed`` is False if ``stop`` ended the run.
     """
-    if not duration > 0 or not output_dt > 0:
-        raise InputError(f"simulate_flow: duration = {duration!r} and output_dt = "
-                         f"{output_dt!r} s must be > 0")
+    check_number("simulate_flow: duration", duration, 0, open_low=True, unit="s")
+    check_number("simulate_flow: output_dt", output_dt, 0, open_low=True, unit="s")
     check_choice("simulate_flow: integrator", integrator, FLOW_INTEGRATORS)
     pl = flow._p(p)
     n = int(round(duration / output_dt))

@@ -20,13 +20,12 @@ model's domain of validity (|theta| <= 0.5 rad, |w| <= 25 m/s).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
 from ..model.deprecation import renamed
 from ..model.discretize import rk4
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.ops import SCALAR, casadi_ops
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, planing_velocity, trim, vehicle_rhs
@@ -88,8 +87,7 @@ def minimum_time_manoeuvre(depth: float = 3.0, *, delta_max: float = 0.35,
     import casadi as ca
     from scipy.integrate import solve_ivp
 
-    if not (delta_max > 0 and math.isfinite(delta_max)):
-        raise InputError(f"delta_max = {delta_max!r} rad is invalid: must be finite and > 0")
+    check_number("delta_max", delta_max, 0, open_low=True, unit="rad")
     if theta_max is not None and not theta_max > 0:
         raise InputError(f"theta_max = {theta_max!r} rad is invalid: must be > 0 or None")
     if not (isinstance(N, int) and N >= 4 and isinstance(substeps, int) and substeps >= 1):

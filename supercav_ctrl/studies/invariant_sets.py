@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from .dynamics import Flow, Trajectory, local_extrema, simulate_flow
 
 __all__ = ["Equilibrium", "PeriodicOrbit", "find_equilibrium", "periodic_orbit",
@@ -151,8 +151,7 @@ def periodic_orbit(flow: Flow, x0, period: float, p=None, *, tol: float = 1e-8,
     matrix is still the product of the variational flows, provided the orbit
     crosses the kinks transversally.
     """
-    if not period > 0:
-        raise InputError(f"periodic_orbit: period = {period!r} must be > 0")
+    check_number("periodic_orbit: period", period, 0, open_low=True, unit="s")
     pl = flow._p(p)
     xg = np.asarray(x0, float).copy()
     fg = flow(xg, pl)

@@ -62,7 +62,7 @@ import numpy as np
 
 from ..loop.scenarios import Scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..runs.batch import executor_of
 from ..runs.columns import Table
@@ -371,16 +371,10 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         simulation and before anything is written.
     """
     t_start = _time.perf_counter()
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
-            or not 1 <= samples <= MAX_SAMPLES:
-        raise InputError(f"samples = {samples!r} must be an integer from 1 to {MAX_SAMPLES:,}")
-    samples = int(samples)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed = {seed!r} must be an integer >= 0")
-    seed = int(seed)
+    samples = check_number("samples", samples, 1, MAX_SAMPLES, integer=True)
+    seed = check_number("seed", seed, 0, integer=True)
     check_choice("interval", interval, INTERVALS)
-    if not 0 < confidence < 1:
-        raise InputError(f"confidence = {confidence!r} must be in (0, 1)")
+    check_number("confidence", confidence, 0, 1, open_low=True, open_high=True)
     if worst is not None and worst not in METRIC_KEYS:
         raise InputError(f"worst = {worst!r} is not a metric; valid: " + ", ".join(METRIC_KEYS))
     jobs = executor_of(executor, parallel, scheduler, jobs)

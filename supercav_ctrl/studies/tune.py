@@ -44,7 +44,7 @@ import numpy as np
 from ..engine.cache import c_compiler
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..runs.metrics import METRIC_KEYS
 from ..runs.points import JIT_POINTS, controller_label, evaluate
@@ -261,9 +261,8 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
                    settings: Mapping | None = None, vehicle=None) -> TuningProblem:
     """Check a tuning problem before any work (names, box, constraints, sizes): the
     arguments of :func:`tune`; ``InputError`` naming what is wrong."""
-    if int(maxiter) != maxiter or int(popsize) != popsize or maxiter < 1 or popsize < 2:
-        raise InputError(f"maxiter = {maxiter!r} must be an integer >= 1 and popsize = "
-                         f"{popsize!r} an integer >= 2")
+    check_number("maxiter", maxiter, 1, integer=True)
+    check_number("popsize", popsize, 2, integer=True)
     n_eval = int(maxiter) * int(popsize) * max(1, len(tuple(free)))
     if search == "de" and n_eval > MAX_EVALUATIONS:
         raise InputError(f"maxiter x popsize x free = {maxiter} x {popsize} x {len(tuple(free))}"
