@@ -4,14 +4,13 @@ the batch options of the studies (``sweep``, ``robust``), ``--out``, argument ty
 from __future__ import annotations
 
 import argparse
-import math
 import tempfile
 from pathlib import Path
 
 from ..controllers.registry import CONTROLLERS
 from ..loop.reference import PITCH_MODES, REFERENCE_SHAPES
 from ..loop.scenarios import SCENARIOS, make_scenario
-from ..model.errors import InputError
+from ..model.errors import InputError, allowed, check_number
 from .main import UsageError
 
 __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
@@ -32,28 +31,18 @@ def number(lo: float | None = None, hi: float | None = None, *, open_lo: bool = 
            what: str = "", kind: type = float):
     """An argparse type: a finite float in [lo, hi] (``open_lo``: > lo); ``kind=int``: an
     integer.  The message of a value outside states the range."""
-    noun, spec, finite = (("an integer", ",", "") if kind is int
-                          else ("a number", "g", "finite and "))
-
     def parse(text):
         try:
             v = kind(text)
         except ValueError:
+            noun = "an integer" if kind is int else "a number"
             raise argparse.ArgumentTypeError(f"{text!r} is not {noun}") from None
-        bad = not math.isfinite(v) or (lo is not None and (v <= lo if open_lo else v < lo)) \
-            or (hi is not None and v > hi)
-        if bad:
-            if lo is None and hi is None:
-                rng = "finite"
-            elif hi is None:
-                rng = f"{finite}{'>' if open_lo else '>='} {lo:{spec}}"
-            elif lo is None:
-                rng = f"{finite}<= {hi:{spec}}"
-            else:
-                rng = f"in {'(' if open_lo else '['}{lo:{spec}}, {hi:{spec}}]"
+        try:
+            return check_number(text, v, lo, hi, integer=kind is int, open_low=open_lo)
+        except InputError:
             shown = f"{v:,}" if kind is int else text
-            raise argparse.ArgumentTypeError(f"{shown} is invalid: must be {rng}{what}")
-        return v
+            rng = allowed(lo, hi, integer=kind is int, open_low=open_lo)
+            raise argparse.ArgumentTypeError(f"{shown} is invalid: must be {rng}{what}") from None
     return parse
 
 

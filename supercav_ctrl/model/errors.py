@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["InputError", "OutputError", "check_choice", "check_number"]
+__all__ = ["InputError", "OutputError", "check_choice", "check_number", "allowed"]
 
 
 class InputError(ValueError):
@@ -45,6 +45,14 @@ def check_number(name: str, value, low=None, high=None, *, integer=False, open_l
             and (low is None or (value > low if open_low else value >= low)) \
             and (high is None or (value < high if open_high else value <= high)):
         return int(value) if integer else value
+    raise InputError(f"{name} = {value!r} is invalid: must be "
+                     + allowed(low, high, integer=integer, open_low=open_low,
+                               open_high=open_high) + (f" {unit}" if unit else ""))
+
+
+def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=False) -> str:
+    """What :func:`check_number` allows, in words: ``"finite and > 0"``, ``"an integer in
+    [1, 12]"`` (an ``int`` bound with thousands separators, a float one as ``%g``)."""
     bound = [f"{b:,}" if isinstance(b, int) else f"{b:g}" for b in (low or 0, high or 0)]
     if high is None:
         rng = "" if low is None else f" {'>' if open_low else '>='} {bound[0]}"
@@ -52,6 +60,4 @@ def check_number(name: str, value, low=None, high=None, *, integer=False, open_l
         rng = f" {'<' if open_high else '<='} {bound[1]}"
     else:
         rng = f" in {'(' if open_low else '['}{bound[0]}, {bound[1]}{')' if open_high else ']'}"
-    kind = "an integer" if integer else "finite" + (" and" if rng else "")
-    raise InputError(f"{name} = {value!r} is invalid: must be {kind}{rng}"
-                     + (f" {unit}" if unit else ""))
+    return ("an integer" if integer else "finite" + (" and" if rng else "")) + rng
