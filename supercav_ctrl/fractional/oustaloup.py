@@ -120,28 +120,14 @@ class OustaloupSettings:
     """State-space form: ``"cascade"`` (first-order sections) or ``"modal"`` (diagonal)."""
 
     def __post_init__(self):
-        wb, wh = _real("wb", self.wb), _real("wh", self.wh)
-        lo, hi = BAND_LIMITS
-        if not lo <= wb:
-            raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be >= {lo:g} "
-                             f"rad/s")
-        if not wh > wb:
-            raise InputError(
-                f"wh = {wh!r} is invalid: the upper band edge must exceed wb = {wb!r} rad/s"
-            )
-        if not wh <= hi:
-            raise InputError(f"wh = {wh!r} is invalid: the upper band edge must be <= {hi:g} "
-                             f"rad/s")
+        lo, hi = BAND_LIMITS  # the upper band edge wh must exceed wb
+        wb = check_number("wb", _real("wb", self.wb), lo, unit="rad/s")
+        wh = check_number("wh", _real("wh", self.wh), wb, hi, open_low=True, unit="rad/s")
         if not wh / wb <= MAX_BAND_RATIO:
             raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans "
                              f"{math.log10(wh / wb):.1f} decades: at most "
                              f"{math.log10(MAX_BAND_RATIO):g}")
-        N = self.N
-        if isinstance(N, bool) or not isinstance(N, numbers.Integral):
-            raise InputError(f"N = {N!r} is invalid: must be an integer >= 1 (the filter has "
-                             f"2N+1 poles and zeros)")
-        if not 1 <= N <= MAX_ORDER:
-            raise InputError(f"N = {N!r} is invalid: must be an integer in 1 ... {MAX_ORDER}")
+        check_number("N", self.N, 1, MAX_ORDER, integer=True, strict=True)
         check_choice("method", self.method, METHODS)
         check_choice("form", self.form, FORMS)
         if self.method != "refined":

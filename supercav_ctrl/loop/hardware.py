@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 
 import control as ct
 import numpy as np
@@ -118,9 +117,8 @@ class Hardware:
                 raise InputError(f"Hardware.noise: no sensed signal {name!r}; noise may be "
                                  f"added to {', '.join(SENSED)}")
             check_number(f"Hardware.noise[{name!r}]", sd, 0, NOISE_MAX)  # standard deviation
-        if not (isinstance(self.seed, numbers.Integral) and 0 <= self.seed < 2 ** 32):
-            raise InputError(f"Hardware.seed = {self.seed!r} is invalid: must be an integer "
-                             f"in [0, 2**32)")
+        check_number("Hardware.seed", self.seed, 0, 2 ** 32, integer=True, strict=True,
+                     open_high=True)
         if self.rate is not None and self.bandwidth is None:
             raise InputError(f"Hardware.rate = {self.rate!r} rad/s needs a servo: give "
                              f"Hardware.bandwidth [Hz] too")

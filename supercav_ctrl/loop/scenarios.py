@@ -260,7 +260,7 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     (0.5, 19)
     """
     mass = (vehicle if vehicle is not None else VehicleParams()).mass
-    seed = check_number("mass_change: seed", seed, 0, integer=True)
+    check_number("mass_change: seed", seed, 0, integer=True, strict=True)
     check_number("mass_change: small", small, 0, 1, open_high=True)  # fractions of the mass
     check_number("mass_change: large", large, 0, 1, open_high=True)
     if not interval > 0:

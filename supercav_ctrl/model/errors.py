@@ -34,14 +34,16 @@ def check_choice(name: str, value, valid):
     return value
 
 
-def check_number(name: str, value, low=None, high=None, *, integer=False, open_low=False,
-                 open_high=False, unit=""):
+def check_number(name: str, value, low=None, high=None, *, integer=False, strict=False,
+                 open_low=False, open_high=False, unit=""):
     """``value`` if it is a finite real number (``integer``: a whole one, returned as an
-    ``int``) within ``low`` and ``high`` (each bound allowed unless ``open_low`` /
-    ``open_high``; None: unbounded), else :class:`InputError` naming ``name``, the value and
-    the allowed range in ``unit`` (the one wording of every range check)."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool) \
-            and math.isfinite(value) and (not integer or value == int(value)) \
+    ``int``; ``strict``: of an integer type, 2.0 is refused) within ``low`` and ``high`` (each
+    bound allowed unless ``open_low`` / ``open_high``; None: unbounded), else
+    :class:`InputError` naming ``name``, the value and the allowed range in ``unit`` (the one
+    wording of every range check)."""
+    if isinstance(value, numbers.Integral if strict else numbers.Real) \
+            and not isinstance(value, bool) and math.isfinite(value) \
+            and (not integer or value == int(value)) \
             and (low is None or (value > low if open_low else value >= low)) \
             and (high is None or (value < high if open_high else value <= high)):
         return int(value) if integer else value

@@ -371,8 +371,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         simulation and before anything is written.
     """
     t_start = _time.perf_counter()
-    samples = check_number("samples", samples, 1, MAX_SAMPLES, integer=True)
-    seed = check_number("seed", seed, 0, integer=True)
+    samples = check_number("samples", samples, 1, MAX_SAMPLES, integer=True, strict=True)
+    seed = check_number("seed", seed, 0, integer=True, strict=True)
     check_choice("interval", interval, INTERVALS)
     check_number("confidence", confidence, 0, 1, open_low=True, open_high=True)
     if worst is not None and worst not in METRIC_KEYS:
