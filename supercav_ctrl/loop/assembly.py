@@ -48,7 +48,7 @@ from ..controllers.common import ActuatorLimits, saturate
 from ..model.deprecation import renamed, warn
 from ..model.discretize import rk4_discretize
 from ..model.domain import DivergenceBounds, SimulationDiverged
-from ..model.errors import InputError, check_number
+from ..model.errors import InputError, check_choice, check_number
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY, SCALAR
 from ..model.vehicle import INPUTS as PLANT_INPUTS
@@ -92,8 +92,7 @@ class ScenarioSignals(ct.NonlinearIOSystem):
     KINDS = ("reference", "environment")
 
     def __init__(self, kind: str, V: float, dt=0):
-        if kind not in self.KINDS:
-            raise InputError(f"ScenarioSignals kind = {kind!r}; valid: {self.KINDS}")
+        check_choice("ScenarioSignals kind", kind, self.KINDS)
         self.kind, self.V = kind, float(V)
         last = [None, None]
 

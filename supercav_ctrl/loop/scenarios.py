@@ -79,9 +79,8 @@ class Scenario:
         if not isinstance(self.reference, ReferenceSpec):
             raise TypeError("Scenario.reference must be a ReferenceSpec")
         check_number("Scenario.duration", self.duration, 0, open_low=True, unit="s")
-        if not 0 < self.output_dt <= self.duration / 10:
-            raise InputError(f"Scenario.output_dt = {self.output_dt!r} s is invalid: must be "
-                             f"in (0, duration/10]")
+        check_number("Scenario.output_dt", self.output_dt, 0, self.duration / 10,
+                     open_low=True, unit="s")
         times = [t for t, _ in self.mass_schedule]
         if any(not (0 <= t < self.duration) for t in times) or times != sorted(times):
             raise InputError("Scenario.mass_schedule times must be increasing and within "

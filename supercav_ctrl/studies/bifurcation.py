@@ -231,9 +231,8 @@ class BifurcationSettings(SettingsMixin):
         if not 0 <= self.transient < self.duration < math.inf:
             raise InputError(f"BifurcationSettings.transient = {self.transient!r} s must be in "
                              f"[0, duration = {self.duration!r} s), the duration finite")
-        if not 0 < self.output_dt <= (self.duration - self.transient) / 20:
-            raise InputError(f"BifurcationSettings.output_dt = {self.output_dt!r} s must be in "
-                             "(0, (duration - transient)/20]")
+        check_number("BifurcationSettings.output_dt", self.output_dt, 0,
+                     (self.duration - self.transient) / 20, open_low=True, unit="s")
         check_number("BifurcationSettings.seeds", self.seeds, 1, MAX_SEEDS, integer=True)
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
             raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "

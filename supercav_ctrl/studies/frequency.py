@@ -56,7 +56,7 @@ from ..loop.hardware import RANGES, Hardware
 from ..loop.scenarios import Scenario
 from ..loop.scenarios import step as step_scenario
 from ..model.domain import SimulationError
-from ..model.errors import InputError
+from ..model.errors import InputError, check_choice
 from ..runs.simulation import simulate
 
 __all__ = ["BREAKS", "LinearLoop", "linearize_loop", "margins", "loop_margins",
@@ -456,8 +456,7 @@ def simulated_margin(loop: ClosedLoop, scenario: Scenario, kind: str, predicted:
     """
     from ..runs.simulation import run
 
-    if kind not in ("delay", "gain"):
-        raise InputError(f"kind = {kind!r} is unknown; valid: 'delay', 'gain'")
+    check_choice("kind", kind, ("delay", "gain"))
     base = loop.hardware or Hardware()
     runs = [0]
     check = {"depth_tol": math.inf, **check} if kind == "gain" else check

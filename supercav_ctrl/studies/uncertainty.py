@@ -61,9 +61,7 @@ class Uncertain:
     """HI (uniform) or the standard deviation (normal), in the name's unit."""
 
     def __post_init__(self):
-        if self.distribution not in DISTRIBUTIONS:
-            raise InputError(f"uncertain {self.name}: distribution {self.distribution!r} is "
-                             f"unknown; valid: " + ", ".join(DISTRIBUTIONS))
+        check_choice(f"uncertain {self.name}: distribution", self.distribution, DISTRIBUTIONS)
         for field in ("a", "b"):
             v = getattr(self, field)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.number)) \
