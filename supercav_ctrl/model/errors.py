@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["InputError", "OutputError", "check_choice", "check_number", "allowed"]
+__all__ = ["InputError", "OutputError", "check_choice", "check_number", "allowed",
+           "parse_number"]
 
 
 class InputError(ValueError):
@@ -63,3 +64,12 @@ def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=Fal
     else:
         rng = f" in {'(' if open_low else '['}{bound[0]}, {bound[1]}{')' if open_high else ']'}"
     return ("an integer" if integer else "finite" + (" and" if rng else "")) + rng
+
+
+def parse_number(text: str, where: str) -> float:
+    """``text`` as a float, else :class:`InputError` ``"WHERE: 'TEXT' is not a number"``
+    (the one wording of a number the user typed that is none)."""
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{where}: {text.strip()!r} is not a number") from None

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.errors import InputError
+from ..model.errors import InputError, parse_number
 from ..runs.batch import executor_of
 from ..runs.columns import Table
 from ..runs.metrics import METRIC_KEYS
@@ -77,13 +77,6 @@ def axis_names(controller="afosmc") -> tuple[str, ...]:
 MAX_VALUE = 1e12
 #: Default bound on the number of points of a sweep (``max_points``).
 MAX_POINTS = 100_000
-
-
-def _number(text: str, spec: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"grid {spec!r}: {text.strip()!r} is not a number") from None
 
 
 def _clean(where: str, name: str, values) -> list:
@@ -129,7 +122,8 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
         parts = body.split(":")
         if len(parts) != 3:
             raise InputError(f"grid {spec!r}: a range is LO:HI:N (three fields)")
-        lo, hi = _clean(f"grid {spec!r}", name, (_number(parts[0], spec), _number(parts[1], spec)))
+        where = f"grid {spec!r}"
+        lo, hi = _clean(where, name, (parse_number(parts[0], where), parse_number(parts[1], where)))
         try:
             n = int(parts[2])
         except ValueError:
@@ -148,7 +142,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
         items = body.split(",")
         if any(not t.strip() for t in items):
             raise InputError(f"grid {spec!r}: empty value in the list")
-        values = [_number(t, spec) for t in items]
+        values = [parse_number(t, f"grid {spec!r}") for t in items]
     return name, _clean(f"grid {spec!r}", name, values)
 
 

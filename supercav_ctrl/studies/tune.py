@@ -44,7 +44,7 @@ import numpy as np
 from ..engine.cache import c_compiler
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_choice, check_number
+from ..model.errors import InputError, check_choice, check_number, parse_number
 from ..model.fielddoc import document_fields
 from ..runs.metrics import METRIC_KEYS
 from ..runs.points import JIT_POINTS, controller_label, evaluate
@@ -87,11 +87,7 @@ def parse_constraint(text: str) -> tuple[str, str, float]:
     if name not in METRIC_KEYS:
         raise InputError(f"constraint {text!r}: unknown metric {name!r}; valid: "
                          + ", ".join(METRIC_KEYS))
-    try:
-        v = float(value)
-    except ValueError:
-        raise InputError(f"constraint {text!r}: {value!r} is not a number") from None
-    return name, op, v
+    return name, op, parse_number(value, f"constraint {text!r}")
 
 
 def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:

@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, parse_number
 from ..runs.metrics import defined_on
 from .design import INTEGER_AXES, DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
@@ -106,14 +106,6 @@ class Uncertain:
                 "truncated_to": list(self.box)}
 
 
-def _number(text: str, spec: str) -> float:
-    """``text`` as a float (a finite one is :class:`Uncertain`'s check)."""
-    try:
-        return float(text)
-    except ValueError:
-        raise InputError(f"uncertain {spec!r}: {text.strip()!r} is not a number") from None
-
-
 def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
     """``"NAME=LO:HI"`` (uniform), ``"NAME=uniform:LO:HI"`` or ``"NAME=normal:MEAN:SD"``.
 
@@ -125,7 +117,8 @@ def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
     dist = parts.pop(0).lower() if parts[0].lower() in DISTRIBUTIONS else "uniform"
     if not sep or len(parts) != 2 or not all(parts):
         raise InputError(f"uncertain {spec!r} must be NAME=LO:HI or NAME=normal:MEAN:SD")
-    unc = Uncertain(name, dist, _number(parts[0], spec), _number(parts[1], spec))
+    lo, hi = (parse_number(t, f"uncertain {spec!r}") for t in parts)  # finite: Uncertain's check
+    unc = Uncertain(name, dist, lo, hi)
     if space is not None:
         _check_name(unc.name, space, spec)
     return unc
