@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..model.errors import InputError
+from ..model.errors import InputError, parse_number
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.bifurcation import summary_table, write_bifurcation
@@ -135,10 +135,7 @@ def _params(items: list[str]) -> VehicleParams:
         if not sep or name not in fields:
             raise UsageError(f"--param {item!r} is invalid: expected NAME=VALUE with NAME one "
                              "of " + ", ".join(sorted(fields)))
-        try:
-            changes[name] = float(value)
-        except ValueError:
-            raise UsageError(f"--param {item!r}: {value!r} is not a number") from None
+        changes[name] = parse_number(value, f"--param {item!r}")
     return VehicleParams(**changes)
 
 

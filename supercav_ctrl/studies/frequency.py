@@ -137,8 +137,7 @@ class LinearLoop:
         return float(np.max(p.real)) if p.size else -math.inf
 
     def _cut(self, where):
-        if where not in BREAKS:
-            raise InputError(f"break {where!r} is unknown; valid: {', '.join(BREAKS)}")
+        check_choice("break", where, BREAKS)
         names = [b.name for b in self.loop.syslist]
         return [self.loop.output_offset[names.index(blk)]
                 + self.loop.syslist[names.index(blk)].output_index[sig]
