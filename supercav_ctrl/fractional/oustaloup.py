@@ -37,7 +37,7 @@ from collections.abc import Sequence
 import control as ct
 import numpy as np
 
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 
 __all__ = [
@@ -67,10 +67,7 @@ _POLE_GAP = 1e-9
 def _real(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise InputError(f"{name} = {value!r} is not finite")
-    return value
+    return check_number(name, float(value))
 
 
 def _check_alpha(alpha) -> float:
@@ -123,37 +120,20 @@ class OustaloupSettings:
     """State-space form: ``"cascade"`` (first-order sections) or ``"modal"`` (diagonal)."""
 
     def __post_init__(self):
-        wb, wh = _real("wb", self.wb), _real("wh", self.wh)
-        lo, hi = BAND_LIMITS
-        if not lo <= wb:
-            raise InputError(f"wb = {wb!r} is invalid: the lower band edge must be >= {lo:g} "
-                             f"rad/s")
-        if not wh > wb:
-            raise InputError(
-                f"wh = {wh!r} is invalid: the upper band edge must exceed wb = {wb!r} rad/s"
-            )
-        if not wh <= hi:
-            raise InputError(f"wh = {wh!r} is invalid: the upper band edge must be <= {hi:g} "
-                             f"rad/s")
+        lo, hi = BAND_LIMITS  # the upper band edge wh must exceed wb
+        wb = check_number("wb", _real("wb", self.wb), lo, unit="rad/s")
+        wh = check_number("wh", _real("wh", self.wh), wb, hi, open_low=True, unit="rad/s")
         if not wh / wb <= MAX_BAND_RATIO:
             raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans "
                              f"{math.log10(wh / wb):.1f} decades: at most "
                              f"{math.log10(MAX_BAND_RATIO):g}")
-        N = self.N
-        if isinstance(N, bool) or not isinstance(N, numbers.Integral):
-            raise InputError(f"N = {N!r} is invalid: must be an integer >= 1 (the filter has "
-                             f"2N+1 poles and zeros)")
-        if not 1 <= N <= MAX_ORDER:
-            raise InputError(f"N = {N!r} is invalid: must be an integer in 1 ... {MAX_ORDER}")
+        check_number("N", self.N, 1, MAX_ORDER, integer=True, strict=True)
         check_choice("method", self.method, METHODS)
         check_choice("form", self.form, FORMS)
         if self.method != "refined":
             return
-        b, d = _real("b", self.b), _real("d", self.d)
-        if not b > 0:
-            raise InputError(f"b = {b!r} is invalid: the refined filter needs b > 0")
-        if not d > 0:
-            raise InputError(f"d = {d!r} is invalid: the refined filter needs d > 0")
+        b = check_number("b", _real("b", self.b), 0, open_low=True)
+        d = check_number("d", _real("d", self.d), 0, open_low=True)
         if not d * wb / b < b * wh / d:
             raise InputError(
                 f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "

@@ -10,7 +10,11 @@ line reports it as one line with exit code 2, and lets any other exception
 
 from __future__ import annotations
 
-__all__ = ["InputError", "OutputError", "check_choice"]
+import math
+import numbers
+
+__all__ = ["InputError", "OutputError", "check_choice", "check_number", "allowed",
+           "parse_number"]
 
 
 class InputError(ValueError):
@@ -29,3 +33,43 @@ def check_choice(name: str, value, valid):
     if value not in valid:
         raise InputError(f"{name} = {value!r} is unknown; valid: " + ", ".join(map(repr, valid)))
     return value
+
+
+def check_number(name: str, value, low=None, high=None, *, integer=False, strict=False,
+                 open_low=False, open_high=False, unit=""):
+    """``value`` if it is a finite real number (``integer``: a whole one, returned as an
+    ``int``; ``strict``: of an integer type, 2.0 is refused) within ``low`` and ``high`` (each
+    bound allowed unless ``open_low`` / ``open_high``; None: unbounded), else
+    :class:`InputError` naming ``name``, the value and the allowed range in ``unit`` (the one
+    wording of every range check)."""
+    if isinstance(value, numbers.Integral if strict else numbers.Real) \
+            and not isinstance(value, bool) and math.isfinite(value) \
+            and (not integer or value == int(value)) \
+            and (low is None or (value > low if open_low else value >= low)) \
+            and (high is None or (value < high if open_high else value <= high)):
+        return int(value) if integer else value
+    raise InputError(f"{name} = {value!r} is invalid: must be "
+                     + allowed(low, high, integer=integer, open_low=open_low,
+                               open_high=open_high) + (f" {unit}" if unit else ""))
+
+
+def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=False) -> str:
+    """What :func:`check_number` allows, in words: ``"finite and > 0"``, ``"an integer in
+    [1, 12]"`` (an ``int`` bound with thousands separators, a float one as ``%g``)."""
+    bound = [f"{b:,}" if isinstance(b, int) else f"{b:g}" for b in (low or 0, high or 0)]
+    if high is None:
+        rng = "" if low is None else f" {'>' if open_low else '>='} {bound[0]}"
+    elif low is None:
+        rng = f" {'<' if open_high else '<='} {bound[1]}"
+    else:
+        rng = f" in {'(' if open_low else '['}{bound[0]}, {bound[1]}{')' if open_high else ']'}"
+    return ("an integer" if integer else "finite" + (" and" if rng else "")) + rng
+
+
+def parse_number(text: str, where: str) -> float:
+    """``text`` as a float, else :class:`InputError` ``"WHERE: 'TEXT' is not a number"``
+    (the one wording of a number the user typed that is none)."""
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{where}: {text.strip()!r} is not a number") from None

@@ -44,7 +44,7 @@ import numpy as np
 from ..engine.cache import c_compiler
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_choice
+from ..model.errors import InputError, check_choice, check_number, parse_number
 from ..model.fielddoc import document_fields
 from ..runs.metrics import METRIC_KEYS
 from ..runs.points import JIT_POINTS, controller_label, evaluate
@@ -87,11 +87,7 @@ def parse_constraint(text: str) -> tuple[str, str, float]:
     if name not in METRIC_KEYS:
         raise InputError(f"constraint {text!r}: unknown metric {name!r}; valid: "
                          + ", ".join(METRIC_KEYS))
-    try:
-        v = float(value)
-    except ValueError:
-        raise InputError(f"constraint {text!r}: {value!r} is not a number") from None
-    return name, op, v
+    return name, op, parse_number(value, f"constraint {text!r}")
 
 
 def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
@@ -261,9 +257,8 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
                    settings: Mapping | None = None, vehicle=None) -> TuningProblem:
     """Check a tuning problem before any work (names, box, constraints, sizes): the
     arguments of :func:`tune`; ``InputError`` naming what is wrong."""
-    if int(maxiter) != maxiter or int(popsize) != popsize or maxiter < 1 or popsize < 2:
-        raise InputError(f"maxiter = {maxiter!r} must be an integer >= 1 and popsize = "
-                         f"{popsize!r} an integer >= 2")
+    check_number("maxiter", maxiter, 1, integer=True)
+    check_number("popsize", popsize, 2, integer=True)
     n_eval = int(maxiter) * int(popsize) * max(1, len(tuple(free)))
     if search == "de" and n_eval > MAX_EVALUATIONS:
         raise InputError(f"maxiter x popsize x free = {maxiter} x {popsize} x {len(tuple(free))}"
