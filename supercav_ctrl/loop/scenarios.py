@@ -81,6 +81,9 @@ class Scenario:
         check_number("Scenario.duration", self.duration, 0, open_low=True, unit="s")
         check_number("Scenario.output_dt", self.output_dt, 0, self.duration / 10,
                      open_low=True, unit="s")
+        # a tuple of (float, float) pairs however given, so that a scenario is hashable
+        object.__setattr__(self, "mass_schedule",
+                           tuple((float(t), float(dm)) for t, dm in self.mass_schedule))
         times = [t for t, _ in self.mass_schedule]
         if any(not (0 <= t < self.duration) for t in times) or times != sorted(times):
             raise InputError("Scenario.mass_schedule times must be increasing and within "

@@ -142,7 +142,7 @@ def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "d
     if settings is not None and not isinstance(settings, StateFeedbackSettings):
         raise TypeError("settings must be a StateFeedbackSettings")
     if settings is None:
-        check_choice("gain_set", gain_set, tuple(BIFURCATION_GAIN_SETS))
+        check_choice("gain_set", gain_set, BIFURCATION_GAIN_SETS)
     s = settings or BIFURCATION_GAIN_SETS[gain_set]
     lim = s.delta_max if isinstance(delta_max, str) and delta_max == "default" else \
         ActuatorLimits.coerce(delta_max)
@@ -233,16 +233,15 @@ class BifurcationSettings(SettingsMixin):
                              f"[0, duration = {self.duration!r} s), the duration finite")
         check_number("BifurcationSettings.output_dt", self.output_dt, 0,
                      (self.duration - self.transient) / 20, open_low=True, unit="s")
-        check_number("BifurcationSettings.seeds", self.seeds, 1, MAX_SEEDS, integer=True)
+        check_number("BifurcationSettings.seeds", self.seeds, 1, MAX_SEEDS, strict=True)
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
             raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
                              "half-widths >= 0 (z, w, theta, q)")
         for f in ("rtol", "atol", "eq_tol", "rel_tol", "shooting_tol", "edge_w0_max",
                   "edge_horizon"):
-            if not getattr(self, f) > 0:
-                raise InputError(f"BifurcationSettings.{f} = {getattr(self, f)!r} must be > 0")
+            check_number(f"BifurcationSettings.{f}", getattr(self, f), 0, open_low=True)
         check_number("BifurcationSettings.edge_bisections", self.edge_bisections, 1,
-                     integer=True)
+                     strict=True)
         check_choice("BifurcationSettings.integrator", self.integrator, FLOW_INTEGRATORS)
 
     def initial_conditions(self) -> np.ndarray:
@@ -570,7 +569,7 @@ def _grid_runs(shared, items, _threads) -> list:
         x_end = traj.x[:, -1]
         wc = np.abs(_wc(flow, traj.x))
         row = {**_BLANK_RUN, "mass_kg": mass, "mass_change_kg": dm, "seed": int(k),
-               **_states("{}0", x0), "max_abs_wc_transient": float(wc.max()),
+               **_states("{}0", x0), "max_abs_wc_transient": float(wc[~late].max(initial=0.0)),
                "planed_in_transient": bool(np.any(wc[~late] > onset)),
                **_states("final_{}", x_end)}
         extrema = []
