@@ -22,9 +22,6 @@ Columns are declared in :mod:`supercav_ctrl.studies.bifurcation` (``docs/outputs
 
 from __future__ import annotations
 
-import dataclasses
-
-from ..model.errors import InputError, parse_number
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.bifurcation import summary_table, write_bifurcation
@@ -36,8 +33,16 @@ from ..studies.bifurcation import (
     bifurcation,
     parse_mass_range,
 )
+from ..studies.design import VEHICLE_FIELDS
 from ..studies.dynamics import FLOW_INTEGRATORS
-from .common import add_jobs_option, add_out_option, integer, prepare_out
+from .common import (
+    add_jobs_option,
+    add_out_option,
+    checked,
+    integer,
+    number_settings,
+    prepare_out,
+)
 from .main import UsageError
 
 _DEFAULTS = BifurcationSettings()
@@ -128,22 +133,15 @@ def _limits(text: str):
 
 
 def _params(items: list[str]) -> VehicleParams:
-    fields = {f.name for f in dataclasses.fields(VehicleParams)}
-    changes = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or name not in fields:
-            raise UsageError(f"--param {item!r} is invalid: expected NAME=VALUE with NAME one "
-                             "of " + ", ".join(sorted(fields)))
-        changes[name] = parse_number(value, f"--param {item!r}")
+    changes = number_settings(items, "--param")
+    if bad := sorted(set(changes) - set(VEHICLE_FIELDS)):
+        raise UsageError(f"--param {bad[0]!r} is invalid: NAME is one of "
+                         + ", ".join(sorted(VEHICLE_FIELDS)))
     return VehicleParams(**changes)
 
 
 def run(args) -> int:
-    try:
-        masses = parse_mass_range(args.mass)
-    except InputError as exc:
-        raise UsageError(f"--mass: {exc}") from None
+    masses = checked("--mass", parse_mass_range, args.mass)
     delta_max = _limits(args.delta_max)
     params = _params(args.param)
     given = {name: getattr(args, name) for name in _NUMERICS}

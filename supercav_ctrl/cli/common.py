@@ -16,7 +16,7 @@ from .main import UsageError
 __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "add_scenario_options", "add_batch_options", "add_jobs_option", "add_out_option",
            "scenario_from", "parse_setting", "number_settings", "settings_from",
-           "controller_from", "batch_from", "integer", "number", "checked", "check_unique",
+           "controller_from", "batch_from", "integer", "number", "checked",
            "prepare_out", "check_scheduler",
            "add_hardware_options", "hardware_from", "study_settings", "loop_from",
            "MAX_DURATION", "MAX_SAMPLE_TIME"]
@@ -137,13 +137,6 @@ def batch_from(args) -> dict:
                 progress=not args.quiet, metadata={"command_line": args.command_line},
                 **{k: v for k in ("rtol", "atol", "integrator")
                    if (v := getattr(args, k)) is not None})
-
-
-def check_unique(what: str, names: list) -> None:
-    """A one-line error ``WHAT NAME, ... given twice`` if a name is in ``names`` more than
-    once (an axis of ``sweep --grid``, an uncertain name of ``robust``)."""
-    if dup := sorted({n for n in names if names.count(n) > 1}):
-        raise UsageError(f"{what} {', '.join(dup)} given twice")
 
 
 def prepare_out(path, flag: str = "--out") -> Path:

@@ -18,7 +18,6 @@ from .common import (
     add_scenario_options,
     add_settings_option,
     batch_from,
-    check_unique,
     controller_from,
     integer,
     scenario_from,
@@ -74,14 +73,13 @@ def run(args) -> int:
     from ..runs.files import markdown_table, number
     from ..studies.design import DesignSpace
     from ..studies.robust import robust
-    from ..studies.uncertainty import parse_uncertain
+    from ..studies.uncertainty import check_uncertain
 
     controller = controller_from(args)
     fixed = study_settings(args)
     scenario = scenario_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
-    uncertain = [parse_uncertain(u, space) for u in args.uncertain]
-    check_unique("--uncertain:", [u.name for u in uncertain])
+    uncertain = check_uncertain(args.uncertain, space)
     for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):
         space.point(corner)  # a box outside a field's or setting's range, before any output
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,

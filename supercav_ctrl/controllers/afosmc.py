@@ -109,7 +109,7 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
                              (1.0 - beta, 0) for i in (1, 2)}
     bank.fractional_specs.update({(f"{k}{i}_sp", f"{v}{i}"): (-beta, 0)
                                   for k, v in (("Ie", "e"), ("Is", "s")) for i in (1, 2)})
-    bank.oustaloup = settings.oustaloup
+    bank.oustaloup_settings = settings.oustaloup  # as oustaloup_bank's blocks record it
     return bank, direct
 
 

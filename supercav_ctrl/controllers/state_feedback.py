@@ -172,6 +172,7 @@ def state_feedback(
     """
     settings, model, limited = design(settings, StateFeedbackSettings, weights,
                                       "state_feedback", vehicle, variant)
+    vehicle = model.vehicle  # the default vehicle, if none was given, made once
     K = lqr_gain(vehicle, settings, variant=variant) if gain is None else _finite(gain, "gain")
     tr = trim(vehicle, variant=variant)
     allocation = settings.allocation

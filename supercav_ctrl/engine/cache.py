@@ -87,7 +87,9 @@ def _entries(root: Path | None) -> list[Path]:
 
 def clear_cache() -> int:
     """Remove every cached function; the number of files removed."""
-    files = _entries(cache_dir())
+    root = cache_dir()
+    # no ordering (as pruning needs): a file another process removes meanwhile is no error
+    files = [f for p in _PATTERNS for f in root.glob(p)] if root and root.is_dir() else []
     for f in files:
         f.unlink(missing_ok=True)
     return len(files)

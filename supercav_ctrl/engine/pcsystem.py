@@ -45,7 +45,7 @@ class _Evaluator:
         self.buf, self.ev = fn.buffer()
         self.t = np.zeros(1)
         # a matrix result is column-major in casadi: filled as its transpose, returned
-        # transposed (a vector's .T is itself)
+        # transposed (a vector's .T is a view of the same data)
         rows, cols = fn.size_out(0)
         self.shape = (rows,) if cols == 1 else (cols, rows)
 

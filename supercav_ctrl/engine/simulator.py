@@ -200,7 +200,7 @@ class Simulator:
         self.rows = self.compiled.output_labels
         self.nx, self.np = self.compiled.nx, self.compiled.np
         self.bounds = loop.bounds
-        self.V = self.model_loop.syslist[self.model_loop.syslist_index["reference"]].V
+        self.V = loop.vehicle_params.V
         self.breakpoints = scenario.breakpoints if not self.fixed_step else ()
         self._key = _time_key(scenario, not self.fixed_step)
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
@@ -284,12 +284,13 @@ class Simulator:
         """The cvodes integrators of the segments, compiled to C if ``jit`` (built once)."""
         if jit not in self._integrators:
             shared: dict = {}
+            out = []
             for a, _b, tout, _e in self.segments:
                 local = tuple(local_times(tout, a))
                 if local not in shared:
                     shared[local] = self._integrator(f"segment{len(shared)}", local, jit)
-            self._integrators[jit] = [shared[tuple(local_times(tout, a))]
-                                      for a, _b, tout, _e in self.segments]
+                out.append(shared[local])
+            self._integrators[jit] = out
         return self._integrators[jit]
 
     def _integrator(self, name: str, grid, jit: bool = False):

@@ -18,7 +18,6 @@ from .oustaloup import (
     _real,
     _residues,
     oustaloup,
-    oustaloup_zpk,
     zpk_frequency_response,
 )
 
@@ -152,9 +151,9 @@ def oustaloup_accuracy(
     """
     from scipy.special import gamma
 
-    zeros, poles, gain = oustaloup_zpk(alpha, wb, wh, N, method=method, b=b, d=d)
     if sys is None:
         sys = oustaloup(alpha, wb, wh, N, method=method, b=b, d=d, form=form)
+    zeros, poles, gain = sys.zpk  # what built the block
     wc = math.sqrt(wb * wh)
     refined = method == "refined"
     row = dict(alpha=float(alpha), method=method, N=int(N), wb=float(wb), wh=float(wh),

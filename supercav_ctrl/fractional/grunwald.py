@@ -29,7 +29,7 @@ def grunwald_letnikov_weights(alpha: float, n: int) -> np.ndarray:
         Number of weights (>= 0).
     """
     alpha = _real("alpha", alpha)
-    n = check_number("n", operator.index(n), 0)
+    n = check_number("n", operator.index(n), 0, integer=True)
     factors = np.ones(n)
     j = np.arange(1, n)
     factors[1:] = 1.0 - (alpha + 1.0) / j

@@ -12,7 +12,7 @@ from __future__ import annotations
 import io
 import math
 
-from ..report.plotting import _REFERENCES, RESPONSE_PANELS, signal_axis
+from ..report.plotting import PLOTTED_REFERENCES, RESPONSE_PANELS, signal_axis
 
 __all__ = ["PANELS", "ResponseFigure"]
 
@@ -45,7 +45,7 @@ class ResponseFigure:
             for j, name in enumerate(panel):
                 if j == 0:
                     style = {"color": "C0", "lw": 1.3}
-                elif name in _REFERENCES:
+                elif name in PLOTTED_REFERENCES:
                     style = {"color": "0.35", "ls": ":" if name == "z_cmd" else "--", "lw": 1.0}
                 else:
                     style = {"color": "C0", "ls": "--", "alpha": 0.7}

@@ -217,10 +217,9 @@ def rk4_discretize(sys: LawSystem, dt: float, substeps: int = 10, check=None) ->
     a diverging run; it sees the state at the start of each sample.
     """
     dt = check_sample_time(dt, "dt")
-    check_number("substeps", substeps, 1, integer=True)
+    n = check_number("substeps", substeps, 1, integer=True)
     if not isinstance(sys, LawSystem):
         raise TypeError(f"rk4_discretize needs a LawSystem, got {type(sys).__name__}")
-    n = int(substeps)
     h = dt / n
     inner = sys.law
 

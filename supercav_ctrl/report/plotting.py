@@ -86,7 +86,8 @@ ENVIRONMENT_PANELS = (("mass_change",), ("dist_force",), ("dist_moment",))
 _FOLLOWED = {"z_ref": ("reference", "--"), "z_cmd": ("command", ":"),
              "theta_ref": ("reference", "--"), "delta_e_cmd": ("command", "--"),
              "delta_c_cmd": ("command", "--")}
-_REFERENCES = ("z_ref", "z_cmd", "theta_ref")
+#: References and commands drawn over the signal they are for (the explorer draws them alike).
+PLOTTED_REFERENCES = ("z_ref", "z_cmd", "theta_ref")
 
 _STYLES = ("-", "--", "-.", ":")
 
@@ -187,7 +188,7 @@ def _draw(axes, panels, sig, label: str, k: int, *, paper: bool = False, **kwarg
             if j == 0:
                 props = {"color": f"C{k % 10}", "linewidth": 1.3,
                          "linestyle": _STYLES[k % len(_STYLES)] if paper else "-", **kwargs}
-            elif name in _REFERENCES:
+            elif name in PLOTTED_REFERENCES:
                 if any(line.get_gid() == "reference" and _same_line(line, t, y)
                        for line in a.get_lines()):
                     continue  # the same reference, drawn already (z_cmd of a raw step is z_ref)

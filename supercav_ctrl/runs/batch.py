@@ -65,7 +65,8 @@ def executor_of(executor: str, parallel: str, scheduler: str | None, jobs) -> in
         check_choice(name, value, valid)
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
-    return check_number("jobs", int(jobs) if jobs is not None else (os.cpu_count() or 1), 1)
+    return check_number("jobs", int(jobs) if jobs is not None else (os.cpu_count() or 1), 1,
+                        integer=True)
 
 
 def local_mode(parallel: str, executor: str, jobs: int, points: int,

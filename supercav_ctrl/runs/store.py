@@ -18,12 +18,12 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 import pickle
 from pathlib import Path
 
 import numpy as np
 
+from ..engine.cache import write_atomic
 from ..model.errors import InputError
 from .files import format_cell, json_safe, metadata, require_pandas, write_json, write_rows
 
@@ -248,10 +248,7 @@ class RunStore:
     def append(self, chunk) -> None:
         """Keep each ``(index, (job, result))`` of a finished chunk, whole or not at all."""
         for i, (job, result) in chunk:
-            tmp = self._file(i).with_suffix(".tmp")
-            with open(tmp, "wb") as fh:
-                pickle.dump((repr(job), result), fh)
-            os.replace(tmp, self._file(i))
+            write_atomic(self._file(i), pickle.dumps((repr(job), result)))
 
     def interrupted(self, finished: int, **meta) -> None:
         """Nothing to add: every finished run is already on disk."""

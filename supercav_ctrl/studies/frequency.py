@@ -80,7 +80,7 @@ def _fractional_specs(block):
     ``approximation.zpk(alpha)`` -- as the AFOSMC's Oustaloup bank does
     (:func:`~supercav_ctrl.controllers.afosmc.fractional_bank`); None for any other."""
     specs = getattr(block, "fractional_specs", None)
-    return None if specs is None else (specs, block.oustaloup)
+    return None if specs is None else (specs, block.oustaloup_settings)
 
 
 @dataclasses.dataclass

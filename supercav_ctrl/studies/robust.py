@@ -75,7 +75,7 @@ from .tune import evolve
 from .uncertainty import (
     INTERVALS,
     Uncertain,
-    _normalize_uncertain,
+    check_uncertain,
     draw,
     judge,
     proportion_interval,
@@ -391,7 +391,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         requirement_met(req[4], float(req[5]), 0.0)  # a bad test raises here
         keys_seen.add(req[0])
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
-    unc = _normalize_uncertain(uncertain, space)
+    unc = check_uncertain(uncertain, space)
     names = tuple(u.name for u in unc)
     for corner in ({u.name: u.box[0] for u in unc}, {u.name: u.box[1] for u in unc}):
         space.point(corner)  # a box outside a field's or setting's range: one line, no work

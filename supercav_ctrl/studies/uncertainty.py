@@ -134,7 +134,10 @@ def _check_name(name: str, space: DesignSpace, spec: str) -> None:
                          f"uncertain range; sweep it instead")
 
 
-def _normalize_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]:
+def check_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]:
+    """The uncertain names of a robustness study as :class:`Uncertain` s: specs, ``{name:
+    distribution}`` or :class:`Uncertain` s, each name checked against ``space`` and given once
+    (an ``InputError`` naming the spec otherwise)."""
     if isinstance(uncertain, (str, Uncertain)):
         uncertain = [uncertain]
     if not uncertain:  # None, or no name
