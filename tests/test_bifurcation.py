@@ -289,6 +289,10 @@ def test_settings_and_mass_range_validation():
         BifurcationSettings(duration=10.0, transient=10.0)
     with pytest.raises(ValueError, match="ic_box"):
         BifurcationSettings(ic_box=(1.0, 2.0))
+    for field, value in (("seeds", 3.0), ("edge_bisections", 2.0), ("edge_horizon", math.inf),
+                         ("rtol", 0.0)):
+        with pytest.raises(ValueError, match=f"BifurcationSettings.{field} = {value!r}"):
+            BifurcationSettings(**{field: value})
     with pytest.raises(ValueError, match="gain_set"):
         closed_loop_flow(gain_set="paper")
     with pytest.raises(TypeError, match="unknown keyword"):

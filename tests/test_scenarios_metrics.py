@@ -171,3 +171,11 @@ def test_metrics_of_signals_need_the_vehicle_and_use_its_immersion_speed():
     printed = metrics.compute_metrics(d, scenario=scenarios.step(), vehicle=P,
                                       variant="appendix-a")
     assert printed["peak_immersion_speed"] == pytest.approx(1.0, rel=1e-12)  # w_c = w there
+
+
+def test_a_scenario_given_its_schedule_as_lists_is_the_same_hashable_scenario():
+    # studies key their runs by scenario (tune's cache): a list-given schedule must hash
+    a = sc.Scenario(mass_schedule=[[0.0, 0.5], [2.0, -1.0]])
+    b = sc.Scenario(mass_schedule=((0.0, 0.5), (2.0, -1.0)))
+    assert a == b and hash(a) == hash(b) and a.mass_schedule == ((0.0, 0.5), (2.0, -1.0))
+    assert a.as_dict()["mass_schedule"] == [[0.0, 0.5], [2.0, -1.0]]
