@@ -388,10 +388,7 @@ def _cascade(zeros, poles, gain):
 
 
 def _realize(zeros, poles, gain, form):
-    if zeros.size > poles.size:
-        raise InputError("improper model: more zeros than poles")
-    if poles.size == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[gain]])
+    """``(A, B, C, D)`` of a proper filter (no poles: the static gain) in ``form``."""
     return _cascade(zeros, poles, gain) if form == "cascade" else _modal(zeros, poles, gain)
 
 
@@ -543,8 +540,7 @@ def oustaloup_bank(
     from scipy.linalg import block_diag
 
     settings = OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d, form=form)
-    blocks = [_realize(*oustaloup_zpk(a, wb, wh, N, method=method, b=b, d=d), form)
-              for _, _, a in parsed]
+    blocks = [_realize(*settings.zpk(a), form) for _, _, a in parsed]
     # block-diagonal in the specs; the rows of ``share`` route each spec's input column
     A, B, C, D = (block_diag(*(blk[i] for blk in blocks)) for i in range(4))
     share = np.eye(len(inputs))[[inputs.index(inp) for inp, _, _ in parsed]]
