@@ -14,7 +14,6 @@ import numpy as np
 from ..model.errors import InputError
 from .oustaloup import (
     CONTROLLER_OUSTALOUP,
-    _check_distinct,
     _real,
     _residues,
     oustaloup,
@@ -46,9 +45,7 @@ def _logspace(lo, hi, per_decade):
 
 def _step_ramp(zeros, poles, gain, t):
     """Exact responses of the rational filter to 1 and to t (t >= 0), from its modal form."""
-    _check_distinct(poles)
-    r = _residues(zeros, poles, gain)
-    D = gain if zeros.size == poles.size else 0.0
+    r, D = _residues(zeros, poles, gain)
     p = poles
     x = p[np.newaxis, :] * t[:, np.newaxis]
     step = D + np.sum(r * np.expm1(x) / p, axis=1)

@@ -329,12 +329,14 @@ def _check_distinct(poles) -> None:
         )
 
 
-def _residues(zeros, poles, gain) -> np.ndarray:
-    """Residues r_k of G(s) = D + sum r_k / (s - p_k) (distinct real poles).
+def _residues(zeros, poles, gain):
+    """Residues r_k and direct term D of G(s) = D + sum r_k / (s - p_k) (the poles checked
+    distinct and real; the model proper).
 
     Each residue is a product of zero-to-pole over pole-to-pole ratios taken
     pairwise in order of magnitude, so no partial product overflows.
     """
+    _check_distinct(poles)
     n = poles.size
     resid = np.empty(n)
     for k in range(n):
@@ -342,15 +344,13 @@ def _residues(zeros, poles, gain) -> np.ndarray:
         den = np.delete(poles[k] - poles, k)
         m = min(num.size, den.size)
         resid[k] = gain * np.prod(num[:m] / den[:m]) * np.prod(num[m:]) / np.prod(den[m:])
-    return resid
+    return resid, (gain if zeros.size == poles.size else 0.0)
 
 
 def _modal(zeros, poles, gain):
     """Balanced diagonal realization: A = diag(p), B_k = sqrt|r_k|, C_k = sign(r_k) sqrt|r_k|."""
-    _check_distinct(poles)
-    resid = _residues(zeros, poles, gain)
+    resid, D = _residues(zeros, poles, gain)
     root = np.sqrt(np.abs(resid))
-    D = gain if zeros.size == poles.size else 0.0
     return (np.diag(poles), root[:, None], (np.sign(resid) * root)[None, :],
             np.array([[D]], dtype=float))
 
