@@ -2,7 +2,7 @@
 
 The toolbox's dataclasses document every field where it is defined -- a string
 literal right below it (an attribute docstring, the convention Sphinx reads)
-or, for a short one, a ``#:`` comment on its line or just above it.  Python
+or, for a short one, a ``#:`` comment on its line.  Python
 keeps neither at run time, so ``help()`` and :func:`inspect.getdoc` would not
 show them.  :func:`document_fields` reads them from the class's source once, at
 import, and adds them to the class docstring as a numpydoc section::
@@ -63,16 +63,9 @@ def _class_node(cls):
 
 
 def _comment(lines, node) -> str | None:
-    """The ``#:`` comment on the field's last line, or on the lines just above it."""
+    """The ``#:`` comment on the field's last line."""
     m = re.search(r"#:\s?(.*)$", lines[node.end_lineno - 1].rstrip("\n"))
-    if m:
-        return m.group(1).strip()
-    above = []
-    i = node.lineno - 2
-    while i >= 0 and lines[i].strip().startswith("#:"):
-        above.insert(0, lines[i].strip()[2:].strip())
-        i -= 1
-    return " ".join(above) or None
+    return m.group(1).strip() if m else None
 
 
 def field_docs(cls) -> dict[str, tuple[str, str | None, str | None]]:
@@ -104,31 +97,19 @@ def field_docs(cls) -> dict[str, tuple[str, str | None, str | None]]:
 
 def _default_text(cls, name, value, source) -> str:
     """A field's default as the reader should see it: the value for a number, a string or
-    a short tuple of them, else the expression as written (``ActuatorLimits()``)."""
-    runtime = _runtime_default(cls, name)
+    a short tuple of them, what a dataclass field's ``default_factory`` makes (``{}``,
+    ``DivergenceBounds()``), else the expression as written (``ActuatorLimits()``)."""
+    # The plain default: typing.NamedTuple keeps it in _field_defaults, a dataclass as the
+    # class attribute (a factory's it deletes: MISSING, not simple).
+    runtime = getattr(cls, "_field_defaults", vars(cls)).get(name, dataclasses.MISSING)
     if isinstance(runtime, _SIMPLE) or (isinstance(runtime, tuple) and len(runtime) <= 6
                                         and all(isinstance(v, _SIMPLE) for v in runtime)):
         return repr(runtime)
-    if isinstance(value, ast.Call) and ast.unparse(value.func) in ("field",
-                                                                   "dataclasses.field"):
-        for kw in value.keywords:
-            if kw.arg == "default":
-                return ast.get_source_segment(source, kw.value) or ast.unparse(kw.value)
-            if kw.arg == "default_factory":
-                factory = ast.unparse(kw.value)
-                empty = {"dict": "{}", "list": "[]", "tuple": "()"}
-                return empty.get(factory, f"{factory}()")
+    field = getattr(cls, "__dataclass_fields__", {}).get(name)
+    if field is not None and field.default_factory is not dataclasses.MISSING:
+        factory = field.default_factory.__name__
+        return {"dict": "{}", "list": "[]", "tuple": "()"}.get(factory, f"{factory}()")
     return ast.get_source_segment(source, value) or ast.unparse(value)
-
-
-def _runtime_default(cls, name):
-    """The field's plain default, or ``dataclasses.MISSING`` (none, or a factory): a
-    dataclass keeps a plain default as the class attribute (a factory's it deletes)."""
-    missing = dataclasses.MISSING
-    defaults = getattr(cls, "_field_defaults", None)  # typing.NamedTuple
-    if defaults is not None:
-        return defaults.get(name, missing)
-    return getattr(cls, name, missing)
 
 
 def document_fields(cls=None, *, section: str = "Parameters"):
