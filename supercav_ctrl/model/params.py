@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from functools import cached_property
 from typing import NamedTuple
 
@@ -40,6 +41,27 @@ class Coefficients(NamedTuple):
     Cp: float  #: planing force scale pi rho R^2 [kg/m]
     R_prime: float  #: (Rc - R)/R, cavity clearance at the transom relative to R [-]
     Rc_dot: float  #: cavity contraction rate at the transom [m/s]
+
+
+#: ``{field: (unit, meaning)}`` of the parameters, as :meth:`VehicleParams.table` lists them
+#: (their docstrings say more); a value out of range is told in the unit.
+_FIELDS = {
+    "Cx0": ("-", "cavitator drag coefficient at sigma = 0"),
+    "g": ("m/s^2", "gravity"),
+    "L": ("m", "body length"),
+    "m": ("-", "relative density of the body to water"),
+    "n": ("-", "fin effectiveness relative to the cavitator"),
+    "Rn": ("m", "cavitator radius"),
+    "R": ("m", "body radius"),
+    "V": ("m/s", "forward speed"),
+    "sigma": ("-", "cavitation number"),
+    "rho": ("kg/m^3", "water density"),
+}
+
+#: The derived quantities :meth:`VehicleParams.table` lists (``Iyy_printed``, of the
+#: ``appendix-a`` variant only, is not one).
+_DERIVED = ("mass", "Iyy", "Lc", "Le", "Cx", "C1", "C2", "Cp", "K1", "K2", "Rc", "Rc_dot",
+            "planing_onset_speed")
 
 
 @document_fields
@@ -95,11 +117,7 @@ class VehicleParams:
                 )
             if not math.isfinite(value):
                 raise InputError(f"VehicleParams.{f.name} = {value!r} is not finite")
-        positive = {
-            "Cx0": "-", "L": "m", "m": "-", "n": "-", "Rn": "m", "R": "m",
-            "V": "m/s", "sigma": "-", "rho": "kg/m^3",
-        }
-        for name, unit in {**positive, "g": "m/s^2"}.items():
+        for name, (unit, _meaning) in _FIELDS.items():
             check_number(f"VehicleParams.{name}", getattr(self, name), 0,
                          open_low=name != "g", unit=unit)
         # Cavity formulas (paper A6-A10): 1 - 4.5 sigma/(1 + sigma) > 0.
@@ -142,12 +160,12 @@ class VehicleParams:
     # ------------------------------------------------------------------ derived
     @property
     def mass(self) -> float:
-        """Nominal mass M = 7/9 m rho pi R^2 L [kg]."""
+        """Nominal mass M [kg], 7/9 m rho pi R^2 L."""
         return 7.0 / 9.0 * self.m * self.rho * math.pi * self.R**2 * self.L
 
     @property
     def Iyy(self) -> float:
-        """Pitch inertia about the CG, m rho pi (11/60 R^4 L + 1891/45360 R^2 L^3) [kg m^2]."""
+        """Pitch inertia about the CG [kg m^2], m rho pi (11/60 R^4 L + 1891/45360 R^2 L^3)."""
         return self.m * self.rho * math.pi * (
             11.0 / 60.0 * self.R**4 * self.L + 1891.0 / 45360.0 * self.R**2 * self.L**3
         )
@@ -164,49 +182,49 @@ class VehicleParams:
 
     @property
     def Lc(self) -> float:
-        """Distance from the CG to the cavitator, 17 L/28 [m]."""
+        """CG to cavitator [m]: the distance 17 L/28."""
         return 17.0 * self.L / 28.0
 
     @property
     def Le(self) -> float:
-        """Distance from the CG to the fins and transom, 11 L/28 [m]."""
+        """CG to fins and transom [m]: the distance 11 L/28."""
         return 11.0 * self.L / 28.0
 
     @property
     def Cx(self) -> float:
-        """Cavitator drag coefficient Cx0 (1 + sigma) [-]."""
+        """Cavitator drag coefficient [-], Cx0 (1 + sigma)."""
         return self.Cx0 * (1.0 + self.sigma)
 
     @property
     def C1(self) -> float:
-        """Cavitator lift slope 1/2 pi rho Rn^2 V^2 Cx [N/rad]."""
+        """Cavitator lift slope [N/rad], 1/2 pi rho Rn^2 V^2 Cx."""
         return 0.5 * math.pi * self.rho * self.Rn**2 * self.V**2 * self.Cx
 
     @property
     def C2(self) -> float:
-        """Fin lift slope n C1 [N/rad]."""
+        """Fin lift slope [N/rad], n C1."""
         return self.n * self.C1
 
     @property
     def Cp(self) -> float:
-        """Planing force scale pi rho R^2 [kg/m] (multiplies F'p, which carries V^2)."""
+        """Planing force scale [kg/m], pi rho R^2 (multiplies F'p, which carries V^2)."""
         return math.pi * self.rho * self.R**2
 
     @property
     def K1(self) -> float:
-        """Cavity shape factor L/(Rn (1.92/sigma - 3)) - 1 [-]."""
+        """Cavity shape factor [-], L/(Rn (1.92/sigma - 3)) - 1."""
         return self.L / (self.Rn * (1.92 / self.sigma - 3.0)) - 1.0
 
     @property
     def K2(self) -> float:
-        """Cavity shape factor sqrt(1 - (1 - 4.5 sigma/(1+sigma)) K1^(40/17)) [-]."""
+        """Cavity shape factor [-], sqrt(1 - (1 - 4.5 sigma/(1+sigma)) K1^(40/17))."""
         return math.sqrt(
             1.0 - (1.0 - 4.5 * self.sigma / (1.0 + self.sigma)) * self.K1 ** (40.0 / 17.0)
         )
 
     @property
     def Rc(self) -> float:
-        """Cavity radius at the transom, Rn sqrt(0.82 (1+sigma)/sigma) K2 [m]."""
+        """Cavity radius at the transom [m], Rn sqrt(0.82 (1+sigma)/sigma) K2."""
         return self.Rn * math.sqrt(0.82 * (1.0 + self.sigma) / self.sigma) * self.K2
 
     @property
@@ -224,7 +242,8 @@ class VehicleParams:
 
     @property
     def planing_onset_speed(self) -> float:
-        """|w_c| above which the transom touches the cavity wall, V (Rc - R)/L [m/s]."""
+        """|w_c| above which the tail planes [m/s]: the transom touches the cavity wall,
+        V (Rc - R)/L."""
         return self.V * (self.Rc - self.R) / self.L
 
     @cached_property
@@ -237,30 +256,14 @@ class VehicleParams:
         )
 
     def table(self) -> list[tuple[str, float, str, str]]:
-        """Rows ``(name, value, unit, meaning)`` of every parameter and derived quantity."""
-        return [
-            ("Cx0", self.Cx0, "-", "cavitator drag coefficient at sigma = 0"),
-            ("g", self.g, "m/s^2", "gravity"),
-            ("L", self.L, "m", "body length"),
-            ("m", self.m, "-", "relative density of the body to water"),
-            ("n", self.n, "-", "fin effectiveness relative to the cavitator"),
-            ("Rn", self.Rn, "m", "cavitator radius"),
-            ("R", self.R, "m", "body radius"),
-            ("V", self.V, "m/s", "forward speed"),
-            ("sigma", self.sigma, "-", "cavitation number"),
-            ("rho", self.rho, "kg/m^3", "water density"),
-            ("mass", self.mass, "kg", "nominal mass M"),
-            ("Iyy", self.Iyy, "kg m^2", "pitch inertia about the CG"),
-            ("Lc", self.Lc, "m", "CG to cavitator"),
-            ("Le", self.Le, "m", "CG to fins and transom"),
-            ("Cx", self.Cx, "-", "cavitator drag coefficient"),
-            ("C1", self.C1, "N/rad", "cavitator lift slope"),
-            ("C2", self.C2, "N/rad", "fin lift slope"),
-            ("Cp", self.Cp, "kg/m", "planing force scale"),
-            ("K1", self.K1, "-", "cavity shape factor"),
-            ("K2", self.K2, "-", "cavity shape factor"),
-            ("Rc", self.Rc, "m", "cavity radius at the transom"),
-            ("Rc_dot", self.Rc_dot, "m/s", "cavity contraction rate at the transom"),
-            ("planing_onset_speed", self.planing_onset_speed, "m/s",
-             "|w_c| above which the tail planes"),
-        ]
+        """Rows ``(name, value, unit, meaning)`` of every parameter (:data:`_FIELDS`) and
+        derived quantity (:data:`_DERIVED`: the unit and meaning its docstring begins with,
+        ``"Nominal mass M [kg], ..."``)."""
+        rows = [(name, getattr(self, name), unit, meaning)
+                for name, (unit, meaning) in _FIELDS.items()]
+        for name in _DERIVED:
+            meaning, unit = re.match(r"(.+?) \[(.+?)\]", getattr(type(self), name).__doc__).groups()
+            if not meaning[:2].isupper():  # an acronym (CG) keeps its case
+                meaning = meaning[0].lower() + meaning[1:]
+            rows.append((name, getattr(self, name), unit, meaning))
+        return rows
