@@ -43,8 +43,9 @@ class Coefficients(NamedTuple):
     Rc_dot: float  #: cavity contraction rate at the transom [m/s]
 
 
-#: ``{field: (unit, meaning)}`` of the parameters, as :meth:`VehicleParams.table` lists them
-#: (their docstrings say more); a value out of range is told in the unit.
+#: ``{field: (unit, meaning)}`` of every parameter, in field order, as
+#: :meth:`VehicleParams.table` lists them (their docstrings say more); the construction
+#: checks each field of this table and tells a value out of range in its unit.
 _FIELDS = {
     "Cx0": ("-", "cavitator drag coefficient at sigma = 0"),
     "g": ("m/s^2", "gravity"),
@@ -109,17 +110,13 @@ class VehicleParams:
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(
-                    f"VehicleParams.{f.name} must be a real number, got {value!r}"
-                )
-            if not math.isfinite(value):
-                raise InputError(f"VehicleParams.{f.name} = {value!r} is not finite")
         for name, (unit, _meaning) in _FIELDS.items():
-            check_number(f"VehicleParams.{name}", getattr(self, name), 0,
-                         open_low=name != "g", unit=unit)
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(f"VehicleParams.{name} must be a real number, got {value!r}")
+            if not math.isfinite(value):
+                raise InputError(f"VehicleParams.{name} = {value!r} is not finite")
+            check_number(f"VehicleParams.{name}", value, 0, open_low=name != "g", unit=unit)
         # Cavity formulas (paper A6-A10): 1 - 4.5 sigma/(1 + sigma) > 0.
         sigma_max = 1.0 / 3.5
         if not self.sigma < sigma_max:
