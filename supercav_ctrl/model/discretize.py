@@ -110,13 +110,7 @@ def discretize(sys, sample_time: float):
         if sys.dt is True or not math.isclose(float(sys.dt), Ts, rel_tol=1e-12):
             raise InputError(f"{sys.name} is discrete with dt = {sys.dt!r}, not {Ts!r} s")
         return sys
-    if isinstance(sys, ct.StateSpace):
-        if _rule(sys) == "static":
-            out = copy.copy(sys)
-            out.dt = Ts
-            return out
-        return ct.sample_system(sys, Ts, method="zoh", name=sys.name)
-    if isinstance(sys, ct.InterconnectedSystem):
+    if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
         out = copy.copy(sys)  # python-control's own way to copy a system
         out.syslist = [discretize(s, Ts) for s in sys.syslist]
         out.dt = Ts
@@ -131,6 +125,12 @@ def discretize(sys, sample_time: float):
 
         out.updfcn, out.outfcn = updfcn, outfcn  # (the copy keeps settings, nominal, ...)
         return out
+    if _rule(sys) == "static":  # any kind of block: the same outputs, at the samples
+        out = copy.copy(sys)
+        out.dt = Ts
+        return out
+    if isinstance(sys, ct.StateSpace):
+        return ct.sample_system(sys, Ts, method="zoh", name=sys.name)
     if isinstance(sys, LawSystem):
         return _euler_law(sys, Ts)
     if isinstance(sys, ct.NonlinearIOSystem):
@@ -154,8 +154,6 @@ def _copy_law(sys: LawSystem, law, structure, Ts, guard=None) -> LawSystem:
 
 
 def _euler_law(sys: LawSystem, Ts: float) -> LawSystem:
-    if sys.nstates == 0:
-        return _copy_law(sys, sys.law, sys.structure, Ts)
     inner = sys.law
 
     def law(t, x, u, p, ops):
@@ -171,7 +169,7 @@ def _euler_nlsys(sys: ct.NonlinearIOSystem, Ts: float) -> ct.NonlinearIOSystem:
     def updfcn(t, x, u, params):
         return x + Ts * np.asarray(f(t, x, u, params))
 
-    return ct.nlsys(updfcn if sys.nstates else None, g, inputs=sys.input_labels,
+    return ct.nlsys(updfcn, g, inputs=sys.input_labels,
                     outputs=sys.output_labels, states=sys.state_labels or None,
                     params=sys.params, dt=Ts, name=sys.name)
 
