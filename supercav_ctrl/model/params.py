@@ -245,12 +245,12 @@ class VehicleParams:
 
     @cached_property
     def coefficients(self) -> Coefficients:
-        """All derived constants the equations need, as a :class:`Coefficients` tuple."""
-        return Coefficients(
-            V=self.V, g=self.g, L=self.L, R=self.R, M=self.mass, Iyy=self.Iyy,
-            Iyy_printed=self.Iyy_printed, Lc=self.Lc, Le=self.Le, C1=self.C1, C2=self.C2,
-            Cp=self.Cp, R_prime=(self.Rc - self.R) / self.R, Rc_dot=self.Rc_dot,
-        )
+        """All derived constants the equations need, as a :class:`Coefficients` tuple: each
+        field the parameter or derived quantity of its name, but ``M`` (:attr:`mass`) and
+        ``R_prime`` ((Rc - R)/R)."""
+        own = {"M": self.mass, "R_prime": (self.Rc - self.R) / self.R}  # the rest: same name
+        return Coefficients(*(own[name] if name in own else getattr(self, name)
+                              for name in Coefficients._fields))
 
     def table(self) -> list[tuple[str, float, str, str]]:
         """Rows ``(name, value, unit, meaning)`` of every parameter (:data:`_FIELDS`) and
