@@ -277,7 +277,7 @@ def supercav_plant(
     Raises
     ------
     TypeError
-        If ``params`` is not a :class:`VehicleParams`.
+        If ``vehicle`` is not a :class:`VehicleParams`.
     ValueError
         For an unknown variant.
 
@@ -296,8 +296,7 @@ def supercav_plant(
     ['z', 'w', 'theta', 'q']
     """
     vehicle = vehicle or VehicleParams()
-    if not isinstance(vehicle, VehicleParams):
-        raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
+    vehicle_coefficients({"vehicle": vehicle})  # the one check of the plant's parameter
     check_variant(variant)
 
     def law(t, x, u, p, ops):
