@@ -148,21 +148,18 @@ class OustaloupSettings:
         """Plain dictionary of the fields (for ``metadata.json``)."""
         return dataclasses.asdict(self)
 
-    def _kwargs(self) -> dict:
-        return dict(wb=self.wb, wh=self.wh, N=self.N, method=self.method, b=self.b, d=self.d)
-
     def zpk(self, alpha: float):
-        """Zeros, poles and gain of the filter of order ``alpha`` (see :func:`oustaloup_zpk`)."""
-        return oustaloup_zpk(alpha, **self._kwargs())
+        """Zeros, poles and gain of the filter of order ``alpha`` (see :func:`oustaloup_zpk`;
+        the state-space ``form`` does not enter them)."""
+        return oustaloup_zpk(alpha, **{k: v for k, v in self.as_dict().items() if k != "form"})
 
     def filter(self, alpha: float, *, name=None, input="u", output="y") -> ct.StateSpace:
         """SISO block of order ``alpha`` (see :func:`oustaloup`)."""
-        return oustaloup(alpha, **self._kwargs(), form=self.form, name=name, input=input,
-                         output=output)
+        return oustaloup(alpha, **self.as_dict(), name=name, input=input, output=output)
 
     def bank(self, specs, *, name=None) -> ct.StateSpace:
         """Block-diagonal bank of filters (see :func:`oustaloup_bank`)."""
-        return oustaloup_bank(specs, **self._kwargs(), form=self.form, name=name)
+        return oustaloup_bank(specs, **self.as_dict(), name=name)
 
 
 #: Oustaloup settings recommended for the AFOSMC's D^0.95 and D^-0.05
