@@ -78,11 +78,9 @@ def field_docs(cls) -> dict[str, tuple[str, str | None, str | None]]:
         if found is None:
             continue
         node, source, lines = found
-        body = node.body
-        for i, item in enumerate(body):
+        for item, nxt in zip(node.body, [*node.body[1:], None], strict=True):
             if not (isinstance(item, ast.AnnAssign) and isinstance(item.target, ast.Name)):
                 continue
-            nxt = body[i + 1] if i + 1 < len(body) else None
             if (isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
                     and isinstance(nxt.value.value, str)):
                 doc = inspect.cleandoc(nxt.value.value)
