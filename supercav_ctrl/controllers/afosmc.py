@@ -57,7 +57,6 @@ from .common import (
     design,
     finish,
     law_params,
-    law_settings,
     limits_from,
     settings_class,
     switch,
@@ -208,7 +207,9 @@ def afosmc_law(x, ref, frac_sp, alpha_hat, g, model: NominalModel, direct, ops=N
     model : NominalModel
     direct : (d_e, d_edot, d_I): D^(1-beta) e = De_sp + d_e e + d_edot e' and
         D^-beta v = v_sp + d_I v (the filters' direct terms, see :func:`fractional_bank`)
-    limits : ActuatorLimits
+    limits : ActuatorLimits, pair or None
+        The allocation's limits (:func:`~supercav_ctrl.controllers.common.allocate`;
+        None: unlimited).
 
     Returns
     -------
@@ -324,8 +325,7 @@ def afosmc(
               allocation=settings.allocation)
 
     def numeric(params):
-        st = law_settings(settings, AFOSMC_GAINS, params)
-        numbers = law_params(st, AFOSMC_GAINS)
+        numbers = law_params(settings, AFOSMC_GAINS, params)
         numbers["direct"] = direct  # the filters' feedthrough: numbers of this beta and band
         return numbers
 

@@ -30,8 +30,6 @@ __all__ = [
     "allocate",
     "saturate",
     "law_params",
-    "law_settings",
-    "limits_params",
     "limits_from",
     "CONTROLLER_INPUTS",
 ]
@@ -222,50 +220,37 @@ def design(settings, settings_cls, overrides: dict, factory: str, vehicle, varia
     return settings, model, settings.delta_max.limited
 
 
-def law_params(settings, names) -> dict:
-    """python-control parameters of a controller law: the numeric settings ``names`` and the
-    allocation limits (:func:`limits_params`)."""
-    return {**{n: float(getattr(settings, n)) for n in names},
-            **limits_params(settings.delta_max)}
-
-
-def law_settings(settings, names, params):
-    """``settings`` with the fields ``names`` and the limits taken from ``params`` (validated:
-    a bad value raises the settings' ``ValueError`` naming it)."""
-    missing = [n for n in (*names, *ALLOCATION_PARAMS) if n not in params]
-    if missing:
-        raise InputError(f"{settings._label}: parameter(s) {', '.join(missing)} missing")
-    changes = {n: params[n] for n in names}
-    changes["delta_max"] = ActuatorLimits(*(params[k] for k in ALLOCATION_PARAMS))
-    return settings.replace(**changes)
-
-
 #: The python-control parameters of a controller's allocation limits [rad] (qualified: the
 #: loop's actuator has its own, ``actuator_delta_e_max``, ``actuator_delta_c_max``).
 ALLOCATION_PARAMS = ("allocation_delta_e_max", "allocation_delta_c_max")
 
 
-def limits_params(delta_max: ActuatorLimits) -> dict:
-    """The allocation limits as python-control parameters (:data:`ALLOCATION_PARAMS`)."""
-    return dict(zip(ALLOCATION_PARAMS, delta_max.as_tuple(), strict=True))
+def law_params(settings, names, params=None) -> dict:
+    """python-control parameters of a controller law: the numeric settings ``names`` and the
+    allocation limits (:data:`ALLOCATION_PARAMS`), as floats.
 
-
-class _LimitsView:
-    """Limits whose values are numbers or casadi symbols, for :func:`allocate`."""
-
-    def __init__(self, limited: bool, de, dc):
-        self.limited = limited
-        self._lim = (de, dc)
-
-    def as_tuple(self):
-        return self._lim
+    Given ``params`` (the law's python-control parameters), the same numbers read back from
+    them, validated by ``settings`` (a bad value raises the settings' ``ValueError`` naming
+    it): what a law's ``numeric`` returns.
+    """
+    if params is not None:
+        missing = [n for n in (*names, *ALLOCATION_PARAMS) if n not in params]
+        if missing:
+            raise InputError(f"{settings._label}: parameter(s) {', '.join(missing)} missing")
+        changes = {n: params[n] for n in names}
+        changes["delta_max"] = ActuatorLimits(*(params[k] for k in ALLOCATION_PARAMS))
+        settings = settings.replace(**changes)
+    limits = settings.delta_max.as_tuple()
+    return {**{n: float(getattr(settings, n)) for n in names},
+            **{k: float(v) for k, v in zip(ALLOCATION_PARAMS, limits, strict=True)}}
 
 
 def limits_from(p, limited: bool):
-    """Allocation limits read from a law's numbers ``q`` (keys of :func:`limits_params`);
-    ``limited`` (whether any limit was finite when the controller was built) selects the
-    code path, which is part of the law's structure."""
-    return _LimitsView(limited, *(p[k] for k in ALLOCATION_PARAMS))
+    """Allocation limits for :func:`allocate` read from a law's numbers ``p`` (keys
+    :data:`ALLOCATION_PARAMS`): the pair (numbers or casadi symbols), or None (unlimited)
+    if no limit was finite when the controller was built -- ``limited`` selects the code
+    path, which is part of the law's structure."""
+    return tuple(p[k] for k in ALLOCATION_PARAMS) if limited else None
 
 
 # ----------------------------------------------------------------------------- laws
@@ -294,7 +279,9 @@ def tracking_errors(x, ref, c, ops=NUMPY):
 def allocate(a, B, Binv, limits, ops=NUMPY, allocation: str = "pitch-priority"):
     """Deflections (delta_e, delta_c) that produce the accelerations ``a`` = B delta.
 
-    Without limits (or when B^-1 a is within them) this is B^-1 a.  Otherwise:
+    ``limits`` is an :class:`ActuatorLimits`, the pair of limits (numbers or casadi symbols,
+    :func:`limits_from`) or None (unlimited).  Without limits (or when B^-1 a is within them)
+    this is B^-1 a.  Otherwise:
 
     * ``"pitch-priority"``: keep the pitch row exact, b_2 . delta = a_2, and
       choose, on that line inside the box, the point closest to the depth
@@ -309,11 +296,12 @@ def allocate(a, B, Binv, limits, ops=NUMPY, allocation: str = "pitch-priority"):
     """
     d0 = Binv[0, 0] * a[0] + Binv[0, 1] * a[1]
     d1 = Binv[1, 0] * a[0] + Binv[1, 1] * a[1]
-    lim = limits.as_tuple()
-    if not limits.limited:
+    if isinstance(limits, ActuatorLimits):
+        limits = limits.as_tuple() if limits.limited else None
+    if limits is None:
         return d0, d1
     if allocation == "clip":
-        return (ops.fmax(-lim[0], ops.fmin(lim[0], d0)), ops.fmax(-lim[1], ops.fmin(lim[1], d1)))
+        return saturate((d0, d1), limits, ops)
     p = 1 if allocation == "pitch-priority" else 0
     o = 1 - p
     bp, bo = B[p], B[o]
@@ -322,15 +310,15 @@ def allocate(a, B, Binv, limits, ops=NUMPY, allocation: str = "pitch-priority"):
     base = (bp[0] * a[p] / nn, bp[1] * a[p] / nn)
     lo, hi = -math.inf, math.inf
     for i in range(2):
-        t1 = (-lim[i] - base[i]) / n[i]
-        t2 = (lim[i] - base[i]) / n[i]
+        t1 = (-limits[i] - base[i]) / n[i]
+        t2 = (limits[i] - base[i]) / n[i]
         lo = ops.fmax(lo, ops.fmin(t1, t2))
         hi = ops.fmin(hi, ops.fmax(t1, t2))
     t_star = (a[o] - bo[0] * base[0] - bo[1] * base[1]) / (bo[0] * n[0] + bo[1] * n[1])
     t = ops.fmax(lo, ops.fmin(hi, t_star))
     feasible = lo <= hi
     sgn = ops.sign(a[p])
-    corner = (lim[0] * np.sign(bp[0]) * sgn, lim[1] * np.sign(bp[1]) * sgn)
+    corner = (limits[0] * np.sign(bp[0]) * sgn, limits[1] * np.sign(bp[1]) * sgn)
     return (ops.if_else(feasible, base[0] + t * n[0], corner[0]),
             ops.if_else(feasible, base[1] + t * n[1], corner[1]))
 

@@ -28,7 +28,6 @@ from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import linearize, trim
 from .common import (
-    ALLOCATION_PARAMS,
     ALLOCATIONS,
     CONTROLLER_INPUTS,
     ActuatorLimits,
@@ -37,9 +36,8 @@ from .common import (
     allocate,
     design,
     finish,
-    law_settings,
+    law_params,
     limits_from,
-    limits_params,
     settings_class,
 )
 
@@ -178,11 +176,10 @@ def state_feedback(
     allocation = settings.allocation
 
     def numeric(params):
-        law_settings(settings, (), params)  # validates the limits
+        limits = law_params(settings, (), params)  # validated
         K = _finite(params.get("gain"), "state feedback parameter gain")
         trim_d = _finite(params.get("delta_trim"), "state feedback parameter delta_trim", (2,))
-        return {"gain": K, "delta_trim": trim_d,
-                **{k: float(params[k]) for k in ALLOCATION_PARAMS}}
+        return {"gain": K, "delta_trim": trim_d, **limits}
 
     def law(t, x, u, p, ops):
         xp, ref = u[0:4], u[4:10]
@@ -192,7 +189,7 @@ def state_feedback(
 
     sys = LawSystem(law, inputs=CONTROLLER_INPUTS, outputs=["delta_e", "delta_c", "e1", "e2"],
                     params={"gain": K.copy(), "delta_trim": np.array([tr.delta_e, tr.delta_c]),
-                            **limits_params(settings.delta_max)},
+                            **law_params(settings, ())},
                     numeric=numeric,
                     structure=("state-feedback", allocation, limited, model.vehicle,
                                model.variant),

@@ -33,7 +33,6 @@ from .common import (
     design,
     finish,
     law_params,
-    law_settings,
     limits_from,
     settings_class,
     switch,
@@ -219,7 +218,7 @@ def stwsmc(
               anti_windup=settings.anti_windup)
 
     def numeric(params):
-        return law_params(law_settings(settings, STWSMC_GAINS, params), STWSMC_GAINS)
+        return law_params(settings, STWSMC_GAINS, params)
 
     def law(t, x, u, p, ops):
         delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, SimpleNamespace(**p), model,
