@@ -91,6 +91,9 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
         specs = [("e1", "De1_sp", 1.0 - beta), ("e2", "De2_sp", 1.0 - beta), *specs]
     bank = settings.oustaloup.bank(specs, name=name)
     A, B, C, D = bank.A, bank.B, bank.C, bank.D
+    # What each output approximates, for the frequency analysis's exact operator
+    # (studies/frequency.py): output = s^m (O_alpha(s) - its D) input, alpha and m per output.
+    fractional = {(out, inp): (alpha, 0) for inp, out, alpha in specs}
     if settings.derivative == "oustaloup":
         direct = (float(D[0, 0]), 0.0, float(D[2, 0]))
     else:
@@ -98,16 +101,11 @@ def fractional_bank(settings: AFOSMCSettings, name: str):
         C = np.vstack([C[0] @ A, C[1] @ A, C])
         D = np.vstack([np.zeros((2, D.shape[1])), D])
         direct = (float(C[2] @ B[:, 0]), float(D[2, 0]), float(D[2, 0]))
+        fractional.update({(f"De{i}_sp", f"e{i}"): (-beta, 1) for i in (1, 2)})
     # Strictly proper: the feedthrough D moves into the core.
     bank = ct.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), inputs=bank.input_labels,
                  outputs=list(AFOSMC_FRACTIONAL_SIGNALS), states=bank.state_labels, name=name)
-    # What each output approximates, for the frequency analysis's exact operator
-    # (studies/frequency.py): output = s^m (O_alpha(s) - its D) input, alpha and m per output.
-    consistent = settings.derivative == "consistent"
-    bank.fractional_specs = {(f"De{i}_sp", f"e{i}"): (-beta, 1) if consistent else
-                             (1.0 - beta, 0) for i in (1, 2)}
-    bank.fractional_specs.update({(f"{k}{i}_sp", f"{v}{i}"): (-beta, 0)
-                                  for k, v in (("Ie", "e"), ("Is", "s")) for i in (1, 2)})
+    bank.fractional_specs = fractional
     bank.oustaloup_settings = settings.oustaloup  # as oustaloup_bank's blocks record it
     return bank, direct
 
