@@ -4,10 +4,11 @@
 the factory and its settings dataclass.  A settings field is *numeric* (a
 number: a gain, beta, a boundary layer -- a sweep axis, a tuning variable) or
 *structural* (a choice that changes the equations: switching function,
-allocation, anti-windup, ...), and :meth:`ControllerSpec.numeric` /
-:meth:`ControllerSpec.structural` say which, from the dataclass itself.  The
-Oustaloup band ``wb``, ``wh`` and order ``N`` of a controller with
-fractional operators are numeric too.
+allocation, anti-windup, ...; set once per study, not swept):
+:meth:`ControllerSpec.numeric` names the numeric ones, from the dataclass itself,
+and the others but the limits ``delta_max`` and the Oustaloup settings are
+structural.  The Oustaloup band ``wb``, ``wh`` and order ``N`` of a controller
+with fractional operators are numeric too.
 
 Nothing else in the toolbox needs to know which controllers exist: the loop,
 the engine and the studies take any python-control system as the controller
@@ -17,6 +18,7 @@ the engine and the studies take any python-control system as the controller
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import importlib.util
 import inspect
@@ -59,12 +61,6 @@ class ControllerSpec:
         if hasattr(base, "oustaloup"):
             names += list(OUSTALOUP_AXES)
         return tuple(names)
-
-    def structural(self) -> tuple[str, ...]:
-        """Settings that change the equations (set once per study, not swept)."""
-        numeric = set(self.numeric())
-        return tuple(f.name for f in dataclasses.fields(self.settings)
-                     if f.name not in numeric and f.name not in ("delta_max", "oustaloup"))
 
     def setting(self, settings, name):
         """The value of setting ``name`` (``wb``, ``wh``, ``N`` from the Oustaloup settings)."""
@@ -144,9 +140,7 @@ def make_controller(kind: str, vehicle=None, *, variant: str = "dk",
                                          **options)
 
 
-_FACTORIES: dict = {}
-
-
+@functools.cache
 def load_factory(text: str) -> Callable:
     """A controller factory from ``"FILE.py:FACTORY"`` or ``"module:FACTORY"``.
 
@@ -155,8 +149,6 @@ def load_factory(text: str) -> Callable:
     ``nominal.FIELD`` studies).  A file is imported once per process.  Raises
     ``ValueError`` naming what is wrong.
     """
-    if text in _FACTORIES:
-        return _FACTORIES[text]
     path, sep, attr = text.rpartition(":")
     if not sep or not path or not attr.isidentifier():
         raise InputError(f"--controller {text!r}: a controller is a name ("
@@ -181,7 +173,6 @@ def load_factory(text: str) -> Callable:
     factory = getattr(module, attr, None)
     if not callable(factory):
         raise InputError(f"--controller {text!r}: {path} has no callable {attr!r}")
-    _FACTORIES[text] = factory
     return factory
 
 
