@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_number
+from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -378,10 +378,9 @@ def make_scenario(name: str, *, seed: int = 0, disturbance_size: float | None = 
     ValueError
         For an unknown name or a bad argument (the message names it).
     """
+    check_choice("scenario", name, SCENARIOS)
     if name == "step":
         return step(**kwargs)
     if name == "mass_change":
         return mass_change(seed, vehicle=vehicle, **kwargs)
-    if name == "disturbance":
-        return disturbance(200.0 if disturbance_size is None else disturbance_size, **kwargs)
-    raise InputError(f"scenario = {name!r} is unknown; valid: " + ", ".join(map(repr, SCENARIOS)))
+    return disturbance(200.0 if disturbance_size is None else disturbance_size, **kwargs)
