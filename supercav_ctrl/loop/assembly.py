@@ -319,16 +319,15 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if controller.dt is True:
         raise InputError("closed_loop: the controller is discrete with an unspecified "
                          "sample time (dt=True); give it dt = Ts")
-    dt = None if controller.dt in (0, None) else float(controller.dt)
+    dt = float(controller.dt) if controller.dt else 0  # the sample time, 0: continuous
     if delta_max is None:
         own = getattr(getattr(controller, "settings", None), "delta_max", None)
         delta_max = own if isinstance(own, ActuatorLimits) else ActuatorLimits()
     delta_max = ActuatorLimits.coerce(delta_max)
     bounds = bounds or DivergenceBounds()
     check_number("substeps", substeps, 1, integer=True)
-    sys_dt = 0 if dt is None else dt
     loop_plant = plant
-    if dt is not None:
+    if dt:
         def check(t, x):  # the depth error is checked by simulate(), which knows the command
             xp = (0.0, *x[1:4])
             if not all(math.isfinite(v) for v in x) or bounds.margin(xp, 0.0) < 0:
@@ -336,7 +335,7 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
         loop_plant = rk4_discretize(plant, dt, substeps, check=check)
 
     V = plant.vehicle_params.V
-    head = [ScenarioSignals("reference", V, sys_dt), ScenarioSignals("environment", V, sys_dt)]
+    head = [ScenarioSignals("reference", V, dt), ScenarioSignals("environment", V, dt)]
     flat = _flat_blocks(controller)
     if flat is None:  # wired whole: one block, each input fed from the loop signal it names
         if controller.name in (*_RESERVED, "vehicle"):
@@ -348,13 +347,13 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if hardware is not None and not isinstance(hardware, Hardware):
         raise TypeError(f"hardware must be a Hardware, got {type(hardware).__name__}")
     hw = None if hardware is None or hardware.ideal else hardware
-    if hw is not None and hw.noise and dt is None:
+    if hw is not None and hw.noise and not dt:
         raise InputError("closed_loop: sensor noise (Hardware.noise) needs a sampled "
                          "controller (dt = Ts): white noise has no meaning in a continuous loop")
     sensor = [noise_block(hw, dt)] if hw is not None and hw.noise else []
-    late = [delay_block(hw, sys_dt)] if hw is not None and hw.delay else []
-    act = actuator(delta_max, sys_dt) if hw is None else \
-        actuator_block(hw, delta_max, sys_dt, int(substeps))
+    late = [delay_block(hw, dt)] if hw is not None and hw.delay else []
+    act = actuator(delta_max, dt) if hw is None else \
+        actuator_block(hw, delta_max, dt, int(substeps))
     tail = [*sensor, *late, act, loop_plant]
     blocks = [*head, *ctrl_blocks, *tail]
     i_ref, i_env, i_ctrl = 0, 1, len(head)
@@ -398,13 +397,13 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
             **{s: truth[s] for s in (*REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)}}
     loop = ClosedLoop(blocks, connections=connections, inplist=[], outlist=list(outs.values()),
                       outputs=list(outs), states=_state_labels(controller, tail), name=name,
-                      dt=sys_dt)
+                      dt=dt)
     loop.controller = controller
     loop.plant = plant
     loop.delta_max = delta_max
     loop.bounds = bounds
-    loop.sample_time = dt
-    loop.substeps = int(substeps) if dt is not None else None
+    loop.sample_time = dt or None
+    loop.substeps = int(substeps) if dt else None
     loop.hardware = hardware
     offsets = np.cumsum([0, *[b.nstates for b in blocks]])
     loop.controller_states = slice(int(offsets[i_ctrl]), int(offsets[i_sensor]))
