@@ -178,8 +178,7 @@ class SettingsMixin:
                          open_low=name in positive)
         for name, valid in (choices or {}).items():
             check_choice(f"{self._label} {name}", getattr(self, name), valid)
-        if not isinstance(self.delta_max, ActuatorLimits):
-            object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
+        object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
 
 
 def finish(sys, settings, model: NominalModel, sample_time):
