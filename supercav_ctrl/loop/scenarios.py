@@ -139,13 +139,10 @@ class Scenario:
         for tk, dmk in self.mass_schedule:
             dm = dm + ops.if_else(t >= tk, dmk - previous, 0.0)
             previous = dmk
-        if self.has_disturbance:
-            on = ops.if_else(t >= self.dist_start, 1.0, 0.0)
-            if math.isfinite(self.dist_duration):
-                on = on * ops.if_else(t < self.dist_start + self.dist_duration, 1.0, 0.0)
-            return dm, self.dist_force * on, self.dist_moment * on
-        zero = 0.0 * t
-        return dm, zero, zero
+        on = ops.if_else(t >= self.dist_start, 1.0, 0.0)
+        if math.isfinite(self.dist_duration):
+            on = on * ops.if_else(t < self.dist_start + self.dist_duration, 1.0, 0.0)
+        return dm, self.dist_force * on, self.dist_moment * on
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
