@@ -14,6 +14,7 @@ margin against the planing acceleration the switching term must dominate.
 
 from __future__ import annotations
 
+import functools
 from types import SimpleNamespace
 
 import control as ct
@@ -217,9 +218,6 @@ def stwsmc(
     kw = dict(switching=settings.switching, allocation=settings.allocation,
               anti_windup=settings.anti_windup)
 
-    def numeric(params):
-        return law_params(settings, STWSMC_GAINS, params)
-
     def law(t, x, u, p, ops):
         delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, SimpleNamespace(**p), model,
                                         ops, limits=limits_from(p, limited), **kw)
@@ -228,7 +226,7 @@ def stwsmc(
     sys = LawSystem(law, inputs=CONTROLLER_INPUTS,
                     outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2"],
                     states=["nu1", "nu2"], params=law_params(settings, STWSMC_GAINS),
-                    numeric=numeric,
+                    numeric=functools.partial(law_params, settings, STWSMC_GAINS),
                     structure=("stwsmc", tuple(kw.values()), limited, model.vehicle,
                                model.variant),
                     name=name)
