@@ -74,7 +74,7 @@ LOOP_SIGNALS = (*PLANT_OUTPUTS, *REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)
 SIGNAL_UNITS = {name: (s.unit, s.meaning) for name, s in SIGNALS.items() if name != "time"}
 
 #: Names of the loop's own blocks.
-_RESERVED = ("reference", "environment", "delay", "actuator")
+_RESERVED = ("reference", "environment", "delay", "actuator", "vehicle")
 
 
 # ----------------------------------------------------------------------------- blocks
@@ -217,7 +217,7 @@ def _flat_blocks(controller):
         return None
     subs = list(controller.syslist)
     names = [s.name for s in subs]
-    if len(set(names)) != len(names) or set(names) & {*_RESERVED, "vehicle"}:
+    if len(set(names)) != len(names) or set(names) & set(_RESERVED):
         return None
     out_where = [(j, name) for j, s in enumerate(subs) for name in s.output_labels]
     n_out = len(out_where)
@@ -334,11 +334,10 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
                 raise SimulationDiverged(t, bounds.reason(xp, 0.0))
         loop_plant = rk4_discretize(plant, dt, substeps, check=check)
 
-    V = plant.vehicle_params.V
-    head = [ScenarioSignals("reference", V, dt), ScenarioSignals("environment", V, dt)]
+    head = [ScenarioSignals(kind, plant.vehicle_params.V, dt) for kind in ScenarioSignals.KINDS]
     flat = _flat_blocks(controller)
     if flat is None:  # wired whole: one block, each input fed from the loop signal it names
-        if controller.name in (*_RESERVED, "vehicle"):
+        if controller.name in _RESERVED:
             raise InputError(f"closed_loop: rename the controller: {controller.name!r} is the "
                              f"name of one of the loop's blocks")
         flat = ([controller], [[("external", s, 1)] for s in controller.input_labels],
