@@ -310,9 +310,8 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if unknown:
         raise InputError(f"closed_loop: no block provides the controller input(s) "
                          f"{', '.join(unknown)}; loop signals: {', '.join(LOOP_SIGNALS)}")
-    clash = [s for s in controller.output_labels
-             if s not in ("delta_e", "delta_c") and s in (*LOOP_SIGNALS, "delta_e_cmd",
-                                                          "delta_c_cmd")]
+    extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
+    clash = [s for s in extra if s in (*LOOP_SIGNALS, "delta_e_cmd", "delta_c_cmd")]
     if clash:
         raise InputError(f"closed_loop: controller output(s) {', '.join(clash)} clash with "
                          f"loop signals of the same name; rename them")
@@ -387,7 +386,6 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
                     if sig in ENVIRONMENT_SIGNALS]
     connections += [[(i_sensor, sig), truth[sig]] for sig in measured]
-    extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
     outs = {**{s: truth[s] for s in PLANT_OUTPUTS},
             **{f"{s}_measured": sources[s] for s in measured},
             "delta_e": (i_act, "delta_e"), "delta_c": (i_act, "delta_c"),
