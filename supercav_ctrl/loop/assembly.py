@@ -74,7 +74,7 @@ LOOP_SIGNALS = (*PLANT_OUTPUTS, *REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)
 SIGNAL_UNITS = {name: (s.unit, s.meaning) for name, s in SIGNALS.items() if name != "time"}
 
 #: Names of the loop's own blocks.
-_RESERVED = ("reference", "environment", "delay", "actuator")
+_RESERVED = ("reference", "environment", "delay", "actuator", "vehicle")
 
 
 # ----------------------------------------------------------------------------- blocks
@@ -217,7 +217,7 @@ def _flat_blocks(controller):
         return None
     subs = list(controller.syslist)
     names = [s.name for s in subs]
-    if len(set(names)) != len(names) or set(names) & {*_RESERVED, "vehicle"}:
+    if len(set(names)) != len(names) or set(names) & set(_RESERVED):
         return None
     out_where = [(j, name) for j, s in enumerate(subs) for name in s.output_labels]
     n_out = len(out_where)
@@ -310,36 +310,33 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if unknown:
         raise InputError(f"closed_loop: no block provides the controller input(s) "
                          f"{', '.join(unknown)}; loop signals: {', '.join(LOOP_SIGNALS)}")
-    clash = [s for s in controller.output_labels
-             if s not in ("delta_e", "delta_c") and s in (*LOOP_SIGNALS, "delta_e_cmd",
-                                                          "delta_c_cmd")]
+    extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
+    clash = [s for s in extra if s in (*LOOP_SIGNALS, "delta_e_cmd", "delta_c_cmd")]
     if clash:
         raise InputError(f"closed_loop: controller output(s) {', '.join(clash)} clash with "
                          f"loop signals of the same name; rename them")
     if controller.dt is True:
         raise InputError("closed_loop: the controller is discrete with an unspecified "
                          "sample time (dt=True); give it dt = Ts")
-    dt = None if controller.dt in (0, None) else float(controller.dt)
+    dt = float(controller.dt) if controller.dt else 0  # the sample time, 0: continuous
     if delta_max is None:
         own = getattr(getattr(controller, "settings", None), "delta_max", None)
         delta_max = own if isinstance(own, ActuatorLimits) else ActuatorLimits()
     delta_max = ActuatorLimits.coerce(delta_max)
     bounds = bounds or DivergenceBounds()
     check_number("substeps", substeps, 1, integer=True)
-    sys_dt = 0 if dt is None else dt
     loop_plant = plant
-    if dt is not None:
+    if dt:
         def check(t, x):  # the depth error is checked by simulate(), which knows the command
             xp = (0.0, *x[1:4])
             if not all(math.isfinite(v) for v in x) or bounds.margin(xp, 0.0) < 0:
                 raise SimulationDiverged(t, bounds.reason(xp, 0.0))
         loop_plant = rk4_discretize(plant, dt, substeps, check=check)
 
-    V = plant.vehicle_params.V
-    head = [ScenarioSignals("reference", V, sys_dt), ScenarioSignals("environment", V, sys_dt)]
+    head = [ScenarioSignals(kind, plant.vehicle_params.V, dt) for kind in ScenarioSignals.KINDS]
     flat = _flat_blocks(controller)
     if flat is None:  # wired whole: one block, each input fed from the loop signal it names
-        if controller.name in (*_RESERVED, "vehicle"):
+        if controller.name in _RESERVED:
             raise InputError(f"closed_loop: rename the controller: {controller.name!r} is the "
                              f"name of one of the loop's blocks")
         flat = ([controller], [[("external", s, 1)] for s in controller.input_labels],
@@ -348,13 +345,13 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     if hardware is not None and not isinstance(hardware, Hardware):
         raise TypeError(f"hardware must be a Hardware, got {type(hardware).__name__}")
     hw = None if hardware is None or hardware.ideal else hardware
-    if hw is not None and hw.noise and dt is None:
+    if hw is not None and hw.noise and not dt:
         raise InputError("closed_loop: sensor noise (Hardware.noise) needs a sampled "
                          "controller (dt = Ts): white noise has no meaning in a continuous loop")
     sensor = [noise_block(hw, dt)] if hw is not None and hw.noise else []
-    late = [delay_block(hw, sys_dt)] if hw is not None and hw.delay else []
-    act = actuator(delta_max, sys_dt) if hw is None else \
-        actuator_block(hw, delta_max, sys_dt, int(substeps))
+    late = [delay_block(hw, dt)] if hw is not None and hw.delay else []
+    act = actuator(delta_max, dt) if hw is None else \
+        actuator_block(hw, delta_max, dt, int(substeps))
     tail = [*sensor, *late, act, loop_plant]
     blocks = [*head, *ctrl_blocks, *tail]
     i_ref, i_env, i_ctrl = 0, 1, len(head)
@@ -389,7 +386,6 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     connections += [[(i_plant, sig), (i_env, sig)] for sig in PLANT_INPUTS
                     if sig in ENVIRONMENT_SIGNALS]
     connections += [[(i_sensor, sig), truth[sig]] for sig in measured]
-    extra = [s for s in controller.output_labels if s not in ("delta_e", "delta_c")]
     outs = {**{s: truth[s] for s in PLANT_OUTPUTS},
             **{f"{s}_measured": sources[s] for s in measured},
             "delta_e": (i_act, "delta_e"), "delta_c": (i_act, "delta_c"),
@@ -398,13 +394,13 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
             **{s: truth[s] for s in (*REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)}}
     loop = ClosedLoop(blocks, connections=connections, inplist=[], outlist=list(outs.values()),
                       outputs=list(outs), states=_state_labels(controller, tail), name=name,
-                      dt=sys_dt)
+                      dt=dt)
     loop.controller = controller
     loop.plant = plant
     loop.delta_max = delta_max
     loop.bounds = bounds
-    loop.sample_time = dt
-    loop.substeps = int(substeps) if dt is not None else None
+    loop.sample_time = dt or None
+    loop.substeps = int(substeps) if dt else None
     loop.hardware = hardware
     offsets = np.cumsum([0, *[b.nstates for b in blocks]])
     loop.controller_states = slice(int(offsets[i_ctrl]), int(offsets[i_sensor]))
