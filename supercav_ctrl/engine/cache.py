@@ -77,10 +77,9 @@ def cache_dir() -> Path | None:
     return Path(base) / "supercav_ctrl" / "compiled"
 
 
-def _entries(root: Path | None) -> list[Path]:
-    """The cache's files (none where caching is off), the most recently used first."""
-    if root is None or not root.is_dir():
-        return []
+def _entries(root: Path) -> list[Path]:
+    """The files of the cache directory ``root`` (:func:`cached` has made it), the most
+    recently used first."""
     return sorted((f for pattern in _PATTERNS for f in root.glob(pattern)),
                   key=lambda f: f.stat().st_mtime, reverse=True)
 
