@@ -333,9 +333,9 @@ class _Builder:
                                  f"symbols ({type(exc).__name__}: {exc})") from None
             return (_to_list(upd, sys.nstates, sys, "update"),
                     _to_list(out, sys.noutputs, sys, "output"))
-        if isinstance(sys, ct.NonlinearIOSystem):
-            return self._traced(sys, path, x, u, eff)
-        raise TypeError(f"cannot compile a {type(sys).__name__} ({sys.name!r})")
+        # any other block is a plain nlsys: structure_of, which CompiledSystem runs first,
+        # refuses every other kind
+        return self._traced(sys, path, x, u, eff)
 
     def _ss(self, sys, path, x, u):
         ca = self.ca
