@@ -32,21 +32,22 @@ import numpy as np
 from ..loop.scenarios import Scenario
 from ..model.ops import casadi_ops
 from .compiler import compile_system
-from .runner import jit_options
+from .runner import BufferedCall, jit_options
 
 __all__ = ["compiled_system"]
 
 
-class _Evaluator:
-    """``fn(t, x)`` of a casadi Function on numpy memory (no element-wise conversion)."""
+class _Evaluator(BufferedCall):
+    """``fn(t, x)`` of a casadi Function on numpy memory (no element-wise conversion): a
+    :class:`~supercav_ctrl.engine.runner.BufferedCall` with the one fast call a solver makes
+    at every step (the arguments' shapes known, nothing checked)."""
 
     def __init__(self, fn):
-        self.fn = fn
-        self.buf, self.ev = fn.buffer()
+        super().__init__(fn)
         self.t = np.zeros(1)
         # a matrix result is column-major in casadi: filled as its transpose, returned
         # transposed (a vector's .T is a view of the same data)
-        rows, cols = fn.size_out(0)
+        rows, cols = self.shape_out[0]
         self.shape = (rows,) if cols == 1 else (cols, rows)
 
     def __call__(self, t, x):
