@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import graphlib
 import math
 import warnings
 
@@ -405,29 +406,25 @@ class _Builder:
             v = ca.substitute(ca.vertcat(*exprs), parts[i]["u_sym"], ca.vertcat(*ui))
             return [v[k] for k in range(len(exprs))]
 
-        state = ["new"] * len(subs)
-
-        def visit(i, trail):
-            if state[i] == "done":
-                return
-            if state[i] == "active":
-                loop = " -> ".join(subs[j].name for j in (*trail, i))
-                raise InputError(f"{sys.name!r}: algebraic loop through direct feedthrough: "
-                                 f"{loop}")
-            state[i] = "active"
-            out = parts[i]["out"]
+        # a block with direct feedthrough needs the outputs of the blocks feeding it first
+        needs = {i: set() for i in range(len(subs))}
+        for i, sub in enumerate(subs):
             if parts[i]["feed"]:
                 off = sys.input_offset[i]
-                for k in range(off, off + subs[i].ninputs):
-                    for j in np.flatnonzero(cmap[k]):
-                        visit(owner[j], (*trail, i))
+                needs[i] = {owner[j] for k in range(off, off + sub.ninputs)
+                            for j in np.flatnonzero(cmap[k])}
+        try:
+            order = list(graphlib.TopologicalSorter(needs).static_order())
+        except graphlib.CycleError as exc:  # its cycle runs from a block to what it feeds
+            loop = " -> ".join(subs[j].name for j in reversed(exc.args[1]))
+            raise InputError(f"{sys.name!r}: algebraic loop through direct feedthrough: "
+                             f"{loop}") from None
+        for i in order:
+            out = parts[i]["out"]
+            if parts[i]["feed"]:
                 out = substituted(i, out, inputs_of(i))
             o = sys.output_offset[i]
             Y[o:o + len(out)] = out
-            state[i] = "done"
-
-        for i in range(len(subs)):
-            visit(i, ())
         upd_all = []
         for i, sub in enumerate(subs):
             ui = inputs_of(i)
