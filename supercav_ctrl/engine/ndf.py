@@ -218,21 +218,23 @@ class NDFLibrary:
 class NDFRunner(Runner):
     """The :class:`~supercav_ctrl.engine.runner.Runner` interface over an :class:`NDFLibrary`.
 
-    ``segments`` and ``time`` are the simulator's (``(t0, t1, tout,
-    end_is_extra)``; the recording grid); ``idx`` the output rows returned.
+    ``sim`` is the :class:`~supercav_ctrl.engine.simulator.Simulator` whose
+    run it integrates: its library (:meth:`~.Simulator.ndf_library`), segments
+    (``(t0, t1, tout, end_is_extra)``), recording grid, scenario inputs and
+    tolerances are read once (the runner does not keep the simulator); ``idx``
+    are the output rows returned.
     """
 
-    def __init__(self, library: NDFLibrary, rows, idx, states: bool, segments, time,
-                 input_spec, rtol: float, atol: float, max_num_steps: int):
-        super().__init__(None, rows, states, input_spec, time)
-        self.library = library
+    def __init__(self, sim, rows, idx, states: bool):
+        super().__init__(None, rows, states, sim._input_spec, sim.time)
+        self.library = sim.ndf_library()
         self.idx = list(idx)
-        self.rtol, self.atol = float(rtol), float(atol)
-        self.max_num_steps = int(max_num_steps)  # between two records, as cvodes' mxstep
+        self.rtol, self.atol = sim.rtol, sim.atol
+        self.max_num_steps = sim.max_num_steps  # between two records, as cvodes' mxstep
         self._local = threading.local()
         # per segment: its start, record times in its own time, grid samples it records
         self._plan = [(a, local_times(tout, a), tout.size - (1 if end_extra else 0), end_extra)
-                      for a, _b, tout, end_extra in segments]
+                      for a, _b, tout, end_extra in sim.segments]
 
     def _buffers(self):
         """This thread's state and output buffers (reused by :meth:`run`: fresh memory of

@@ -371,9 +371,7 @@ class Simulator:
             return self._runners[key]
         idx = [self.rows.index(r) for r in rows]
         if self.integrator == "ndf":
-            runner = self._runners[key] = NDFRunner(
-                self.ndf_library(), rows, idx, states, self.segments, self.time,
-                self._input_spec, self.rtol, self.atol, self.max_num_steps)
+            runner = self._runners[key] = NDFRunner(self, rows, idx, states)
             return runner
         fn = self._run_function(idx, states, False)  # with jit: what keys the compiled one
         blob = None
