@@ -199,12 +199,10 @@ class Simulator:
         self.linear_solver, self.jit = linear_solver, bool(jit)
         self.rows = self.compiled.output_labels
         self.nx, self.np = self.compiled.nx, self.compiled.np
-        self.bounds = loop.bounds
         self.V = loop.vehicle_params.V
         self.breakpoints = scenario.breakpoints if not self.fixed_step else ()
         self._key = _time_key(scenario, not self.fixed_step)
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
-        self._ps = self.model_loop.plant_states
         c = self.compiled
         x = ca.SX.sym("x", self.nx)
         p = ca.SX.sym("p", self.np)
@@ -327,10 +325,11 @@ class Simulator:
         return self._accums[jit]
 
     def _guard(self, x, z_cmd):
-        """1 while the plant state is within (1 + FREEZE_MARGIN) times the bounds, else 0."""
+        """1 while the plant state is within (1 + FREEZE_MARGIN) times the loop's bounds, else
+        0."""
         ops = casadi_ops()
-        ps = self._ps
-        worst = self.bounds.ratio([x[ps.start + i] for i in range(4)], z_cmd, ops)
+        ps = self.model_loop.plant_states
+        worst = self.loop.bounds.ratio([x[ps.start + i] for i in range(4)], z_cmd, ops)
         return ops.if_else(worst < 1.0 + FREEZE_MARGIN, 1.0, 0.0)
 
     # ------------------------------------------------------------------ scenario data
