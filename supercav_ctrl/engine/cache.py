@@ -77,17 +77,11 @@ def cache_dir() -> Path | None:
     return Path(base) / "supercav_ctrl" / "compiled"
 
 
-def _entries(root: Path) -> list[Path]:
-    """The files of the cache directory ``root`` (:func:`cached` has made it), the most
-    recently used first."""
-    return sorted((f for pattern in _PATTERNS for f in root.glob(pattern)),
-                  key=lambda f: f.stat().st_mtime, reverse=True)
-
-
 def clear_cache() -> int:
     """Remove every cached function; the number of files removed."""
     root = cache_dir()
-    # no ordering (as pruning needs): a file another process removes meanwhile is no error
+    # no ordering (as the pruning in cached() needs): a file another process removes
+    # meanwhile is no error
     files = [f for p in _PATTERNS for f in root.glob(p)] if root and root.is_dir() else []
     for f in files:
         f.unlink(missing_ok=True)
@@ -148,7 +142,10 @@ def cached(name: str, build, load=bytes, dump=bytes) -> tuple[object, bool, byte
     with contextlib.suppress(OSError):  # a cache that cannot be written: no caching
         root.mkdir(parents=True, exist_ok=True)
         write_atomic(path, data)
-        for f in _entries(root)[MAX_ENTRIES:]:
+        # the least recently used beyond MAX_ENTRIES go
+        files = sorted((f for pattern in _PATTERNS for f in root.glob(pattern)),
+                       key=lambda f: f.stat().st_mtime, reverse=True)
+        for f in files[MAX_ENTRIES:]:
             f.unlink(missing_ok=True)
     return value, False, data
 
