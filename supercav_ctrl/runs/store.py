@@ -34,8 +34,9 @@ __all__ = ["STATUSES", "TableStore", "RunStore", "TableRows", "format_cell", "pa
 STATUSES = ("ok", "diverged", "failed")
 
 
-def parse_cell(column: str, text: str, textual=("status", "error")):
-    """A CSV cell back: the words of a ``textual`` column, else a float (empty: NaN)."""
+def parse_cell(column: str, text, textual=("status", "error")):
+    """A cell as a row holds it: the words of a ``textual`` column as they are, else a float
+    -- of a CSV cell read back (empty: NaN) or of a value a point's row was made with."""
     if column in textual:
         return text
     if text == "":
@@ -170,13 +171,8 @@ class TableStore:
     def start(self, keys, done: dict, **meta) -> None:
         """The table with the rows ``done`` before, and ``metadata.json`` (running)."""
         self.out.mkdir(parents=True, exist_ok=True)
-        self.fh = open(self.path, "w", newline="")
-        w = csv.writer(self.fh)
-        w.writerow(self.columns)
-        for k in keys:
-            if k in done:
-                w.writerow([done[k][c] for c in self.columns])
-        self.fh.flush()
+        write_rows(self.path, [done[k] for k in keys if k in done], self.columns, optional=())
+        self.fh = open(self.path, "a", newline="")
         self.metadata(status="running", **meta)
 
     def append(self, chunk) -> None:
