@@ -214,10 +214,9 @@ def study(space, values: list, *, table, names: tuple, columns: list, row, signa
                         progress=progress, finished=len(values) - len(todo),
                         total=len(values), callback=callback, meta=meta)
     raw = {i: row(i, res) for i, res in results.items()}
-    rows = [{c: (raw[i][c] if c in text else float(raw[i][c])) for c in columns} if i in raw
-            else {c: parse_cell(c, done[k][c], text) for c in columns}
-            for i, k in enumerate(keys)]
+    cells = [raw[i] if i in raw else done[k] for i, k in enumerate(keys)]
+    rows = [{c: parse_cell(c, r[c], text) for c in columns} for r in cells]
     if store is not None:
-        store.finish([raw[i] if i in raw else done[k] for i, k in enumerate(keys)])
+        store.finish(cells)
     meta["simulated"] = len(todo)
     return rows, meta, store
