@@ -60,9 +60,8 @@ DASK_RETRIES = 2
 
 def executor_of(executor: str, parallel: str, scheduler: str | None, jobs) -> int:
     """Check where a batch runs; the number of jobs (default: all cores)."""
-    for name, value, valid in (("executor", executor, EXECUTORS),
-                               ("parallel", parallel, PARALLEL_MODES)):
-        check_choice(name, value, valid)
+    check_choice("executor", executor, EXECUTORS)
+    check_choice("parallel", parallel, PARALLEL_MODES)
     if scheduler is not None and executor != "dask":
         raise InputError("a scheduler address needs executor='dask'")
     return check_number("jobs", int(jobs) if jobs is not None else (os.cpu_count() or 1), 1,
