@@ -40,12 +40,10 @@ from ..engine.cache import c_compiler
 from ..engine.simulator import get_simulator
 from ..loop.assembly import ClosedLoop
 from ..loop.response import LoopResponse
-from ..loop.scenarios import Scenario
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError, check_choice, check_number
 
-__all__ = ["Backend", "BACKENDS", "INTEGRATORS", "backend", "check_params", "record", "respond",
-           "run_params"]
+__all__ = ["Backend", "BACKENDS", "INTEGRATORS", "backend", "check_params", "record", "respond"]
 
 #: Every ``integrator=`` value and the back ends that take it: ``solve_ivp``'s methods
 #: for the python-control paths; for the engine its own BDF in C (``ndf``), casadi's
@@ -76,12 +74,6 @@ def check_params(params, system, of: str = "the loop") -> dict:
         raise InputError(f"params: {', '.join(map(repr, unknown))} is not a parameter of "
                          f"{of}; parameters: {', '.join(sorted(system.params))}")
     return dict(params or {})
-
-
-def run_params(loop, scenario: Scenario, params: dict | None = None) -> dict:
-    """The python-control parameters of a run: the caller's overrides, checked
-    (:func:`check_params`), and the scenario."""
-    return {**check_params(params, loop), "scenario": scenario}
 
 
 def record(loop, scenario, **solver) -> dict:
@@ -182,7 +174,7 @@ class PythonControl(Backend):
         opts = self.options(options)
         T = loop.recording_grid(scenario)
         x0 = loop.initial_state(initial_state)
-        prm = run_params(loop, scenario, params)
+        prm = {**check_params(params, loop), "scenario": scenario}
         system = self.system(loop, scenario, prm, opts)
         bounds, ps, z_cmd = loop.bounds, loop.plant_states, scenario.reference.depth
         calls = [0]
@@ -228,7 +220,6 @@ class PythonControl(Backend):
             system._rhs = rhs
         numerics = record(loop, scenario, engine=self.name, **solver, rhs_calls=calls[0],
                           wall_time=_time.perf_counter() - t_start)
-        prm.pop("scenario")
         out = respond(loop, scenario, resp.time, resp.outputs, resp.states, numerics, prm)
         complete = resp.time[-1] >= T[-1] - 1e-9
         bounds.judge(out.time, out.states[ps], z_cmd, response=out)
@@ -326,8 +317,7 @@ class Casadi(Backend):
                             f"{type(loop).__name__}")
         t_start = _time.perf_counter()
         opts, chosen = self.engine_options(loop, options)
-        prm = run_params(loop, scenario, params)
-        prm.pop("scenario")
+        prm = check_params(params, loop)
         sim = get_simulator(loop, scenario, prm, **opts)
         compiled_now = 0.0 if sim.used else sim.compile_time  # compiled by this call
         sim.used = True
