@@ -74,10 +74,8 @@ def signals(resp) -> dict:
     """Arrays by signal name (``time`` included) from a response or a mapping."""
     if isinstance(resp, dict):
         return {k: np.asarray(v, dtype=float) for k, v in resp.items()}
-    out = {"time": np.asarray(resp.time, dtype=float)}
-    for i, name in enumerate(resp.output_labels):
-        out[name] = np.asarray(resp.outputs[i], dtype=float)
-    return out
+    outputs = dict(zip(resp.output_labels, resp.outputs, strict=True))
+    return signals({"time": resp.time, **outputs})
 
 
 def _grid_time(value: float) -> float:
