@@ -57,9 +57,7 @@ def read_table(path: Path, *, check: bool = False,
     if body and not body.endswith("\n"):
         body = body[:body.rfind("\n") + 1]
     reader = csv.reader(io.StringIO(body, newline=""))
-    header = next(reader, None)
-    if header is None:
-        return [], []
+    header = next(reader, [])  # an empty file: no header, no rows
     rows = []
     for number, rec in enumerate(reader, start=1):
         row = dict(zip(header, rec, strict=False))
