@@ -229,13 +229,10 @@ class RunStore:
 
     def load(self, i: int, job):
         """The run of job ``i`` if its file describes ``job``, else None."""
-        f = self._file(i)
-        if not f.exists():
-            return None
         try:
-            with open(f, "rb") as fh:
+            with open(self._file(i), "rb") as fh:
                 key, result = pickle.load(fh)
-        except Exception:  # noqa: BLE001 -- a file cut by a kill: run that job again
+        except Exception:  # noqa: BLE001 -- none yet, or a file cut by a kill: run that job
             return None
         return result if key == repr(job) else None
 
