@@ -129,20 +129,21 @@ def evaluate_chunk(runners, items, threads: int = 1) -> list[tuple[int, dict]]:
             bounds.judge(runner.time, Y[states], s.reference.depth)
             return {"time": runner.time, **{name: Y[i] for i, name in enumerate(rows)}}
 
-        res = dict.fromkeys(METRIC_KEYS, math.nan)
         try:
-            res.update(measure(fly, scen, delta_max=lim, vehicle=vehicle, variant=variant),
-                       status="ok", error="")
+            res = {**measure(fly, scen, delta_max=lim, vehicle=vehicle, variant=variant),
+                   "status": "ok", "error": ""}
         except SimulationDiverged as exc:
-            res.update(status="diverged", error=str(exc))
+            res = {**lost_point(index, str(exc)), "status": "diverged"}
         except SimulationFailed as exc:
-            res.update(status="failed", error=f"the solver stopped: {exc.message}")
+            res = lost_point(index, f"the solver stopped: {exc.message}")
         out.append((index, res))
     return out
 
 
 def lost_point(index, reason: str) -> dict:
-    """The result of a point whose worker died twice running it."""
+    """The result of a point that did not finish: every metric NaN, ``failed`` and
+    ``reason`` (a point whose worker died twice running it; evaluate_chunk's point that
+    diverged, as ``diverged``, or that the solver gave up on)."""
     return {**dict.fromkeys(METRIC_KEYS, math.nan), "status": "failed", "error": reason}
 
 
