@@ -46,6 +46,7 @@ a numeric setting       --      a built-in controller setting that is not a
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
@@ -54,7 +55,7 @@ from ..loop.assembly import closed_loop
 from ..loop.hardware import Hardware
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant
 
@@ -170,39 +171,30 @@ class DesignSpace:
     def controller_name(self) -> str:
         return self.spec.name if self.spec else self.system.name
 
+    @functools.cached_property
+    def _kinds(self) -> dict[str, str]:
+        """Every name a study may vary -> its kind, in the order of the module table; a name
+        of two kinds is the first of scenario, actuator, limit, param, setting, vehicle,
+        nominal."""
+        params = [k for k in sorted(self._params) if k not in ALLOCATION_PARAMS]
+        by_kind = {"scenario": SCENARIO_AXES, "actuator": ACTUATOR_AXES, "limit": LIMIT_AXES,
+                   "param": params, "setting": self.spec.numeric() if self.spec else (),
+                   "vehicle": [f"vehicle.{f}" for f in VEHICLE_FIELDS],
+                   "nominal": [f"nominal.{f}" for f in VEHICLE_FIELDS if self._redesigns]}
+        order = [*by_kind["setting"], *params, *LIMIT_AXES, *by_kind["vehicle"],
+                 *by_kind["nominal"], *SCENARIO_AXES, *ACTUATOR_AXES]
+        return {n: next(k for k, names in by_kind.items() if n in names) for n in order}
+
     def axis_names(self) -> tuple[str, ...]:
         """Every name a study may vary (see the module table)."""
-        names = []
-        if self.spec is not None:
-            names += list(self.spec.numeric())
-        names += sorted(k for k in self._params if k not in names
-                        and k not in ALLOCATION_PARAMS)
-        names += list(LIMIT_AXES)
-        names += [f"vehicle.{f}" for f in VEHICLE_FIELDS]
-        if self._redesigns:
-            names += [f"nominal.{f}" for f in VEHICLE_FIELDS]
-        names += list(SCENARIO_AXES)
-        return tuple(names + list(ACTUATOR_AXES))
+        return tuple(self._kinds)
 
     def kind(self, name: str) -> str:
         """``"param"``, ``"setting"``, ``"vehicle"``, ``"nominal"``, ``"limit"``,
         ``"scenario"`` or ``"actuator"``; ``ValueError`` listing the valid names for any
         other."""
-        if name in SCENARIO_AXES:
-            return "scenario"
-        if name in ACTUATOR_AXES:
-            return "actuator"
-        if name in LIMIT_AXES:
-            return "limit"
-        if name in self._params and name not in ALLOCATION_PARAMS:
-            return "param"
-        if self.spec is not None and name in self.spec.numeric():
-            return "setting"
-        head, _, field = name.partition(".")
-        if head == "vehicle" and field in VEHICLE_FIELDS:
-            return "vehicle"
-        if head == "nominal" and field in VEHICLE_FIELDS and self._redesigns:
-            return "nominal"
+        if name in self._kinds:
+            return self._kinds[name]
         raise InputError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
                          + ", ".join(self.axis_names()))
 
@@ -213,14 +205,13 @@ class DesignSpace:
             return float(self.loop.params[name])
         if kind == "setting":
             return float(self.spec.setting(self.base_settings, name))
-        if kind in ("vehicle", "nominal"):
-            return float(getattr(self.vehicle if kind == "vehicle" else self.nominal,
-                                 name.partition(".")[2]))
         if kind == "limit":
             lim = self.delta_max
             return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
-        if kind == "actuator":
-            v = getattr(self.hardware or Hardware(), name.partition(".")[2])
+        if kind in ("vehicle", "nominal", "actuator"):  # a field (a hardware one may be None)
+            owner = {"vehicle": self.vehicle, "nominal": self.nominal,
+                     "actuator": self.hardware or Hardware()}[kind]
+            v = getattr(owner, name.partition(".")[2])
             return math.nan if v is None else float(v)
         return {"mass_change": 0.0, "disturbance": self.scenario.dist_force,
                 "depth": self.scenario.reference.depth}[name]
@@ -260,11 +251,9 @@ class DesignSpace:
                 scen = scen.replace(dist_force=float(v))
             else:
                 scen = scen.replace(reference=scen.reference.replace(depth=float(v)))
-        for k, v in settings.items():
-            if k in INTEGER_AXES:
-                if v != round(v):
-                    raise InputError(f"{k} takes integer values, got {v!r}")
-                settings[k] = int(round(v))
+        for k in INTEGER_AXES:
+            if k in settings:
+                settings[k] = check_number(k, settings[k], integer=True)
         loop = self._loop(settings, nominal, hardware)
         if lim != self.delta_max:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
