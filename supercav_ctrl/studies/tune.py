@@ -96,10 +96,7 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     parts = body.split(":")
     if not sep or len(parts) != 2:
         raise InputError(f"bounds {text!r} must be NAME=LO:HI")
-    try:
-        lo, hi = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise InputError(f"bounds {text!r}: LO and HI must be numbers") from None
+    lo, hi = (parse_number(p, f"bounds {text!r}") for p in parts)
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise InputError(f"bounds {text!r}: LO and HI must be finite")
     if not lo < hi:
