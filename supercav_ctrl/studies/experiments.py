@@ -27,6 +27,8 @@ from ..runs.batch import run_batch
 from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
 from ..runs.simulation import RunResult, run
 from ..runs.store import RunStore
+from .design import DesignSpace
+from .sweep import sweep
 
 __all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "requirement_met",
            "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
@@ -57,8 +59,6 @@ class Job:
 
 def _run_job(job: Job) -> RunResult:
     """The job's run, on the loop a study wires for its controller, plant and hardware."""
-    from .design import DesignSpace
-
     space = DesignSpace(job.controller, job.scenario, planing=job.planing,
                         settings={**dict(job.options), "hardware": job.hardware})
     return run(space.loop, job.scenario, engine=job.engine, label=job.label)
@@ -231,8 +231,6 @@ def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, 
     paper's comparison and a few that explain them, the paper's Table 1 IAE and
     ISE of the step, and the error of a point that did not finish.
     """
-    from .sweep import sweep
-
     scenario = scenario if scenario is not None else scen.step()
     rows = []
     for c in controllers:
@@ -323,8 +321,6 @@ def beta_authority(limits=BETA_AUTHORITY_LIMITS, betas=(0.01, 0.05, 0.1, 0.2, 0.
     rise time with beta (``grows``, ``falls``, ``flat`` within 0.01 % / 1 ms,
     ``mixed``).  The paper's claim is that overshoot falls and rise time grows with
     the order."""
-    from .sweep import sweep
-
     betas = [float(b) for b in betas]
     references = {"raw step": scen.step(),
                   "designed": scen.step(**_DESIGNED)}
