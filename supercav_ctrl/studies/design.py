@@ -157,7 +157,7 @@ class DesignSpace:
         # the controller's parameters, and the sensor noise's (its deviations, its seed)
         self._params = _param_keys(self.system) | {
             k for k in _param_keys(self.loop) if k.startswith("noise_")}
-        self._loops = {}
+        self._loops = functools.lru_cache(maxsize=256)(self._build_loop)
 
     # ------------------------------------------------------------------ names
     @property
@@ -254,7 +254,7 @@ class DesignSpace:
         for k in INTEGER_AXES:
             if k in settings:
                 settings[k] = check_number(k, settings[k], integer=True)
-        loop = self._loop(settings, nominal, hardware)
+        loop = self._loops(*(tuple(sorted(d.items())) for d in (settings, nominal, hardware)))
         if lim != self.delta_max:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
                 raise InputError("deflection limits in a study must be finite")
@@ -266,35 +266,28 @@ class DesignSpace:
             params["vehicle"] = flown
         return Point(loop, params, scen, lim, flown)
 
-    def _loop(self, settings: dict, nominal: dict, hardware: dict):
-        """The loop of rebuilt settings, design model or hardware (cached), or the base
-        loop."""
+    def _build_loop(self, settings: tuple, nominal: tuple, hardware: tuple):
+        """The loop of rebuilt settings, design model or hardware (``(name, value)`` pairs,
+        sorted), or the base loop; ``self._loops`` keeps the last 256."""
+        settings, nominal, hardware = dict(settings), dict(nominal), dict(hardware)
         if not settings and not nominal and not hardware:
             return self.loop
-        key = (tuple(sorted(settings.items())), tuple(sorted(nominal.items())),
-               tuple(sorted(hardware.items())))
-        loop = self._loops.get(key)
-        if loop is None:
-            design = self.nominal.replace(**nominal) if nominal else self.nominal
-            if not settings and not nominal:
-                ctrl = self.system
-            elif self.spec is not None:
-                st = self.spec.with_settings(self.base_settings, settings)
-                ctrl = self.spec.factory(design, variant=self.variant, settings=st,
-                                         sample_time=self.sample_time)
-            else:
-                ctrl = call_factory(self.factory, design)
-                if self.sample_time is not None:
-                    from ..model.discretize import discretize
+        design = self.nominal.replace(**nominal) if nominal else self.nominal
+        if not settings and not nominal:
+            ctrl = self.system
+        elif self.spec is not None:
+            st = self.spec.with_settings(self.base_settings, settings)
+            ctrl = self.spec.factory(design, variant=self.variant, settings=st,
+                                     sample_time=self.sample_time)
+        else:
+            ctrl = call_factory(self.factory, design)
+            if self.sample_time is not None:
+                from ..model.discretize import discretize
 
-                    ctrl = discretize(ctrl, self.sample_time)
-            hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
-            loop = closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
-                               hardware=hw)
-            if len(self._loops) > 256:
-                self._loops.clear()
-            self._loops[key] = loop
-        return loop
+                ctrl = discretize(ctrl, self.sample_time)
+        hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
+        return closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
+                           hardware=hw)
 
     def check(self, values: dict) -> None:
         """Raise ``InputError`` naming the value if ``values`` is not a valid point (every
