@@ -189,14 +189,14 @@ class DesignSpace:
         """Every name a study may vary (see the module table)."""
         return tuple(self._kinds)
 
-    def kind(self, name: str) -> str:
+    def kind(self, name: str, where: str | None = None) -> str:
         """``"param"``, ``"setting"``, ``"vehicle"``, ``"nominal"``, ``"limit"``,
         ``"scenario"`` or ``"actuator"``; ``ValueError`` listing the valid names for any
-        other."""
+        other (its message starting with ``where:``, if given: the grid or spec it is in)."""
         if name in self._kinds:
             return self._kinds[name]
-        raise InputError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
-                         + ", ".join(self.axis_names()))
+        raise InputError((f"{where}: " if where else "") + f"unknown parameter {name!r} for "
+                         f"{self.controller_name}; valid: " + ", ".join(self.axis_names()))
 
     def value(self, name: str) -> float:
         """The base value of ``name`` (the controller's, the vehicle's, the scenario's)."""

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.errors import InputError, parse_number
+from ..model.errors import InputError, check_number, parse_number
 from ..runs.batch import executor_of
 from ..runs.columns import Table
 from ..runs.metrics import METRIC_KEYS
@@ -85,12 +85,7 @@ def _clean(where: str, name: str, values) -> list:
     an integer axis, or beyond :data:`MAX_VALUE`."""
     clean = []
     for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.number)):
-            raise InputError(f"{where}: {v!r} is not a number")
-        v = float(v)
-        if not abs(v) <= MAX_VALUE:
-            raise InputError(f"{where}: {v!r} is out of range: a grid value must be finite "
-                             f"with |value| <= {MAX_VALUE:g}")
+        v = float(check_number(f"{where}: {name}", v, -MAX_VALUE, MAX_VALUE))
         if name in INTEGER_AXES:
             if v != round(v):
                 raise InputError(f"{where}: {name} takes integer values, got {v!r}")
@@ -111,11 +106,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
     if "=" not in spec:
         raise InputError(f"grid {spec!r} must be NAME=LO:HI:N or NAME=a,b,c")
     name, _, body = (t.strip() for t in spec.partition("="))
-    space = _space(controller)
-    try:
-        space.kind(name)
-    except ValueError as exc:
-        raise InputError(f"grid {spec!r}: {exc}") from None
+    _space(controller).kind(name, f"grid {spec!r}")
     if not body:
         raise InputError(f"grid {spec!r}: empty range (no values after '=')")
     if ":" in body:
@@ -124,11 +115,7 @@ def parse_grid(spec: str, controller="afosmc", max_points: int = MAX_POINTS
             raise InputError(f"grid {spec!r}: a range is LO:HI:N (three fields)")
         where = f"grid {spec!r}"
         lo, hi = _clean(where, name, (parse_number(parts[0], where), parse_number(parts[1], where)))
-        try:
-            n = int(parts[2])
-        except ValueError:
-            raise InputError(f"grid {spec!r}: N = {parts[2].strip()!r} must be an integer "
-                             f"count of values") from None
+        n = check_number(f"{where}: N", parse_number(parts[2], where), integer=True)
         if n < 1:
             raise InputError(f"grid {spec!r}: empty range (N = {n} values)")
         if n > max_points:
@@ -162,10 +149,7 @@ def check_grid(grid, space: DesignSpace, max_points: int = MAX_POINTS) -> dict[s
     for name, values in items:
         if name in out:
             raise InputError(f"grid: parameter {name!r} given twice")
-        try:
-            space.kind(name)
-        except ValueError as exc:
-            raise InputError(f"grid: {exc}") from None
+        space.kind(name, "grid")
         values = [values] if np.ndim(values) == 0 else list(values)
         if not values:
             raise InputError(f"grid {name}: empty range")

@@ -125,10 +125,7 @@ def parse_uncertain(spec: str, space: DesignSpace | None = None) -> Uncertain:
 
 
 def _check_name(name: str, space: DesignSpace, spec: str) -> None:
-    try:
-        space.kind(name)
-    except ValueError as exc:
-        raise InputError(f"uncertain {spec!r}: {exc}") from None
+    space.kind(name, f"uncertain {spec!r}")
     if name in INTEGER_AXES:
         raise InputError(f"uncertain {spec!r}: {name} takes integer values and cannot be an "
                          f"uncertain range; sweep it instead")
