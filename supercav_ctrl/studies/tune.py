@@ -183,30 +183,28 @@ class TuneResult:
         raise InputError(f"table = {table!r} is unknown; valid: 'history', 'report'")
 
 
+@dataclasses.dataclass
 class _Evaluator:
-    """Cost of many candidate points at once on the compiled loop."""
+    """Cost of many candidate points of a tuning problem at once on the compiled loop."""
 
-    def __init__(self, space: DesignSpace, free, objective, constraints, jobs, engine_options):
-        self.space = space
-        self.free = free
-        self.objective = objective
-        self.constraints = constraints
-        self.jobs = jobs
-        self.engine_options = engine_options
-        self.history = []
+    problem: TuningProblem
+    objective: str
+    jobs: int
+    engine_options: dict
+    history: list = dataclasses.field(default_factory=list)
 
     def values(self, x) -> dict:
-        return dict(zip(self.free, map(float, x), strict=True))
+        return dict(zip(self.problem.free, map(float, x), strict=True))
 
     def metrics(self, X) -> list[dict]:
-        return evaluate(self.space, [self.values(x) for x in X], jobs=self.jobs,
+        return evaluate(self.problem.space, [self.values(x) for x in X], jobs=self.jobs,
                         engine_options=self.engine_options)
 
     def cost(self, res) -> float:
         if res["status"] != "ok" or not math.isfinite(res[self.objective]):
             return _FAILED
         viol = 0.0
-        for name, op, v in self.constraints:
+        for name, op, v in self.problem.constraints:
             m = res[name]
             if not math.isfinite(m):
                 viol += 1.0
@@ -218,7 +216,7 @@ class _Evaluator:
     def feasible(self, res) -> bool:
         return res["status"] == "ok" and all(
             (res[n] <= v + 1e-12) if op == "<=" else (res[n] >= v - 1e-12)
-            for n, op, v in self.constraints)
+            for n, op, v in self.problem.constraints)
 
     def __call__(self, X) -> np.ndarray:
         X = np.atleast_2d(X)
@@ -370,19 +368,18 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
                              maxiter=maxiter, popsize=popsize, settings=settings,
                              vehicle=vehicle)
     space, free, box, cons = problem.space, problem.free, problem.box, problem.constraints
-    scen, start, x_start = space.scenario, problem.start, problem.x_start
+    scen, start = space.scenario, problem.start
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
         engine_options["jit"] = (search == "de" and maxiter * popsize * len(free) >= JIT_POINTS
                                  and c_compiler() is not None)
-    ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
+    ev = _Evaluator(problem, objective, jobs, engine_options)
     if search == "de":
-        x_best, message = _differential_evolution(ev, box, x_start, seed, maxiter, popsize,
-                                                  polish, progress)
+        x_best, message = _differential_evolution(ev, seed, maxiter, popsize, polish, progress)
     else:
-        x_best, message = _ipopt(ev, box, x_start, cons, maxiter)
+        x_best, message = _ipopt(ev, maxiter)
     res = ev.metrics([x_best])[0]
-    best = dict(zip(free, map(float, x_best), strict=True))
+    best = ev.values(x_best)
     start_pt, best_pt = space.point({}), space.point(best)
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
     flights = {}
@@ -442,10 +439,10 @@ def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=Non
         bar.close()
 
 
-def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
+def _differential_evolution(ev, seed, maxiter, popsize, polish, progress):
     from scipy.optimize import minimize
 
-    lo, hi = np.array([box[n] for n in ev.free]).T
+    lo, hi = np.array([ev.problem.box[n] for n in ev.problem.free]).T
 
     def postfix():
         # The search minimizes the penalized cost; the objective shown is that of the
@@ -457,7 +454,7 @@ def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, pr
 
     result = evolve(ev, list(zip(lo, hi, strict=True)), maxiter=maxiter,
                     desc=f"tune {ev.objective}", progress=progress, postfix=postfix, seed=seed,
-                    popsize=popsize, tol=1e-4, x0=x_start, init="latinhypercube")
+                    popsize=popsize, tol=1e-4, x0=ev.problem.x_start, init="latinhypercube")
     x, fx = result.x, result.fun
     message = f"differential evolution: {result.message} ({result.nit} generations)"
     if polish:
@@ -475,19 +472,19 @@ def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, pr
     return x, message
 
 
-def _ipopt(ev, box, x_start, cons, maxiter):
+def _ipopt(ev, maxiter):
     """nlpsol/Ipopt with the cvodes simulation inside (smooth loops)."""
     import casadi as ca
 
     from ..engine.simulator import get_simulator
     from ..runs.backends import BACKENDS
 
+    space, names, box = ev.problem.space, ev.problem.free, ev.problem.box
+    cons, x_start = ev.problem.constraints, ev.problem.x_start
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
             raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, not "
                              f"{name}{op}; use search 'de'")
-    space = ev.space
-    names = ev.free
     for n in names:
         if space.kind(n) != "param":
             raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} (not "
