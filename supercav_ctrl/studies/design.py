@@ -130,10 +130,7 @@ class DesignSpace:
                  seed: int = 0, bounds=None, disturbance: float | None = None):
         settings = dict(settings or {})
         self.sample_time = settings.pop("sample_time", None)
-        self.hardware = settings.pop("hardware", None)
-        if self.hardware is not None and not isinstance(self.hardware, Hardware):
-            raise TypeError(f"settings['hardware'] must be a Hardware, got "
-                            f"{type(self.hardware).__name__}")
+        self.hardware = settings.pop("hardware", None)  # closed_loop checks it is a Hardware
         self.vehicle = vehicle if vehicle is not None else VehicleParams()
         if not isinstance(self.vehicle, VehicleParams):
             raise TypeError("vehicle must be a VehicleParams")
