@@ -255,8 +255,6 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
     if rows[worst_sample]["status"] == "diverged":
         search = f"skipped: sample {worst_sample} diverged, the worst outcome there is"
     else:
-        from scipy.optimize import minimize
-
         d = len(names)
         size = max(5, popsize * d)
         init = [(np.array([rows[i][n] for n in names]) - lo) / scale for i in order[:size]]
@@ -264,13 +262,10 @@ def _worst_case(space, uncertain, rows, metric, *, jobs, engine_options, maxiter
             init += list(draw([Uncertain(n) for n in names], size - len(init), seed, "lhs"))
         de = evolve(costs, [(0.0, 1.0)] * d, maxiter=maxiter, desc=f"worst {metric}",
                     progress=progress, init=np.clip(np.array(init), 0.0, 1.0), seed=seed,
-                    tol=1e-6)
+                    tol=1e-6, polish=(20 * d + 20, 1e-9) if polish else None)
         search = f"differential evolution: {de.nit} generations of {size} from the worst samples"
         if polish:
-            local = minimize(lambda u: float(costs(u[None, :])[0]), de.x, method="Nelder-Mead",
-                             bounds=[(0.0, 1.0)] * d,
-                             options={"maxfev": 20 * d + 20, "xatol": 1e-4, "fatol": 1e-9})
-            search += f"; Nelder-Mead polish: {local.nfev} evaluations"
+            search += f"; Nelder-Mead polish: {de.polish.nfev} evaluations"
     # the worst sample first: the worst case is at least as bad as every sample
     candidates = [({n: rows[worst_sample][n] for n in names}, rows[worst_sample], worst_sample)]
     candidates += [(v, r, None) for v, r in history]

@@ -417,11 +417,14 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         wall_time=_time.perf_counter() - t_start, message=message, traces=traces)
 
 
-def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=None, **options):
+def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=None,
+           polish=None, **options):
     """scipy's differential evolution of ``cost`` (an array of points, one a row -> their
-    costs) over ``bounds``: the whole population at once, no polish, ``options`` passed on;
-    with ``progress``, a bar of the generations (``postfix()``: the fields it shows)."""
-    from scipy.optimize import differential_evolution
+    costs) over ``bounds``: the whole population at once, no polish of scipy's, ``options``
+    passed on; with ``progress``, a bar of the generations (``postfix()``: the fields it
+    shows).  With ``polish=(maxfev, fatol)``, then a bounded Nelder-Mead from the best point
+    in the box scaled to [0, 1]: ``result.polish`` is its result (None without)."""
+    from scipy.optimize import differential_evolution, minimize
     from tqdm.auto import tqdm
 
     bar = tqdm(total=maxiter, unit="gen", desc=desc, disable=not progress)
@@ -432,16 +435,23 @@ def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=Non
             bar.set_postfix(postfix())
 
     try:  # scipy passes the population as (names, S)
-        return differential_evolution(lambda X: cost(np.asarray(X).T), bounds, maxiter=maxiter,
-                                      vectorized=True, updating="deferred", polish=False,
-                                      callback=step, **options)
+        result = differential_evolution(lambda X: cost(np.asarray(X).T), bounds,
+                                        maxiter=maxiter, vectorized=True, updating="deferred",
+                                        polish=False, callback=step, **options)
     finally:
         bar.close()
+    lo, hi = np.array(bounds, dtype=float).T
+
+    def scaled(u):  # the cost of one point of the unit box
+        return float(cost((lo + u * (hi - lo))[None, :])[0])
+
+    result.polish = None if polish is None else minimize(
+        scaled, (result.x - lo) / (hi - lo), method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(lo),
+        options={"maxfev": polish[0], "xatol": 1e-4, "fatol": polish[1]})
+    return result
 
 
 def _differential_evolution(ev, seed, maxiter, popsize, polish, progress):
-    from scipy.optimize import minimize
-
     lo, hi = np.array([ev.problem.box[n] for n in ev.problem.free]).T
 
     def postfix():
@@ -454,20 +464,13 @@ def _differential_evolution(ev, seed, maxiter, popsize, polish, progress):
 
     result = evolve(ev, list(zip(lo, hi, strict=True)), maxiter=maxiter,
                     desc=f"tune {ev.objective}", progress=progress, postfix=postfix, seed=seed,
-                    popsize=popsize, tol=1e-4, x0=ev.problem.x_start, init="latinhypercube")
-    x, fx = result.x, result.fun
+                    popsize=popsize, tol=1e-4, x0=ev.problem.x_start, init="latinhypercube",
+                    polish=(40 * len(lo), 1e-6) if polish else None)
+    x, local = result.x, result.polish
     message = f"differential evolution: {result.message} ({result.nit} generations)"
-    if polish:
-        scale = hi - lo
-
-        def scalar(u):
-            return float(ev((lo + u * scale)[None, :])[0])
-
-        local = minimize(scalar, (x - lo) / scale, method="Nelder-Mead",
-                         bounds=[(0.0, 1.0)] * len(lo),
-                         options={"maxfev": 40 * len(lo), "xatol": 1e-4, "fatol": 1e-6})
-        if local.fun < fx:
-            x, fx = lo + local.x * scale, local.fun
+    if local is not None:
+        if local.fun < result.fun:
+            x = lo + local.x * (hi - lo)
         message += f"; Nelder-Mead polish: {local.nfev} evaluations"
     return x, message
 
