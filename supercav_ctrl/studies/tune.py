@@ -157,11 +157,13 @@ class TuneResult:
         return out
 
     def as_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("controller", "objective", "free", "bounds",
-                                          "constraints", "search", "start", "best", "cost",
-                                          "feasible", "metrics", "verified", "report",
-                                          "evaluations", "wall_time", "message",
-                                          "active_bounds")}
+        """What ``tune.json`` holds: the fields in order (without the history, the traces and
+        the start's settings), the active bounds, then the scenario, the tuned settings and
+        parameters as plain data."""
+        plain = ("scenario", "settings", "start_settings", "params", "history", "traces")
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.name not in plain}
+        d["active_bounds"] = self.active_bounds
         d["scenario"] = self.scenario.as_dict()
         d["settings"] = self.settings.as_dict() if self.settings is not None else None
         d["params"] = {k: v for k, v in self.params.items() if k != "vehicle"}
