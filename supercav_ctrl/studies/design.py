@@ -46,6 +46,7 @@ a numeric setting       --      a built-in controller setting that is not a
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
@@ -54,7 +55,7 @@ from ..loop.assembly import closed_loop
 from ..loop.hardware import Hardware
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError
+from ..model.errors import InputError, check_number
 from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant
 
@@ -129,10 +130,7 @@ class DesignSpace:
                  seed: int = 0, bounds=None, disturbance: float | None = None):
         settings = dict(settings or {})
         self.sample_time = settings.pop("sample_time", None)
-        self.hardware = settings.pop("hardware", None)
-        if self.hardware is not None and not isinstance(self.hardware, Hardware):
-            raise TypeError(f"settings['hardware'] must be a Hardware, got "
-                            f"{type(self.hardware).__name__}")
+        self.hardware = settings.pop("hardware", None)  # closed_loop checks it is a Hardware
         self.vehicle = vehicle if vehicle is not None else VehicleParams()
         if not isinstance(self.vehicle, VehicleParams):
             raise TypeError("vehicle must be a VehicleParams")
@@ -156,7 +154,7 @@ class DesignSpace:
         # the controller's parameters, and the sensor noise's (its deviations, its seed)
         self._params = _param_keys(self.system) | {
             k for k in _param_keys(self.loop) if k.startswith("noise_")}
-        self._loops = {}
+        self._loops = functools.lru_cache(maxsize=256)(self._build_loop)
 
     # ------------------------------------------------------------------ names
     @property
@@ -170,41 +168,32 @@ class DesignSpace:
     def controller_name(self) -> str:
         return self.spec.name if self.spec else self.system.name
 
+    @functools.cached_property
+    def _kinds(self) -> dict[str, str]:
+        """Every name a study may vary -> its kind, in the order of the module table; a name
+        of two kinds is the first of scenario, actuator, limit, param, setting, vehicle,
+        nominal."""
+        params = [k for k in sorted(self._params) if k not in ALLOCATION_PARAMS]
+        by_kind = {"scenario": SCENARIO_AXES, "actuator": ACTUATOR_AXES, "limit": LIMIT_AXES,
+                   "param": params, "setting": self.spec.numeric() if self.spec else (),
+                   "vehicle": [f"vehicle.{f}" for f in VEHICLE_FIELDS],
+                   "nominal": [f"nominal.{f}" for f in VEHICLE_FIELDS if self._redesigns]}
+        order = [*by_kind["setting"], *params, *LIMIT_AXES, *by_kind["vehicle"],
+                 *by_kind["nominal"], *SCENARIO_AXES, *ACTUATOR_AXES]
+        return {n: next(k for k, names in by_kind.items() if n in names) for n in order}
+
     def axis_names(self) -> tuple[str, ...]:
         """Every name a study may vary (see the module table)."""
-        names = []
-        if self.spec is not None:
-            names += list(self.spec.numeric())
-        names += sorted(k for k in self._params if k not in names
-                        and k not in ALLOCATION_PARAMS)
-        names += list(LIMIT_AXES)
-        names += [f"vehicle.{f}" for f in VEHICLE_FIELDS]
-        if self._redesigns:
-            names += [f"nominal.{f}" for f in VEHICLE_FIELDS]
-        names += list(SCENARIO_AXES)
-        return tuple(names + list(ACTUATOR_AXES))
+        return tuple(self._kinds)
 
-    def kind(self, name: str) -> str:
+    def kind(self, name: str, where: str | None = None) -> str:
         """``"param"``, ``"setting"``, ``"vehicle"``, ``"nominal"``, ``"limit"``,
         ``"scenario"`` or ``"actuator"``; ``ValueError`` listing the valid names for any
-        other."""
-        if name in SCENARIO_AXES:
-            return "scenario"
-        if name in ACTUATOR_AXES:
-            return "actuator"
-        if name in LIMIT_AXES:
-            return "limit"
-        if name in self._params and name not in ALLOCATION_PARAMS:
-            return "param"
-        if self.spec is not None and name in self.spec.numeric():
-            return "setting"
-        head, _, field = name.partition(".")
-        if head == "vehicle" and field in VEHICLE_FIELDS:
-            return "vehicle"
-        if head == "nominal" and field in VEHICLE_FIELDS and self._redesigns:
-            return "nominal"
-        raise InputError(f"unknown parameter {name!r} for {self.controller_name}; valid: "
-                         + ", ".join(self.axis_names()))
+        other (its message starting with ``where:``, if given: the grid or spec it is in)."""
+        if name in self._kinds:
+            return self._kinds[name]
+        raise InputError((f"{where}: " if where else "") + f"unknown parameter {name!r} for "
+                         f"{self.controller_name}; valid: " + ", ".join(self.axis_names()))
 
     def value(self, name: str) -> float:
         """The base value of ``name`` (the controller's, the vehicle's, the scenario's)."""
@@ -213,14 +202,13 @@ class DesignSpace:
             return float(self.loop.params[name])
         if kind == "setting":
             return float(self.spec.setting(self.base_settings, name))
-        if kind in ("vehicle", "nominal"):
-            return float(getattr(self.vehicle if kind == "vehicle" else self.nominal,
-                                 name.partition(".")[2]))
         if kind == "limit":
             lim = self.delta_max
             return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
-        if kind == "actuator":
-            v = getattr(self.hardware or Hardware(), name.partition(".")[2])
+        if kind in ("vehicle", "nominal", "actuator"):  # a field (a hardware one may be None)
+            owner = {"vehicle": self.vehicle, "nominal": self.nominal,
+                     "actuator": self.hardware or Hardware()}[kind]
+            v = getattr(owner, name.partition(".")[2])
             return math.nan if v is None else float(v)
         return {"mass_change": 0.0, "disturbance": self.scenario.dist_force,
                 "depth": self.scenario.reference.depth}[name]
@@ -260,12 +248,10 @@ class DesignSpace:
                 scen = scen.replace(dist_force=float(v))
             else:
                 scen = scen.replace(reference=scen.reference.replace(depth=float(v)))
-        for k, v in settings.items():
-            if k in INTEGER_AXES:
-                if v != round(v):
-                    raise InputError(f"{k} takes integer values, got {v!r}")
-                settings[k] = int(round(v))
-        loop = self._loop(settings, nominal, hardware)
+        for k in INTEGER_AXES:
+            if k in settings:
+                settings[k] = check_number(k, settings[k], integer=True)
+        loop = self._loops(*(tuple(sorted(d.items())) for d in (settings, nominal, hardware)))
         if lim != self.delta_max:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
                 raise InputError("deflection limits in a study must be finite")
@@ -277,35 +263,28 @@ class DesignSpace:
             params["vehicle"] = flown
         return Point(loop, params, scen, lim, flown)
 
-    def _loop(self, settings: dict, nominal: dict, hardware: dict):
-        """The loop of rebuilt settings, design model or hardware (cached), or the base
-        loop."""
+    def _build_loop(self, settings: tuple, nominal: tuple, hardware: tuple):
+        """The loop of rebuilt settings, design model or hardware (``(name, value)`` pairs,
+        sorted), or the base loop; ``self._loops`` keeps the last 256."""
+        settings, nominal, hardware = dict(settings), dict(nominal), dict(hardware)
         if not settings and not nominal and not hardware:
             return self.loop
-        key = (tuple(sorted(settings.items())), tuple(sorted(nominal.items())),
-               tuple(sorted(hardware.items())))
-        loop = self._loops.get(key)
-        if loop is None:
-            design = self.nominal.replace(**nominal) if nominal else self.nominal
-            if not settings and not nominal:
-                ctrl = self.system
-            elif self.spec is not None:
-                st = self.spec.with_settings(self.base_settings, settings)
-                ctrl = self.spec.factory(design, variant=self.variant, settings=st,
-                                         sample_time=self.sample_time)
-            else:
-                ctrl = call_factory(self.factory, design)
-                if self.sample_time is not None:
-                    from ..model.discretize import discretize
+        design = self.nominal.replace(**nominal) if nominal else self.nominal
+        if not settings and not nominal:
+            ctrl = self.system
+        elif self.spec is not None:
+            st = self.spec.with_settings(self.base_settings, settings)
+            ctrl = self.spec.factory(design, variant=self.variant, settings=st,
+                                     sample_time=self.sample_time)
+        else:
+            ctrl = call_factory(self.factory, design)
+            if self.sample_time is not None:
+                from ..model.discretize import discretize
 
-                    ctrl = discretize(ctrl, self.sample_time)
-            hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
-            loop = closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
-                               hardware=hw)
-            if len(self._loops) > 256:
-                self._loops.clear()
-            self._loops[key] = loop
-        return loop
+                ctrl = discretize(ctrl, self.sample_time)
+        hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
+        return closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
+                           hardware=hw)
 
     def check(self, values: dict) -> None:
         """Raise ``InputError`` naming the value if ``values`` is not a valid point (every

@@ -96,10 +96,7 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     parts = body.split(":")
     if not sep or len(parts) != 2:
         raise InputError(f"bounds {text!r} must be NAME=LO:HI")
-    try:
-        lo, hi = float(parts[0]), float(parts[1])
-    except ValueError:
-        raise InputError(f"bounds {text!r}: LO and HI must be numbers") from None
+    lo, hi = (parse_number(p, f"bounds {text!r}") for p in parts)
     if not (math.isfinite(lo) and math.isfinite(hi)):
         raise InputError(f"bounds {text!r}: LO and HI must be finite")
     if not lo < hi:
@@ -160,11 +157,13 @@ class TuneResult:
         return out
 
     def as_dict(self) -> dict:
-        d = {k: getattr(self, k) for k in ("controller", "objective", "free", "bounds",
-                                          "constraints", "search", "start", "best", "cost",
-                                          "feasible", "metrics", "verified", "report",
-                                          "evaluations", "wall_time", "message",
-                                          "active_bounds")}
+        """What ``tune.json`` holds: the fields in order (without the history, the traces and
+        the start's settings), the active bounds, then the scenario, the tuned settings and
+        parameters as plain data."""
+        plain = ("scenario", "settings", "start_settings", "params", "history", "traces")
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.name not in plain}
+        d["active_bounds"] = self.active_bounds
         d["scenario"] = self.scenario.as_dict()
         d["settings"] = self.settings.as_dict() if self.settings is not None else None
         d["params"] = {k: v for k, v in self.params.items() if k != "vehicle"}
@@ -186,30 +185,28 @@ class TuneResult:
         raise InputError(f"table = {table!r} is unknown; valid: 'history', 'report'")
 
 
+@dataclasses.dataclass
 class _Evaluator:
-    """Cost of many candidate points at once on the compiled loop."""
+    """Cost of many candidate points of a tuning problem at once on the compiled loop."""
 
-    def __init__(self, space: DesignSpace, free, objective, constraints, jobs, engine_options):
-        self.space = space
-        self.free = free
-        self.objective = objective
-        self.constraints = constraints
-        self.jobs = jobs
-        self.engine_options = engine_options
-        self.history = []
+    problem: TuningProblem
+    objective: str
+    jobs: int
+    engine_options: dict
+    history: list = dataclasses.field(default_factory=list)
 
     def values(self, x) -> dict:
-        return dict(zip(self.free, map(float, x), strict=True))
+        return dict(zip(self.problem.free, map(float, x), strict=True))
 
     def metrics(self, X) -> list[dict]:
-        return evaluate(self.space, [self.values(x) for x in X], jobs=self.jobs,
+        return evaluate(self.problem.space, [self.values(x) for x in X], jobs=self.jobs,
                         engine_options=self.engine_options)
 
     def cost(self, res) -> float:
         if res["status"] != "ok" or not math.isfinite(res[self.objective]):
             return _FAILED
         viol = 0.0
-        for name, op, v in self.constraints:
+        for name, op, v in self.problem.constraints:
             m = res[name]
             if not math.isfinite(m):
                 viol += 1.0
@@ -221,7 +218,7 @@ class _Evaluator:
     def feasible(self, res) -> bool:
         return res["status"] == "ok" and all(
             (res[n] <= v + 1e-12) if op == "<=" else (res[n] >= v - 1e-12)
-            for n, op, v in self.constraints)
+            for n, op, v in self.problem.constraints)
 
     def __call__(self, X) -> np.ndarray:
         X = np.atleast_2d(X)
@@ -373,19 +370,18 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
                              maxiter=maxiter, popsize=popsize, settings=settings,
                              vehicle=vehicle)
     space, free, box, cons = problem.space, problem.free, problem.box, problem.constraints
-    scen, start, x_start = space.scenario, problem.start, problem.x_start
+    scen, start = space.scenario, problem.start
     jobs = int(jobs) if jobs else (os.cpu_count() or 1)
     if "jit" not in engine_options:  # hundreds of evaluations: compile when a compiler exists
         engine_options["jit"] = (search == "de" and maxiter * popsize * len(free) >= JIT_POINTS
                                  and c_compiler() is not None)
-    ev = _Evaluator(space, free, objective, cons, jobs, engine_options)
+    ev = _Evaluator(problem, objective, jobs, engine_options)
     if search == "de":
-        x_best, message = _differential_evolution(ev, box, x_start, seed, maxiter, popsize,
-                                                  polish, progress)
+        x_best, message = _differential_evolution(ev, seed, maxiter, popsize, polish, progress)
     else:
-        x_best, message = _ipopt(ev, box, x_start, cons, maxiter)
+        x_best, message = _ipopt(ev, maxiter)
     res = ev.metrics([x_best])[0]
-    best = dict(zip(free, map(float, x_best), strict=True))
+    best = ev.values(x_best)
     start_pt, best_pt = space.point({}), space.point(best)
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
     flights = {}
@@ -423,11 +419,14 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
         wall_time=_time.perf_counter() - t_start, message=message, traces=traces)
 
 
-def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=None, **options):
+def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=None,
+           polish=None, **options):
     """scipy's differential evolution of ``cost`` (an array of points, one a row -> their
-    costs) over ``bounds``: the whole population at once, no polish, ``options`` passed on;
-    with ``progress``, a bar of the generations (``postfix()``: the fields it shows)."""
-    from scipy.optimize import differential_evolution
+    costs) over ``bounds``: the whole population at once, no polish of scipy's, ``options``
+    passed on; with ``progress``, a bar of the generations (``postfix()``: the fields it
+    shows).  With ``polish=(maxfev, fatol)``, then a bounded Nelder-Mead from the best point
+    in the box scaled to [0, 1]: ``result.polish`` is its result (None without)."""
+    from scipy.optimize import differential_evolution, minimize
     from tqdm.auto import tqdm
 
     bar = tqdm(total=maxiter, unit="gen", desc=desc, disable=not progress)
@@ -438,17 +437,24 @@ def evolve(cost, bounds, *, maxiter: int, desc: str, progress: bool, postfix=Non
             bar.set_postfix(postfix())
 
     try:  # scipy passes the population as (names, S)
-        return differential_evolution(lambda X: cost(np.asarray(X).T), bounds, maxiter=maxiter,
-                                      vectorized=True, updating="deferred", polish=False,
-                                      callback=step, **options)
+        result = differential_evolution(lambda X: cost(np.asarray(X).T), bounds,
+                                        maxiter=maxiter, vectorized=True, updating="deferred",
+                                        polish=False, callback=step, **options)
     finally:
         bar.close()
+    lo, hi = np.array(bounds, dtype=float).T
+
+    def scaled(u):  # the cost of one point of the unit box
+        return float(cost((lo + u * (hi - lo))[None, :])[0])
+
+    result.polish = None if polish is None else minimize(
+        scaled, (result.x - lo) / (hi - lo), method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(lo),
+        options={"maxfev": polish[0], "xatol": 1e-4, "fatol": polish[1]})
+    return result
 
 
-def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, progress):
-    from scipy.optimize import minimize
-
-    lo, hi = np.array([box[n] for n in ev.free]).T
+def _differential_evolution(ev, seed, maxiter, popsize, polish, progress):
+    lo, hi = np.array([ev.problem.box[n] for n in ev.problem.free]).T
 
     def postfix():
         # The search minimizes the penalized cost; the objective shown is that of the
@@ -460,37 +466,30 @@ def _differential_evolution(ev, box, x_start, seed, maxiter, popsize, polish, pr
 
     result = evolve(ev, list(zip(lo, hi, strict=True)), maxiter=maxiter,
                     desc=f"tune {ev.objective}", progress=progress, postfix=postfix, seed=seed,
-                    popsize=popsize, tol=1e-4, x0=x_start, init="latinhypercube")
-    x, fx = result.x, result.fun
+                    popsize=popsize, tol=1e-4, x0=ev.problem.x_start, init="latinhypercube",
+                    polish=(40 * len(lo), 1e-6) if polish else None)
+    x, local = result.x, result.polish
     message = f"differential evolution: {result.message} ({result.nit} generations)"
-    if polish:
-        scale = hi - lo
-
-        def scalar(u):
-            return float(ev((lo + u * scale)[None, :])[0])
-
-        local = minimize(scalar, (x - lo) / scale, method="Nelder-Mead",
-                         bounds=[(0.0, 1.0)] * len(lo),
-                         options={"maxfev": 40 * len(lo), "xatol": 1e-4, "fatol": 1e-6})
-        if local.fun < fx:
-            x, fx = lo + local.x * scale, local.fun
+    if local is not None:
+        if local.fun < result.fun:
+            x = lo + local.x * (hi - lo)
         message += f"; Nelder-Mead polish: {local.nfev} evaluations"
     return x, message
 
 
-def _ipopt(ev, box, x_start, cons, maxiter):
+def _ipopt(ev, maxiter):
     """nlpsol/Ipopt with the cvodes simulation inside (smooth loops)."""
     import casadi as ca
 
     from ..engine.simulator import get_simulator
     from ..runs.backends import BACKENDS
 
+    space, names, box = ev.problem.space, ev.problem.free, ev.problem.box
+    cons, x_start = ev.problem.constraints, ev.problem.x_start
     for name, op, _v in cons:
         if name != "overshoot" or op != "<=":
             raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, not "
                              f"{name}{op}; use search 'de'")
-    space = ev.space
-    names = ev.free
     for n in names:
         if space.kind(n) != "param":
             raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} (not "
