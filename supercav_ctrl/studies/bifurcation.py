@@ -136,9 +136,7 @@ def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "d
     """
     import casadi as ca
 
-    vehicle = vehicle or VehicleParams()
-    if not isinstance(vehicle, VehicleParams):
-        raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
+    vehicle = vehicle or VehicleParams()  # a vehicle of another type: state_feedback's TypeError
     if settings is not None and not isinstance(settings, StateFeedbackSettings):
         raise TypeError("settings must be a StateFeedbackSettings")
     if settings is None:
@@ -267,21 +265,15 @@ def parse_mass_range(text: str) -> np.ndarray:
     except ValueError:
         raise InputError(f"mass range {text!r} is invalid: expected LO:HI:N (kg, kg, count), "
                          "e.g. 15:35:41") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0 or hi < lo or n < 1 or \
-            (n == 1 and hi != lo):
-        raise InputError(f"mass range {text!r} is invalid: need 0 < LO <= HI and N >= 1 "
-                         "(N = 1 only with LO = HI)")
-    if n > MAX_MASSES:
-        raise InputError(f"mass range {text!r}: {n:,} masses, at most {MAX_MASSES:,}")
+    if not (0 < lo <= hi < math.inf and 1 <= n <= MAX_MASSES) or (n == 1 and hi != lo):
+        raise InputError(f"mass range {text!r} is invalid: need 0 < LO <= HI and "
+                         f"1 <= N <= {MAX_MASSES:,} (N = 1 only with LO = HI)")
     return np.linspace(lo, hi, n)
 
 
-def _fmt_values(values, fmt="{:.6g}") -> str:
-    return ";".join(fmt.format(v) for v in values)
-
-
-def _fmt_complex(values) -> str:
-    return ";".join(f"{v.real:.6g}{v.imag:+.6g}j" for v in values)
+def _fmt_values(values) -> str:
+    """``values`` ';'-separated, each to 6 significant digits (a complex one as ``a+bj``)."""
+    return ";".join(f"{v:.6g}" for v in values)
 
 
 @document_fields(section="Attributes")
@@ -558,51 +550,49 @@ def _at_limit(flow, de, dc, tol):
 
 def _grid_runs(shared, items, _threads) -> list:
     """The batch's work: each ``((mass index, seed), (mass, dm, seed, x0, equilibrium))``
-    flown, classified, its orbit refined; its row of ``bifurcation.csv`` and its extrema."""
-    flow, s, stop = shared
+    flown by :func:`_grid_run`."""
+    return [(key, _grid_run(*shared, *item)) for key, item in items]
+
+
+def _grid_run(flow, s, stop, mass, dm, k, x0, eq) -> tuple[dict, list]:
+    """One initial condition flown, classified, its orbit refined: its row of
+    ``bifurcation.csv`` and its extrema."""
     onset = flow.vehicle.planing_onset_speed
-    out = []
-    for key, (mass, dm, k, x0, eq) in items:
-        traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
-                             integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
-        late = traj.t >= s.transient
-        x_end = traj.x[:, -1]
-        wc = np.abs(_wc(flow, traj.x))
-        row = {**_BLANK_RUN, "mass_kg": mass, "mass_change_kg": dm, "seed": int(k),
-               **_states("{}0", x0), "max_abs_wc_transient": float(wc[~late].max(initial=0.0)),
-               "planed_in_transient": bool(np.any(wc[~late] > onset)),
-               **_states("final_{}", x_end)}
-        extrema = []
-        if not traj.completed:
-            row.update(classification="diverged", diverged_at_s=traj.t_stop,
-                       diverged_reason=s.bounds.reason(x_end, 0.0))
-            out.append((key, (row, extrema)))
-            continue
-        motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
-                                 rel_tol=s.rel_tol)
-        row.update(classification=motion.kind, trend=motion.trend,
-                   n_w_extrema=motion.n_extrema, w_extrema=_fmt_values(motion.extrema),
-                   w_min=float(traj.x[1, late].min()), w_max=float(traj.x[1, late].max()),
-                   period_s=motion.period, maxima_per_period=motion.maxima_per_period,
-                   max_abs_wc_late=float(wc[late].max()))
-        if eq.converged:
-            row["distance_to_equilibrium"] = float(np.max(np.abs(x_end - eq.state)))
-        if motion.kind == "periodic" and s.shooting:
-            tl, xl = traj.t[late], traj.x[:, late]
-            tmax, _ = local_extrema(tl, xl[1], "max")
-            i = int(np.argmin(np.abs(tl - tmax[-motion.maxima_per_period - 1])))
-            orbit = try_periodic_orbit(flow, xl[:, i], motion.period, [dm],
-                                       tol=s.shooting_tol)
-            if orbit is not None:
-                row.update(orbit_converged=orbit.converged, orbit_period_s=orbit.period,
-                           orbit_residual=orbit.residual,
-                           floquet_multipliers=_fmt_complex(orbit.multipliers),
-                           floquet_max_nontrivial=orbit.max_nontrivial_modulus,
-                           limit_cycle_stable=orbit.stable if orbit.converged else "")
-        extrema = [{"mass_kg": mass, "seed": int(k), "classification": motion.kind,
-                    "w": float(w)} for w in motion.extrema]
-        out.append((key, (row, extrema)))
-    return out
+    traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
+                         integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
+    late = traj.t >= s.transient
+    x_end = traj.x[:, -1]
+    wc = np.abs(_wc(flow, traj.x))
+    row = {**_BLANK_RUN, "mass_kg": mass, "mass_change_kg": dm, "seed": int(k),
+           **_states("{}0", x0), "max_abs_wc_transient": float(wc[~late].max(initial=0.0)),
+           "planed_in_transient": bool(np.any(wc[~late] > onset)),
+           **_states("final_{}", x_end)}
+    if not traj.completed:
+        row.update(classification="diverged", diverged_at_s=traj.t_stop,
+                   diverged_reason=s.bounds.reason(x_end, 0.0))
+        return row, []
+    motion = classify_motion(traj.t[late], traj.x[1, late], eq_tol=s.eq_tol,
+                             rel_tol=s.rel_tol)
+    row.update(classification=motion.kind, trend=motion.trend,
+               n_w_extrema=motion.n_extrema, w_extrema=_fmt_values(motion.extrema),
+               w_min=float(traj.x[1, late].min()), w_max=float(traj.x[1, late].max()),
+               period_s=motion.period, maxima_per_period=motion.maxima_per_period,
+               max_abs_wc_late=float(wc[late].max()))
+    if eq.converged:
+        row["distance_to_equilibrium"] = float(np.max(np.abs(x_end - eq.state)))
+    if motion.kind == "periodic" and s.shooting:  # from the maximum a period before the last
+        tmax, _ = local_extrema(traj.t[late], traj.x[1, late], "max")
+        i = int(np.argmin(np.abs(traj.t - tmax[-motion.maxima_per_period - 1])))
+        orbit = try_periodic_orbit(flow, traj.x[:, i], motion.period, [dm],
+                                   tol=s.shooting_tol)
+        if orbit is not None:
+            row.update(orbit_converged=orbit.converged, orbit_period_s=orbit.period,
+                       orbit_residual=orbit.residual,
+                       floquet_multipliers=_fmt_values(orbit.multipliers.astype(complex)),
+                       floquet_max_nontrivial=orbit.max_nontrivial_modulus,
+                       limit_cycle_stable=orbit.stable if orbit.converged else "")
+    return row, [{"mass_kg": mass, "seed": int(k), "classification": motion.kind,
+                  "w": float(w)} for w in motion.extrema]
 
 
 def _equilibrium_columns(flow, mass, dm, eq):
@@ -663,7 +653,7 @@ def _edge_orbit(flow, mass, dm, previous, s, stop):
         "saturated_fraction": float(np.mean(_at_limit(flow, de, dc, 1e-9))),
         "n_w_extrema": int(ext.size), "w_extrema": _fmt_values(ext),
         **_states("{}0", orbit.state),
-        "floquet_multipliers": _fmt_complex(orbit.multipliers),
+        "floquet_multipliers": _fmt_values(orbit.multipliers.astype(complex)),
         "trivial_multiplier": float(abs(orbit.multipliers[orbit.trivial_index])),
         "floquet_max_nontrivial": orbit.max_nontrivial_modulus,
         "stable": orbit.stable, "residual": orbit.residual, "iterations": orbit.iterations,
