@@ -22,6 +22,7 @@ Columns are declared in :mod:`supercav_ctrl.studies.bifurcation` (``docs/outputs
 
 from __future__ import annotations
 
+from ..model.errors import parse_number
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.bifurcation import summary_table, write_bifurcation
@@ -118,15 +119,10 @@ def register(sub) -> None:
 
 
 def _limits(text: str):
-    if text == "default":
-        return "default"
-    if text == "none":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(f"--delta-max {text!r} is invalid: 'default', 'none' or a number "
-                         "of rad") from None
+    """``--delta-max`` as ``closed_loop_flow`` takes it: "default", None (``none``) or RAD."""
+    if text in ("default", "none"):
+        return None if text == "none" else text
+    value = parse_number(text, "--delta-max ('default', 'none' or a limit in rad)")
     if not value > 0:
         raise UsageError(f"--delta-max {text!r} is invalid: a limit must be > 0 rad")
     return value
