@@ -97,8 +97,7 @@ class Flow:
 
         def rhs(x, p, ops):
             if ops.name == "casadi":
-                out = fn(ca.vertcat(*x) if n else ca.SX(0, 1),
-                         ca.vertcat(*p) if m else ca.SX(0, 1))
+                out = fn(ca.vertcat(*x), ca.vertcat(*p))  # no p: an empty column
                 return [out[i] for i in range(n)]
             return np.array(fn(np.asarray(x, float), np.asarray(p, float)),
                             dtype=float).ravel().tolist()
