@@ -226,18 +226,17 @@ class BifurcationSettings(SettingsMixin):
     """Bisection steps (44 halvings of 20 m/s: about 1e-12 m/s)."""
 
     def __post_init__(self):
-        if not 0 <= self.transient < self.duration < math.inf:
-            raise InputError(f"BifurcationSettings.transient = {self.transient!r} s must be in "
-                             f"[0, duration = {self.duration!r} s), the duration finite")
+        for f in ("duration", "rtol", "atol", "eq_tol", "rel_tol", "shooting_tol", "edge_w0_max",
+                  "edge_horizon"):
+            check_number(f"BifurcationSettings.{f}", getattr(self, f), 0, open_low=True)
+        check_number("BifurcationSettings.transient", self.transient, 0, self.duration,
+                     open_high=True, unit="s")
         check_number("BifurcationSettings.output_dt", self.output_dt, 0,
                      (self.duration - self.transient) / 20, open_low=True, unit="s")
         check_number("BifurcationSettings.seeds", self.seeds, 1, MAX_SEEDS, strict=True)
         if len(self.ic_box) != 4 or any(not (v >= 0 and math.isfinite(v)) for v in self.ic_box):
             raise InputError(f"BifurcationSettings.ic_box = {self.ic_box!r} must be 4 finite "
                              "half-widths >= 0 (z, w, theta, q)")
-        for f in ("rtol", "atol", "eq_tol", "rel_tol", "shooting_tol", "edge_w0_max",
-                  "edge_horizon"):
-            check_number(f"BifurcationSettings.{f}", getattr(self, f), 0, open_low=True)
         check_number("BifurcationSettings.edge_bisections", self.edge_bisections, 1,
                      strict=True)
         check_choice("BifurcationSettings.integrator", self.integrator, FLOW_INTEGRATORS)
