@@ -11,6 +11,7 @@ import numpy as np
 from ..runs.columns import table
 from ..runs.files import markdown_table, metadata, write_json
 from .analysis_plots import plot_bode_vs_ideal
+from .study_figures import file_figure
 
 __all__ = ["ACCURACY", "summary_table", "write_accuracy"]
 
@@ -118,13 +119,10 @@ def write_figure(path, filters: dict, band) -> None:
 
     ``filters``: ``{alpha: [(method, N, system), ...]}``; ``band``: ``(wb, wh)`` [rad/s].
     """
-    from matplotlib.figure import Figure  # no pyplot: no display, Agg canvas on save
-
     wb, wh = band
     omega = np.logspace(math.log10(wb) - 2, math.log10(wh) + 2,
                         int(20 * (math.log10(wh / wb) + 4)) + 1)
-    fig = Figure(figsize=(5.5 * len(filters), 10), layout="constrained")
-    axes = fig.subplots(4, len(filters), sharex=True, squeeze=False)
+    fig, axes = file_figure((5.5 * len(filters), 10), 4, len(filters), sharex=True, squeeze=False)
     for col, (alpha, systems) in enumerate(filters.items()):
         ax = axes[:, col]
         for i, (method, N, sys) in enumerate(systems):

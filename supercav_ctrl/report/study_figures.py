@@ -19,6 +19,7 @@ too.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -27,6 +28,15 @@ from ..runs.columns import describe
 __all__ = ["FIGURE_METRICS", "sweep_figures", "robust_metrics",
            "plot_robust_distribution", "plot_robust_scatter", "robust_figures",
            "authority_figure"]
+
+
+def file_figure(figsize, *grid, **subplots):
+    """A figure for a file (a ``matplotlib.figure.Figure`` that pyplot does not keep, laid out
+    constrained) and its axes, ``fig.subplots(*grid, **subplots)``."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(*grid, **subplots)
 
 
 # ----------------------------------------------------------------------------- sweeps
@@ -50,10 +60,6 @@ def _against(ax, x, rows, metric: str, *, color: str = "C0", label: str | None =
 def sweep_figures(table, out) -> list:
     """Metric against the axis (one axis) or heat maps (two or more: the first two axes,
     the best value over the others).  Returns the files written."""
-    from pathlib import Path
-
-    from matplotlib.figure import Figure
-
     out = Path(out)
     axes = table.axes
     rows = table.rows
@@ -62,15 +68,14 @@ def sweep_figures(table, out) -> list:
     if len(axes) == 1:
         a = axes[0]
         x = np.array([r[a] for r in rows], float)
-        fig = Figure(figsize=(9, 6.5), layout="constrained")
-        panels = fig.subplots(2, 2, sharex=True).ravel()
-        for ax, (m, label) in zip(panels, FIGURE_METRICS, strict=True):
+        fig, panels = file_figure((9, 6.5), 2, 2, sharex=True)
+        for ax, (m, label) in zip(panels.flat, FIGURE_METRICS, strict=True):
             _against(ax, x, rows, m)
             if any(r["status"] != "ok" for r in rows):
                 ax.legend(fontsize="small")
             ax.set_ylabel(label)
             ax.grid(True, alpha=0.3)
-        for ax in panels[2:]:
+        for ax in panels[1]:  # the bottom row
             ax.set_xlabel(a)
         fig.suptitle(f"sweep over {a}")
         path = out / f"sweep_{a}.png"
@@ -85,8 +90,7 @@ def sweep_figures(table, out) -> list:
         Z = np.full((len(xb), len(xa)), np.nan)  # the best of each cell (fmin skips nan)
         np.fmin.at(Z, ([xb.index(r[b]) for r in done], [xa.index(r[a]) for r in done]),
                    [r[m] for r in done])
-        fig = Figure(figsize=(7, 5.5), layout="constrained")
-        ax = fig.subplots()
+        fig, ax = file_figure((7, 5.5))
         im = ax.imshow(Z, origin="lower", aspect="auto", interpolation="nearest",
                        cmap="viridis")
         ax.set_xticks(range(len(xa)), [f"{v:.3g}" for v in xa], rotation=45, fontsize="small")
@@ -213,29 +217,23 @@ def robust_figures(result, out) -> list:
     """``distributions.png`` (each metric's histogram with its requirement) and
     ``scatter.png`` (each metric against each uncertain name) of a robustness study.
     Returns the files written."""
-    from pathlib import Path
-
-    from matplotlib.figure import Figure
-
     out = Path(out)
     metrics = robust_metrics(result)
     if not result.rows:
         return []
     ncol = min(3, len(metrics))
     nrow = math.ceil(len(metrics) / ncol)
-    fig = Figure(figsize=(5.2 * ncol, 3.4 * nrow), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(nrow, ncol, squeeze=False).ravel())
-    for ax, m in zip(axes, metrics, strict=False):
+    fig, axes = file_figure((5.2 * ncol, 3.4 * nrow), nrow, ncol, squeeze=False)
+    for ax, m in zip(axes.flat, metrics, strict=False):
         plot_robust_distribution(result, m, ax=ax)
-    for ax in axes[len(metrics):]:
+    for ax in axes.flat[len(metrics):]:
         ax.set_visible(False)
     fig.suptitle(f"{result.controller} on {result.scenario.name}: {len(result.rows)} samples "
                  f"over " + ", ".join(result.names))
     fig.savefig(out / "distributions.png", dpi=100)
     names = result.names
-    fig = Figure(figsize=(3.3 * len(names) + 0.5, 2.4 * len(metrics) + 0.5),
-                 layout="constrained")
-    grid = fig.subplots(len(metrics), len(names), squeeze=False)
+    fig, grid = file_figure((3.3 * len(names) + 0.5, 2.4 * len(metrics) + 0.5),
+                            len(metrics), len(names), squeeze=False)
     for i, m in enumerate(metrics):
         for j, n in enumerate(names):
             plot_robust_scatter(result, m, n, ax=grid[i, j])
@@ -258,15 +256,12 @@ def authority_figure(rows, path, *, verified=None, reach=None):
     limit (rows of :func:`~supercav_ctrl.studies.experiments.authority_table`), with the
     paper's Table 1 IAE and ISE as dashed lines; ``verified`` ``{(controller, delta_max):
     metrics}`` from python-control as open circles.  Returns the path."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 7), layout="constrained")
-    panels = fig.subplots(2, 2, sharex=True).ravel()
+    fig, panels = file_figure((10, 7), 2, 2, sharex=True)
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     largest = max(r["delta_max"] for r in rows)
     spec = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"),
             ("settling_time", "settling time (2 %) [s]"), ("overshoot", "overshoot [%]"))
-    for ax, (m, label) in zip(panels, spec, strict=True):
+    for ax, (m, label) in zip(panels.flat, spec, strict=True):
         for k, c in enumerate(controllers):
             sel = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["delta_max"])
             _against(ax, np.array([r["delta_max"] for r in sel]), sel, m, color=f"C{k}",
@@ -286,10 +281,10 @@ def authority_figure(rows, path, *, verified=None, reach=None):
         ax.grid(True, alpha=0.3)
     fig.supxlabel("deflection limit of both surfaces ±δmax [rad], log scale (shaded: beyond "
                   "0.5 rad, where linear lift is not credible)", fontsize=9)
-    panels[0].legend(fontsize=7)
+    panels[0, 0].legend(fontsize=7)
     if any(verified or {}):
-        panels[1].plot([], [], "o", mfc="none", mec="k", label="python-control")
-        panels[1].legend(fontsize=7)
+        panels[0, 1].plot([], [], "o", mfc="none", mec="k", label="python-control")
+        panels[0, 1].legend(fontsize=7)
     fig.suptitle("Actuator authority: raw 3 m step, planing on, the paper's gains")
     fig.savefig(path, dpi=110)
     return path
