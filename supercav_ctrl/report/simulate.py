@@ -40,9 +40,7 @@ def write_run(out, result, *, settings: dict, command_line: str | None = None) -
     if sig:
         outputs = [c for c in SIGNALS if c in sig and c != "time"]
         outputs += [c for c in sig if c not in SIGNALS]  # a user's controller's own outputs
-        names = ["time", *outputs]
-        rows = [dict(zip(names, values, strict=True))
-                for values in zip(*(sig[c] for c in names), strict=True)]
+        rows = [dict(zip(sig, values, strict=True)) for values in zip(*sig.values(), strict=True)]
         files[RESPONSE.name] = RESPONSE.write(out, rows, outputs)
     write_json(out / "metrics.json", {
         "status": result.status, "message": result.message, "time_reached": result.time_reached,
