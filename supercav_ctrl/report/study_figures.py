@@ -259,9 +259,8 @@ def authority_figure(rows, path, *, verified=None, reach=None):
     fig, panels = file_figure((10, 7), 2, 2, sharex=True)
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     largest = max(r["delta_max"] for r in rows)
-    spec = (("iae", "IAE [m s]"), ("ise", "ISE [m$^2$ s]"),
-            ("settling_time", "settling time (2 %) [s]"), ("overshoot", "overshoot [%]"))
-    for ax, (m, label) in zip(panels.flat, spec, strict=True):
+    labels = dict(FIGURE_METRICS, settling_time="settling time (2 %) [s]")
+    for ax, m in zip(panels.flat, ("iae", "ise", "settling_time", "overshoot"), strict=True):
         for k, c in enumerate(controllers):
             sel = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["delta_max"])
             _against(ax, np.array([r["delta_max"] for r in sel]), sel, m, color=f"C{k}",
@@ -273,7 +272,7 @@ def authority_figure(rows, path, *, verified=None, reach=None):
                 if vc == c and math.isfinite(vm.get(m, math.nan)):
                     ax.plot([vd], [vm[m]], "o", mfc="none", mec="k", ms=8)
         ax.axvspan(0.5, largest, color="0.95", zorder=0)
-        ax.set_ylabel(label)
+        ax.set_ylabel(labels[m])
         ax.set_xscale("log")
         ticks = [t for t in (0.35, 0.5, 1.0, 2.0, 3.0, 5.0) if t <= largest]
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
