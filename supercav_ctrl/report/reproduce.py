@@ -112,10 +112,9 @@ AUTHORITY_BETA = Table(
 
 # ----------------------------------------------------------------------------- Markdown
 def _cell(v) -> str:
-    """A cell of the report's tables: a requirement's pass/FAIL, ``not settled`` for an
-    infinite metric (the settling time), ``—`` for nan."""
-    if isinstance(v, bool):
-        return "pass" if v else "FAIL"
+    """A cell of the report's tables: ``not settled`` for an infinite metric (the settling
+    time), ``—`` for nan, a number to 4 digits, anything else as it is (a requirement's
+    ``pass``/``fail``/``n/a`` is already a word)."""
     if isinstance(v, float) and not math.isfinite(v):
         return "—" if math.isnan(v) else "not settled"
     return f"{v:.4g}" if isinstance(v, float) else str(v)
