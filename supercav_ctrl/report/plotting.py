@@ -67,9 +67,8 @@ def signal_axis(name: str) -> tuple[str, float]:
 
 
 def _symbol(name: str) -> str:
-    """A signal's name in a legend (``θ`` for ``theta``)."""
-    s = SIGNALS.get(name)
-    return s.symbol if s is not None and s.symbol else name
+    """A signal's name in a legend (``θ`` for ``theta``): its symbol, else its name."""
+    return getattr(SIGNALS.get(name), "symbol", "") or name
 
 
 #: Panels of a closed-loop response (:meth:`~supercav_ctrl.LoopResponse.plot`,
