@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..runs.columns import Table, table
 from ..runs.files import markdown_table, metadata, write_json
+from ..runs.metrics import METRIC_UNITS
 from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
@@ -69,31 +70,16 @@ SPEC_HARDWARE = Table("reproduce", "spec_hardware.csv", "the same behind the har
                       SPEC.columns)
 
 
-@table("reproduce", "authority.csv", "one controller x deflection limit on the raw 3 m step")
-class AUTHORITY:
-    controller: str
-    delta_max: float
-    status: str
-    iae: float
-    ise: float
-    settling_time: float
-    overshoot: float
-    rise_time: float
-    time_saturated: float
-    max_deflection: float
-    peak_planing_force: float
-    paper_iae: float
-    paper_ise: float
-    error: str
-    iae_python_control: float
-    """[m s] iae re-simulated with python-control (nan where not re-simulated)"""
-    ise_python_control: float
-    """[m^2 s] ise re-simulated with python-control (nan where not re-simulated)"""
-    settling_time_python_control: float
-    """[s] settling_time re-simulated with python-control (nan where not re-simulated)"""
-    overshoot_python_control: float
-    """[%] overshoot re-simulated with python-control (nan where not re-simulated)"""
-
+#: ``authority.csv``: the rows of :func:`~supercav_ctrl.studies.experiments.authority_table`
+#: with each python-control re-run metric (:data:`~.experiments.VERIFIED_METRICS`) beside them.
+AUTHORITY = Table(
+    "reproduce", "authority.csv", "one controller x deflection limit on the raw 3 m step",
+    ["controller", "delta_max", "status", "iae", "ise", "settling_time", "overshoot", "rise_time",
+     "time_saturated", "max_deflection", "peak_planing_force", "paper_iae", "paper_ise", "error",
+     *(f"{m}_python_control" for m in VERIFIED_METRICS)],
+    {f"{m}_python_control": (METRIC_UNITS[m], f"{m} re-simulated with python-control (nan "
+                                              "where not re-simulated)")
+     for m in VERIFIED_METRICS})
 
 AUTHORITY_BETA = Table(
     "reproduce", "authority_beta.csv",
