@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from ..loop.signals import SIGNALS
+from ..model.errors import InputError
 from .analysis_plots import plot_bifurcation, plot_bode_vs_ideal
 from .study_figures import (
     FIGURE_METRICS,
@@ -282,8 +283,6 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
     and its command), a tuple of names is one panel.  A name the response lacks (or an
     empty panel) is an InputError naming it.
     """
-    from ..model.errors import InputError
-
     by_first = {p[0]: p for p in (*RESPONSE_PANELS, *ENVIRONMENT_PANELS)}
     if signals is None:
         chosen = [p for p in RESPONSE_PANELS if p[0] in sig]
@@ -409,8 +408,6 @@ def plot_response(responses, signals=None, *, title: str | None = None, caption=
         names = [signals] if isinstance(signals, str) else list(signals)
         for n in names:
             if not any(n in sig for sig in runs.values()):
-                from ..model.errors import InputError
-
                 raise InputError(f"signals: {n!r} is not a signal of the responses")
     if window is not None:
         t0, t1 = map(float, window)
