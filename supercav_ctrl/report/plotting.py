@@ -34,23 +34,14 @@ import numpy as np
 
 from ..loop.signals import SIGNALS
 from ..model.errors import InputError
-from .analysis_plots import plot_bifurcation, plot_bode_vs_ideal
-from .study_figures import (
-    FIGURE_METRICS,
-    authority_figure,
-    plot_robust_distribution,
-    plot_robust_scatter,
-    robust_figures,
-    robust_metrics,
-    sweep_figures,
-)
+from . import analysis_plots, study_figures
+from .analysis_plots import *  # noqa: F403 -- sc.plotting holds every figure of the toolbox
+from .study_figures import *  # noqa: F403
 
 __all__ = ["signal_axis", "DERIVED", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "PAPER_FIGURES",
-           "FIGURE_METRICS", "response_panels", "plot_loop_response", "plot_response",
-           "plot_signals", "payload_schedule", "numerics_caption", "oustaloup_caption",
-           "figure_paper", "save_figure", "plot_bode_vs_ideal", "plot_bifurcation", "sweep_figures",
-           "tune_figure", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
-           "robust_figures", "authority_figure"]
+           "response_panels", "plot_loop_response", "plot_response", "plot_signals",
+           "payload_schedule", "numerics_caption", "oustaloup_caption", "figure_paper",
+           "save_figure", "tune_figure", *analysis_plots.__all__, *study_figures.__all__]
 
 #: What the paper's figures derive from the signals, beside the signals themselves
 #: (:data:`~supercav_ctrl.loop.signals.SIGNALS`): axis label and scale from SI.
