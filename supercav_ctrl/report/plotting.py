@@ -33,23 +33,15 @@ import math
 import numpy as np
 
 from ..loop.signals import SIGNALS
-from .analysis_plots import plot_bifurcation, plot_bode_vs_ideal
-from .study_figures import (
-    FIGURE_METRICS,
-    authority_figure,
-    plot_robust_distribution,
-    plot_robust_scatter,
-    robust_figures,
-    robust_metrics,
-    sweep_figures,
-)
+from ..model.errors import InputError
+from . import analysis_plots, study_figures
+from .analysis_plots import *  # noqa: F403 -- sc.plotting holds every figure of the toolbox
+from .study_figures import *  # noqa: F403
 
 __all__ = ["signal_axis", "DERIVED", "RESPONSE_PANELS", "ENVIRONMENT_PANELS", "PAPER_FIGURES",
-           "FIGURE_METRICS", "response_panels", "plot_loop_response", "plot_response",
-           "plot_signals", "payload_schedule", "numerics_caption", "oustaloup_caption",
-           "figure_paper", "save_figure", "plot_bode_vs_ideal", "plot_bifurcation", "sweep_figures",
-           "tune_figure", "robust_metrics", "plot_robust_distribution", "plot_robust_scatter",
-           "robust_figures", "authority_figure"]
+           "response_panels", "plot_loop_response", "plot_response", "plot_signals",
+           "payload_schedule", "numerics_caption", "oustaloup_caption", "figure_paper",
+           "save_figure", "tune_figure", *analysis_plots.__all__, *study_figures.__all__]
 
 #: What the paper's figures derive from the signals, beside the signals themselves
 #: (:data:`~supercav_ctrl.loop.signals.SIGNALS`): axis label and scale from SI.
@@ -67,9 +59,8 @@ def signal_axis(name: str) -> tuple[str, float]:
 
 
 def _symbol(name: str) -> str:
-    """A signal's name in a legend (``θ`` for ``theta``)."""
-    s = SIGNALS.get(name)
-    return s.symbol if s is not None and s.symbol else name
+    """A signal's name in a legend (``θ`` for ``theta``): its symbol, else its name."""
+    return getattr(SIGNALS.get(name), "symbol", "") or name
 
 
 #: Panels of a closed-loop response (:meth:`~supercav_ctrl.LoopResponse.plot`,
@@ -283,8 +274,6 @@ def response_panels(sig: dict, signals=None) -> list[tuple[str, ...]]:
     and its command), a tuple of names is one panel.  A name the response lacks (or an
     empty panel) is an InputError naming it.
     """
-    from ..model.errors import InputError
-
     by_first = {p[0]: p for p in (*RESPONSE_PANELS, *ENVIRONMENT_PANELS)}
     if signals is None:
         chosen = [p for p in RESPONSE_PANELS if p[0] in sig]
@@ -410,8 +399,6 @@ def plot_response(responses, signals=None, *, title: str | None = None, caption=
         names = [signals] if isinstance(signals, str) else list(signals)
         for n in names:
             if not any(n in sig for sig in runs.values()):
-                from ..model.errors import InputError
-
                 raise InputError(f"signals: {n!r} is not a signal of the responses")
     if window is not None:
         t0, t1 = map(float, window)
