@@ -19,6 +19,7 @@ __all__ = ["add_controller_option", "add_engine_option", "add_settings_option",
            "controller_from", "batch_from", "integer", "number", "checked",
            "prepare_out", "check_scheduler",
            "add_hardware_options", "hardware_from", "study_settings", "loop_from",
+           "add_study_options", "study_from",
            "MAX_DURATION", "MAX_SAMPLE_TIME"]
 
 #: Longest scenario the command line simulates [s] (a 10-s run records 10,001 samples).
@@ -333,6 +334,20 @@ def study_settings(args) -> dict:
     if (hw := hardware_from(args, fixed.get("sample_time"))) is not None:
         fixed["hardware"] = hw
     return fixed
+
+
+def add_study_options(p: argparse.ArgumentParser) -> None:
+    """``--controller``, the scenario flags and the actuator flags: what a study (``sweep``,
+    ``robust``, ``tune``) flies."""
+    add_controller_option(p)
+    add_scenario_options(p)
+    add_hardware_options(p)
+
+
+def study_from(args) -> tuple:
+    """``(controller, settings, scenario)`` of a study's flags: :func:`controller_from`,
+    :func:`study_settings` and :func:`scenario_from`, checked in this order."""
+    return controller_from(args), study_settings(args), scenario_from(args)
 
 
 def loop_from(args, settings: dict, delta_max=None):

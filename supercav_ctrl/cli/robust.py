@@ -13,15 +13,11 @@ from __future__ import annotations
 
 from .common import (
     add_batch_options,
-    add_controller_option,
-    add_hardware_options,
-    add_scenario_options,
     add_settings_option,
+    add_study_options,
     batch_from,
-    controller_from,
     integer,
-    scenario_from,
-    study_settings,
+    study_from,
 )
 
 
@@ -44,9 +40,7 @@ def register(sub) -> None:
         "[m], delta_max [rad], a controller's gains and numeric settings.  A sample that "
         "diverged or that the solver gave up on fails every requirement.",
     )
-    add_controller_option(p)
-    add_scenario_options(p)
-    add_hardware_options(p)
+    add_study_options(p)
     p.add_argument("--uncertain", action="append", required=True, metavar="NAME=LO:HI",
                    help="an uncertain name: NAME=LO:HI (uniform) or NAME=normal:MEAN:SD "
                    f"(normal truncated at +-{NORMAL_TRUNCATION:g} SD); repeat for more")
@@ -75,9 +69,7 @@ def run(args) -> int:
     from ..studies.robust import robust
     from ..studies.uncertainty import check_uncertain
 
-    controller = controller_from(args)
-    fixed = study_settings(args)
-    scenario = scenario_from(args)
+    controller, fixed, scenario = study_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     uncertain = check_uncertain(args.uncertain, space)
     for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):

@@ -11,15 +11,11 @@ from __future__ import annotations
 from ..studies.sweep import MAX_POINTS
 from .common import (
     add_batch_options,
-    add_controller_option,
-    add_hardware_options,
-    add_scenario_options,
     add_settings_option,
+    add_study_options,
     batch_from,
-    controller_from,
     integer,
-    scenario_from,
-    study_settings,
+    study_from,
 )
 
 
@@ -39,9 +35,7 @@ def register(sub) -> None:
         "a disturbance force (disturbance [N], from t = 3 s) and the depth command "
         "(depth [m]).",
     )
-    add_controller_option(p)
-    add_scenario_options(p)
-    add_hardware_options(p)
+    add_study_options(p)
     p.add_argument("--grid", action="append", required=True, metavar="NAME=SPEC",
                    help="an axis: NAME=LO:HI:N (N values, LO to HI inclusive) or NAME=a,b,c; "
                    "repeat for more axes (the last varies fastest)")
@@ -56,9 +50,7 @@ def run(args) -> int:
     from ..studies.design import DesignSpace
     from ..studies.sweep import check_grid, sweep
 
-    controller = controller_from(args)
-    fixed = study_settings(args)
-    scenario = scenario_from(args)
+    controller, fixed, scenario = study_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
     grid = check_grid(args.grid, space, args.max_points)
     for name, values in grid.items():  # every value where it lands, before any work

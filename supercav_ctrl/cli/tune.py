@@ -12,17 +12,14 @@ from __future__ import annotations
 
 from ..loop.scenarios import SCENARIOS
 from .common import (
-    add_controller_option,
-    add_hardware_options,
     add_jobs_option,
     add_out_option,
-    add_scenario_options,
     add_settings_option,
-    controller_from,
+    add_study_options,
     integer,
     prepare_out,
     scenario_from,
-    study_settings,
+    study_from,
 )
 from .main import RunFailed, UsageError
 
@@ -37,9 +34,7 @@ def register(sub) -> None:
         "disturbance_attenuation [%], ...), then re-verify the optimum and the starting "
         "(paper) gains with the python-control path on the report scenarios.",
     )
-    add_controller_option(p)
-    add_scenario_options(p)
-    add_hardware_options(p)
+    add_study_options(p)
     p.add_argument("--objective", default="iae", choices=("iae", "ise", "itae"),
                    help="cost to minimize (m s, m^2 s, m s^2)")
     p.add_argument("--free", required=True, metavar="NAME,NAME,...",
@@ -80,15 +75,14 @@ def run(args) -> int:
         raise UsageError(f"--report: unknown scenario {bad[0]!r}")
     # The report scenarios share the shaping and duration flags of the tuning scenario.
     report = [scenario_from(args, name=s) for s in report]
-    fixed = study_settings(args)
-    controller = controller_from(args)
+    controller, fixed, scenario = study_from(args)
     problem = dict(objective=args.objective, free=free, bounds=bounds,
                    constraints=args.constraint, search=args.search, seed=args.seed,
                    maxiter=args.maxiter, popsize=args.popsize, settings=fixed)
     # Every name, bound and constraint is checked before the output directory is made.
-    tuning_problem(controller, scenario_from(args), **problem)
+    tuning_problem(controller, scenario, **problem)
     prepare_out(args.out, "--out")
-    result = tune(controller, scenario_from(args), **problem, jobs=args.jobs,
+    result = tune(controller, scenario, **problem, jobs=args.jobs,
                   verify=not args.no_verify, report_scenarios=report, progress=not args.quiet)
     write_result(result, args.out, command_line=args.command_line)
     if not args.quiet:
