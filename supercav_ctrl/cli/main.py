@@ -74,14 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
         importlib.import_module(f".{name}", __package__).register(sub)
-    for p in sub.choices.values():  # last in each --help
-        add_common(p)
+    for p in sub.choices.values():  # the flag every subcommand takes, last in each --help
+        p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
-
-
-def add_common(parser: argparse.ArgumentParser) -> None:
-    """Flags every subcommand takes (:func:`build_parser` adds them to each)."""
-    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
 
 def main(argv: list[str] | None = None) -> int:
