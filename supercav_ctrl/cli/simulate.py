@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..controllers.common import SWITCHING
 from ..controllers.registry import CONTROLLERS
 from ..runs.metrics import METRIC_UNITS
 from .common import (
@@ -38,7 +39,7 @@ def register(sub) -> None:
     p.add_argument("--sample-time", type=number(0.0, MAX_SAMPLE_TIME, open_lo=True), default=None,
                    metavar="TS", help="digital controller with this sample time [s], at most "
                    f"{MAX_SAMPLE_TIME:g} s (default: continuous)")
-    p.add_argument("--switching", choices=["sign", "sat", "tanh"], default=None,
+    p.add_argument("--switching", choices=SWITCHING, default=None,
                    help="switching function of a sliding-mode controller (default 'sat')")
     p.add_argument("--delta-max", type=float, default=None, metavar="RAD",
                    help="deflection limit of both surfaces [rad] (default: the controller's, "
