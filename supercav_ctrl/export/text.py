@@ -52,10 +52,6 @@ def _c_double(v: float) -> str:
     return {"nan": "NAN", "inf": "INFINITY", "-inf": "-INFINITY"}.get(text, text)
 
 
-def _comment(text: str) -> str:
-    return text.replace("*/", "* /")
-
-
 def _param_blocks(names) -> dict:
     """The indices of the parameters by base name (``A`` of ``A[3,4]``), in order."""
     blocks: dict = {}
@@ -99,7 +95,8 @@ def stamp() -> str:
 
 # ----------------------------------------------------------------------------- the files
 def _enum(constants, comments) -> str:
-    rows = [f"    {c} = {i}, /* {_comment(text)} */"
+    """A C enum of the index constants, each with its comment (a ``*/`` in one broken up)."""
+    rows = [f"    {c} = {i}, /* {text.replace('*/', '* /')} */"
             for i, (c, text) in enumerate(zip(constants, comments, strict=True))]
     return "enum {\n" + "\n".join(rows) + "\n};\n" if rows else ""
 
