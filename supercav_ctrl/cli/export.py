@@ -72,14 +72,12 @@ def run_command(args) -> int:
     params = number_settings(args.params, "--param")
     scenario = scenario_from(args)
     hardware = hardware_from(args, sample_time)  # the hardware --verify flies both loops on
-    cc = None
     if args.verify:
         from ..engine.cache import c_compiler
 
-        cc = c_compiler()
-        if cc is None:
+        if c_compiler() is None:  # the compiler compile_library uses
             raise UsageError("--verify needs a C compiler: install gcc or clang, or set CC")
-    command = {k: (str(v) if k == "out" else v) for k, v in vars(args).items() if k != "func"}
+    command = {k: v for k, v in vars(args).items() if k != "func"}
     exported = export_c(controller, sample_time, out, name=args.name, settings=settings,
                         params=params or None, command=command)
     if not args.quiet:
@@ -89,15 +87,15 @@ def run_command(args) -> int:
               f"outputs, {e.nx} states, {e.nparams} parameters")
     if not args.verify:
         return 0
-    return _verify(exported, scenario, cc, args.quiet, hardware)
+    return _verify(exported, scenario, args.quiet, hardware)
 
 
-def _verify(exported, scenario, cc, quiet: bool, hardware=None) -> int:
+def _verify(exported, scenario, quiet: bool, hardware=None) -> int:
     from ..export.harness import CController, CompileError, compile_library, verify
     from ..loop.assembly import closed_loop
 
     try:
-        lib = compile_library(exported, cc=cc)
+        lib = compile_library(exported)
     except CompileError as exc:
         raise RunFailed(str(exc).splitlines()[0]) from None
     try:
