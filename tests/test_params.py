@@ -101,3 +101,15 @@ def test_table_has_units_for_every_row():
     rows = VehicleParams().table()
     assert {r[0] for r in rows} >= set(MODEL_MD) | {"Cx0", "sigma"}
     assert all(r[2] for r in rows)
+
+
+def test_every_field_is_checked_and_listed_in_order():
+    """The range check and the table both walk the parameters' declaration: it must name
+    every field, in field order (a field left out would go unchecked)."""
+    import dataclasses
+
+    names = [f.name for f in dataclasses.fields(VehicleParams)]
+    assert [r[0] for r in VehicleParams().table()][:len(names)] == names
+    for name in names:
+        with pytest.raises(ValueError, match=f"VehicleParams.{name}"):
+            VehicleParams(**{name: -1.0})

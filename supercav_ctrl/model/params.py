@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from functools import cached_property
 from typing import NamedTuple
 
@@ -59,10 +58,23 @@ _FIELDS = {
     "rho": ("kg/m^3", "water density"),
 }
 
-#: The derived quantities :meth:`VehicleParams.table` lists (``Iyy_printed``, of the
-#: ``appendix-a`` variant only, is not one).
-_DERIVED = ("mass", "Iyy", "Lc", "Le", "Cx", "C1", "C2", "Cp", "K1", "K2", "Rc", "Rc_dot",
-            "planing_onset_speed")
+#: ``{name: (unit, meaning)}`` of the derived quantities :meth:`VehicleParams.table` lists
+#: (``Iyy_printed``, of the ``appendix-a`` variant only, is not one).
+_DERIVED = {
+    "mass": ("kg", "nominal mass M"),
+    "Iyy": ("kg m^2", "pitch inertia about the CG"),
+    "Lc": ("m", "CG to cavitator"),
+    "Le": ("m", "CG to fins and transom"),
+    "Cx": ("-", "cavitator drag coefficient"),
+    "C1": ("N/rad", "cavitator lift slope"),
+    "C2": ("N/rad", "fin lift slope"),
+    "Cp": ("kg/m", "planing force scale"),
+    "K1": ("-", "cavity shape factor"),
+    "K2": ("-", "cavity shape factor"),
+    "Rc": ("m", "cavity radius at the transom"),
+    "Rc_dot": ("m/s", "cavity contraction rate at the transom"),
+    "planing_onset_speed": ("m/s", "|w_c| above which the tail planes"),
+}
 
 
 @document_fields
@@ -157,12 +169,12 @@ class VehicleParams:
     # ------------------------------------------------------------------ derived
     @property
     def mass(self) -> float:
-        """Nominal mass M [kg], 7/9 m rho pi R^2 L."""
+        """Nominal mass M = 7/9 m rho pi R^2 L [kg]."""
         return 7.0 / 9.0 * self.m * self.rho * math.pi * self.R**2 * self.L
 
     @property
     def Iyy(self) -> float:
-        """Pitch inertia about the CG [kg m^2], m rho pi (11/60 R^4 L + 1891/45360 R^2 L^3)."""
+        """Pitch inertia about the CG, m rho pi (11/60 R^4 L + 1891/45360 R^2 L^3) [kg m^2]."""
         return self.m * self.rho * math.pi * (
             11.0 / 60.0 * self.R**4 * self.L + 1891.0 / 45360.0 * self.R**2 * self.L**3
         )
@@ -179,49 +191,49 @@ class VehicleParams:
 
     @property
     def Lc(self) -> float:
-        """CG to cavitator [m]: the distance 17 L/28."""
+        """Distance from the CG to the cavitator, 17 L/28 [m]."""
         return 17.0 * self.L / 28.0
 
     @property
     def Le(self) -> float:
-        """CG to fins and transom [m]: the distance 11 L/28."""
+        """Distance from the CG to the fins and transom, 11 L/28 [m]."""
         return 11.0 * self.L / 28.0
 
     @property
     def Cx(self) -> float:
-        """Cavitator drag coefficient [-], Cx0 (1 + sigma)."""
+        """Cavitator drag coefficient Cx0 (1 + sigma) [-]."""
         return self.Cx0 * (1.0 + self.sigma)
 
     @property
     def C1(self) -> float:
-        """Cavitator lift slope [N/rad], 1/2 pi rho Rn^2 V^2 Cx."""
+        """Cavitator lift slope 1/2 pi rho Rn^2 V^2 Cx [N/rad]."""
         return 0.5 * math.pi * self.rho * self.Rn**2 * self.V**2 * self.Cx
 
     @property
     def C2(self) -> float:
-        """Fin lift slope [N/rad], n C1."""
+        """Fin lift slope n C1 [N/rad]."""
         return self.n * self.C1
 
     @property
     def Cp(self) -> float:
-        """Planing force scale [kg/m], pi rho R^2 (multiplies F'p, which carries V^2)."""
+        """Planing force scale pi rho R^2 [kg/m] (multiplies F'p, which carries V^2)."""
         return math.pi * self.rho * self.R**2
 
     @property
     def K1(self) -> float:
-        """Cavity shape factor [-], L/(Rn (1.92/sigma - 3)) - 1."""
+        """Cavity shape factor L/(Rn (1.92/sigma - 3)) - 1 [-]."""
         return self.L / (self.Rn * (1.92 / self.sigma - 3.0)) - 1.0
 
     @property
     def K2(self) -> float:
-        """Cavity shape factor [-], sqrt(1 - (1 - 4.5 sigma/(1+sigma)) K1^(40/17))."""
+        """Cavity shape factor sqrt(1 - (1 - 4.5 sigma/(1+sigma)) K1^(40/17)) [-]."""
         return math.sqrt(
             1.0 - (1.0 - 4.5 * self.sigma / (1.0 + self.sigma)) * self.K1 ** (40.0 / 17.0)
         )
 
     @property
     def Rc(self) -> float:
-        """Cavity radius at the transom [m], Rn sqrt(0.82 (1+sigma)/sigma) K2."""
+        """Cavity radius at the transom, Rn sqrt(0.82 (1+sigma)/sigma) K2 [m]."""
         return self.Rn * math.sqrt(0.82 * (1.0 + self.sigma) / self.sigma) * self.K2
 
     @property
@@ -239,8 +251,7 @@ class VehicleParams:
 
     @property
     def planing_onset_speed(self) -> float:
-        """|w_c| above which the tail planes [m/s]: the transom touches the cavity wall,
-        V (Rc - R)/L."""
+        """|w_c| above which the transom touches the cavity wall, V (Rc - R)/L [m/s]."""
         return self.V * (self.Rc - self.R) / self.L
 
     @cached_property
@@ -254,13 +265,6 @@ class VehicleParams:
 
     def table(self) -> list[tuple[str, float, str, str]]:
         """Rows ``(name, value, unit, meaning)`` of every parameter (:data:`_FIELDS`) and
-        derived quantity (:data:`_DERIVED`: the unit and meaning its docstring begins with,
-        ``"Nominal mass M [kg], ..."``)."""
-        rows = [(name, getattr(self, name), unit, meaning)
-                for name, (unit, meaning) in _FIELDS.items()]
-        for name in _DERIVED:
-            meaning, unit = re.match(r"(.+?) \[(.+?)\]", getattr(type(self), name).__doc__).groups()
-            if not meaning[:2].isupper():  # an acronym (CG) keeps its case
-                meaning = meaning[0].lower() + meaning[1:]
-            rows.append((name, getattr(self, name), unit, meaning))
-        return rows
+        derived quantity (:data:`_DERIVED`)."""
+        return [(name, getattr(self, name), unit, meaning)
+                for name, (unit, meaning) in {**_FIELDS, **_DERIVED}.items()]
