@@ -14,7 +14,7 @@ for the solvers that take one.
 
 ``simulate(loop, scenario, engine="python-control-compiled")`` integrates it
 with LSODA at rtol = atol = 1e-8 and that Jacobian
-(:data:`~supercav_ctrl.runs.backends.COMPILED_SOLVER_DEFAULTS`: measured
+(the defaults of :class:`~supercav_ctrl.runs.backends.PythonControlCompiled`: measured
 faster than BDF at the interconnection's 1e-6 on every built-in controller,
 and closer to the converged solution than the interconnection itself);
 ``method="BDF", rtol=1e-6, atol=1e-6`` repeats the interconnection's own

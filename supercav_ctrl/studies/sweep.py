@@ -268,7 +268,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
         Show a progress bar (points done and the rate).
     jit : bool, optional
         Compile the simulator to C (default: when a C compiler is found and
-        there are at least :data:`~supercav_ctrl.runs.batch.JIT_POINTS` points to run).
+        there are at least :data:`~supercav_ctrl.runs.points.JIT_POINTS` points to run).
     chunk : int, optional
         Points per task (default: 4 per thread; 16 per process or Dask task).
     callback : callable, optional

@@ -347,7 +347,7 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     **engine_options
         Options of the compiled casadi engine for every evaluation (``jit``, ``hold``
         [s], ``substeps``, ...; ``jit`` defaults to compiling to C for a search of at
-        least :data:`~supercav_ctrl.runs.batch.JIT_POINTS` points when a C compiler
+        least :data:`~supercav_ctrl.runs.points.JIT_POINTS` points when a C compiler
         is found).
 
     Returns
