@@ -46,6 +46,9 @@ def test_method_is_integrator_of_simulate():
     b = sc.simulate(loop, SHORT, engine="casadi", integrator="cvodes")
     assert a.numerics["integrator"] == "cvodes"
     np.testing.assert_array_equal(a.outputs, b.outputs)
+    # run() hands it to simulate too (it was taken for a controller setting)
+    r = _old("integrator=", sc.run, "state-feedback", SHORT, engine="casadi", method="BDF")
+    assert r.status == "ok" and r.numerics["integrator"] == "cvodes"
 
 
 def test_run_loop_is_run_of_a_loop_and_settings_are_settings():

@@ -242,7 +242,8 @@ def run(controller, scenario: Scenario | None = None, *, engine: str = "python-c
         loop = controller
         spec = spec_of(loop.controller)
     else:
-        numeric_keys = set(BACKENDS[engine].defaults) if engine in BACKENDS else set()
+        # the back end's options, and 0.2's method= (which simulate renames)
+        numeric_keys = {"method", *(BACKENDS[engine].defaults if engine in BACKENDS else ())}
         old = {k: numerics.pop(k) for k in list(numerics) if k not in numeric_keys}
         if old:  # 0.2 took a built-in controller's settings as keyword arguments
             warn(f"run(..., {', '.join(f'{k}=' for k in old)})", "run(..., settings={...})")
