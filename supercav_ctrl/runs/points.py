@@ -35,7 +35,7 @@ from .backends import BACKENDS
 from .batch import local_mode, run_batch
 from .metrics import METRIC_KEYS, METRIC_ROWS
 from .simulation import measure
-from .store import STATUSES, TableStore, format_cell, parse_cell
+from .store import STATUSES, TableStore, format_cell, parse_cell, text_columns
 
 __all__ = ["JIT_POINTS", "plan", "evaluate_chunk", "evaluate", "study", "numerics_of",
            "lost_point", "controller_label"]
@@ -178,7 +178,7 @@ def controller_label(controller) -> str:
 
 
 def study(space, values: list, *, table, names: tuple, columns: list, row, signature: dict,
-          keys=None, text=("status", "error"), out=None, resume: bool = False,
+          keys=None, text=None, out=None, resume: bool = False,
           jobs: int = 1, executor: str = "local", parallel: str = "auto",
           scheduler: str | None = None, chunk: int | None = None, jit: bool | None = None,
           progress: str | None = None, callback=None, metadata: Mapping | None = None,
@@ -186,14 +186,16 @@ def study(space, values: list, *, table, names: tuple, columns: list, row, signa
     """The points ``values`` (``{name: value}`` dicts) of ``space`` as a study's table.
 
     ``row(index, result)`` makes a point's row of ``columns`` (``names`` identify it;
-    ``text`` hold words); with ``out``, the table is written as chunks finish
-    (:class:`~.store.TableStore` of the declaration ``table``, ``signature`` the study's,
-    ``resume`` skipping the points it holds).  Returns ``(rows, meta, store)``: the rows
+    ``text`` hold words: by default those ``table`` declares in unit ``text``); with
+    ``out``, the table is written as chunks finish (:class:`~.store.TableStore` of the
+    declaration ``table``, ``signature`` the study's, ``resume`` skipping the points it
+    holds).  Returns ``(rows, meta, store)``: the rows
     in order (numbers as floats), what ``metadata.json`` records, and the store (None
     without ``out``), whose table is complete and whose metadata says ``complete`` once
     the caller adds its own fields (:meth:`~.store.TableStore.metadata`).
     """
     keys = keys or [tuple(format_cell(v[n]) for n in names) for v in values]
+    text = text_columns(table, columns) if text is None else tuple(text)
     store = TableStore(out, table, signature, columns, names, resume, row, text=text) \
         if out is not None else None
     done = store.done(keys) if store is not None else {}

@@ -28,10 +28,16 @@ from ..model.errors import InputError
 from .files import format_cell, json_safe, metadata, require_pandas, write_json, write_rows
 
 __all__ = ["STATUSES", "TableStore", "RunStore", "TableRows", "format_cell", "parse_cell",
-           "read_table"]
+           "read_table", "text_columns"]
 
 #: Status of a point: finished, left the model's domain, or the solver gave up.
 STATUSES = ("ok", "diverged", "failed")
+
+
+def text_columns(table, columns) -> tuple[str, ...]:
+    """Those of ``columns`` that ``table`` (a :class:`~.columns.Table`) declares in unit
+    ``text``: words, kept as they are (the others hold numbers)."""
+    return tuple(c for c in columns if table.describe(c)["unit"] == "text")
 
 
 def parse_cell(column: str, text, textual=("status", "error")):
@@ -75,11 +81,13 @@ def read_table(path: Path, *, check: bool = False,
 
 class TableRows:
     """Row access a study's result shares: ``len``, iteration over the row dicts, a column
-    as an array (``result["iae"]``), and ``to_pandas()``.  The class sets ``rows`` and
-    ``columns``; the text columns are :meth:`is_text` (``status``, ``error`` here)."""
+    as an array (``result["iae"]``), and ``to_pandas()``.  The class sets ``table`` (its
+    declaration, :class:`~.columns.Table`), ``rows`` and ``columns``; the text columns
+    (:meth:`is_text`) are those the table declares in unit ``text``."""
 
     def is_text(self, column: str) -> bool:
-        return column in ("status", "error")
+        """Whether ``column`` holds words (declared in unit ``text`` by ``table``)."""
+        return self.table.describe(column)["unit"] == "text"
 
     def __len__(self):
         return len(self.rows)
@@ -121,16 +129,18 @@ class TableStore:
         Continue the study in ``out``.
     row : callable ``row(key, result) -> dict``
         A point's table row from its result.
-    text : tuple of str
-        The columns that hold words (the others must hold numbers for a resume to
-        accept the file).
+    text : tuple of str, optional
+        The columns that hold words (default: those ``table`` declares in unit ``text``,
+        :func:`text_columns`); the others must hold numbers for a resume to accept the
+        file.
     """
 
     def __init__(self, out, table, signature: dict, columns: list, names: tuple,
-                 resume: bool, row, *, text=("status", "error")):
+                 resume: bool, row, *, text=None):
         self.out = Path(out)
-        self.table, self.text, self.row = table, tuple(text), row
+        self.table, self.row = table, row
         self.signature, self.columns, self.names = signature, list(columns), names
+        self.text = text_columns(table, self.columns) if text is None else tuple(text)
         self.command = table.command
         self.path = self.out / table.name
         self.meta = self.out / "metadata.json"

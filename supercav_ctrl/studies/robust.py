@@ -112,6 +112,7 @@ _UNBOUNDED = 1e9  # badness of an infinite metric (a settling that never came)
 class RobustResult(TableRows):
     """What :func:`robust` measured: the samples, the probabilities, the worst case."""
 
+    table = TABLE  # the declaration of samples.csv: its text columns (not a field)
     controller: str
     """The controller's label: its name, ``FILE.py:FACTORY`` or the system's name."""
     scenario: Scenario
@@ -133,10 +134,6 @@ class RobustResult(TableRows):
     def names(self) -> tuple[str, ...]:
         """The uncertain names."""
         return tuple(u.name for u in self.uncertain)
-
-    def is_text(self, column: str) -> bool:
-        """``status``, ``error`` and the ``pass_*`` columns hold words."""
-        return super().is_text(column) or column.startswith("pass_")
 
     def probability(self, requirement: str) -> tuple[float, float, float]:
         """``(p, low, high)`` of a requirement key (``"settling"``, ..., ``"all"``)."""
@@ -392,8 +389,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         space.point(corner)  # a box outside a field's or setting's range: one line, no work
     drawn = draw(unc, samples, seed, sampler)
     values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
-    pass_cols = [f"pass_{r[0]}" for r in requirements] + ["pass_all"]
-    columns = TABLE.names(names, pass_cols[:-1])
+    columns = TABLE.names(names, [f"pass_{r[0]}" for r in requirements])
     keys = [(str(i), *(format_cell(v[n]) for n in names)) for i, v in enumerate(values)]
     signature = {"controller": controller_label(controller),
                  "scenario": space.scenario.as_dict(),
@@ -411,9 +407,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
 
     rows, meta, output = study(
         space, values, table=TABLE, names=("sample", *names), columns=columns, row=row,
-        keys=keys, text=("status", "error", *pass_cols), signature=signature, out=out,
-        resume=resume, jobs=jobs, executor=executor, parallel=parallel, scheduler=scheduler,
-        chunk=chunk, jit=jit, callback=callback,
+        keys=keys, signature=signature, out=out, resume=resume, jobs=jobs, executor=executor,
+        parallel=parallel, scheduler=scheduler, chunk=chunk, jit=jit, callback=callback,
         progress=f"robust {space.controller_name}/{space.scenario.name}" if progress else None,
         metadata={"uncertain": {u.name: u.as_dict() for u in unc}, "samples": samples,
                   "seed": seed, "sampler": sampler, **dict(metadata or {})},

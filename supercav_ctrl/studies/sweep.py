@@ -192,6 +192,8 @@ class SweepTable(TableRows):
         What the sweep wrote to ``metadata.json`` (empty if it wrote nothing).
     """
 
+    table = TABLE  # the declaration of sweep.csv: its text columns
+
     def __init__(self, axes: Sequence[str], rows: list[dict], path: Path | None = None,
                  metadata: dict | None = None):
         self.axes = tuple(axes)
