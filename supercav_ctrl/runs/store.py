@@ -81,13 +81,18 @@ def read_table(path: Path, *, check: bool = False,
 
 class TableRows:
     """Row access a study's result shares: ``len``, iteration over the row dicts, a column
-    as an array (``result["iae"]``), and ``to_pandas()``.  The class sets ``table`` (its
-    declaration, :class:`~.columns.Table`), ``rows`` and ``columns``; the text columns
-    (:meth:`is_text`) are those the table declares in unit ``text``."""
+    as an array (``result["iae"]``), the count of each status, and ``to_pandas()``.  The
+    class sets ``table`` (its declaration, :class:`~.columns.Table`), ``rows`` and
+    ``columns``; the text columns (:meth:`is_text`) are those the table declares in unit
+    ``text``."""
 
     def is_text(self, column: str) -> bool:
         """Whether ``column`` holds words (declared in unit ``text`` by ``table``)."""
         return self.table.describe(column)["unit"] == "text"
+
+    def counts(self) -> dict[str, int]:
+        """How many rows have each status of :data:`STATUSES`: ``{status: count}``."""
+        return {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}
 
     def __len__(self):
         return len(self.rows)

@@ -68,7 +68,7 @@ from ..runs.batch import executor_of
 from ..runs.columns import Table
 from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
 from ..runs.points import controller_label, evaluate, study
-from ..runs.store import STATUSES, TableRows, format_cell
+from ..runs.store import TableRows, format_cell
 from .design import DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
 from .tune import evolve
@@ -425,23 +425,22 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
                                  engine_options=engine_options, maxiter=worst_maxiter,
                                  popsize=worst_popsize, polish=polish, seed=seed, verify=verify,
                                  progress=progress)
-    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    result = RobustResult(controller_label(controller), space.scenario, unc, seed, sampler,
+                          tuple(columns), rows, reqs, worst_case, summary={})
     worst_samples = {m: _worst_sample(rows, names, m) for m in
                      dict.fromkeys([r[3] for r in requirements] + ([worst] if worst else []))}
-    summary = {
+    result.summary = summary = {
         "controller": space.controller_name, "scenario": space.scenario.name,
         "scenario_definition": space.scenario.as_dict(),
         "uncertain": {u.name: u.as_dict() for u in unc}, "samples": samples, "seed": seed,
-        "sampler": sampler, "interval": interval, "confidence": confidence, "counts": counts,
-        "requirements": reqs, "all": every, "metrics": _metric_summary(rows),
-        "worst_samples": worst_samples, "worst": worst_case,
+        "sampler": sampler, "interval": interval, "confidence": confidence,
+        "counts": result.counts(), "requirements": reqs, "all": every,
+        "metrics": _metric_summary(rows), "worst_samples": worst_samples, "worst": worst_case,
         "sample_time": sample_time, "simulated": meta["simulated"],
         "note": "each requirement is judged on this study's scenario ('measured_on'); "
                 "'paper_scenario' is the experiment of the paper it comes from; a sample that "
                 "did not finish fails every requirement",
     }
-    result = RobustResult(controller_label(controller), space.scenario, unc, seed, sampler,
-                          tuple(columns), rows, reqs, worst_case, summary)
     summary["wall_time"] = _time.perf_counter() - t_start
     if output is not None:
         from ..runs.files import write_json
@@ -449,7 +448,7 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
         write_json(output.out / "summary.json", summary)
         result.path = output.out
         result.metadata = output.metadata(
-            status="complete", counts=counts, wall_time=summary["wall_time"],
+            status="complete", counts=summary["counts"], wall_time=summary["wall_time"],
             sample_time=sample_time,
             rate=meta["simulated"] / sample_time if sample_time > 0 else None, **meta)
     return result

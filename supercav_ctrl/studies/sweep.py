@@ -44,7 +44,7 @@ from ..runs.batch import executor_of
 from ..runs.columns import Table
 from ..runs.metrics import METRIC_KEYS
 from ..runs.points import controller_label, study
-from ..runs.store import STATUSES, TableRows
+from ..runs.store import TableRows
 from .design import INTEGER_AXES, DesignSpace
 
 __all__ = ["sweep", "SweepTable", "parse_grid", "check_grid", "axis_names", "grid_points",
@@ -215,9 +215,8 @@ class SweepTable(TableRows):
         return min(ok, key=lambda r: r[metric])
 
     def __repr__(self):
-        counts = {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}
         return (f"SweepTable({len(self.rows)} points over {', '.join(self.axes)}; "
-                + ", ".join(f"{v} {k}" for k, v in counts.items()) + ")")
+                + ", ".join(f"{v} {k}" for k, v in self.counts().items()) + ")")
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -318,8 +317,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     table = SweepTable(names, rows, store.path if store is not None else None)
     if store is not None:
         wall = _time.perf_counter() - t_start
-        counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-        table.metadata = store.metadata(status="complete", counts=counts, wall_time=wall,
+        table.metadata = store.metadata(status="complete", counts=table.counts(), wall_time=wall,
                                         rate=meta["simulated"] / wall if wall > 0 else None,
                                         **meta)
     return table
