@@ -38,7 +38,7 @@ from .simulation import measure
 from .store import STATUSES, TableStore, format_cell, parse_cell, text_columns
 
 __all__ = ["JIT_POINTS", "plan", "evaluate_chunk", "evaluate", "study", "numerics_of",
-           "lost_point", "controller_label"]
+           "lost_point", "controller_label", "study_signature"]
 
 #: From how many runs a study compiles its fixed-step simulator to C (``jit``: about
 #: 2.4 s once, 0.4 s from the disk cache; it pays from about 170 runs on one core).  A
@@ -175,6 +175,21 @@ def controller_label(controller) -> str:
         return controller.controller_name
     return f"{getattr(controller, 'name', getattr(controller, '__name__', '?'))} " \
            f"({type(controller).__name__})"
+
+
+def study_signature(controller, space, settings: Mapping | None,
+                    engine_options: Mapping | None, **fields) -> dict:
+    """What defines a study of ``controller`` over ``space``, for ``metadata.json`` (a resume
+    refuses another): the controller's label, the scenario, the study's own ``fields``, the
+    fixed ``settings`` (repr'd) and the vehicle, and the engine options (repr'd) when any
+    differ from the defaults -- recorded only then, so that earlier studies still resume."""
+    signature = {"controller": controller_label(controller),
+                 "scenario": space.scenario.as_dict(), **fields,
+                 "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
+                 "vehicle": space.vehicle}
+    if engine_options:
+        signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
+    return signature
 
 
 def study(space, values: list, *, table, names: tuple, columns: list, row, signature: dict,

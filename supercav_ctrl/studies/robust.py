@@ -67,7 +67,7 @@ from ..model.fielddoc import document_fields
 from ..runs.batch import executor_of
 from ..runs.columns import Table
 from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
-from ..runs.points import controller_label, evaluate, study
+from ..runs.points import controller_label, evaluate, study, study_signature
 from ..runs.store import TableRows, format_cell
 from .design import DesignSpace
 from .experiments import REQUIREMENTS, requirement_met
@@ -391,14 +391,9 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
     columns = TABLE.names(names, [f"pass_{r[0]}" for r in requirements])
     keys = [(str(i), *(format_cell(v[n]) for n in names)) for i, v in enumerate(values)]
-    signature = {"controller": controller_label(controller),
-                 "scenario": space.scenario.as_dict(),
-                 "uncertain": [u.spec for u in unc], "samples": samples, "seed": seed,
-                 "sampler": sampler, "requirements": [list(r) for r in requirements],
-                 "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
-                 "vehicle": space.vehicle}
-    if engine_options:  # numerics other than the defaults (recorded only then)
-        signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
+    signature = study_signature(controller, space, settings, engine_options,
+                                uncertain=[u.spec for u in unc], samples=samples, seed=seed,
+                                sampler=sampler, requirements=[list(r) for r in requirements])
 
     def row(index, res):  # the study keeps the columns, in their order
         cells = judge(res, requirements, space.point(values[index]).scenario)

@@ -43,7 +43,7 @@ from ..model.errors import InputError, check_number, parse_number
 from ..runs.batch import executor_of
 from ..runs.columns import Table
 from ..runs.metrics import METRIC_KEYS
-from ..runs.points import controller_label, study
+from ..runs.points import study, study_signature
 from ..runs.store import TableRows
 from .design import INTEGER_AXES, DesignSpace
 
@@ -298,12 +298,7 @@ def sweep(controller="afosmc", scenario="step", grid=None, *, seed: int = 0,
     grid = check_grid(grid, space, max_points)
     names = tuple(grid)
     values = [dict(zip(names, v, strict=True)) for v in itertools.product(*grid.values())]
-    signature = {"controller": controller_label(controller),
-                 "scenario": space.scenario.as_dict(), "grid": grid,
-                 "settings": {k: repr(v) for k, v in sorted(dict(settings or {}).items())},
-                 "vehicle": space.vehicle}
-    if engine_options:  # numerics other than the defaults (recorded only then, as planing)
-        signature["engine"] = {k: repr(v) for k, v in sorted(engine_options.items())}
+    signature = study_signature(controller, space, settings, engine_options, grid=grid)
     if not planing:  # recorded only when off, so that earlier sweeps still resume
         signature["planing"] = False
     rows, meta, store = study(
