@@ -38,12 +38,23 @@ from .simulation import measure
 from .store import STATUSES, TableStore, format_cell, parse_cell, text_columns
 
 __all__ = ["JIT_POINTS", "plan", "evaluate_chunk", "evaluate", "study", "numerics_of",
-           "lost_point", "controller_label", "study_signature"]
+           "lost_point", "controller_label", "study_signature", "at_point"]
 
 #: From how many runs a study compiles its fixed-step simulator to C (``jit``: about
 #: 2.4 s once, 0.4 s from the disk cache; it pays from about 170 runs on one core).  A
 #: continuous loop runs compiled to C by the engine's own integrator anyway.
 JIT_POINTS = 200
+
+
+@contextlib.contextmanager
+def at_point(values: Mapping, errors=ValueError):
+    """Raise an ``errors`` raised inside as an ``InputError`` naming the point ``values``
+    (``point NAME = VALUE, ...: MESSAGE``): the one wording of a bad point."""
+    try:
+        yield
+    except errors as exc:
+        where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+        raise InputError(f"point {where}: {exc}") from None
 
 
 def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
@@ -68,11 +79,8 @@ def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
         sim = sims[gkey]
         g = groups.setdefault(id(sim), {"sim": sim, "items": [], "id": len(groups)})
         sim.check_scenario(pt.scenario, pt.vehicle)
-        try:
+        with at_point(values):
             pvec = sim.pack(pt.loop, pt.params)
-        except ValueError as exc:
-            where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-            raise InputError(f"point {where}: {exc}") from None
         g["items"].append((index, (g["id"], pt.loop.initial_state(), pvec, pt.scenario,
                                    pt.delta_max, pt.loop.bounds, pt.vehicle,
                                    pt.loop.plant.variant)))

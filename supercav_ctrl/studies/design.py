@@ -58,6 +58,7 @@ from ..model.deprecation import renamed
 from ..model.errors import InputError, check_number
 from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant
+from ..runs.points import at_point
 
 __all__ = ["DesignSpace", "Point", "LIMIT_AXES", "SCENARIO_AXES", "INTEGER_AXES",
            "VEHICLE_FIELDS", "ACTUATOR_AXES"]
@@ -219,11 +220,8 @@ class DesignSpace:
 
         Raises ``ValueError`` naming the value and its allowed range.
         """
-        try:
+        with at_point(values):
             return self._point(values)
-        except ValueError as exc:
-            where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-            raise InputError(f"point {where}: {exc}") from None
 
     def _point(self, values: dict) -> Point:
         settings, nominal, params, vehicle, hardware = {}, {}, {}, {}, {}
@@ -292,11 +290,8 @@ class DesignSpace:
         from ..engine.compiler import structure_of
 
         pt = self.point(values)
-        try:
+        with at_point(values, InputError):
             structure_of(pt.loop, pt.params)
-        except InputError as exc:
-            where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-            raise InputError(f"point {where}: {exc}") from None
 
     def settings_of(self, values: dict):
         """The built-in controller settings at ``values`` (gains and settings applied), or
