@@ -57,7 +57,7 @@ from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
 from ..model.errors import InputError, check_number
 from ..model.params import VehicleParams
-from ..model.vehicle import supercav_plant
+from ..model.vehicle import supercav_plant, vehicle_coefficients
 from ..runs.points import at_point
 
 __all__ = ["DesignSpace", "Point", "LIMIT_AXES", "SCENARIO_AXES", "INTEGER_AXES",
@@ -133,8 +133,7 @@ class DesignSpace:
         self.sample_time = settings.pop("sample_time", None)
         self.hardware = settings.pop("hardware", None)  # closed_loop checks it is a Hardware
         self.vehicle = vehicle if vehicle is not None else VehicleParams()
-        if not isinstance(self.vehicle, VehicleParams):
-            raise TypeError("vehicle must be a VehicleParams")
+        vehicle_coefficients({"vehicle": self.vehicle})  # the plant's check: a VehicleParams
         self.nominal = nominal if nominal is not None else self.vehicle
         self.variant, self.planing = variant, planing
         self.system, self.spec, self.factory = resolve_controller(
