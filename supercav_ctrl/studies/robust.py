@@ -145,13 +145,12 @@ class RobustResult(TableRows):
         raise KeyError(f"no requirement {requirement!r}")
 
     def __repr__(self):
-        counts = self.summary.get("counts", {})
         probs = ", ".join(f"{r['requirement']} "
                           + ("n/a" if r["probability"] is None else f"{r['probability']:.3g}")
                           for r in self.requirements)
         return (f"RobustResult({self.controller} on {self.scenario.name}, {len(self.rows)} "
                 f"samples over {', '.join(self.names)}; "
-                + ", ".join(f"{v} {k}" for k, v in counts.items()) + f"; P(pass): {probs})")
+                + ", ".join(f"{v} {k}" for k, v in self.counts().items()) + f"; P(pass): {probs})")
 
 
 # ----------------------------------------------------------------------------- summary
