@@ -42,7 +42,6 @@ import numpy as np
 from ..model.errors import InputError, check_number, parse_number
 from ..runs.batch import executor_of
 from ..runs.columns import Table
-from ..runs.metrics import METRIC_KEYS
 from ..runs.points import study, study_signature
 from ..runs.store import TableRows
 from .design import INTEGER_AXES, DesignSpace
@@ -197,7 +196,7 @@ class SweepTable(TableRows):
     def __init__(self, axes: Sequence[str], rows: list[dict], path: Path | None = None,
                  metadata: dict | None = None):
         self.axes = tuple(axes)
-        self.columns = (*self.axes, *METRIC_KEYS, "status", "error")
+        self.columns = tuple(TABLE.names(self.axes))
         self.rows = rows
         self.path = path
         self.metadata = metadata or {}
