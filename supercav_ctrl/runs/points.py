@@ -212,10 +212,10 @@ def study(space, values: list, *, table, names: tuple, columns: list, row, signa
     ``text`` hold words: by default those ``table`` declares in unit ``text``); with
     ``out``, the table is written as chunks finish (:class:`~.store.TableStore` of the
     declaration ``table``, ``signature`` the study's, ``resume`` skipping the points it
-    holds).  Returns ``(rows, meta, store)``: the rows
-    in order (numbers as floats), what ``metadata.json`` records, and the store (None
-    without ``out``), whose table is complete and whose metadata says ``complete`` once
-    the caller adds its own fields (:meth:`~.store.TableStore.metadata`).
+    holds).  Returns ``(rows, meta, store)``: the rows in order (numbers as floats), what
+    ``metadata.json`` records, and the store (None without ``out``), whose table is
+    complete and whose metadata says ``complete`` once the caller adds its own fields
+    (:meth:`~.store.TableStore.metadata`).
     """
     keys = keys or [tuple(format_cell(v[n]) for n in names) for v in values]
     text = text_columns(table, columns) if text is None else tuple(text)
