@@ -44,7 +44,7 @@ import math
 import control as ct
 import numpy as np
 
-from ..controllers.common import ActuatorLimits, saturate
+from ..controllers.common import ActuatorLimits
 from ..model.deprecation import renamed, warn
 from ..model.discretize import rk4_discretize
 from ..model.domain import DivergenceBounds, SimulationDiverged
@@ -118,19 +118,10 @@ class ScenarioSignals(ct.NonlinearIOSystem):
 def actuator(delta_max: ActuatorLimits, dt=0) -> LawSystem:
     """The actuators: commands clipped surface by surface at ``delta_max`` [rad].
 
-    python-control parameters ``actuator_delta_e_max``, ``actuator_delta_c_max``.
+    python-control parameters ``actuator_delta_e_max``, ``actuator_delta_c_max``
+    (:func:`~supercav_ctrl.loop.hardware.actuator_block` without hardware).
     """
-    def numeric(params):
-        lim = ActuatorLimits(params["actuator_delta_e_max"], params["actuator_delta_c_max"])
-        return {"delta_max": lim.as_tuple()}
-
-    def law(t, x, u, p, ops):
-        return (), saturate(u, p["delta_max"], ops)
-
-    return LawSystem(law, inputs=["delta_e_cmd", "delta_c_cmd"], outputs=["delta_e", "delta_c"],
-                     params={"actuator_delta_e_max": delta_max.delta_e_max,
-                             "actuator_delta_c_max": delta_max.delta_c_max},
-                     numeric=numeric, structure=("actuator",), dt=dt, name="actuator")
+    return actuator_block(None, delta_max, dt)
 
 
 # ----------------------------------------------------------------------------- the loop
@@ -350,8 +341,7 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
                          "controller (dt = Ts): white noise has no meaning in a continuous loop")
     sensor = [noise_block(hw, dt)] if hw is not None and hw.noise else []
     late = [delay_block(hw, dt)] if hw is not None and hw.delay else []
-    act = actuator(delta_max, dt) if hw is None else \
-        actuator_block(hw, delta_max, dt, int(substeps))
+    act = actuator_block(hw, delta_max, dt, int(substeps))
     tail = [*sensor, *late, act, loop_plant]
     blocks = [*head, *ctrl_blocks, *tail]
     i_ref, i_env, i_ctrl = 0, 1, len(head)

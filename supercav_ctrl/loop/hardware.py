@@ -47,7 +47,7 @@ from ..model.fielddoc import document_fields
 from ..model.lawsys import LawSystem
 
 __all__ = ["Hardware", "RANGES", "servo_law", "actuator_block", "delay_block",
-           "noise_block", "SERVO_PARAMS", "SENSED", "NOISE_MAX"]
+           "noise_block", "SERVO_PARAMS", "ACTUATOR_PARAMS", "SENSED", "NOISE_MAX"]
 
 #: Allowed values of each field of :class:`Hardware`: (lowest, highest, unit, lowest allowed).
 RANGES = {"bandwidth": (0.0, 1000.0, "Hz", False), "damping": (0.05, 5.0, "-", True),
@@ -64,6 +64,10 @@ _A, _M = 48271.0, 2147483647.0
 #: The servo's python-control parameters, by the field of :class:`Hardware` they hold.
 SERVO_PARAMS = {"bandwidth": "actuator_bandwidth", "damping": "actuator_damping",
                 "rate": "actuator_rate"}
+
+#: The actuator's python-control parameters of the deflection limits [rad], fin and cavitator
+#: (``ActuatorLimits.delta_e_max``, ``delta_c_max``).
+ACTUATOR_PARAMS = ("actuator_delta_e_max", "actuator_delta_c_max")
 
 
 @document_fields
@@ -151,22 +155,28 @@ def servo_law(command, x, omega, zeta, rate, ops):
     return [x[1], 2.0 * zeta * omega * (wanted - x[1])], x[0]
 
 
-def actuator_block(hw: Hardware, delta_max: ActuatorLimits, dt=0, substeps: int = 10):
-    """The ``actuator`` block of ``hw``: commands ``delta_e_cmd, delta_c_cmd`` times the gain,
+def actuator_block(hw: Hardware | None, delta_max: ActuatorLimits, dt=0, substeps: int = 10):
+    """The ``actuator`` block: commands ``delta_e_cmd, delta_c_cmd`` times the gain of ``hw``,
     clipped at ``delta_max``, then the servos (states ``delta_e, delta_e_rate, delta_c,
     delta_c_rate`` [rad, rad/s]); outputs the surfaces ``delta_e, delta_c`` [rad].  In a
-    sampled-data loop (``dt`` > 0) the servos are integrated by RK4 in ``substeps`` steps."""
-    servo = hw.bandwidth is not None
-    params = {"actuator_delta_e_max": delta_max.delta_e_max,
-              "actuator_delta_c_max": delta_max.delta_c_max, "actuator_gain": hw.gain}
+    sampled-data loop (``dt`` > 0) the servos are integrated by RK4 in ``substeps`` steps.
+
+    The limits are the python-control parameters :data:`ACTUATOR_PARAMS`; a ``hw`` adds the
+    gain ``actuator_gain`` and the servo's :data:`SERVO_PARAMS`.  ``hw`` None: the ideal
+    actuator of a loop without hardware, the clip alone (no gain)."""
+    servo = hw is not None and hw.bandwidth is not None
+    params = dict(zip(ACTUATOR_PARAMS, delta_max.as_tuple(), strict=True))
+    if hw is not None:
+        params["actuator_gain"] = hw.gain
     if servo:
         params.update({SERVO_PARAMS["bandwidth"]: hw.bandwidth,
                        SERVO_PARAMS["damping"]: hw.damping,
                        SERVO_PARAMS["rate"]: math.inf if hw.rate is None else hw.rate})
 
     def numeric(p):
-        lim = ActuatorLimits(p["actuator_delta_e_max"], p["actuator_delta_c_max"])
-        out = {"delta_max": lim.as_tuple(), "gain": hw.replace(gain=p["actuator_gain"]).gain}
+        out = {"delta_max": ActuatorLimits(*(p[k] for k in ACTUATOR_PARAMS)).as_tuple()}
+        if hw is not None:
+            out["gain"] = hw.replace(gain=p["actuator_gain"]).gain
         if servo:
             rate = p[SERVO_PARAMS["rate"]]
             h = hw.replace(bandwidth=p[SERVO_PARAMS["bandwidth"]],
@@ -176,7 +186,8 @@ def actuator_block(hw: Hardware, delta_max: ActuatorLimits, dt=0, substeps: int 
         return out
 
     def law(t, x, u, p, ops):
-        cmd = saturate([p["gain"] * u[0], p["gain"] * u[1]], p["delta_max"], ops)
+        cmd = saturate(u if hw is None else [p["gain"] * u[0], p["gain"] * u[1]],
+                       p["delta_max"], ops)
         if not servo:
             return (), cmd
         (upd_e, de), (upd_c, dc) = (servo_law(cmd[i], x[2 * i:2 * i + 2], p["omega"], p["zeta"],
@@ -186,8 +197,8 @@ def actuator_block(hw: Hardware, delta_max: ActuatorLimits, dt=0, substeps: int 
     block = LawSystem(law, inputs=["delta_e_cmd", "delta_c_cmd"], outputs=["delta_e", "delta_c"],
                       states=["delta_e", "delta_e_rate", "delta_c", "delta_c_rate"] if servo
                       else [], params=params, numeric=numeric,
-                      structure=("hardware-actuator", servo), dt=0 if servo else dt,
-                      name="actuator")
+                      structure=("actuator",) if hw is None else ("hardware-actuator", servo),
+                      dt=0 if servo else dt, name="actuator")
     return rk4_discretize(block, dt, substeps) if servo and dt else block
 
 
