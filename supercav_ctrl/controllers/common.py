@@ -17,7 +17,7 @@ from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
-from ..model.vehicle import check_variant, depth_rate, vehicle_rhs
+from ..model.vehicle import check_variant, depth_rate, vehicle_coefficients, vehicle_rhs
 
 __all__ = [
     "SWITCHING",
@@ -118,16 +118,17 @@ class NominalModel:
 
     Raises
     ------
+    TypeError
+        If ``vehicle`` is not a :class:`VehicleParams` (the plant's check of its parameter,
+        :func:`~supercav_ctrl.model.vehicle.vehicle_coefficients`).
     ValueError
         If B_s is singular (both surfaces must act on depth and pitch independently).
     """
 
     def __init__(self, vehicle: VehicleParams | None = None, variant: str = "dk"):
         self.vehicle = vehicle or VehicleParams()
-        if not isinstance(self.vehicle, VehicleParams):
-            raise TypeError(f"vehicle must be a VehicleParams, got {type(self.vehicle).__name__}")
+        self.c = vehicle_coefficients({"vehicle": self.vehicle})["c"]  # the plant's one check
         self.variant = check_variant(variant)
-        self.c = self.vehicle.coefficients
         self._c_mass = self.c._replace(g=0.0)  # the part that scales with 1/mass
         x0 = np.zeros(4)
         a0 = np.array(self.mass_accel(x0, 0.0, 0.0), dtype=float)
