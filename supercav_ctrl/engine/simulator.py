@@ -50,7 +50,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..loop.assembly import ClosedLoop
+from ..loop.assembly import ClosedLoop, check_closed_loop
 from ..loop.reference import reference_signals
 from ..loop.scenarios import ENVIRONMENT_SIGNALS, Scenario
 from ..model.discretize import check_sample_time, discretize
@@ -179,11 +179,8 @@ class Simulator:
         import casadi as ca
 
         t_start = _time.perf_counter()
-        if not isinstance(loop, ClosedLoop):
-            raise TypeError(f"the casadi engine simulates a ClosedLoop from closed_loop(), got "
-                            f"{type(loop).__name__}")
+        self.loop = check_closed_loop(loop)
         check_choice("integrator", integrator, INTEGRATORS)
-        self.loop = loop
         self.held = integrator == "hold" and loop.sample_time is None
         self.model_loop = held_loop(loop, hold, substeps) if self.held else loop
         self.compiled = compile_system(self.model_loop, params)

@@ -196,6 +196,16 @@ class ClosedLoop(ct.InterconnectedSystem):
         return self.plant.vehicle_params
 
 
+def check_closed_loop(loop) -> ClosedLoop:
+    """``loop`` if it is a :class:`ClosedLoop`, the one kind of system the casadi engine
+    compiles (:class:`~supercav_ctrl.engine.Simulator`, ``simulate(..., engine="casadi")``),
+    else ``TypeError`` naming what it got."""
+    if not isinstance(loop, ClosedLoop):
+        raise TypeError(f"the casadi engine simulates a ClosedLoop from closed_loop(), got "
+                        f"{type(loop).__name__}")
+    return loop
+
+
 def _flat_blocks(controller):
     """The controller's blocks and wiring for a flat loop, or None to wire it as one block.
 

@@ -38,7 +38,7 @@ import numpy as np
 from ..controllers.registry import describe
 from ..engine.cache import c_compiler
 from ..engine.simulator import get_simulator
-from ..loop.assembly import ClosedLoop
+from ..loop.assembly import check_closed_loop
 from ..loop.response import LoopResponse
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import InputError, check_choice, check_number
@@ -312,9 +312,7 @@ class Casadi(Backend):
         return out
 
     def simulate(self, loop, scenario, *, params=None, initial_state=None, **options):
-        if not isinstance(loop, ClosedLoop):
-            raise TypeError(f"the casadi engine simulates a ClosedLoop from closed_loop(), got "
-                            f"{type(loop).__name__}")
+        check_closed_loop(loop)
         t_start = _time.perf_counter()
         opts, chosen = self.engine_options(loop, options)
         prm = check_params(params, loop)
