@@ -240,11 +240,8 @@ def noise_block(hw: Hardware, dt: float) -> LawSystem:
     params = {**{f"noise_{n}": sd for n, sd in hw.noise}, "noise_seed": hw.seed}
 
     def numeric(p):
-        seed = p["noise_seed"]
-        if seed != int(seed) or not 0 <= seed < 2 ** 32:
-            raise ValueError(f"noise_seed = {seed!r} is invalid: must be an integer in "
-                             f"[0, 2**32)")
-        first = np.random.SeedSequence(int(seed)).generate_state(len(names)) % (_M - 1) + 1
+        seed = check_number("noise_seed", p["noise_seed"], 0, 2 ** 32, integer=True, open_high=True)
+        first = np.random.SeedSequence(seed).generate_state(len(names)) % (_M - 1) + 1
         return {"sd": tuple(float(p[f"noise_{n}"]) for n in names),
                 "first": tuple(float(v) for v in first)}
 
