@@ -299,9 +299,9 @@ def afosmc(
         (the correction factors minus 1, so that the controller is at rest at
         the zero state, python-control's default initial state) and the filter
         states.  The core's python-control parameters are the gains
-        (:data:`AFOSMC_GAINS`) and the allocation limits ``delta_e_max``,
-        ``delta_c_max`` [rad].  Attributes, for the record: ``settings``,
-        ``nominal`` (the design model).
+        (:data:`AFOSMC_GAINS`) and the allocation limits
+        ``allocation_delta_e_max``, ``allocation_delta_c_max`` [rad].
+        Attributes, for the record: ``settings``, ``nominal`` (the design model).
 
     Raises
     ------

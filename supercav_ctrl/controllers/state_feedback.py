@@ -157,9 +157,9 @@ def state_feedback(
     control.NonlinearIOSystem
         Inputs as the sliding-mode controllers; outputs ``delta_e, delta_c``,
         ``e1, e2``; no states.  python-control parameters ``gain`` (K, 2 x 4),
-        ``delta_trim`` (2) [rad] and the allocation limits ``delta_e_max``,
-        ``delta_c_max``.  Attributes, for the record: ``gain``, ``trim``,
-        ``settings``, ``nominal``.
+        ``delta_trim`` (2) [rad] and the allocation limits
+        ``allocation_delta_e_max``, ``allocation_delta_c_max``.
+        Attributes, for the record: ``gain``, ``trim``, ``settings``, ``nominal``.
 
     Raises
     ------

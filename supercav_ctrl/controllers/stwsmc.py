@@ -196,9 +196,9 @@ def stwsmc(
         delta_c`` [rad], ``s1`` [m/s], ``s2`` [rad/s], ``e1`` [m], ``e2`` [rad];
         states ``nu1`` [m/s^2], ``nu2`` [rad/s^2] (the super-twisting integrals, at
         rest at zero).  Its python-control parameters are the gains
-        (:data:`STWSMC_GAINS`) and the allocation limits ``delta_e_max``,
-        ``delta_c_max`` [rad].  Attributes, for the record: ``settings``,
-        ``nominal`` (the design model).
+        (:data:`STWSMC_GAINS`) and the allocation limits
+        ``allocation_delta_e_max``, ``allocation_delta_c_max`` [rad].
+        Attributes, for the record: ``settings``, ``nominal`` (the design model).
 
     Raises
     ------
