@@ -13,7 +13,6 @@ import itertools
 import math
 from pathlib import Path
 
-from ..model.vehicle import STATES
 from ..runs.files import markdown_table, metadata, write_json
 from ..studies.bifurcation import EQUILIBRIA_TABLE, EXTREMA_TABLE, ORBITS_TABLE, RUNS_TABLE
 
@@ -90,10 +89,9 @@ def write_bifurcation(out, results: dict, *, inputs: dict, command_line: str | N
     def rows(kind):
         return [{"gain_set": n, **row} for n, r in results.items() for row in getattr(r, kind)]
 
-    eig = [f"eig{k}_{part}" for k in range(1, len(STATES) + 1) for part in ("real", "imag")]
     files = {RUNS_TABLE.name: RUNS_TABLE.write(out, rows("runs")),
              EXTREMA_TABLE.name: EXTREMA_TABLE.write(out, rows("extrema")),
-             EQUILIBRIA_TABLE.name: EQUILIBRIA_TABLE.write(out, rows("equilibria"), eig)}
+             EQUILIBRIA_TABLE.name: EQUILIBRIA_TABLE.write(out, rows("equilibria"))}
     if any(r.orbits for r in results.values()):
         files[ORBITS_TABLE.name] = ORBITS_TABLE.write(out, rows("orbits"))
     write_figure(out / "bifurcation.png", results)

@@ -81,19 +81,21 @@ AUTHORITY = Table(
                                               "where not re-simulated)")
      for m in VERIFIED_METRICS})
 
-AUTHORITY_BETA = Table(
-    "reproduce", "authority_beta.csv",
-    "one planing x reference x deflection limit: the AFOSMC's beta trend",
-    ["planing", "reference", "delta_max", "<metric>_beta=<beta>", "overshoot_trend",
-     "rise_trend"],
-    {"planing": ("bool", "planing force on (True) or switched off (False)"),
-     "reference": ("text", "raw step, or the designed (shaped) reference"),
-     "<metric>_beta=<beta>": ("the metric's", "<metric> of the AFOSMC with beta = <beta> (beta "
-                                              "0.01, 0.05, 0.1, 0.2, 0.3; the metrics "
-                                              "overshoot, rise_time, settling_time, iae)"),
-     "overshoot_trend": ("text", "how the overshoot changes as beta grows: grows, falls, flat "
-                                 "or mixed"),
-     "rise_trend": ("text", "how the rise time changes as beta grows")})
+@table("reproduce", "authority_beta.csv",
+       "one planing x reference x deflection limit: the AFOSMC's beta trend")
+class AUTHORITY_BETA:
+    planing: bool
+    """[bool] planing force on (True) or switched off (False)"""
+    reference: str
+    """[text] raw step, or the designed (shaped) reference"""
+    delta_max: float
+    by_beta: float = "<metric>_beta=<beta>"
+    """[the metric's] <metric> of the AFOSMC with beta = <beta> (beta 0.01, 0.05, 0.1, 0.2,
+    0.3; the metrics overshoot, rise_time, settling_time, iae)"""
+    overshoot_trend: str
+    """[text] how the overshoot changes as beta grows: grows, falls, flat or mixed"""
+    rise_trend: str
+    """[text] how the rise time changes as beta grows"""
 
 
 # ----------------------------------------------------------------------------- Markdown
@@ -346,9 +348,8 @@ def write_reproduction(out, results, authority, *, inputs: dict, wall: float,
             for r in table1(results, suffix="hardware-designed")]
         tables += [(TABLE1_HARDWARE, hw_rows),
                    (SPEC_HARDWARE, spec_table(results, suffix="hardware"))]
-    betas = [k for k in (beta_rows[0] if beta_rows else {}) if "_beta=" in k]
-    tables += [(AUTHORITY, rows), (AUTHORITY_BETA, beta_rows, betas)]
-    files = {t.name: t.write(out, t_rows, *families) for t, t_rows, *families in tables}
+    tables += [(AUTHORITY, rows), (AUTHORITY_BETA, beta_rows)]
+    files = {t.name: t.write(out, t_rows) for t, t_rows in tables}
     figures = write_figures(out, results)
     verified = {(r["controller"], r["delta_max"]): {m: r[f"{m}_python_control"]
                                                      for m in VERIFIED_METRICS}

@@ -1,12 +1,12 @@
 """The tables the toolbox writes, each declared once, and the names their columns share.
 
-A table is declared by the code that writes it (or makes its rows): a :class:`Table`
-for one with families of columns (``"<every metric>"``), or a class decorated by
-:func:`table` whose fields are its columns, in order, each documented ``[unit]
-meaning``.  Every declaration registers in :data:`TABLES`; ``metadata.json`` records
-each CSV a command wrote with its columns' units and meanings (:meth:`Table.write`,
-:meth:`Table.entry`), and ``docs/outputs.md`` is generated from :data:`TABLES`
-(:mod:`supercav_ctrl.report.outputs`).
+A table is declared by the code that writes it (or makes its rows): a class decorated
+by :func:`table` whose fields are its columns (or families of columns), in order, each
+documented ``[unit] meaning``, or a :class:`Table` listing them, for one whose columns
+are mostly shared names or another table's.  Every declaration registers in
+:data:`TABLES`; ``metadata.json`` records each CSV a command wrote with its columns'
+units and meanings (:meth:`Table.write`, :meth:`Table.entry`), and ``docs/outputs.md``
+is generated from :data:`TABLES` (:mod:`supercav_ctrl.report.outputs`).
 
 A column a declaration does not document is one of the shared names
 (:func:`describe`): the status and error words, the metrics of
@@ -171,7 +171,8 @@ class Table:
     columns : list of str
         Its columns in order: names, or families in angle brackets -- ``"<every
         metric>"`` (:data:`~.metrics.METRIC_KEYS`), or one the writer gives to
-        :meth:`names` (``"<each grid name>"``, ``"pass_<requirement>"``).
+        :meth:`names` (``"<each grid name>"``, ``"pass_<requirement>"``) -- or, for one
+        written with literal text, leaves to the rows' columns it matches.
     own : dict, optional
         ``{column: (unit, meaning)}`` of the columns and families only this command's
         tables have; a family's parts (``<requirement>``) are replaced by a column's in
@@ -194,15 +195,19 @@ class Table:
         self.types = dict(types or {})
         TABLES[(command, name)] = self
 
-    def names(self, *families) -> list[str]:
+    def names(self, *families, rows=()) -> list[str]:
         """The column names: ``<every metric>`` expanded, and each other family, in
-        order, replaced by the next of ``families``."""
+        order, replaced by the next of ``families`` -- one written with literal text
+        (``eig<k>_<part>``) past those given by the columns of ``rows`` it matches, in
+        their order."""
         given, out = iter(families), []
         for c in self.columns:
             if c == "<every metric>":
                 out += METRIC_KEYS
             elif "<" in c:
-                out += list(next(given))
+                part = next(given, None)
+                out += dict.fromkeys(k for r in rows for k in r if _pattern(c).match(k)) \
+                    if part is None else list(part)
             else:
                 out.append(c)
         return out
@@ -244,7 +249,7 @@ class Table:
         ValueError
             For a row with a column the declaration does not have.
         """
-        names = self.names(*families)
+        names = self.names(*families, rows=rows)
         extra = sorted({k for r in rows for k in r} - set(names))
         if extra:
             raise ValueError(f"{self.name}: the rows have columns {extra} that its "
@@ -262,15 +267,17 @@ def table(command: str, name: str, row: str, *, sparse=()):
     Each field's documentation (a string below it, as for
     :class:`~supercav_ctrl.VehicleParams`) gives its ``[unit]`` and meaning; a field
     without one is a shared name (:func:`describe`) or another table's of the command.
-    A field typed ``... | None`` is optional: left out of the file when no row has
-    anything in it.  The class is replaced by its table (it is only the declaration),
-    which keeps the fields' types (:attr:`Table.types`: a blank row by type, for one).
+    A field whose value is a string is the family of columns it names (``eig: float =
+    "eig<k>_<part>"``, documented as a family of :class:`Table`).  A field typed
+    ``... | None`` is optional: left out of the file when no row has anything in it.
+    The class is replaced by its table (it is only the declaration), which keeps the
+    fields' types (:attr:`Table.types`: a blank row by type, for one).
     """
     def declare(cls) -> Table:
-        docs = field_docs(cls)
-        optional = [f for f, ann in cls.__annotations__.items() if "None" in str(ann)]
-        return Table(command, name, row, list(cls.__annotations__),
-                     {f: _unit_and_meaning(doc) for f, doc in docs.items()},
-                     optional=(*OPTIONAL_COLUMNS, *optional), sparse=sparse,
-                     types=cls.__annotations__)
+        column = {f: vars(cls).get(f, f) for f in cls.__annotations__}
+        types = {column[f]: str(ann) for f, ann in cls.__annotations__.items()}
+        optional = [c for c, t in types.items() if "None" in t]
+        return Table(command, name, row, types,
+                     {column[f]: _unit_and_meaning(doc) for f, doc in field_docs(cls).items()},
+                     optional=(*OPTIONAL_COLUMNS, *optional), sparse=sparse, types=types)
     return declare

@@ -57,7 +57,7 @@ from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import STATES, planing_velocity, supercav_plant
 from ..runs.batch import executor_of, local_mode, run_batch
-from ..runs.columns import Table, table
+from ..runs.columns import table
 from .dynamics import (
     FLOW_INTEGRATORS,
     MOTION_KINDS,
@@ -449,31 +449,46 @@ class EXTREMA_TABLE:
     """[m/s] an extremum of w after the transient"""
 
 
-#: ``eigenvalues.csv``: the equilibrium of each gain set and mass, and its eigenvalues.
-EQUILIBRIA_TABLE = Table(
-    "bifurcation", "eigenvalues.csv", "one gain set x mass: the equilibrium and its eigenvalues",
-    ["gain_set", "mass_kg", "mass_change_kg", "converged", "residual", "z_eq", "w_eq",
-     "theta_eq", "q_eq", "wc_eq", "planing_onset", "kink_margin", "tail_in_cavity",
-     "delta_e_eq", "delta_c_eq", "at_limit", "max_real_eig", "stable", "eig<k>_<part>"],
-    {"converged": ("bool", "the equilibrium's root solve converged"),
-     "residual": ("-", "residual of the root solve"),
-     "z_eq": ("m", "equilibrium depth deviation"),
-     "w_eq": ("m/s", "equilibrium heave velocity"),
-     "theta_eq": ("rad", "equilibrium pitch angle"),
-     "q_eq": ("rad/s", "equilibrium pitch rate"),
-     "wc_eq": ("m/s", "equilibrium transom immersion speed w_c"),
-     "planing_onset": ("m/s", "|w_c| at which the transom starts to plane"),
-     "kink_margin": ("m/s", "planing onset minus |w_c| at the equilibrium (distance to the "
-                            "kink of the planing force)"),
-     "tail_in_cavity": ("bool", "the transom is inside the cavity at the equilibrium"),
-     "delta_e_eq": ("rad", "fin deflection at the equilibrium"),
-     "delta_c_eq": ("rad", "cavitator deflection at the equilibrium"),
-     "at_limit": ("bool", "a deflection is at its limit at the equilibrium"),
-     "max_real_eig": ("1/s", "largest real part of the equilibrium's eigenvalues (nan if the "
-                             "solve failed)"),
-     "stable": ("bool", "the equilibrium is asymptotically stable"),
-     "eig<k>_<part>": ("1/s", "<part> part of eigenvalue <k> of the equilibrium (k = 1 ... 4, "
-                              "by decreasing real part; nan if the solve failed)")})
+@table("bifurcation", "eigenvalues.csv",
+       "one gain set x mass: the equilibrium and its eigenvalues")
+class EQUILIBRIA_TABLE:
+    gain_set: str
+    mass_kg: float
+    mass_change_kg: float
+    converged: bool
+    """[bool] the equilibrium's root solve converged"""
+    residual: float
+    """[-] residual of the root solve"""
+    z_eq: float
+    """[m] equilibrium depth deviation"""
+    w_eq: float
+    """[m/s] equilibrium heave velocity"""
+    theta_eq: float
+    """[rad] equilibrium pitch angle"""
+    q_eq: float
+    """[rad/s] equilibrium pitch rate"""
+    wc_eq: float
+    """[m/s] equilibrium transom immersion speed w_c"""
+    planing_onset: float
+    """[m/s] |w_c| at which the transom starts to plane"""
+    kink_margin: float
+    """[m/s] planing onset minus |w_c| at the equilibrium (distance to the kink of the
+    planing force)"""
+    tail_in_cavity: bool
+    """[bool] the transom is inside the cavity at the equilibrium"""
+    delta_e_eq: float
+    """[rad] fin deflection at the equilibrium"""
+    delta_c_eq: float
+    """[rad] cavitator deflection at the equilibrium"""
+    at_limit: bool
+    """[bool] a deflection is at its limit at the equilibrium"""
+    max_real_eig: float
+    """[1/s] largest real part of the equilibrium's eigenvalues (nan if the solve failed)"""
+    stable: bool
+    """[bool] the equilibrium is asymptotically stable"""
+    eigenvalues: float = "eig<k>_<part>"
+    """[1/s] <part> part of eigenvalue <k> of the equilibrium (k = 1 ... 4, by decreasing
+    real part; nan if the solve failed)"""
 
 
 @table("bifurcation", "orbits.csv", "one gain set x mass: the periodic orbit on the edge of "
