@@ -5,28 +5,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..runs.columns import Table
 from ..runs.files import metadata, write_json
+from ..studies.tune import HISTORY, REPORT
 from .plotting import tune_figure
 
 __all__ = ["REPORT", "HISTORY", "write_result"]
-
-#: ``report.csv``: the start and the optimum on every report scenario.
-REPORT = Table("tune", "report.csv", "one report scenario x gains x engine",
-               ["scenario", "gains", "engine", "status", "<every metric>", "wall_time", "error"],
-               {"gains": ("text", "start (the paper's gains) or tuned (the optimum)"),
-                "wall_time": ("s", "wall-clock time of the run")})
-
-#: ``history.csv``: every point the search evaluated.
-HISTORY = Table("tune", "history.csv", "one evaluation of the search, in order",
-                ["<each free name>", "<the objective>", "cost", "status"],
-                {"<each free name>": ("each name's", "the value of each --free name"),
-                 "<the objective>": ("the objective's", "the objective (iae, ise or itae) at "
-                                                        "the point"),
-                 "cost": ("unit of the objective", "penalized cost the search minimizes: the "
-                                                   "objective plus 1000 per unit relative "
-                                                   "constraint violation; 1e6 for a point "
-                                                   "that did not finish")})
 
 
 def write_result(result, out, *, command_line: str | None = None) -> list[Path]:
@@ -38,8 +21,9 @@ def write_result(result, out, *, command_line: str | None = None) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "tune.json", result.as_dict())
-    history = [{**dict(zip(result.free, h[0], strict=True)), result.objective: h[1],
-                "cost": h[2], "status": h[3]} for h in result.history]
+    names = HISTORY.names(result.free, [result.objective])
+    history = [dict(zip(names, (*values, *rest), strict=True))
+               for values, *rest in result.history]
     files = {REPORT.name: REPORT.write(out, result.report, settings=result.controller),
              HISTORY.name: HISTORY.write(out, history, result.free, [result.objective],
                                          settings=result.controller)}

@@ -28,7 +28,8 @@ Two searches (``search=``):
   gradients mean something.
 
 The files of a tuning (``tune.json``, ``report.csv``, ``history.csv``, the figure) are
-written by :func:`supercav_ctrl.report.tune.write_result`.
+written by :func:`supercav_ctrl.report.tune.write_result`; the two tables are declared
+here (:data:`REPORT`, :data:`HISTORY`), beside the result whose rows they hold.
 """
 
 from __future__ import annotations
@@ -46,13 +47,15 @@ from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
 from ..model.errors import InputError, check_choice, check_number, parse_number
 from ..model.fielddoc import document_fields
+from ..runs.columns import Table, table
 from ..runs.metrics import METRIC_KEYS
 from ..runs.points import JIT_POINTS, controller_label, evaluate
 from ..runs.simulation import run
 from .design import DesignSpace
 
 __all__ = ["tune", "TuneResult", "parse_constraint", "parse_bounds", "OBJECTIVES", "SEARCHES",
-           "default_bounds", "tuning_problem", "TuningProblem", "MAX_EVALUATIONS"]
+           "default_bounds", "tuning_problem", "TuningProblem", "MAX_EVALUATIONS", "REPORT",
+           "HISTORY"]
 
 #: Costs :func:`tune` minimizes.
 OBJECTIVES = ("iae", "ise", "itae")
@@ -102,6 +105,26 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     if not lo < hi:
         raise InputError(f"bounds {text!r}: need LO < HI")
     return name.strip(), (lo, hi)
+
+
+#: ``report.csv``: the start and the optimum on every report scenario (:attr:`TuneResult.report`).
+REPORT = Table("tune", "report.csv", "one report scenario x gains x engine",
+               ["scenario", "gains", "engine", "status", "<every metric>", "wall_time", "error"],
+               {"gains": ("text", "start (the paper's gains) or tuned (the optimum)"),
+                "wall_time": ("s", "wall-clock time of the run")})
+
+
+#: ``history.csv``: every point the search evaluated (:attr:`TuneResult.history`).
+@table("tune", "history.csv", "one evaluation of the search, in order")
+class HISTORY:
+    free: float = "<each free name>"
+    """[each name's] the value of each --free name"""
+    objective: float = "<the objective>"
+    """[the objective's] the objective (iae, ise or itae) at the point"""
+    cost: float
+    """[unit of the objective] penalized cost the search minimizes: the objective plus 1000
+    per unit relative constraint violation; 1e6 for a point that did not finish"""
+    status: str
 
 
 @document_fields(section="Attributes")
@@ -177,9 +200,8 @@ class TuneResult:
 
         pd = require_pandas()
         if table == "history":
-            columns = [*self.free, self.objective, "cost", "status"]
-            return pd.DataFrame([[*h[0], h[1], h[2], h[3]] for h in self.history],
-                                columns=columns)
+            return pd.DataFrame([[*values, *rest] for values, *rest in self.history],
+                                columns=HISTORY.names(self.free, [self.objective]))
         if table == "report":
             return pd.DataFrame(self.report)
         raise InputError(f"table = {table!r} is unknown; valid: 'history', 'report'")
