@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..runs.files import markdown_table, metadata, write_json
 from ..studies.bifurcation import EQUILIBRIA_TABLE, EXTREMA_TABLE, ORBITS_TABLE, RUNS_TABLE
+from .study_figures import file_figure
 
 __all__ = ["write_bifurcation", "summary_table", "NUMERICS"]
 
@@ -37,10 +38,8 @@ NUMERICS = {
 
 def write_figure(path, results: dict) -> None:
     """One column per gain set: w extrema, eigenvalues/Floquet, outcome counts."""
-    from matplotlib.figure import Figure  # no pyplot: no display, Agg canvas on save
-
-    fig = Figure(figsize=(5.5 * len(results), 9.5), layout="constrained")
-    axes = fig.subplots(3, len(results), sharex=True, squeeze=False, height_ratios=[3, 2, 1.4])
+    fig, axes = file_figure((5.5 * len(results), 9.5), 3, len(results), sharex=True,
+                            squeeze=False, height_ratios=[3, 2, 1.4])
     for col, (name, res) in enumerate(results.items()):
         K = res.gain
         lim = res.delta_max.as_tuple()

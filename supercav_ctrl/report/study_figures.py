@@ -9,8 +9,8 @@
   limit, with the paper's Table 1).
 
 The file writers (:func:`sweep_figures`, :func:`robust_figures`,
-:func:`authority_figure`, used by the command line, and the Bode figure of
-``fractional``) draw on a ``matplotlib.figure.Figure`` that pyplot does not keep
+:func:`authority_figure`, used by the command line, and the figures of ``fractional``
+and ``bifurcation``) draw on a ``matplotlib.figure.Figure`` that pyplot does not keep
 (:func:`file_figure`).  The robustness plots draw on
 given axes and return them; given none, they create their figure through pyplot, so
 that a notebook shows it.  All are importable from :mod:`.plotting` (``sc.plotting``)
