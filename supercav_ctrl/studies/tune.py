@@ -199,12 +199,10 @@ class TuneResult:
         from ..runs.files import require_pandas
 
         pd = require_pandas()
-        if table == "history":
-            return pd.DataFrame([[*values, *rest] for values, *rest in self.history],
-                                columns=HISTORY.names(self.free, [self.objective]))
-        if table == "report":
+        if check_choice("table", table, ("history", "report")) == "report":
             return pd.DataFrame(self.report)
-        raise InputError(f"table = {table!r} is unknown; valid: 'history', 'report'")
+        return pd.DataFrame([[*values, *rest] for values, *rest in self.history],
+                            columns=HISTORY.names(self.free, [self.objective]))
 
 
 @dataclasses.dataclass
