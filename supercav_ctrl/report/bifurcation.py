@@ -13,9 +13,9 @@ import itertools
 import math
 from pathlib import Path
 
-from ..model.vehicle import STATES
 from ..runs.files import markdown_table, metadata, write_json
 from ..studies.bifurcation import EQUILIBRIA_TABLE, EXTREMA_TABLE, ORBITS_TABLE, RUNS_TABLE
+from .study_figures import file_figure
 
 __all__ = ["write_bifurcation", "summary_table", "NUMERICS"]
 
@@ -38,10 +38,8 @@ NUMERICS = {
 
 def write_figure(path, results: dict) -> None:
     """One column per gain set: w extrema, eigenvalues/Floquet, outcome counts."""
-    from matplotlib.figure import Figure  # no pyplot: no display, Agg canvas on save
-
-    fig = Figure(figsize=(5.5 * len(results), 9.5), layout="constrained")
-    axes = fig.subplots(3, len(results), sharex=True, squeeze=False, height_ratios=[3, 2, 1.4])
+    fig, axes = file_figure((5.5 * len(results), 9.5), 3, len(results), sharex=True,
+                            squeeze=False, height_ratios=[3, 2, 1.4])
     for col, (name, res) in enumerate(results.items()):
         K = res.gain
         lim = res.delta_max.as_tuple()
@@ -90,10 +88,9 @@ def write_bifurcation(out, results: dict, *, inputs: dict, command_line: str | N
     def rows(kind):
         return [{"gain_set": n, **row} for n, r in results.items() for row in getattr(r, kind)]
 
-    eig = [f"eig{k}_{part}" for k in range(1, len(STATES) + 1) for part in ("real", "imag")]
     files = {RUNS_TABLE.name: RUNS_TABLE.write(out, rows("runs")),
              EXTREMA_TABLE.name: EXTREMA_TABLE.write(out, rows("extrema")),
-             EQUILIBRIA_TABLE.name: EQUILIBRIA_TABLE.write(out, rows("equilibria"), eig)}
+             EQUILIBRIA_TABLE.name: EQUILIBRIA_TABLE.write(out, rows("equilibria"))}
     if any(r.orbits for r in results.values()):
         files[ORBITS_TABLE.name] = ORBITS_TABLE.write(out, rows("orbits"))
     write_figure(out / "bifurcation.png", results)
