@@ -234,11 +234,11 @@ class VehiclePlant(LawSystem):
 
 
 def vehicle_coefficients(params) -> dict:
-    """``{"c": Coefficients}`` of the plant parameter ``params["vehicle"]`` (validated)."""
+    """``{"c": Coefficients}`` of ``params["vehicle"]`` (validated): the plant's parameter,
+    the design model's vehicle, a study's."""
     vp = params.get("vehicle")
     if not isinstance(vp, VehicleParams):
-        raise TypeError(f"the plant parameter 'vehicle' must be a VehicleParams, got "
-                        f"{type(vp).__name__}")
+        raise TypeError(f"vehicle must be a VehicleParams, got {type(vp).__name__}")
     return {"c": vp.coefficients}
 
 

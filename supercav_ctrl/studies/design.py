@@ -52,7 +52,7 @@ import math
 from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
 from ..controllers.registry import OUSTALOUP_AXES, call_factory, resolve_controller, takes_vehicle
 from ..loop.assembly import closed_loop
-from ..loop.hardware import Hardware
+from ..loop.hardware import ACTUATOR_PARAMS, Hardware
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
 from ..model.errors import InputError, check_number
@@ -252,7 +252,7 @@ class DesignSpace:
         if lim != self.delta_max:
             if not all(math.isfinite(x) for x in lim.as_tuple()):
                 raise InputError("deflection limits in a study must be finite")
-            params["actuator_delta_e_max"], params["actuator_delta_c_max"] = lim.as_tuple()
+            params.update(zip(ACTUATOR_PARAMS, lim.as_tuple(), strict=True))
             if ALLOCATION_PARAMS[0] in self._params:  # the controller allocates within them
                 params.update(zip(ALLOCATION_PARAMS, lim.as_tuple(), strict=True))
         flown = self.vehicle.replace(**vehicle) if vehicle else self.vehicle
