@@ -262,7 +262,8 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     check_number("mass_change: seed", seed, 0, integer=True, strict=True)
     check_number("mass_change: small", small, 0, 1, open_high=True)  # fractions of the mass
     check_number("mass_change: large", large, 0, 1, open_high=True)
-    check_number("mass_change: interval", interval, 0, open_low=True, unit="s")
+    if not interval > 0:
+        raise InputError(f"mass_change: interval = {interval!r} s must be > 0")
     base = step(**{k: kwargs.pop(k) for k in list(kwargs)
                    if k in ("depth", "shape", "time", "pitch", "duration")})
     rng = np.random.default_rng(seed)
