@@ -204,3 +204,14 @@ def test_state_feedback_baseline_leaves_a_payload_error():
     m = compute_metrics(resp)
     assert abs(signals(resp)["z"][-1] - 3.0) < 0.5
     assert m["steady_state_error"] > 0.3  # no integral action: the heavier vehicle sinks
+
+
+def test_a_controller_named_like_the_sensor_block_is_refused():
+    """"sensor" is the loop's noise block: a controller of that name would be renamed
+    sensor_1 by python-control, silently."""
+    from supercav_ctrl.model.errors import InputError
+
+    ctrl = sc.state_feedback()
+    ctrl.name = "sensor"
+    with pytest.raises(InputError, match="rename the controller: 'sensor'"):
+        closed_loop(ctrl, hardware=sc.Hardware(noise={"z": 0.01}))

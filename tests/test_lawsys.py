@@ -69,3 +69,18 @@ def test_digital_loop_runs_one_rk4_sample_per_step():
         disc.rk4 = real
     samples = resp.time.size
     assert count[0] <= samples
+
+
+def test_discretize_refuses_a_transfer_function_and_keeps_a_static_block():
+    """A TransferFunction is not an IO block the loop samples (it has no states to read): a
+    TypeError, not a 1/(z + 1) with the continuous coefficients."""
+    import control as ct
+    import pytest
+
+    from supercav_ctrl.model.discretize import discretize
+
+    with pytest.raises(TypeError, match="TransferFunction"):
+        discretize(ct.tf([1], [1, 1]), 0.1)
+    gain = ct.ss([], [], [], [[2.0]], name="gain")
+    held = discretize(gain, 0.1)
+    assert held.dt == 0.1 and held.nstates == 0 and float(held.D[0, 0]) == 2.0

@@ -179,3 +179,11 @@ def test_a_scenario_given_its_schedule_as_lists_is_the_same_hashable_scenario():
     b = sc.Scenario(mass_schedule=((0.0, 0.5), (2.0, -1.0)))
     assert a == b and hash(a) == hash(b) and a.mass_schedule == ((0.0, 0.5), (2.0, -1.0))
     assert a.as_dict()["mass_schedule"] == [[0.0, 0.5], [2.0, -1.0]]
+
+
+def test_mass_change_with_an_infinite_interval_keeps_the_paper_steps_only():
+    """interval = inf: no random changes, only the paper's two (5 s and 7 s)."""
+    s = scenarios.mass_change(interval=math.inf)
+    assert [t for t, _ in s.mass_schedule] == [5.0, 7.0]
+    with pytest.raises(ValueError, match="interval"):
+        scenarios.mass_change(interval=0.0)

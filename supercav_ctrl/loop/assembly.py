@@ -74,7 +74,7 @@ LOOP_SIGNALS = (*PLANT_OUTPUTS, *REFERENCE_SIGNALS, *ENVIRONMENT_SIGNALS)
 SIGNAL_UNITS = {name: (s.unit, s.meaning) for name, s in SIGNALS.items() if name != "time"}
 
 #: Names of the loop's own blocks.
-_RESERVED = ("reference", "environment", "delay", "actuator", "vehicle")
+_RESERVED = ("reference", "environment", "delay", "actuator", "vehicle", "sensor")
 
 
 # ----------------------------------------------------------------------------- blocks

@@ -125,7 +125,8 @@ def discretize(sys, sample_time: float):
 
         out.updfcn, out.outfcn = updfcn, outfcn  # (the copy keeps settings, nominal, ...)
         return out
-    if _rule(sys) == "static":  # any kind of block: the same outputs, at the samples
+    if isinstance(sys, ct.NonlinearIOSystem) and _rule(sys) == "static":  # any IO block: the
+        # same outputs, at the samples (a TransferFunction has no states to ask: refused below)
         out = copy.copy(sys)
         out.dt = Ts
         return out

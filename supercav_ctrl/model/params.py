@@ -122,8 +122,8 @@ class VehicleParams:
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self):
-        for name, (unit, _meaning) in _FIELDS.items():
-            value = getattr(self, name)
+        for name in (f.name for f in dataclasses.fields(self)):  # a field without a row: KeyError
+            unit, value = _FIELDS[name][0], getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise TypeError(f"VehicleParams.{name} must be a real number, got {value!r}")
             if not math.isfinite(value):

@@ -81,6 +81,7 @@ AUTHORITY = Table(
                                               "where not re-simulated)")
      for m in VERIFIED_METRICS})
 
+
 @table("reproduce", "authority_beta.csv",
        "one planing x reference x deflection limit: the AFOSMC's beta trend")
 class AUTHORITY_BETA:
