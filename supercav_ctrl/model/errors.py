@@ -10,11 +10,13 @@ line reports it as one line with exit code 2, and lets any other exception
 
 from __future__ import annotations
 
+import contextlib
 import math
 import numbers
+from collections.abc import Mapping
 
 __all__ = ["InputError", "OutputError", "check_choice", "check_number", "allowed",
-           "parse_number"]
+           "parse_number", "at_point"]
 
 
 class InputError(ValueError):
@@ -73,3 +75,14 @@ def parse_number(text: str, where: str) -> float:
         return float(text)
     except ValueError:
         raise InputError(f"{where}: {text.strip()!r} is not a number") from None
+
+
+@contextlib.contextmanager
+def at_point(values: Mapping, errors=ValueError):
+    """Raise an ``errors`` raised inside as an ``InputError`` naming the point ``values``
+    (``point NAME = VALUE, ...: MESSAGE``): the one wording of a bad point."""
+    try:
+        yield
+    except errors as exc:
+        where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+        raise InputError(f"point {where}: {exc}") from None

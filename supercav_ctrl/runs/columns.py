@@ -204,12 +204,14 @@ class Table:
         for c in self.columns:
             if c == "<every metric>":
                 out += METRIC_KEYS
-            elif "<" in c:
-                part = next(given, None)
-                out += dict.fromkeys(k for r in rows for k in r if _pattern(c).match(k)) \
-                    if part is None else list(part)
-            else:
+            elif "<" not in c:
                 out.append(c)
+            elif (part := next(given, None)) is not None:  # a family, given its names
+                out += list(part)
+            else:  # written with literal text: the columns of rows it matches
+                if (pattern := _pattern(c)) is None:
+                    raise ValueError(f"{self.name}: the family {c!r} needs its names")
+                out += dict.fromkeys(k for r in rows for k in r if pattern.match(k))
         return out
 
     def describe(self, column: str, *, settings=None) -> dict:

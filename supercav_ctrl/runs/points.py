@@ -30,7 +30,7 @@ from ..engine.cache import c_compiler
 from ..engine.failures import quiet_stderr, short_error
 from ..engine.simulator import get_simulator
 from ..model.domain import SimulationDiverged, SimulationFailed
-from ..model.errors import InputError
+from ..model.errors import at_point
 from .backends import BACKENDS
 from .batch import local_mode, run_batch
 from .metrics import METRIC_KEYS, METRIC_ROWS
@@ -38,23 +38,12 @@ from .simulation import measure
 from .store import STATUSES, TableStore, format_cell, parse_cell, text_columns
 
 __all__ = ["JIT_POINTS", "plan", "evaluate_chunk", "evaluate", "study", "numerics_of",
-           "lost_point", "controller_label", "study_signature", "at_point"]
+           "lost_point", "controller_label", "study_signature"]
 
 #: From how many runs a study compiles its fixed-step simulator to C (``jit``: about
 #: 2.4 s once, 0.4 s from the disk cache; it pays from about 170 runs on one core).  A
 #: continuous loop runs compiled to C by the engine's own integrator anyway.
 JIT_POINTS = 200
-
-
-@contextlib.contextmanager
-def at_point(values: Mapping, errors=ValueError):
-    """Raise an ``errors`` raised inside as an ``InputError`` naming the point ``values``
-    (``point NAME = VALUE, ...: MESSAGE``): the one wording of a bad point."""
-    try:
-        yield
-    except errors as exc:
-        where = ", ".join(f"{k} = {v!r}" for k, v in values.items())
-        raise InputError(f"point {where}: {exc}") from None
 
 
 def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
@@ -141,18 +130,18 @@ def evaluate_chunk(runners, items, threads: int = 1) -> list[tuple[int, dict]]:
             res = {**measure(fly, scen, delta_max=lim, vehicle=vehicle, variant=variant),
                    "status": "ok", "error": ""}
         except SimulationDiverged as exc:
-            res = {**lost_point(index, str(exc)), "status": "diverged"}
+            res = lost_point(index, str(exc), "diverged")
         except SimulationFailed as exc:
             res = lost_point(index, f"the solver stopped: {exc.message}")
         out.append((index, res))
     return out
 
 
-def lost_point(index, reason: str) -> dict:
-    """The result of a point that did not finish: every metric NaN, ``failed`` and
-    ``reason`` (a point whose worker died twice running it; evaluate_chunk's point that
-    diverged, as ``diverged``, or that the solver gave up on)."""
-    return {**dict.fromkeys(METRIC_KEYS, math.nan), "status": "failed", "error": reason}
+def lost_point(index, reason: str, status: str = "failed") -> dict:
+    """The result of a point that did not finish: every metric NaN, ``status`` and ``reason``
+    (``failed``: a point whose worker died twice running it, or that the solver gave up on;
+    ``diverged``)."""
+    return {**dict.fromkeys(METRIC_KEYS, math.nan), "status": status, "error": reason}
 
 
 def evaluate(space, points, *, jobs: int = 1, engine_options: Mapping | None = None) -> list:

@@ -230,7 +230,7 @@ class BifurcationSettings(SettingsMixin):
                   "edge_horizon"):
             check_number(f"BifurcationSettings.{f}", getattr(self, f), 0, open_low=True)
         check_number("BifurcationSettings.transient", self.transient, 0, self.duration,
-                     open_high=True, unit="s")
+                     open_high=True, unit="s (the upper end is the duration)")
         check_number("BifurcationSettings.output_dt", self.output_dt, 0,
                      (self.duration - self.transient) / 20, open_low=True, unit="s")
         check_number("BifurcationSettings.seeds", self.seeds, 1, MAX_SEEDS, strict=True)

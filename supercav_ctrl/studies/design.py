@@ -55,10 +55,9 @@ from ..loop.assembly import closed_loop
 from ..loop.hardware import ACTUATOR_PARAMS, Hardware
 from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
-from ..model.errors import InputError, check_number
+from ..model.errors import InputError, at_point, check_number
 from ..model.params import VehicleParams
 from ..model.vehicle import supercav_plant, vehicle_coefficients
-from ..runs.points import at_point
 
 __all__ = ["DesignSpace", "Point", "LIMIT_AXES", "SCENARIO_AXES", "INTEGER_AXES",
            "VEHICLE_FIELDS", "ACTUATOR_AXES"]
