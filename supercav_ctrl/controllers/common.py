@@ -17,7 +17,7 @@ from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
-from ..model.vehicle import check_variant, depth_rate, vehicle_coefficients, vehicle_rhs
+from ..model.vehicle import check_variant, check_vehicle, depth_rate, vehicle_rhs
 
 __all__ = [
     "SWITCHING",
@@ -120,14 +120,14 @@ class NominalModel:
     ------
     TypeError
         If ``vehicle`` is not a :class:`VehicleParams` (the plant's check of its parameter,
-        :func:`~supercav_ctrl.model.vehicle.vehicle_coefficients`).
+        :func:`~supercav_ctrl.model.vehicle.check_vehicle`).
     ValueError
         If B_s is singular (both surfaces must act on depth and pitch independently).
     """
 
     def __init__(self, vehicle: VehicleParams | None = None, variant: str = "dk"):
         self.vehicle = vehicle or VehicleParams()
-        self.c = vehicle_coefficients({"vehicle": self.vehicle})["c"]  # the plant's one check
+        self.c = check_vehicle(self.vehicle).coefficients
         self.variant = check_variant(variant)
         self._c_mass = self.c._replace(g=0.0)  # the part that scales with 1/mass
         x0 = np.zeros(4)

@@ -50,6 +50,7 @@ __all__ = [
     "supercav_plant",
     "VehiclePlant",
     "vehicle_coefficients",
+    "check_vehicle",
     "Trim",
     "trim",
     "linearize",
@@ -233,13 +234,17 @@ class VehiclePlant(LawSystem):
         return self.structure[2]
 
 
+def check_vehicle(vehicle) -> VehicleParams:
+    """``vehicle`` if it is a :class:`VehicleParams`, else the one ``TypeError`` saying so (the
+    plant's parameter, the design model's vehicle, a study's)."""
+    if not isinstance(vehicle, VehicleParams):
+        raise TypeError(f"vehicle must be a VehicleParams, got {type(vehicle).__name__}")
+    return vehicle
+
+
 def vehicle_coefficients(params) -> dict:
-    """``{"c": Coefficients}`` of ``params["vehicle"]`` (validated): the plant's parameter,
-    the design model's vehicle, a study's."""
-    vp = params.get("vehicle")
-    if not isinstance(vp, VehicleParams):
-        raise TypeError(f"vehicle must be a VehicleParams, got {type(vp).__name__}")
-    return {"c": vp.coefficients}
+    """``{"c": Coefficients}`` of the plant parameter ``params["vehicle"]`` (checked)."""
+    return {"c": check_vehicle(params.get("vehicle")).coefficients}
 
 
 @renamed(params="vehicle")
@@ -296,7 +301,7 @@ def supercav_plant(
     ['z', 'w', 'theta', 'q']
     """
     vehicle = vehicle or VehicleParams()
-    vehicle_coefficients({"vehicle": vehicle})  # the one check of the plant's parameter
+    check_vehicle(vehicle)
     check_variant(variant)
 
     def law(t, x, u, p, ops):

@@ -190,15 +190,15 @@ def study_signature(controller, space, settings: Mapping | None,
 
 
 def study(space, values: list, *, table, names: tuple, columns: list, row, signature: dict,
-          keys=None, text=None, out=None, resume: bool = False,
+          keys=None, out=None, resume: bool = False,
           jobs: int = 1, executor: str = "local", parallel: str = "auto",
           scheduler: str | None = None, chunk: int | None = None, jit: bool | None = None,
           progress: str | None = None, callback=None, metadata: Mapping | None = None,
           engine_options: Mapping | None = None):
     """The points ``values`` (``{name: value}`` dicts) of ``space`` as a study's table.
 
-    ``row(index, result)`` makes a point's row of ``columns`` (``names`` identify it;
-    ``text`` hold words: by default those ``table`` declares in unit ``text``); with
+    ``row(index, result)`` makes a point's row of ``columns`` (``names`` identify it; those
+    ``table`` declares in unit ``text`` hold words, :func:`~.store.text_columns`); with
     ``out``, the table is written as chunks finish (:class:`~.store.TableStore` of the
     declaration ``table``, ``signature`` the study's, ``resume`` skipping the points it
     holds).  Returns ``(rows, meta, store)``: the rows in order (numbers as floats), what
@@ -207,8 +207,8 @@ def study(space, values: list, *, table, names: tuple, columns: list, row, signa
     (:meth:`~.store.TableStore.metadata`).
     """
     keys = keys or [tuple(format_cell(v[n]) for n in names) for v in values]
-    text = text_columns(table, columns) if text is None else tuple(text)
-    store = TableStore(out, table, signature, columns, names, resume, row, text=text) \
+    text = text_columns(table, columns)
+    store = TableStore(out, table, signature, columns, names, resume, row) \
         if out is not None else None
     done = store.done(keys) if store is not None else {}
     todo = [i for i, k in enumerate(keys) if k not in done]

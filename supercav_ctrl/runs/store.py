@@ -134,18 +134,17 @@ class TableStore:
         Continue the study in ``out``.
     row : callable ``row(key, result) -> dict``
         A point's table row from its result.
-    text : tuple of str, optional
-        The columns that hold words (default: those ``table`` declares in unit ``text``,
-        :func:`text_columns`); the others must hold numbers for a resume to accept the
-        file.
+
+    The columns ``table`` declares in unit ``text`` hold words (:func:`text_columns`); the
+    others must hold numbers for a resume to accept the file.
     """
 
     def __init__(self, out, table, signature: dict, columns: list, names: tuple,
-                 resume: bool, row, *, text=None):
+                 resume: bool, row):
         self.out = Path(out)
         self.table, self.row = table, row
         self.signature, self.columns, self.names = signature, list(columns), names
-        self.text = text_columns(table, self.columns) if text is None else tuple(text)
+        self.text = text_columns(table, self.columns)
         self.command = table.command
         self.path = self.out / table.name
         self.meta = self.out / "metadata.json"

@@ -57,7 +57,7 @@ from ..loop.scenarios import Scenario, make_scenario
 from ..model.deprecation import renamed
 from ..model.errors import InputError, at_point, check_number
 from ..model.params import VehicleParams
-from ..model.vehicle import supercav_plant, vehicle_coefficients
+from ..model.vehicle import check_vehicle, supercav_plant
 
 __all__ = ["DesignSpace", "Point", "LIMIT_AXES", "SCENARIO_AXES", "INTEGER_AXES",
            "VEHICLE_FIELDS", "ACTUATOR_AXES"]
@@ -131,8 +131,7 @@ class DesignSpace:
         settings = dict(settings or {})
         self.sample_time = settings.pop("sample_time", None)
         self.hardware = settings.pop("hardware", None)  # closed_loop checks it is a Hardware
-        self.vehicle = vehicle if vehicle is not None else VehicleParams()
-        vehicle_coefficients({"vehicle": self.vehicle})  # the plant's check: a VehicleParams
+        self.vehicle = check_vehicle(vehicle if vehicle is not None else VehicleParams())
         self.nominal = nominal if nominal is not None else self.vehicle
         self.variant, self.planing = variant, planing
         self.system, self.spec, self.factory = resolve_controller(
