@@ -390,11 +390,9 @@ class _Builder:
                                   _own(sub, eff))
             feed = bool(sub.ninputs) and bool(out) and ca.depends_on(ca.vertcat(*out), ui_sym)
             parts.append({"u_sym": ui_sym, "upd": upd, "out": out, "feed": feed})
-        n_out = sum(s.noutputs for s in subs)
         owner = [i for i, s in enumerate(subs) for _ in range(s.noutputs)]
         cmap, imap = np.asarray(sys.connect_map), np.asarray(sys.input_map)
-        Y = [None] * n_out
-        U = [None] * cmap.shape[0]
+        Y = [None] * len(owner)
 
         def inputs_of(i):
             off = sys.input_offset[i]
@@ -425,13 +423,10 @@ class _Builder:
                 out = substituted(i, out, inputs_of(i))
             o = sys.output_offset[i]
             Y[o:o + len(out)] = out
-        upd_all = []
-        for i, sub in enumerate(subs):
-            ui = inputs_of(i)
-            off = sys.input_offset[i]
-            U[off:off + sub.ninputs] = ui
-            upd_all += substituted(i, parts[i]["upd"], ui)
-        ylist = Y + U
+        # every block's inputs, in the order of the interconnection's input signals
+        U = [inputs_of(i) for i in range(len(subs))]
+        upd_all = [v for i, ui in enumerate(U) for v in substituted(i, parts[i]["upd"], ui)]
+        ylist = Y + [v for ui in U for v in ui]
         return upd_all, [ca.SX(_weighted(row, ylist)) for row in np.asarray(sys.output_map)]
 
 
@@ -480,10 +475,9 @@ class CompiledSystem:
             u = ca.SX.sym("u", sys.ninputs)
             us = [u[i] for i in range(sys.ninputs)]
             b.exogenous.append(("", "input", tuple(sys.input_labels), u))
-        if isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace):
-            upd, out = b._ic(sys, "", xs, us, _own(sys, params))
-        else:
-            upd, out = b.block(sys, sys.name, xs, us, _own(sys, params))
+        # the paths (and parameter names) of an interconnection start at its blocks' names
+        ic = isinstance(sys, ct.InterconnectedSystem) and not isinstance(sys, ct.StateSpace)
+        upd, out = b.block(sys, "" if ic else sys.name, xs, us, _own(sys, params))
         self.exogenous = tuple((path, kind, labels) for path, kind, labels, _ in b.exogenous)
         self.nr = sum(len(labels) for _, _, labels in self.exogenous)
         r = ca.vertcat(*[sym for *_, sym in b.exogenous])
