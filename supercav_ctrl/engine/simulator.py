@@ -42,6 +42,7 @@ is :class:`~supercav_ctrl.runs.backends.Casadi`'s (the cache of simulators is
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import time as _time
 import uuid
@@ -406,12 +407,10 @@ class Simulator:
         p = ca.MX.sym("p", self.np)
         if not self.fixed_step:
             S = ca.MX.sym("s", len(_SEGMENT_ROWS), len(self.segments))
-            Xs, Ys = [], []
-            for X, tk, P in self.chain(x0, p, S, self._cvodes(jit)):
-                Ys.append(self._output_map(idx, tk.size, jit)(ca.DM(tk[None, :]), X, P))
-                Xs.append(X)
-            X = ca.horzcat(*Xs)
-            Y = ca.horzcat(*Ys)
+            pieces = self.chain(x0, p, S, self._cvodes(jit))
+            X = ca.horzcat(*[Xk for Xk, _tk, _P in pieces])
+            Y = ca.horzcat(*[self._output_map(idx, tk.size, jit)(ca.DM(tk[None, :]), Xk, P)
+                             for Xk, tk, P in pieces])
             outs = [ca.densify(X), ca.densify(Y)] if states else [ca.densify(Y)]
             return ca.Function("closed_loop_run", [x0, p, S], outs)
         K = self.block_steps
@@ -527,12 +526,9 @@ class Simulator:
                 good = tout[:m][tout[:m] < t]
                 if good.size:  # the grid before the failure, integrated again
                     part = self._integrator("partial", local_times(good, a))
-                    try:
-                        with quiet_casadi():
-                            cols.append(part(x0=xa, p=P)["xf"].full())
+                    with contextlib.suppress(RuntimeError), quiet_casadi():
+                        cols.append(part(x0=xa, p=P)["xf"].full())
                         times.append(good)
-                    except RuntimeError:
-                        pass
                 return t, np.concatenate(times), np.hstack(cols)
             xa = X[:, -1]
             times.append(tout[:m])
