@@ -92,8 +92,10 @@ static void solve(const Ctx *c, double *b) {
     }
 }
 
-/* D[:order+1] <- (R U)^T D[:order+1] (scipy's change_D); D has rows of length n. */
-static void change_D(int n, double *D, int order, double factor) {
+/* D[:order+1] <- (R U)^T D[:order+1] (scipy's change_D); D has rows of length n.  A new step
+ * size: the count of steps of equal size starts again (scipy's n_equal_steps = 0). */
+static void change_D(int n, double *D, int order, double factor, int *n_equal) {
+    *n_equal = 0;
     double R[MAX_ORDER + 1][MAX_ORDER + 1], U[MAX_ORDER + 1][MAX_ORDER + 1];
     double RU[MAX_ORDER + 1][MAX_ORDER + 1], tmp[MAX_ORDER + 1];
     for (int pass = 0; pass < 2; pass++) {
@@ -192,9 +194,8 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
         if (since >= max_steps) { rc = NDF_TOO_MANY_STEPS; goto done; }
         double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
         if (h_abs < min_step) {
-            change_D(n, D, order, min_step / h_abs);
+            change_D(n, D, order, min_step / h_abs, &n_equal);
             h_abs = min_step;
-            n_equal = 0;
         }
         int current_jac = 0, accepted = 0, n_iter = 0;
         double t_new = t, h, error_norm = 0.0, safety = 0.9;
@@ -203,8 +204,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
             t_new = t + h_abs;
             if (t_new > t_bound) {
                 t_new = t_bound;
-                change_D(n, D, order, fabs(t_new - t) / h_abs);
-                n_equal = 0;
+                change_D(n, D, order, fabs(t_new - t) / h_abs, &n_equal);
                 have_lu = 0;
             }
             h = t_new - t;
@@ -256,8 +256,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
             }
             if (!converged) {
                 h_abs *= 0.5;
-                change_D(n, D, order, 0.5);
-                n_equal = 0;
+                change_D(n, D, order, 0.5, &n_equal);
                 have_lu = 0;
                 continue;
             }
@@ -267,8 +266,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
             if (error_norm > 1) {
                 double factor = fmax(MIN_FACTOR, safety * pow(error_norm, -1.0 / (order + 1)));
                 h_abs *= factor;
-                change_D(n, D, order, factor);
-                n_equal = 0;
+                change_D(n, D, order, factor, &n_equal);
             } else {
                 accepted = 1;
             }
@@ -296,8 +294,7 @@ int ndf_segment(int n, const double *x0, const double *P, int nrec, const double
             if (fp > best) { best = fp; delta = 1; }
             order += delta;
             h_abs *= fmin(MAX_FACTOR, safety * best);
-            change_D(n, D, order, fmin(MAX_FACTOR, safety * best));
-            n_equal = 0;
+            change_D(n, D, order, fmin(MAX_FACTOR, safety * best), &n_equal);
             have_lu = 0;
         }
         /* the records in (t_old, t]: the step's polynomial, as scipy's dense output (built
