@@ -279,14 +279,10 @@ class Simulator:
     def _cvodes(self, jit: bool) -> list:
         """The cvodes integrators of the segments, compiled to C if ``jit`` (built once)."""
         if jit not in self._integrators:
-            shared: dict = {}
-            out = []
-            for a, _b, tout, _e in self.segments:
-                local = tuple(local_times(tout, a))
-                if local not in shared:
-                    shared[local] = self._integrator(f"segment{len(shared)}", local, jit)
-                out.append(shared[local])
-            self._integrators[jit] = out
+            grids = [tuple(local_times(tout, a)) for a, _b, tout, _e in self.segments]
+            shared = {grid: self._integrator(f"segment{k}", grid, jit)  # one per distinct grid
+                      for k, grid in enumerate(dict.fromkeys(grids))}
+            self._integrators[jit] = [shared[grid] for grid in grids]
         return self._integrators[jit]
 
     def _integrator(self, name: str, grid, jit: bool = False):
