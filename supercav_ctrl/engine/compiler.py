@@ -394,10 +394,13 @@ class _Builder:
         cmap, imap = np.asarray(sys.connect_map), np.asarray(sys.input_map)
         Y = [None] * len(owner)
 
+        def rows_of(i):
+            """Block ``i``'s input signals: its rows of the connection and input maps."""
+            return range(sys.input_offset[i], sys.input_offset[i] + subs[i].ninputs)
+
         def inputs_of(i):
-            off = sys.input_offset[i]
             return [ca.densify(ca.SX(_weighted(imap[k], u, _weighted(cmap[k], Y))))
-                    for k in range(off, off + subs[i].ninputs)]
+                    for k in rows_of(i)]
 
         def substituted(i, exprs, ui):
             """Block ``i``'s ``exprs`` with its input symbols replaced by its inputs ``ui``."""
@@ -405,12 +408,8 @@ class _Builder:
             return [v[k] for k in range(len(exprs))]
 
         # a block with direct feedthrough needs the outputs of the blocks feeding it first
-        needs = {i: set() for i in range(len(subs))}
-        for i, sub in enumerate(subs):
-            if parts[i]["feed"]:
-                off = sys.input_offset[i]
-                needs[i] = {owner[j] for k in range(off, off + sub.ninputs)
-                            for j in np.flatnonzero(cmap[k])}
+        needs = {i: {owner[j] for k in rows_of(i) for j in np.flatnonzero(cmap[k])}
+                 if parts[i]["feed"] else set() for i in range(len(subs))}
         try:
             order = list(graphlib.TopologicalSorter(needs).static_order())
         except graphlib.CycleError as exc:  # its cycle runs from a block to what it feeds
