@@ -514,10 +514,9 @@ class Simulator:
                 with quiet_casadi():
                     X = integ(x0=xa, p=P)["xf"].full()
             except RuntimeError:
-                try:
+                t = a  # where cvodes got to, if it says so
+                with contextlib.suppress(RuntimeError):
                     t = a + float(integ.stats().get("tcur", 0.0))
-                except RuntimeError:
-                    t = a
                 t = t if np.isfinite(t) else a
                 good = tout[:m][tout[:m] < t]
                 if good.size:  # the grid before the failure, integrated again
