@@ -149,15 +149,14 @@ def plot_bifurcation(result, axes=None, *, label: str | None = None, paper_band=
                 [(m, w) for m, w, s in orbit_w if s == stable],
                 dict(s=14, marker="o", edgecolors="C3", facecolors="C3" if stable else "none"))
                for stable in (False, True)]
+    div = sorted({r["mass_kg"] for r in result.runs if r["classification"] == "diverged"})
+    groups.append(("diverged (some ICs)", [(m, 0.97) for m in div],  # along the top
+                   dict(marker="x", color="0.5", transform=ax1.get_xaxis_transform(),
+                        clip_on=False)))
     for name, pts, st in groups:
         if pts:
             m, w = np.array(pts).T
             arts.append(ax1.scatter(m, w, label=name, **st))
-    div = sorted({r["mass_kg"] for r in result.runs if r["classification"] == "diverged"})
-    if div:
-        arts.append(ax1.scatter(div, [0.97] * len(div), marker="x", color="0.5",
-                                transform=ax1.get_xaxis_transform(), clip_on=False,
-                                label="diverged (some ICs)"))
     onset = result.equilibria[0]["planing_onset"] if result.equilibria else math.nan
     w_all = [abs(e["w"]) for e in result.extrema] + [abs(w) for _, w, _ in orbit_w]
     if w_all and max(w_all) > 0.5 * onset:

@@ -84,15 +84,12 @@ def write_bifurcation(out, results: dict, *, inputs: dict, command_line: str | N
     tables, ``bifurcation.png`` and ``metadata.json`` (``inputs``: what the command was
     given).  ``orbits.csv`` only with edge tracking.  Returns the names written."""
     out = Path(out)
-
-    def rows(kind):
-        return [{"gain_set": n, **row} for n, r in results.items() for row in getattr(r, kind)]
-
-    files = {RUNS_TABLE.name: RUNS_TABLE.write(out, rows("runs")),
-             EXTREMA_TABLE.name: EXTREMA_TABLE.write(out, rows("extrema")),
-             EQUILIBRIA_TABLE.name: EQUILIBRIA_TABLE.write(out, rows("equilibria"))}
-    if any(r.orbits for r in results.values()):
-        files[ORBITS_TABLE.name] = ORBITS_TABLE.write(out, rows("orbits"))
+    files = {}
+    for kind, tab in (("runs", RUNS_TABLE), ("extrema", EXTREMA_TABLE),
+                      ("equilibria", EQUILIBRIA_TABLE), ("orbits", ORBITS_TABLE)):
+        rows = [{"gain_set": n, **row} for n, r in results.items() for row in getattr(r, kind)]
+        if rows or kind != "orbits":  # no orbits without edge tracking
+            files[tab.name] = tab.write(out, rows)
     write_figure(out / "bifurcation.png", results)
     outputs = [*files, "bifurcation.png", "metadata.json"]
     numerics = next(iter(results.values())).numerics
