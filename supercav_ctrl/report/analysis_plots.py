@@ -30,9 +30,7 @@ def _fit_ylim(ax, lo, hi):
     peak = 0.0
     for line in ax.get_lines():
         x, y = (np.asarray(v, dtype=float) for v in line.get_data())
-        inside = (x >= lo) & (x <= hi)
-        if inside.any():
-            peak = max(peak, float(np.max(np.abs(y[inside]))))
+        peak = max(peak, float(np.abs(y[(x >= lo) & (x <= hi)]).max(initial=0.0)))
     if peak > 0:
         ax.set_ylim(-1.25 * peak, 1.25 * peak)
 
