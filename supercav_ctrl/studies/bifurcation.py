@@ -145,17 +145,15 @@ def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "d
     lim = s.delta_max if isinstance(delta_max, str) and delta_max == "default" else \
         ActuatorLimits.coerce(delta_max)
     ctrl = state_feedback(vehicle, variant=variant, settings=s.replace(delta_max=lim), gain=gain)
-    loop = closed_loop(ctrl, supercav_plant(vehicle, variant=variant, planing=planing),
-                       delta_max=lim)
+    # the loop's actuators take the controller's limits, lim
+    loop = closed_loop(ctrl, supercav_plant(vehicle, variant=variant, planing=planing))
     compiled = compile_system(loop)
     p0 = compiled.pack(loop)
     x = ca.SX.sym("x", compiled.nx)
     dm = ca.SX.sym("dm")
-    exo = []
-    for _path, kind, labels in compiled.exogenous:  # hold depth 0; the payload is dm
-        exo += [dm if (kind == "environment" and name == "mass_change") else 0.0
-                for name in labels]
-    r = ca.vertcat(*exo)
+    r = ca.vertcat(*[dm if (kind == "environment" and name == "mass_change") else 0.0
+                     for _path, kind, labels in compiled.exogenous  # hold depth 0; payload dm
+                     for name in labels])
     f = ca.Function("closed_loop_flow", [x, dm], [compiled.update(0.0, x, r, p0)])
     y = compiled.output(0.0, x, r, p0)
     rows = compiled.output_labels
