@@ -22,7 +22,7 @@ Columns are declared in :mod:`supercav_ctrl.studies.bifurcation` (``docs/outputs
 
 from __future__ import annotations
 
-from ..model.errors import parse_number
+from ..model.errors import check_choice, parse_number
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.bifurcation import summary_table, write_bifurcation
@@ -130,9 +130,8 @@ def _limits(text: str):
 
 def _params(items: list[str]) -> VehicleParams:
     changes = number_settings(items, "--param")
-    if bad := sorted(set(changes) - set(VEHICLE_FIELDS)):
-        raise UsageError(f"--param {bad[0]!r} is invalid: NAME is one of "
-                         + ", ".join(sorted(VEHICLE_FIELDS)))
+    for name in changes:
+        checked("--param", check_choice, "NAME", name, sorted(VEHICLE_FIELDS))
     return VehicleParams(**changes)
 
 
