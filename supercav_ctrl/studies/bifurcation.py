@@ -561,17 +561,16 @@ def _at_limit(flow, de, dc, tol):
 
 
 def _grid_runs(shared, items, _threads) -> list:
-    """The batch's work: each ``((mass index, seed), (mass, dm, seed, x0, equilibrium))``
-    flown by :func:`_grid_run`."""
+    """The batch's work (``shared``: the flow, the settings and the simulation options): each
+    ``((mass index, seed), (mass, dm, seed, x0, equilibrium))`` flown by :func:`_grid_run`."""
     return [(key, _grid_run(*shared, *item)) for key, item in items]
 
 
-def _grid_run(flow, s, stop, mass, dm, k, x0, eq) -> tuple[dict, list]:
-    """One initial condition flown, classified, its orbit refined: its row of
-    ``bifurcation.csv`` and its extrema."""
+def _grid_run(flow, s, sim, mass, dm, k, x0, eq) -> tuple[dict, list]:
+    """One initial condition flown (``sim``: the options of :func:`simulate_flow`),
+    classified, its orbit refined: its row of ``bifurcation.csv`` and its extrema."""
     onset = flow.vehicle.planing_onset_speed
-    traj = simulate_flow(flow, x0, s.duration, [dm], output_dt=s.output_dt,
-                         integrator=s.integrator, rtol=s.rtol, atol=s.atol, stop=stop)
+    traj = simulate_flow(flow, x0, s.duration, [dm], **sim)
     late = traj.t >= s.transient
     x_end = traj.x[:, -1]
     wc = np.abs(_wc(flow, traj.x))
@@ -625,11 +624,10 @@ def _equilibrium_columns(flow, mass, dm, eq):
     return row
 
 
-def _edge_orbit(flow, mass, dm, previous, s, stop):
+def _edge_orbit(flow, mass, dm, previous, s, sim):
     """Edge of the basin along w0 and the periodic orbit on it (one row of ``orbits``)."""
-    sim = {"output_dt": s.output_dt, "integrator": s.integrator, "rtol": s.rtol, "atol": s.atol}
     edge = track_edge(flow, lambda a: np.array([0.0, a, 0.0, 0.0]), 0.0, s.edge_w0_max, [dm],
-                      stop=stop, horizon=s.edge_horizon, bisections=s.edge_bisections, **sim)
+                      horizon=s.edge_horizon, bisections=s.edge_bisections, **sim)
     orbit, how = None, ""
     if previous is not None:  # natural-parameter continuation from the previous mass
         cand = try_periodic_orbit(flow, previous.state, previous.period, [dm],
@@ -778,7 +776,8 @@ def bifurcation(masses, *, gain_set: str = "default",
                             delta_max=delta_max, variant=variant)
     nominal = flow.vehicle.mass  # the vehicle given, or the default one
     ics = s.initial_conditions()
-    stop = _domain_stop(s.bounds)
+    sim = {"output_dt": s.output_dt, "integrator": s.integrator, "rtol": s.rtol, "atol": s.atol,
+           "stop": _domain_stop(s.bounds)}  # every run's: the grid's and the edge's
     jobs = executor_of("local", parallel, None, jobs)
     equilibria, orbits, items = [], [], []
     guess = np.zeros(4)
@@ -790,13 +789,13 @@ def bifurcation(masses, *, gain_set: str = "default",
             guess = eq.state
         equilibria.append(_equilibrium_columns(flow, mass, dm, eq))
         if s.edge_tracking:
-            row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, stop)
+            row, previous_orbit = _edge_orbit(flow, mass, dm, previous_orbit, s, sim)
             orbits.append(row)
         items += [((m, k), (float(mass), dm, k, x0, eq)) for k, x0 in enumerate(ics)]
     mode, chunk = local_mode(parallel, "local", jobs, len(items), chunk=4)
     label = "custom" if settings is not None or gain is not None else gain_set
     done = run_batch([items[i:i + chunk] for i in range(0, len(items), chunk)], _grid_runs,
-                     (flow, s, stop), parallel=mode, jobs=jobs,
+                     (flow, s, sim), parallel=mode, jobs=jobs,
                      progress=f"bifurcation {label}" if progress else None)
     runs = [done[key][0] for key, _item in items]
     extrema = [e for key, _item in items for e in done[key][1]]
