@@ -173,13 +173,11 @@ def periodic_orbit(flow: Flow, x0, period: float, p=None, *, tol: float = 1e-8,
     converged = small(r, x)
     while not converged and it < max_iter:
         it += 1
-        J = np.zeros((n + 1, n + 1))
-        J[:n, :n] = M - np.eye(n)
-        J[:n, n] = flow(xf, pl)
-        J[n, :n] = fg
+        J = np.block([[M - np.eye(n), flow(xf, pl)[:, None]],  # d(residual)/d(x0, T)
+                      [fg[None, :], np.zeros((1, 1))]])
         step = np.linalg.lstsq(J, -r, rcond=None)[0]
-        lam, norm0, accepted = 1.0, float(np.linalg.norm(r)), None
-        for _ in range(8):  # halve the step until the residual decreases
+        norm0 = float(np.linalg.norm(r))
+        for lam in (0.5 ** k for k in range(8)):  # halve the step until the residual decreases
             x_new, T_new = x + lam * step[:n], T + lam * step[n]
             if T_new > 0:
                 try:
@@ -188,12 +186,10 @@ def periodic_orbit(flow: Flow, x0, period: float, p=None, *, tol: float = 1e-8,
                     trial = None
                 if trial is not None and np.all(np.isfinite(trial[0])) and \
                         np.linalg.norm(trial[0]) < norm0:
-                    accepted = (x_new, T_new, *trial)
+                    x, T, r, xf, M = x_new, T_new, *trial
                     break
-            lam *= 0.5
-        if accepted is None:
+        else:  # no step decreased it
             break
-        x, T, r, xf, M = accepted
         converged = small(r, x)
     if converged and (not T > 1e-6 * period
                       or np.max(np.abs(flow(x, pl))) <= 1e-8 * np.max(np.abs(fg))):
