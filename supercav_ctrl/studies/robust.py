@@ -65,7 +65,7 @@ from ..model.deprecation import renamed
 from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..runs.batch import executor_of
-from ..runs.columns import Table
+from ..runs.columns import table
 from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
 from ..runs.points import controller_label, evaluate, study, study_signature
 from ..runs.store import TableRows, format_cell
@@ -84,17 +84,21 @@ from .uncertainty import (
 __all__ = ["robust", "RobustResult", "MAX_SAMPLES", "TABLE"]
 
 #: ``samples.csv``: what a row is and its columns.
-TABLE = Table("robust", "samples.csv", "one sample of the uncertainty box",
-              ["sample", "<each uncertain name>", "<every metric>", "pass_<requirement>",
-               "pass_all", "status", "error"],
-              {"sample": ("-", "index of the sample in the seeded sequence (0, 1, ...)"),
-               "<each uncertain name>": ("each name's", "the value of each --uncertain name "
-                                                        "drawn for the sample"),
-               "pass_<requirement>": ("text", "requirement <requirement>: pass, fail (a "
-                                              "failed or diverged run fails) or n/a (metric "
-                                              "undefined)"),
-               "pass_all": ("text", "all requirements: fail if any fails, else pass if any "
-                                    "passes, else n/a")})
+@table("robust", "samples.csv", "one sample of the uncertainty box")
+class TABLE:
+    sample: int
+    """[-] index of the sample in the seeded sequence (0, 1, ...)"""
+    uncertain: float = "<each uncertain name>"
+    """[each name's] the value of each --uncertain name drawn for the sample"""
+    metrics: float = "<every metric>"
+    passes: str = "pass_<requirement>"
+    """[text] requirement <requirement>: pass, fail (a failed or diverged run fails) or n/a
+    (metric undefined)"""
+    pass_all: str
+    """[text] all requirements: fail if any fails, else pass if any passes, else n/a"""
+    status: str
+    error: str
+
 
 #: Largest number of samples a study takes.
 MAX_SAMPLES = 1_000_000
