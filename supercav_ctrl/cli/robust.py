@@ -71,9 +71,7 @@ def run(args) -> int:
 
     controller, fixed, scenario = study_from(args)
     space = DesignSpace(controller, scenario, settings=fixed, seed=args.seed)
-    uncertain = check_uncertain(args.uncertain, space)
-    for corner in ({u.name: u.box[0] for u in uncertain}, {u.name: u.box[1] for u in uncertain}):
-        space.point(corner)  # a box outside a field's or setting's range, before any output
+    uncertain = check_uncertain(args.uncertain, space)  # names and box, before any output
     result = robust(controller, scenario, uncertain, samples=args.samples, seed=args.seed,
                     worst=args.worst, sampler=args.sampler, interval=args.interval,
                     settings=fixed, verify=not args.no_verify, worst_maxiter=args.worst_maxiter,

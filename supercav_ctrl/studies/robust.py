@@ -388,8 +388,6 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
     unc = check_uncertain(uncertain, space)
     names = tuple(u.name for u in unc)
-    for corner in ({u.name: u.box[0] for u in unc}, {u.name: u.box[1] for u in unc}):
-        space.point(corner)  # a box outside a field's or setting's range: one line, no work
     drawn = draw(unc, samples, seed, sampler)
     values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
     columns = TABLE.names(names, [f"pass_{r[0]}" for r in requirements])

@@ -133,8 +133,9 @@ def _check_name(name: str, space: DesignSpace, spec: str) -> None:
 
 def check_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]:
     """The uncertain names of a robustness study as :class:`Uncertain` s: specs, ``{name:
-    distribution}`` or :class:`Uncertain` s, each name checked against ``space`` and given once
-    (an ``InputError`` naming the spec otherwise)."""
+    distribution}`` or :class:`Uncertain` s, each name checked against ``space`` and given once,
+    and both corners of the box points of ``space`` (a value outside a field's or setting's
+    range); an ``InputError`` naming the spec or the point otherwise."""
     if isinstance(uncertain, (str, Uncertain)):
         uncertain = [uncertain]
     if not uncertain:  # None, or no name
@@ -160,6 +161,8 @@ def check_uncertain(uncertain, space: DesignSpace) -> tuple[Uncertain, ...]:
         _check_name(u.name, space, u.spec)
         if names.count(u.name) > 1:
             raise InputError(f"uncertain: {u.name!r} given twice")
+    for side in (0, 1):
+        space.point({u.name: u.box[side] for u in items})
     return tuple(items)
 
 
