@@ -25,6 +25,9 @@ from .main import RunFailed, UsageError
 
 
 def register(sub) -> None:
+    from ..runs.metrics import METRIC_UNITS
+    from ..studies.tune import OBJECTIVES, SEARCHES
+
     p = sub.add_parser(
         "tune",
         help="find gains that minimize IAE/ISE/ITAE subject to metric constraints",
@@ -35,8 +38,8 @@ def register(sub) -> None:
         "(paper) gains with the python-control path on the report scenarios.",
     )
     add_study_options(p)
-    p.add_argument("--objective", default="iae", choices=("iae", "ise", "itae"),
-                   help="cost to minimize (m s, m^2 s, m s^2)")
+    p.add_argument("--objective", default="iae", choices=OBJECTIVES,
+                   help=f"cost to minimize ({', '.join(METRIC_UNITS[o] for o in OBJECTIVES)})")
     p.add_argument("--free", required=True, metavar="NAME,NAME,...",
                    help="names to tune, e.g. beta,lambda1,lambda2: a controller's python-control "
                    "parameters or numeric settings, nominal.FIELD (the names of sweep --grid)")
@@ -46,7 +49,7 @@ def register(sub) -> None:
     p.add_argument("--constraint", action="append", default=[], metavar="METRIC<=VALUE",
                    help="a constraint on a metric, METRIC<=VALUE or METRIC>=VALUE, VALUE in the "
                    "metric's unit (overshoot<=1: 1 %%, settling_time<=2: 2 s); repeat for more")
-    p.add_argument("--search", "--method", default="de", choices=("de", "ipopt"),
+    p.add_argument("--search", "--method", default="de", choices=SEARCHES,
                    help="differential evolution + Nelder-Mead, or Ipopt through cvodes "
                    "sensitivities (smooth loops only)")
     p.add_argument("--maxiter", type=integer(1, 10_000), default=30,
