@@ -156,13 +156,6 @@ class DesignSpace:
 
     # ------------------------------------------------------------------ names
     @property
-    def _redesigns(self) -> bool:
-        """Whether the controller can be rebuilt for another design model (``nominal.*``):
-        a built-in one, or a factory that takes ``vehicle=``."""
-        return self.spec is not None or (self.factory is not None
-                                          and takes_vehicle(self.factory) is not None)
-
-    @property
     def controller_name(self) -> str:
         return self.spec.name if self.spec else self.system.name
 
@@ -170,12 +163,15 @@ class DesignSpace:
     def _kinds(self) -> dict[str, str]:
         """Every name a study may vary -> its kind, in the order of the module table; a name
         of two kinds is the first of scenario, actuator, limit, param, setting, vehicle,
-        nominal."""
+        nominal.  ``nominal.*`` only for a controller that can be rebuilt for another design
+        model: a built-in one, or a factory that takes ``vehicle=``."""
         params = [k for k in sorted(self._params) if k not in ALLOCATION_PARAMS]
+        redesigns = self.spec is not None or (self.factory is not None
+                                               and takes_vehicle(self.factory) is not None)
         by_kind = {"scenario": SCENARIO_AXES, "actuator": ACTUATOR_AXES, "limit": LIMIT_AXES,
                    "param": params, "setting": self.spec.numeric() if self.spec else (),
                    "vehicle": [f"vehicle.{f}" for f in VEHICLE_FIELDS],
-                   "nominal": [f"nominal.{f}" for f in VEHICLE_FIELDS if self._redesigns]}
+                   "nominal": [f"nominal.{f}" for f in VEHICLE_FIELDS if redesigns]}
         order = [*by_kind["setting"], *params, *LIMIT_AXES, *by_kind["vehicle"],
                  *by_kind["nominal"], *SCENARIO_AXES, *ACTUATOR_AXES]
         return {n: next(k for k, names in by_kind.items() if n in names) for n in order}
