@@ -373,8 +373,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     if worst is not None and worst not in METRIC_KEYS:
         raise InputError(f"worst = {worst!r} is not a metric; valid: " + ", ".join(METRIC_KEYS))
     jobs = executor_of(executor, parallel, scheduler, jobs)
-    if worst_maxiter < 1 or worst_popsize < 1:
-        raise InputError("worst_maxiter and worst_popsize must be >= 1")
+    worst_maxiter = check_number("worst_maxiter", worst_maxiter, 1, integer=True)
+    worst_popsize = check_number("worst_popsize", worst_popsize, 1, integer=True)
     requirements = tuple(tuple(r) for r in (REQUIREMENTS if requirements is None
                                              else requirements))
     keys_seen = set()
