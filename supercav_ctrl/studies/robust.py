@@ -65,7 +65,7 @@ from ..model.deprecation import renamed
 from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
 from ..runs.batch import executor_of
-from ..runs.columns import Table
+from ..runs.columns import table
 from ..runs.metrics import METRIC_KEYS, METRIC_UNITS
 from ..runs.points import controller_label, evaluate, study, study_signature
 from ..runs.store import TableRows, format_cell
@@ -84,17 +84,21 @@ from .uncertainty import (
 __all__ = ["robust", "RobustResult", "MAX_SAMPLES", "TABLE"]
 
 #: ``samples.csv``: what a row is and its columns.
-TABLE = Table("robust", "samples.csv", "one sample of the uncertainty box",
-              ["sample", "<each uncertain name>", "<every metric>", "pass_<requirement>",
-               "pass_all", "status", "error"],
-              {"sample": ("-", "index of the sample in the seeded sequence (0, 1, ...)"),
-               "<each uncertain name>": ("each name's", "the value of each --uncertain name "
-                                                        "drawn for the sample"),
-               "pass_<requirement>": ("text", "requirement <requirement>: pass, fail (a "
-                                              "failed or diverged run fails) or n/a (metric "
-                                              "undefined)"),
-               "pass_all": ("text", "all requirements: fail if any fails, else pass if any "
-                                    "passes, else n/a")})
+@table("robust", "samples.csv", "one sample of the uncertainty box")
+class TABLE:
+    sample: int
+    """[-] index of the sample in the seeded sequence (0, 1, ...)"""
+    uncertain: float = "<each uncertain name>"
+    """[each name's] the value of each --uncertain name drawn for the sample"""
+    metrics: float = "<every metric>"
+    passes: str = "pass_<requirement>"
+    """[text] requirement <requirement>: pass, fail (a failed or diverged run fails) or n/a
+    (metric undefined)"""
+    pass_all: str
+    """[text] all requirements: fail if any fails, else pass if any passes, else n/a"""
+    status: str
+    error: str
+
 
 #: Largest number of samples a study takes.
 MAX_SAMPLES = 1_000_000
@@ -369,8 +373,8 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     if worst is not None and worst not in METRIC_KEYS:
         raise InputError(f"worst = {worst!r} is not a metric; valid: " + ", ".join(METRIC_KEYS))
     jobs = executor_of(executor, parallel, scheduler, jobs)
-    if worst_maxiter < 1 or worst_popsize < 1:
-        raise InputError("worst_maxiter and worst_popsize must be >= 1")
+    worst_maxiter = check_number("worst_maxiter", worst_maxiter, 1, integer=True)
+    worst_popsize = check_number("worst_popsize", worst_popsize, 1, integer=True)
     requirements = tuple(tuple(r) for r in (REQUIREMENTS if requirements is None
                                              else requirements))
     keys_seen = set()
@@ -384,8 +388,6 @@ def robust(controller="afosmc", scenario="step", uncertain=None, *, samples: int
     space = DesignSpace(controller, scenario, settings=settings, seed=seed, vehicle=vehicle)
     unc = check_uncertain(uncertain, space)
     names = tuple(u.name for u in unc)
-    for corner in ({u.name: u.box[0] for u in unc}, {u.name: u.box[1] for u in unc}):
-        space.point(corner)  # a box outside a field's or setting's range: one line, no work
     drawn = draw(unc, samples, seed, sampler)
     values = [dict(zip(names, map(float, row), strict=True)) for row in drawn]
     columns = TABLE.names(names, [f"pass_{r[0]}" for r in requirements])
