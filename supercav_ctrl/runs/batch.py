@@ -30,6 +30,7 @@ bifurcation grid all go through :func:`run_batch`:
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 from collections.abc import Mapping
@@ -130,10 +131,8 @@ def _processes(tasks, work, shared, jobs, lost):
         with pool_of(1) as pool:
             fut = pool.submit(_in_worker, items)
             workers = list(pool._processes.values())  # started by submit
-            try:
+            with contextlib.suppress(BrokenProcessPool):
                 return fut.result(), None
-            except BrokenProcessPool:
-                pass
         return None, _death(workers)
 
     todo, suspects = list(tasks), []

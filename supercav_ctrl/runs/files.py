@@ -8,6 +8,7 @@ git revision of the checkout (if any) and whatever the caller adds
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import datetime
@@ -42,11 +43,9 @@ def git_revision() -> dict:
     ``setup.py``); else (an sdist, or no git) both are None.
     """
     here = Path(__file__).resolve().parent.parent
-    try:
-        from .._build_info import DIRTY, REVISION  # only in a built (non-editable) install
-    except ImportError:
-        pass
-    else:
+    with contextlib.suppress(ImportError):  # only in a built (non-editable) install
+        from .._build_info import DIRTY, REVISION
+
         return {"revision": REVISION, "dirty": DIRTY, "source": "build"}
     def git(*args) -> str:
         return subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True,

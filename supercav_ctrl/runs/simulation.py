@@ -12,6 +12,7 @@ says so.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import warnings
@@ -144,10 +145,8 @@ def measure(fly, scenario: Scenario, **metric_options) -> dict:
     twin = scenario.undisturbed()
     undisturbed = None
     if twin is not None:
-        try:
+        with contextlib.suppress(SimulationError):  # a twin that did not finish: attenuation NaN
             undisturbed = fly(twin)
-        except SimulationError:
-            undisturbed = None
     return compute_metrics(main, undisturbed=undisturbed, scenario=scenario, **metric_options)
 
 

@@ -15,6 +15,7 @@ and ``interrupted(finished, **meta)``.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
@@ -198,17 +199,13 @@ class TableStore:
     def interrupted(self, finished: int, **meta) -> None:
         """``metadata.json`` of a study that stopped (its table keeps what finished)."""
         self.close()
-        try:
+        with contextlib.suppress(OSError):  # a full disk: the table keeps what finished
             self.metadata(status="interrupted", finished=finished, **meta)
-        except OSError:  # a full disk: the table keeps what finished, resume reads it
-            pass
 
     def close(self) -> None:
         if self.fh is not None:
-            try:
+            with contextlib.suppress(OSError):
                 self.fh.close()
-            except OSError:
-                pass
             self.fh = None
 
     def finish(self, rows_in_order) -> None:
