@@ -209,19 +209,19 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, vehicle: VehiclePa
     out["chattering"] = chattering_index(t, sig["delta_e"], sig["delta_c"], start=steady_start)
     if delta_max is None and hasattr(resp, "numerics"):
         delta_max = resp.numerics.get("actuator_delta_max")
+    out["time_saturated"] = float("nan")
     if delta_max is not None and "delta_e_cmd" in sig:
         lim = delta_max.as_tuple() if hasattr(delta_max, "as_tuple") else tuple(delta_max)
         at_limit = (np.abs(sig["delta_e_cmd"]) >= lim[0] * (1 - 1e-9)) | \
                    (np.abs(sig["delta_c_cmd"]) >= lim[1] * (1 - 1e-9))
         dt = np.diff(t, append=t[-1])
         out["time_saturated"] = _grid_time(np.sum(dt[at_limit]))
-    else:
-        out["time_saturated"] = float("nan")
     out["peak_planing_force"] = float(np.max(np.abs(sig["planing_force"])))
     w_c = planing_velocity(sig["w"], sig["q"], vehicle.coefficients, variant)
     out["peak_immersion_speed"] = float(np.max(np.abs(w_c)))
     out["max_deflection"] = float(max(np.max(np.abs(sig["delta_e"])),
                                       np.max(np.abs(sig["delta_c"]))))
+    out["disturbance_attenuation"] = float("nan")
     if undisturbed is not None and scenario is not None and scenario.dist_force != 0:
         und = signals(undisturbed)
         if und["time"].shape != t.shape or not np.allclose(und["time"], t):
@@ -230,7 +230,5 @@ def compute_metrics(resp, *, undisturbed=None, scenario=None, vehicle: VehiclePa
         out["disturbance_attenuation"] = disturbance_attenuation(
             t, z, und["z"], scenario.dist_force, scenario.dist_start, mass,
             attenuation_window)
-    else:
-        out["disturbance_attenuation"] = float("nan")
-    return {k: out[k] for k in METRIC_KEYS}
+    return out  # built in the order of METRIC_KEYS
 
