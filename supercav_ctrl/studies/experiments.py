@@ -304,12 +304,8 @@ def _trend(values, tol: float) -> str:
         return "incomplete"
     if max(v) - min(v) <= tol:
         return "flat"
-    diffs = np.diff(v)
-    if np.all(diffs > 0):
-        return "grows"
-    if np.all(diffs < 0):
-        return "falls"
-    return "mixed"
+    signs = tuple(set(np.sign(np.diff(v)).tolist()))  # one sign throughout: monotone
+    return {(1.0,): "grows", (-1.0,): "falls"}.get(signs, "mixed")
 
 
 def beta_authority(limits=BETA_AUTHORITY_LIMITS, betas=(0.01, 0.05, 0.1, 0.2, 0.3), *,
