@@ -287,13 +287,10 @@ class Casadi(Backend):
         """What a compiled simulator integrates with: the solver part of the record."""
         import casadi as ca
 
-        if sim.integrator == "ndf":
-            solver = ("ndf (variable-order BDF/NDF, orders 1-5, in C; Newton, sparse LU "
-                      "without pivoting on the Jacobian's pattern)")
-        elif sim.integrator == "cvodes":
-            solver = f"cvodes (BDF, Newton, {sim.linear_solver} LU)"
-        else:
-            solver = f"fixed-step RK4, {sim.substeps} sub-steps per sample"
+        solver = {"ndf": "ndf (variable-order BDF/NDF, orders 1-5, in C; Newton, sparse LU "
+                         "without pivoting on the Jacobian's pattern)",
+                  "cvodes": f"cvodes (BDF, Newton, {sim.linear_solver} LU)"}.get(
+            sim.integrator, f"fixed-step RK4, {sim.substeps} sub-steps per sample")
         out = {"engine": "casadi", "casadi": ca.__version__, "solver": solver,
                "integrator": sim.integrator or "hold", "jit": sim.jit,
                "compiled_from_cache": sim.from_cache if sim.compiled_to_c else None}
