@@ -84,19 +84,16 @@ class ACCURACY:
     """[rad/s] largest pole magnitude"""
 
 
-#: Columns of the printed summary (a Markdown table): column, title, format; the signal
-#: band's errors come after the inner band's when the rows have them.
+#: Columns of the printed summary (a Markdown table): column, title, format; the largest
+#: errors over each band are titled by the band and the unit (the column's), the signal
+#: band's after the inner band's, shown when the rows have them.
 SUMMARY = (
     ("alpha", "alpha", "{:g}"),
     ("method", "method", "{}"),
     ("N", "N", "{}"),
     ("n_states", "states", "{}"),
-    ("max_mag_err_db_centre", "centre dB", "{:.2g}"),
-    ("max_phase_err_deg_centre", "centre deg", "{:.2g}"),
-    ("max_mag_err_db_inner", "inner dB", "{:.2g}"),
-    ("max_phase_err_deg_inner", "inner deg", "{:.2g}"),
-    ("max_mag_err_db_signal", "signal dB", "{:.2g}"),
-    ("max_phase_err_deg_signal", "signal deg", "{:.2g}"),
+    *((f"max_{q}_err_{unit.lower()}_{band}", f"{band} {unit}", "{:.2g}")
+      for band in ("centre", "inner", "signal") for q, unit in (("mag", "dB"), ("phase", "deg"))),
     ("step_rel_err", "step rel", "{:.2g}"),
     ("ramp_rel_err", "ramp rel", "{:.2g}"),
     ("realization_rel_err", "ss vs zpk", "{:.1e}"),
