@@ -280,32 +280,28 @@ def summary(results, reach) -> str:
 
 # ----------------------------------------------------------------------------- figures
 def write_figures(out: Path, results) -> list[str]:
-    """The paper's Fig. 3 to 11 of the runs that have them; returns the names written."""
+    """The paper's Fig. 3 to 11 of the runs that have them; returns the names written.
+
+    Each figure shows the AFOSMC and STWSMC runs of its scenario (Fig. 5 the β sweep on the
+    step, Fig. 9 the AFOSMC alone), with the AFOSMC's numerics and scenario, within its
+    window."""
     by = {r.label: r for r in results}
-
-    def sig(*labels):
-        return {lab.split("/")[0]: by[lab].signals for lab in labels
-                if lab in by and by[lab].signals}
-
     betas = {f"β = {r.label.split('=')[1]}": r.signals for r in results
              if "/beta=" in r.label and r.signals}
-    plan = [
-        (3, sig("afosmc/step", "stwsmc/step"), "afosmc/step", None),
-        (4, sig("afosmc/step", "stwsmc/step"), "afosmc/step", (0, 4)),
-        (5, betas, "afosmc/step", None),
-        (6, sig("afosmc/step", "stwsmc/step"), "afosmc/step", (0, 4)),
-        (7, sig("afosmc/mass_change", "stwsmc/mass_change"), "afosmc/mass_change", None),
-        (8, sig("afosmc/mass_change", "stwsmc/mass_change"), "afosmc/mass_change", None),
-        (9, sig("afosmc/mass_change"), "afosmc/mass_change", None),
-        (10, sig("afosmc/disturbance", "stwsmc/disturbance"), "afosmc/disturbance", None),
-        (11, sig("afosmc/disturbance", "stwsmc/disturbance"), "afosmc/disturbance", (2, 6)),
-    ]
+    step, mass, dist = ((f"afosmc/{s}", f"stwsmc/{s}")
+                        for s in ("step", "mass_change", "disturbance"))
+    plan = [(3, step, None), (4, step, (0, 4)), (5, step, None), (6, step, (0, 4)),
+            (7, mass, None), (8, mass, None), (9, mass[:1], None),
+            (10, dist, None), (11, dist, (2, 6))]
     written = []
-    for number, runs, label, window in plan:
+    for number, labels, window in plan:
+        runs = betas if number == 5 else {lab.split("/")[0]: by[lab].signals for lab in labels
+                                          if lab in by and by[lab].signals}
+        ref = by.get(labels[0])
         if runs:
             path = out / f"fig{number}.png"
-            figure_paper(number, runs, by[label].numerics if label in by else {}, path,
-                         window=window, scenario=by[label].scenario if label in by else None)
+            figure_paper(number, runs, ref.numerics if ref else {}, path, window=window,
+                         scenario=ref.scenario if ref else None)
             written.append(path.name)
     return written
 
