@@ -60,12 +60,12 @@ def register(sub) -> None:
 
 
 def run_command(args) -> int:
-    jobs = paper_jobs(seed=args.seed, disturbance=args.disturbance, engine=args.engine,
-                      designed=not args.no_designed) + authority_jobs()
+    # what the experiments are run with (again behind the hardware), recorded as the inputs
+    given = {"seed": args.seed, "disturbance": args.disturbance, "engine": args.engine}
+    jobs = paper_jobs(**given, designed=not args.no_designed) + authority_jobs()
     hardware = hardware_from(args)
     if hardware is not None:  # Table 1 again behind the servos and delay
-        jobs += hardware_jobs(hardware, seed=args.seed, disturbance=args.disturbance,
-                              engine=args.engine)
+        jobs += hardware_jobs(hardware, **given)
     if args.update_doc is not None and not args.update_doc.is_file():
         raise UsageError(f"--update-doc {args.update_doc}: no such Markdown file")
     out = prepare_out(args.out)
@@ -79,8 +79,7 @@ def run_command(args) -> int:
     wall = time.perf_counter() - t0
     report, written = write_reproduction(
         out, results, authority, wall=wall, command_line=args.command_line,
-        inputs={"seed": args.seed, "disturbance": args.disturbance, "engine": args.engine,
-                "designed": not args.no_designed, "hardware": hardware})
+        inputs={**given, "designed": not args.no_designed, "hardware": hardware})
     if args.update_doc is not None:
         update_doc(args.update_doc, report)
     if not args.quiet:
