@@ -147,9 +147,8 @@ def plot_robust_distribution(results, metric: str, *, ax=None, bins: int = 30):
             lo, hi = req["interval"]
             text += (f": P({req['test']} {req['threshold']:g}) = {req['probability']:.2f} "
                      f"[{lo:.2f}, {hi:.2f}]")
-        extra = [f"{unfinished} not finished"] if unfinished else []
-        if np.isinf(v).any():
-            extra.append(f"{int(np.isinf(v).sum())} infinite")
+        extra = [f"{n} {what}" for n, what in ((unfinished, "not finished"),
+                                               (int(np.isinf(v).sum()), "infinite")) if n]
         if extra:
             text += " (" + ", ".join(extra) + ")"
         fv = v[np.isfinite(v)]
