@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
+from .errors import check_number
 from .ops import NUMPY, SCALAR
 
 __all__ = ["DivergenceBounds", "SimulationError", "SimulationDiverged", "SimulationFailed"]
@@ -97,8 +97,7 @@ class DivergenceBounds:
 
     def __init__(self, theta=0.5, w=25.0, q=20.0, depth_error=30.0):
         for name, v in (("theta", theta), ("w", w), ("q", q), ("depth_error", depth_error)):
-            if not v > 0:
-                raise InputError(f"DivergenceBounds {name} = {v!r} is invalid: must be > 0")
+            check_number(f"DivergenceBounds {name}", v, 0, open_low=True, finite=False)
         self.theta, self.w, self.q, self.depth_error = theta, w, q, depth_error
 
     def as_dict(self):

@@ -38,26 +38,29 @@ def check_choice(name: str, value, valid):
 
 
 def check_number(name: str, value, low=None, high=None, *, integer=False, strict=False,
-                 open_low=False, open_high=False, unit=""):
+                 open_low=False, open_high=False, unit="", finite=True):
     """``value`` if it is a finite real number (``integer``: a whole one, returned as an
-    ``int``; ``strict``: of an integer type, 2.0 is refused) within ``low`` and ``high`` (each
-    bound allowed unless ``open_low`` / ``open_high``; None: unbounded), else
-    :class:`InputError` naming ``name``, the value and the allowed range in ``unit`` (the one
-    wording of every range check)."""
+    ``int``; ``strict``: of an integer type, 2.0 is refused; ``finite=False``: +-inf allowed
+    too, NaN never) within ``low`` and ``high`` (each bound allowed unless ``open_low`` /
+    ``open_high``; None: unbounded), else :class:`InputError` naming ``name``, the value and
+    the allowed range in ``unit`` (the one wording of every range check)."""
     if isinstance(value, numbers.Integral if strict else numbers.Real) \
-            and not isinstance(value, bool) and math.isfinite(value) \
+            and not isinstance(value, bool) \
+            and (math.isfinite(value) if finite else not math.isnan(value)) \
             and (not integer or value == int(value)) \
             and (low is None or (value > low if open_low else value >= low)) \
             and (high is None or (value < high if open_high else value <= high)):
         return int(value) if integer else value
     raise InputError(f"{name} = {value!r} is invalid: must be "
                      + allowed(low, high, integer=integer, open_low=open_low,
-                               open_high=open_high) + (f" {unit}" if unit else ""))
+                               open_high=open_high, finite=finite) + (f" {unit}" if unit else ""))
 
 
-def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=False) -> str:
+def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=False,
+            finite=True) -> str:
     """What :func:`check_number` allows, in words: ``"finite and > 0"``, ``"an integer in
-    [1, 12]"`` (an ``int`` bound with thousands separators, a float one as ``%g``)."""
+    [1, 12]"``, ``"> 0"`` (``finite=False``: infinity allowed) (an ``int`` bound with
+    thousands separators, a float one as ``%g``)."""
     bound = [f"{b:,}" if isinstance(b, int) else f"{b:g}" for b in (low or 0, high or 0)]
     if high is None:
         rng = "" if low is None else f" {'>' if open_low else '>='} {bound[0]}"
@@ -65,6 +68,8 @@ def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=Fal
         rng = f" {'<' if open_high else '<='} {bound[1]}"
     else:
         rng = f" in {'(' if open_low else '['}{bound[0]}, {bound[1]}{')' if open_high else ']'}"
+    if not finite:
+        return rng.lstrip()
     return ("an integer" if integer else "finite" + (" and" if rng else "")) + rng
 
 
