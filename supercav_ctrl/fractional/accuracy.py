@@ -158,22 +158,15 @@ def oustaloup_accuracy(
                n_states=int(sys.nstates))
     bands = [("inner", 10.0 * wb, wh / 10.0), ("centre", wc / 10.0, wc * 10.0)]
     if signal_band is not None:
-        lo, hi = (_real("signal_band lo", signal_band[0]), _real("signal_band hi", signal_band[1]))
-        if not 0 < lo < hi:
-            raise InputError(
-                f"signal_band = ({lo!r}, {hi!r}) rad/s is invalid: must satisfy 0 < lo < hi"
-            )
+        lo = _real("signal_band lo", signal_band[0], 0, open_low=True, unit="rad/s")
+        hi = _real("signal_band hi", signal_band[1], lo, open_low=True, unit="rad/s")
         row["signal_lo"], row["signal_hi"] = lo, hi
         bands.append(("signal", lo, hi))
-    for tag, lo, hi in bands:
-        if lo < hi:
-            om = _logspace(lo, hi, points_per_decade)
-            mag, ph = _errors(zpk_frequency_response(zeros, poles, gain, om), alpha, om)
-            row[f"max_mag_err_db_{tag}"] = float(np.max(np.abs(mag)))
-            row[f"max_phase_err_deg_{tag}"] = float(np.max(np.abs(ph)))
-        else:
-            row[f"max_mag_err_db_{tag}"] = math.nan
-            row[f"max_phase_err_deg_{tag}"] = math.nan
+    for tag, lo, hi in bands:  # an empty band (lo >= hi): NaN
+        om = _logspace(lo, hi, points_per_decade) if lo < hi else np.zeros(0)
+        errs = _errors(zpk_frequency_response(zeros, poles, gain, om), alpha, om)
+        for key, err in zip(("max_mag_err_db", "max_phase_err_deg"), errs, strict=True):
+            row[f"{key}_{tag}"] = float(np.max(np.abs(err))) if err.size else math.nan
     Gc = zpk_frequency_response(zeros, poles, gain, np.array([wc]))[0]
     s = 1j * wc
     slope = np.sum(s / (s - zeros)) - np.sum(s / (s - poles))  # d ln G / d ln s
@@ -182,9 +175,8 @@ def oustaloup_accuracy(
     row["centre_phase_deg"] = float(np.degrees(np.angle(Gc)))
 
     t0, t1 = (0.1 / wc, 1.0 / wc) if window is None else window
-    t0, t1 = _real("window t0", t0), _real("window t1", t1)
-    if not 0 < t0 < t1:
-        raise InputError(f"window = ({t0!r}, {t1!r}) s is invalid: must satisfy 0 < t0 < t1")
+    t0 = _real("window t0", t0, 0, open_low=True, unit="s")
+    t1 = _real("window t1", t1, t0, open_low=True, unit="s")
     t = _logspace(t0, t1, points_per_decade)
     step, ramp = _step_ramp(zeros, poles, gain, t)
     row["window_t0"], row["window_t1"] = t0, t1

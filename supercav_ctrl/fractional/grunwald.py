@@ -72,7 +72,7 @@ def grunwald_letnikov(f, h: float, alpha: float, *, axis: int = -1) -> np.ndarra
     Long signals are convolved with the FFT (absolute error ~ 1e-15 times the
     largest term), short ones directly.
     """
-    h = check_number("h", _real("h", h), 0, open_low=True, unit="s")
+    h = _real("h", h, 0, open_low=True, unit="s")
     alpha = _real("alpha", alpha)
     f = np.asarray(f, dtype=float)
     if f.ndim == 0:

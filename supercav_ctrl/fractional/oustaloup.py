@@ -64,10 +64,13 @@ _POLE_GAP = 1e-9
 
 
 # ----------------------------------------------------------------------------- validation
-def _real(name: str, value) -> float:
+def _real(name: str, value, low=None, high=None, **bounds) -> float:
+    """``value`` as a float: ``TypeError`` if it is no real number, else
+    :func:`~supercav_ctrl.model.errors.check_number` of it (finite, within ``low``, ``high``
+    and the ``bounds`` options)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    return check_number(name, float(value))
+    return check_number(name, float(value), low, high, **bounds)
 
 
 def _check_alpha(alpha) -> float:
@@ -121,8 +124,8 @@ class OustaloupSettings:
 
     def __post_init__(self):
         lo, hi = BAND_LIMITS  # the upper band edge wh must exceed wb
-        wb = check_number("wb", _real("wb", self.wb), lo, unit="rad/s")
-        wh = check_number("wh", _real("wh", self.wh), wb, hi, open_low=True, unit="rad/s")
+        wb = _real("wb", self.wb, lo, unit="rad/s")
+        wh = _real("wh", self.wh, wb, hi, open_low=True, unit="rad/s")
         if not wh / wb <= MAX_BAND_RATIO:
             raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans "
                              f"{math.log10(wh / wb):.1f} decades: at most "
@@ -132,8 +135,8 @@ class OustaloupSettings:
         check_choice("form", self.form, FORMS)
         if self.method != "refined":
             return
-        b = check_number("b", _real("b", self.b), 0, open_low=True)
-        d = check_number("d", _real("d", self.d), 0, open_low=True)
+        b = _real("b", self.b, 0, open_low=True)
+        d = _real("d", self.d, 0, open_low=True)
         if not d * wb / b < b * wh / d:
             raise InputError(
                 f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "
