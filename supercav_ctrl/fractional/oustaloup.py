@@ -465,8 +465,7 @@ def oustaloup(
     zeros, poles, gain = oustaloup_zpk(alpha, wb, wh, N, method=method, b=b, d=d)
     settings = OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d, form=form)
     A, B, C, D = _realize(zeros, poles, gain, form)
-    sys = ct.ss(A, B, C, D, inputs=[input], outputs=[output],
-                states=[f"x[{i}]" for i in range(A.shape[0])], name=name)
+    sys = ct.ss(A, B, C, D, inputs=[input], outputs=[output], name=name)  # states x[0], ...
     sys.fractional_order = float(alpha)
     sys.oustaloup_settings = settings
     sys.zpk = (zeros, poles, gain)
