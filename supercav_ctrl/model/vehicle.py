@@ -300,8 +300,7 @@ def supercav_plant(
     >>> plant.state_labels
     ['z', 'w', 'theta', 'q']
     """
-    vehicle = vehicle or VehicleParams()
-    check_vehicle(vehicle)
+    vehicle = check_vehicle(vehicle or VehicleParams())
     check_variant(variant)
 
     def law(t, x, u, p, ops):
