@@ -68,9 +68,8 @@ def allowed(low=None, high=None, *, integer=False, open_low=False, open_high=Fal
         rng = f" {'<' if open_high else '<='} {bound[1]}"
     else:
         rng = f" in {'(' if open_low else '['}{bound[0]}, {bound[1]}{')' if open_high else ']'}"
-    if not finite:
-        return rng.lstrip()
-    return ("an integer" if integer else "finite" + (" and" if rng else "")) + rng
+    head = "an integer" if integer else ("finite" + (" and" if rng else "") if finite else "")
+    return (head + rng).lstrip()
 
 
 def parse_number(text: str, where: str) -> float:
