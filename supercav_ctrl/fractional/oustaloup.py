@@ -126,10 +126,7 @@ class OustaloupSettings:
         lo, hi = BAND_LIMITS  # the upper band edge wh must exceed wb
         wb = _real("wb", self.wb, lo, unit="rad/s")
         wh = _real("wh", self.wh, wb, hi, open_low=True, unit="rad/s")
-        if not wh / wb <= MAX_BAND_RATIO:
-            raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans "
-                             f"{math.log10(wh / wb):.1f} decades: at most "
-                             f"{math.log10(MAX_BAND_RATIO):g}")
+        check_number("wh/wb", wh / wb, high=MAX_BAND_RATIO)  # the band's width
         check_number("N", self.N, 1, MAX_ORDER, integer=True, strict=True)
         check_choice("method", self.method, METHODS)
         check_choice("form", self.form, FORMS)
