@@ -109,20 +109,17 @@ class DivergenceBounds:
     def __hash__(self):
         return hash(tuple(self.as_dict().values()))
 
-    def _ratios(self, x, z_cmd) -> dict:
-        z, w, theta, q = x
-        return {"|theta|": (abs(theta), self.theta, "rad"), "|w|": (abs(w), self.w, "m/s"),
-                "|q|": (abs(q), self.q, "rad/s"),
-                "depth error": (abs(z - z_cmd), self.depth_error, "m")}
-
     def reason(self, x, z_cmd) -> str:
         """The signal of the plant state ``x`` = (z, w, theta, q) closest to (or furthest
         beyond) its bound, in the one wording of every engine: ``"|q| = 21.4 rad/s (bound
         20 rad/s)"``, or ``"the state is not finite"``."""
         if not np.all(np.isfinite(x)):
             return "the state is not finite"
-        name, (v, b, unit) = max(self._ratios(x, z_cmd).items(),
-                                 key=lambda kv: kv[1][0] / kv[1][1])
+        z, w, theta, q = x
+        sizes = {"|theta|": (abs(theta), self.theta, "rad"), "|w|": (abs(w), self.w, "m/s"),
+                 "|q|": (abs(q), self.q, "rad/s"),
+                 "depth error": (abs(z - z_cmd), self.depth_error, "m")}
+        name, (v, b, unit) = max(sizes.items(), key=lambda kv: kv[1][0] / kv[1][1])
         return f"{name} = {v:.3g} {unit} (bound {b:g} {unit})"
 
     def violation(self, x, z_cmd) -> str | None:

@@ -62,12 +62,6 @@ def _class_node(cls):
     return node, source, block
 
 
-def _comment(lines, node) -> str | None:
-    """The ``#:`` comment on the field's last line."""
-    m = re.search(r"#:\s?(.*)$", lines[node.end_lineno - 1].rstrip("\n"))
-    return m.group(1).strip() if m else None
-
-
 def field_docs(cls) -> dict[str, tuple[str, str | None, str | None]]:
     """``{name: (type, default, doc)}`` of the annotated fields of ``cls`` and its bases,
     read from their source (``{}`` where there is none); ``default`` is None for a field
@@ -84,8 +78,9 @@ def field_docs(cls) -> dict[str, tuple[str, str | None, str | None]]:
             if (isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
                     and isinstance(nxt.value.value, str)):
                 doc = inspect.cleandoc(nxt.value.value)
-            else:
-                doc = _comment(lines, item)
+            else:  # the ``#:`` comment on the field's last line, if any
+                m = re.search(r"#:\s?(.*)$", lines[item.end_lineno - 1].rstrip("\n"))
+                doc = m.group(1).strip() if m else None
             default = None
             if item.value is not None:
                 default = _default_text(klass, item.target.id, item.value, source)
