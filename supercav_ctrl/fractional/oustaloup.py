@@ -64,21 +64,19 @@ _POLE_GAP = 1e-9
 
 
 # ----------------------------------------------------------------------------- validation
-def _real(name: str, value) -> float:
+def _real(name: str, value, low=None, high=None, **bounds) -> float:
+    """``value`` as a float: ``TypeError`` if it is no real number, else
+    :func:`~supercav_ctrl.model.errors.check_number` of it (finite, within ``low``, ``high``
+    and the ``bounds`` options)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    return check_number(name, float(value))
+    return check_number(name, float(value), low, high, **bounds)
 
 
 def _check_alpha(alpha) -> float:
-    alpha = _real("alpha", alpha)
-    if not -1.0 < alpha < 1.0:
-        raise InputError(
-            f"alpha = {alpha!r} is out of range: the filters realize s^alpha for "
-            f"-1 < alpha < 1; for other orders compose the fractional part with "
-            f"integer powers of s (e.g. s^-1.5 = s^-1 * s^-0.5)"
-        )
-    return alpha
+    """The order as a float in (-1, 1), the orders the filters realize (others are composed
+    with integer powers of s, ``docs/fractional.md``: s^-1.5 = s^-1 s^-0.5)."""
+    return _real("alpha", alpha, -1.0, 1.0, open_low=True, open_high=True)
 
 
 #: Bounds of an approximation band [rad/s] and of its width (wh/wb): beyond them the
@@ -121,19 +119,16 @@ class OustaloupSettings:
 
     def __post_init__(self):
         lo, hi = BAND_LIMITS  # the upper band edge wh must exceed wb
-        wb = check_number("wb", _real("wb", self.wb), lo, unit="rad/s")
-        wh = check_number("wh", _real("wh", self.wh), wb, hi, open_low=True, unit="rad/s")
-        if not wh / wb <= MAX_BAND_RATIO:
-            raise InputError(f"the band [{wb!r}, {wh!r}] rad/s spans "
-                             f"{math.log10(wh / wb):.1f} decades: at most "
-                             f"{math.log10(MAX_BAND_RATIO):g}")
+        wb = _real("wb", self.wb, lo, unit="rad/s")
+        wh = _real("wh", self.wh, wb, hi, open_low=True, unit="rad/s")
+        check_number("wh/wb", wh / wb, high=MAX_BAND_RATIO)  # the band's width
         check_number("N", self.N, 1, MAX_ORDER, integer=True, strict=True)
         check_choice("method", self.method, METHODS)
         check_choice("form", self.form, FORMS)
         if self.method != "refined":
             return
-        b = check_number("b", _real("b", self.b), 0, open_low=True)
-        d = check_number("d", _real("d", self.d), 0, open_low=True)
+        b = _real("b", self.b, 0, open_low=True)
+        d = _real("d", self.d, 0, open_low=True)
         if not d * wb / b < b * wh / d:
             raise InputError(
                 f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "
@@ -462,8 +457,7 @@ def oustaloup(
     zeros, poles, gain = oustaloup_zpk(alpha, wb, wh, N, method=method, b=b, d=d)
     settings = OustaloupSettings(wb=wb, wh=wh, N=N, method=method, b=b, d=d, form=form)
     A, B, C, D = _realize(zeros, poles, gain, form)
-    sys = ct.ss(A, B, C, D, inputs=[input], outputs=[output],
-                states=[f"x[{i}]" for i in range(A.shape[0])], name=name)
+    sys = ct.ss(A, B, C, D, inputs=[input], outputs=[output], name=name)  # states x[0], ...
     sys.fractional_order = float(alpha)
     sys.oustaloup_settings = settings
     sys.zpk = (zeros, poles, gain)
