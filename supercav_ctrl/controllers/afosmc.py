@@ -43,7 +43,6 @@ import numpy as np
 from ..fractional import CONTROLLER_OUSTALOUP, OustaloupSettings
 from ..model.deprecation import renamed
 from ..model.errors import InputError, check_number
-from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from .common import (
@@ -51,13 +50,10 @@ from .common import (
     CONTROLLER_INPUTS,
     SWITCHING,
     ActuatorLimits,
+    Design,
     NominalModel,
     SettingsMixin,
     allocate,
-    design,
-    finish,
-    law_params,
-    limits_from,
     settings_class,
     switch,
     tracking_errors,
@@ -316,34 +312,30 @@ def afosmc(
     >>> ctrl.settings.beta, ctrl.output_labels[:2]
     (0.1, ['delta_e', 'delta_c'])
     """
-    settings, model, limited = design(settings, AFOSMCSettings, gains, "afosmc", vehicle,
-                                      variant)
-    bank, direct = fractional_bank(settings, f"{name}_fractional")
-    kw = dict(switching=settings.switching, adaptation=settings.adaptation,
-              allocation=settings.allocation)
+    d = Design(settings, AFOSMCSettings, gains, "afosmc", vehicle, variant)
+    bank, direct = fractional_bank(d.settings, f"{name}_fractional")
+    kw = dict(switching=d.settings.switching, adaptation=d.settings.adaptation,
+              allocation=d.settings.allocation)
 
-    def numeric(params):
-        numbers = law_params(settings, AFOSMC_GAINS, params)
-        numbers["direct"] = direct  # the filters' feedthrough: numbers of this beta and band
-        return numbers
+    def feedthrough(params):  # the filters' direct terms: numbers of this beta and band
+        return {"direct": direct}
 
     def law(t, x, u, p, ops):
         alpha_hat = (1.0 + x[0], 1.0 + x[1])
         delta, s, e, rates = afosmc_law(u[0:4], u[4:10], u[10:16], alpha_hat,
-                                        SimpleNamespace(**p), model, p["direct"], ops,
-                                        limits=limits_from(p, limited), **kw)
+                                        SimpleNamespace(**p), d.model, p["direct"], ops,
+                                        limits=d.limits(p), **kw)
         return rates, (*delta, *s, *e, *alpha_hat)
 
-    core = LawSystem(
-        law, inputs=[*CONTROLLER_INPUTS, *AFOSMC_FRACTIONAL_SIGNALS], outputs=AFOSMC_OUTPUTS,
-        states=["dalpha1", "dalpha2"], params=law_params(settings, AFOSMC_GAINS),
-        numeric=numeric, structure=("afosmc-core", tuple(kw.values()), limited,
-                                    model.vehicle, model.variant),
-        name=f"{name}_core")
+    core = d.law_system(law, ("afosmc-core", tuple(kw.values())), AFOSMC_GAINS,
+                        numbers=feedthrough,
+                        inputs=[*CONTROLLER_INPUTS, *AFOSMC_FRACTIONAL_SIGNALS],
+                        outputs=AFOSMC_OUTPUTS, states=["dalpha1", "dalpha2"],
+                        name=f"{name}_core")
     # The controller's states are named as its own (python-control would prefix the block
     # names, ``afosmc_core_dalpha1``, and a loop or an enclosing interconnection the
     # controller's name again): a loop names them ``{name}_dalpha1``, ``{name}_De1_sp[0]``.
     sys = ct.interconnect([core, bank], name=name, inputs=list(CONTROLLER_INPUTS),
                           outputs=list(AFOSMC_OUTPUTS),
                           states=[*core.state_labels, *bank.state_labels])
-    return finish(sys, settings, model, sample_time)
+    return d.finish(sys, sample_time)

@@ -15,6 +15,7 @@ from ..model.deprecation import renamed
 from ..model.discretize import discretize
 from ..model.errors import InputError, check_choice, check_number
 from ..model.fielddoc import document_fields
+from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import check_variant, check_vehicle, depth_rate, vehicle_rhs
@@ -182,16 +183,6 @@ class SettingsMixin:
         object.__setattr__(self, "delta_max", ActuatorLimits.coerce(self.delta_max))
 
 
-def finish(sys, settings, model: NominalModel, sample_time):
-    """A controller factory's system, discretized at ``sample_time`` if given, with its
-    ``settings`` and ``nominal`` model attached for the record."""
-    if sample_time is not None:
-        sys = discretize(sys, sample_time)
-    sys.settings = settings
-    sys.nominal = model
-    return sys
-
-
 def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     """``settings`` (default ``settings_cls()``) with keyword overrides; unknown names are a
     ``TypeError``, as in python-control."""
@@ -203,21 +194,63 @@ def with_overrides(settings, settings_cls, overrides: dict, factory: str):
     return settings.replace(**overrides) if overrides else settings
 
 
-def design(settings, settings_cls, overrides: dict, factory: str, vehicle, variant):
-    """What a controller factory starts from: ``(settings, model, limited)``, its settings
-    (:func:`with_overrides`), its design model and whether any allocation limit is finite.
+class Design:
+    """What a controller factory builds on, and builds with.
 
-    The prioritized allocations need both surfaces to act on the priority row (the name
-    ``allocation`` is validated by the settings).
+    ``settings`` (:func:`with_overrides`), ``model`` (the :class:`NominalModel`) and
+    ``limited`` (whether any allocation limit is finite, which selects the law's code path);
+    :meth:`law_system` makes a law a python-control system of them and :meth:`finish`
+    gives the factory's system.  The prioritized allocations need both surfaces to act on
+    the priority row (the name ``allocation`` is validated by the settings).
     """
-    settings = with_overrides(settings, settings_cls, overrides, factory)
-    model = NominalModel(vehicle, variant)
-    if settings.allocation != "clip":
-        row = model.B[1 if settings.allocation == "pitch-priority" else 0]
-        if row[0] == 0 or row[1] == 0:
-            raise InputError(f"allocation = {settings.allocation!r} needs both surfaces to act "
-                             f"on the priority channel; use allocation='clip'")
-    return settings, model, settings.delta_max.limited
+
+    def __init__(self, settings, settings_cls, overrides: dict, factory: str, vehicle,
+                 variant):
+        self.settings = with_overrides(settings, settings_cls, overrides, factory)
+        self.model = NominalModel(vehicle, variant)
+        allocation = self.settings.allocation
+        if allocation != "clip":
+            row = self.model.B[1 if allocation == "pitch-priority" else 0]
+            if row[0] == 0 or row[1] == 0:
+                raise InputError(f"allocation = {allocation!r} needs both surfaces to act "
+                                 f"on the priority channel; use allocation='clip'")
+        self.limited = self.settings.delta_max.limited
+
+    def limits(self, p):
+        """The allocation limits a law reads from its numbers ``p`` (:func:`limits_from`)."""
+        return limits_from(p, self.limited)
+
+    def law_system(self, law, structure: tuple, gains=(), *, numbers=None, params=None,
+                   inputs=CONTROLLER_INPUTS, **options) -> LawSystem:
+        """The law system of a controller law over ``inputs`` (default
+        :data:`CONTROLLER_INPUTS`).
+
+        Its python-control parameters are ``params`` and those of :func:`law_params` (the
+        numeric settings ``gains`` and the allocation limits); the law reads the latter,
+        validated, and ``numbers(params)`` (the law's other numbers, which it may check);
+        its structure is ``structure`` followed by ``limited`` and the design model.
+        ``options`` are :class:`~supercav_ctrl.model.lawsys.LawSystem`'s (``outputs``,
+        ``states``, ``name``).
+        """
+        settings = self.settings
+
+        def numeric(values):
+            checked = law_params(settings, gains, values)
+            return {**checked, **numbers(values)} if numbers else checked
+
+        params = {**(params or {}), **law_params(settings, gains)}
+        structure = (*structure, self.limited, self.model.vehicle, self.model.variant)
+        return LawSystem(law, inputs=inputs, params=params, numeric=numeric,
+                         structure=structure, **options)
+
+    def finish(self, sys, sample_time):
+        """The factory's system, discretized at ``sample_time`` if given, with the
+        ``settings`` and ``nominal`` model attached for the record."""
+        if sample_time is not None:
+            sys = discretize(sys, sample_time)
+        sys.settings = self.settings
+        sys.nominal = self.model
+        return sys
 
 
 #: The python-control parameters of a controller's allocation limits [rad] (qualified: the

@@ -23,21 +23,16 @@ import numpy as np
 
 from ..model.deprecation import renamed
 from ..model.errors import InputError
-from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from ..model.vehicle import linearize, trim
 from .common import (
     ALLOCATIONS,
-    CONTROLLER_INPUTS,
     ActuatorLimits,
+    Design,
     NominalModel,
     SettingsMixin,
     allocate,
-    design,
-    finish,
-    law_params,
-    limits_from,
     settings_class,
 )
 
@@ -168,33 +163,28 @@ def state_feedback(
     ValueError
         For an invalid setting, or a ``gain`` that is not a finite 2 x 4 matrix.
     """
-    settings, model, limited = design(settings, StateFeedbackSettings, weights,
-                                      "state_feedback", vehicle, variant)
+    d = Design(settings, StateFeedbackSettings, weights, "state_feedback", vehicle, variant)
+    model = d.model
     vehicle = model.vehicle  # the default vehicle, if none was given, made once
-    K = lqr_gain(vehicle, settings, variant=variant) if gain is None else _finite(gain, "gain")
+    K = lqr_gain(vehicle, d.settings, variant=variant) if gain is None else _finite(gain, "gain")
     tr = trim(vehicle, variant=variant)
-    allocation = settings.allocation
+    allocation = d.settings.allocation
 
-    def numeric(params):
-        limits = law_params(settings, (), params)  # validated
+    def numbers(params):  # validated after the allocation limits
         K = _finite(params.get("gain"), "state feedback parameter gain")
         trim_d = _finite(params.get("delta_trim"), "state feedback parameter delta_trim", (2,))
-        return {"gain": K, "delta_trim": trim_d, **limits}
+        return {"gain": K, "delta_trim": trim_d}
 
     def law(t, x, u, p, ops):
         xp, ref = u[0:4], u[4:10]
         delta = state_feedback_law(xp, ref, p["gain"], p["delta_trim"], model.c.V,
-                                   limits_from(p, limited), model, ops, allocation)
+                                   d.limits(p), model, ops, allocation)
         return (), (*delta, xp[0] - ref[0], xp[2] - ref[3])
 
-    sys = LawSystem(law, inputs=CONTROLLER_INPUTS, outputs=["delta_e", "delta_c", "e1", "e2"],
-                    params={"gain": K.copy(), "delta_trim": np.array([tr.delta_e, tr.delta_c]),
-                            **law_params(settings, ())},
-                    numeric=numeric,
-                    structure=("state-feedback", allocation, limited, model.vehicle,
-                               model.variant),
-                    name=name)
-    sys = finish(sys, settings, model, sample_time)
+    sys = d.law_system(law, ("state-feedback", allocation), numbers=numbers,
+                       params={"gain": K.copy(), "delta_trim": np.array([tr.delta_e, tr.delta_c])},
+                       outputs=["delta_e", "delta_c", "e1", "e2"], name=name)
+    sys = d.finish(sys, sample_time)
     sys.gain = K
     sys.trim = tr
     return sys

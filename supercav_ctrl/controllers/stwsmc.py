@@ -14,27 +14,21 @@ margin against the planing acceleration the switching term must dominate.
 
 from __future__ import annotations
 
-import functools
 from types import SimpleNamespace
 
 import control as ct
 
 from ..model.deprecation import renamed
-from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from .common import (
     ALLOCATIONS,
-    CONTROLLER_INPUTS,
     SWITCHING,
     ActuatorLimits,
+    Design,
     NominalModel,
     SettingsMixin,
     allocate,
-    design,
-    finish,
-    law_params,
-    limits_from,
     settings_class,
     switch,
     tracking_errors,
@@ -213,21 +207,16 @@ def stwsmc(
     >>> ctrl.state_labels, ctrl.params["k1"]
     (['nu1', 'nu2'], 150.0)
     """
-    settings, model, limited = design(settings, STWSMCSettings, gains, "stwsmc", vehicle,
-                                      variant)
-    kw = dict(switching=settings.switching, allocation=settings.allocation,
-              anti_windup=settings.anti_windup)
+    d = Design(settings, STWSMCSettings, gains, "stwsmc", vehicle, variant)
+    kw = dict(switching=d.settings.switching, allocation=d.settings.allocation,
+              anti_windup=d.settings.anti_windup)
 
     def law(t, x, u, p, ops):
-        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, SimpleNamespace(**p), model,
-                                        ops, limits=limits_from(p, limited), **kw)
+        delta, s, e, rates = stwsmc_law(u[0:4], u[4:10], x, SimpleNamespace(**p), d.model,
+                                        ops, limits=d.limits(p), **kw)
         return rates, (*delta, *s, *e)
 
-    sys = LawSystem(law, inputs=CONTROLLER_INPUTS,
-                    outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2"],
-                    states=["nu1", "nu2"], params=law_params(settings, STWSMC_GAINS),
-                    numeric=functools.partial(law_params, settings, STWSMC_GAINS),
-                    structure=("stwsmc", tuple(kw.values()), limited, model.vehicle,
-                               model.variant),
-                    name=name)
-    return finish(sys, settings, model, sample_time)
+    sys = d.law_system(law, ("stwsmc", tuple(kw.values())), STWSMC_GAINS,
+                       outputs=["delta_e", "delta_c", "s1", "s2", "e1", "e2"],
+                       states=["nu1", "nu2"], name=name)
+    return d.finish(sys, sample_time)
