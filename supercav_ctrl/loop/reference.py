@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from numpy.polynomial.polynomial import polyder, polyval
+
 from ..model.errors import InputError, check_choice
 from ..model.fielddoc import document_fields
 from ..model.ops import NUMPY
@@ -74,14 +76,9 @@ class ReferenceSpec:
 
 
 def _poly(coeffs, tau, order):
-    """d^order/dtau^order of sum c_k tau^k, by Horner's rule."""
-    c = list(coeffs)
-    for _ in range(order):
-        c = [k * c[k] for k in range(1, len(c))]
-    acc = 0.0 * tau
-    for ck in reversed(c):
-        acc = acc * tau + ck
-    return acc
+    """d^order/dtau^order of sum c_k tau^k (numpy's ``polyder``), by Horner's rule (numpy's
+    ``polyval``, which takes casadi symbols as well as numbers and arrays)."""
+    return polyval(tau, polyder(coeffs, order))
 
 
 def reference_signals(t, spec: ReferenceSpec, V: float, ops=NUMPY):
