@@ -209,9 +209,10 @@ def check_closed_loop(loop) -> ClosedLoop:
 def _flat_blocks(controller):
     """The controller's blocks and wiring for a flat loop, or None to wire it as one block.
 
-    Returns ``(blocks, inputs, outputs)``: ``inputs[k]`` lists the sources of
-    block input k (flat numbering over ``blocks``) as ``("block", j, name, gain)``
-    or ``("external", label, gain)``; ``outputs[label]`` is ``(j, name)``.
+    Returns ``(blocks, inputs, outputs)``: ``inputs`` holds ``(j, name, sources)`` for
+    every input of every block (``blocks[j]``'s input ``name``), whose ``sources`` are
+    ``(i, output, gain)`` of ``blocks[i]`` or ``(None, label, gain)`` of the controller's
+    input ``label`` (a loop signal); ``outputs[label]`` is ``(j, name)``.
     """
     if not isinstance(controller, ct.InterconnectedSystem) or \
             isinstance(controller, ct.StateSpace):
@@ -223,11 +224,11 @@ def _flat_blocks(controller):
     out_where = [(j, name) for j, s in enumerate(subs) for name in s.output_labels]
     n_out = len(out_where)
     inputs = []
-    for k in range(controller.connect_map.shape[0]):
-        src = [("block", *out_where[j], g) for j, g in enumerate(controller.connect_map[k]) if g]
-        src += [("external", controller.input_labels[e], g)
+    for k, (j, sig) in enumerate((j, sig) for j, s in enumerate(subs) for sig in s.input_labels):
+        src = [(*out_where[i], g) for i, g in enumerate(controller.connect_map[k]) if g]
+        src += [(None, controller.input_labels[e], g)
                 for e, g in enumerate(controller.input_map[k]) if g]
-        inputs.append(src)
+        inputs.append((j, sig, src))
     outputs = {}
     for r, label in enumerate(controller.output_labels):
         nz = np.flatnonzero(controller.output_map[r])
@@ -340,7 +341,7 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
         if controller.name in _RESERVED:
             raise InputError(f"closed_loop: rename the controller: {controller.name!r} is the "
                              f"name of one of the loop's blocks")
-        flat = ([controller], [[("external", s, 1)] for s in controller.input_labels],
+        flat = ([controller], [(0, s, [(None, s, 1)]) for s in controller.input_labels],
                 {s: (0, s) for s in controller.output_labels})
     ctrl_blocks, ctrl_inputs, ctrl_outputs = flat
     if hardware is not None and not isinstance(hardware, Hardware):
@@ -356,27 +357,17 @@ def closed_loop(controller, plant=None, *, delta_max=None, substeps: int = 10,
     blocks = [*head, *ctrl_blocks, *tail]
     i_ref, i_env, i_ctrl = 0, 1, len(head)
     i_act, i_plant = len(blocks) - 2, len(blocks) - 1
-    sources = {name: (i_plant, name) for name in PLANT_OUTPUTS}
-    sources.update({name: (i_ref, name) for name in REFERENCE_SIGNALS})
-    sources.update({name: (i_env, name) for name in ENVIRONMENT_SIGNALS})
-    truth = dict(sources)
+    # each loop signal where it is computed (truth), and where the controller reads it
+    truth = {sig: (i, sig) for i in (i_plant, i_ref, i_env) for sig in blocks[i].output_labels}
     i_sensor = i_ctrl + len(ctrl_blocks)
     measured = sensor[0].input_labels if sensor else []
-    for sig in measured:
-        sources[sig] = (i_sensor, f"{sig}_measured")
+    sources = {**truth, **{sig: (i_sensor, f"{sig}_measured") for sig in measured}}
     ctrl_out = {label: (i_ctrl + j, sig) for label, (j, sig) in ctrl_outputs.items()}
     connections = []
-    feeds = iter(ctrl_inputs)
-    for j, blk in enumerate(ctrl_blocks):
-        for sig in blk.input_labels:
-            spec = [(i_ctrl + j, sig)]
-            for src in next(feeds):
-                if src[0] == "block":
-                    spec.append((i_ctrl + src[1], src[2], src[3]))
-                else:
-                    spec.append((*sources[src[1]], src[2]))
-            if len(spec) > 1:
-                connections.append(spec)
+    for j, sig, feed in ctrl_inputs:
+        srcs = [(*sources[name], g) if i is None else (i_ctrl + i, name, g) for i, name, g in feed]
+        if srcs:
+            connections.append([(i_ctrl + j, sig), *srcs])
     commands = {s: ctrl_out[s] for s in ("delta_e", "delta_c")}
     if late:
         connections += [[(i_act - 1, f"{s}_cmd"), commands[s]] for s in commands]
