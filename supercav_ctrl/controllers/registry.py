@@ -211,11 +211,8 @@ def resolve_controller(controller, *, vehicle=None, variant: str = "dk",
             system = spec.factory(vehicle, variant=variant, sample_time=sample_time, **settings)
         except TypeError as exc:
             raise InputError(f"settings: {exc}") from None
-
-        def factory(vehicle=None, _spec=spec, _s=system.settings):
-            return _spec.factory(vehicle, variant=variant, settings=_s, sample_time=sample_time)
-
-        return system, spec, factory
+        return system, spec, functools.partial(spec.factory, variant=variant,
+                                               settings=system.settings, sample_time=sample_time)
     if isinstance(controller, str):
         controller = load_factory(controller)
     if settings:
