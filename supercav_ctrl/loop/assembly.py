@@ -222,9 +222,10 @@ def _flat_blocks(controller):
     if len(set(names)) != len(names) or set(names) & set(_RESERVED):
         return None
     out_where = [(j, name) for j, s in enumerate(subs) for name in s.output_labels]
+    in_where = [(j, name) for j, s in enumerate(subs) for name in s.input_labels]
     n_out = len(out_where)
     inputs = []
-    for k, (j, sig) in enumerate((j, sig) for j, s in enumerate(subs) for sig in s.input_labels):
+    for k, (j, sig) in enumerate(in_where):
         src = [(*out_where[i], g) for i, g in enumerate(controller.connect_map[k]) if g]
         src += [(None, controller.input_labels[e], g)
                 for e, g in enumerate(controller.input_map[k]) if g]
