@@ -123,11 +123,9 @@ class Scenario:
     @property
     def breakpoints(self) -> tuple[float, ...]:
         """Times at which an exogenous signal jumps (the engines restart there)."""
-        pts = {t for t, _ in self.mass_schedule if t > 0}
-        if self.has_disturbance:
-            pts.add(self.dist_start)
-            if math.isfinite(self.dist_duration):
-                pts.add(self.dist_start + self.dist_duration)
+        pts = {t for t, _ in self.mass_schedule}
+        if self.has_disturbance:  # an end at inf (held to the end) is past the duration
+            pts.update((self.dist_start, self.dist_start + self.dist_duration))
         if self.reference.shape != "step":
             pts.add(self.reference.time)
         return tuple(sorted(t for t in pts if 0 < t < self.duration))
