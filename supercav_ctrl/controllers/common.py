@@ -232,13 +232,11 @@ class Design:
         ``options`` are :class:`~supercav_ctrl.model.lawsys.LawSystem`'s (``outputs``,
         ``states``, ``name``).
         """
-        settings = self.settings
-
         def numeric(values):
-            checked = law_params(settings, gains, values)
+            checked = law_params(self.settings, gains, values)
             return {**checked, **numbers(values)} if numbers else checked
 
-        params = {**(params or {}), **law_params(settings, gains)}
+        params = {**(params or {}), **law_params(self.settings, gains)}
         structure = (*structure, self.limited, self.model.vehicle, self.model.variant)
         return LawSystem(law, inputs=inputs, params=params, numeric=numeric,
                          structure=structure, **options)
