@@ -188,14 +188,6 @@ def _work_size(code: str, f, key: str) -> int:
     return int(hit.group(1)) if hit else int(getattr(f, key)())
 
 
-def _renamed(f, name: str):
-    """The casadi function ``f`` under another name (its public symbol in the C code)."""
-    import casadi as ca
-
-    args = f.sx_in()
-    return ca.Function(name, args, f.call(args), f.name_in(), f.name_out())
-
-
 # ----------------------------------------------------------------------------- the export
 @dataclasses.dataclass
 class ExportedController:
@@ -349,9 +341,9 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
     if compiled.nr != system.ninputs:
         raise ValueError(f"{system.name!r}: the compiled controller reads {compiled.nr} "
                          f"exogenous signals, not its {system.ninputs} inputs")
-    functions = [_renamed(compiled.output, f"{name}_casadi_output")]
+    functions = [compiled.output.expand(f"{name}_casadi_output")]
     if compiled.state_labels:
-        functions.append(_renamed(compiled.update, f"{name}_casadi_update"))
+        functions.append(compiled.update.expand(f"{name}_casadi_update"))
     code = _casadi_source(functions, f"{name}_casadi")
     up = name.upper()
     e = ExportedController(
