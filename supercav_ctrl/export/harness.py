@@ -56,20 +56,17 @@ class CompileError(RuntimeError):
 
 
 def _glue(e: ExportedController) -> str:
-    n = e.name
+    n = e.name  # the layout: sizeof the state struct, the offsets of its params, x and k
     return f"""/* Harness glue for {n}: the layout of its state struct (not part of the export). */
 #include <stddef.h>
 #include "{n}.h"
 
-size_t {n}_harness_layout(int field) {{
-    switch (field) {{
-    case 0: return sizeof({n}_state);
-    case 1: return offsetof({n}_state, params);
-    case 2: return offsetof({n}_state, x);
-    case 3: return offsetof({n}_state, k);
-    default: return (size_t)-1;
-    }}
-}}
+const size_t {n}_harness_layout[4] = {{
+    sizeof({n}_state),
+    offsetof({n}_state, params),
+    offsetof({n}_state, x),
+    offsetof({n}_state, k),
+}};
 """
 
 
@@ -121,9 +118,7 @@ class CController:
     def __init__(self, exported: ExportedController, library):
         self.exported = e = exported
         self.lib = ctypes.CDLL(str(library))
-        layout = getattr(self.lib, f"{e.name}_harness_layout")
-        layout.restype, layout.argtypes = ctypes.c_size_t, [ctypes.c_int]
-        size, params, x, k = (layout(i) for i in range(4))
+        size, params, x, k = (ctypes.c_size_t * 4).in_dll(self.lib, f"{e.name}_harness_layout")
         self.state = (ctypes.c_double * (size // 8))()  # 8-byte aligned, as the struct is
         words = np.ctypeslib.as_array(self.state)
         self.params = words[params // 8:][:e.nparams]
