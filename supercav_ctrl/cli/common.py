@@ -61,26 +61,6 @@ def checked(flag: str, check, *args, errors=InputError, **kwargs):
         raise UsageError(f"{flag}: {exc}") from None
 
 
-def add_tolerances(p: argparse.ArgumentParser) -> None:
-    """``--rtol`` / ``--atol`` / ``--integrator``: how a study's runs are integrated."""
-    from ..runs.backends import BACKENDS, INTEGRATORS
-
-    d = BACKENDS["casadi"].defaults
-    g = p.add_argument_group("numerics")
-    g.add_argument("--rtol", type=number(1e-14, 1e-2), default=None, metavar="R",
-                   help=f"relative tolerance of the engine's integrator [-] (default "
-                   f"{d['rtol']:.0e})".replace("e-0", "e-"))
-    g.add_argument("--atol", type=number(1e-14, 1e-2), default=None, metavar="A",
-                   help=f"absolute tolerance [m, m/s, rad, rad/s: each state's own unit] "
-                   f"(default {d['atol']:.0e}: every metric within 1e-4 of a tight solution, "
-                   f"docs/engine.md)".replace("e-0", "e-"))
-    g.add_argument("--integrator", default=None,
-                   choices=[k for k, engines in INTEGRATORS.items() if "casadi" in engines],
-                   help="what integrates a continuous loop: ndf, the engine's own "
-                   "variable-order BDF in C (default where a C compiler exists), casadi's "
-                   "cvodes (default without one), or hold (sample-and-hold)")
-
-
 def add_out_option(p: argparse.ArgumentParser) -> None:
     """``--out DIR``, required: where a command writes its files."""
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
@@ -95,13 +75,15 @@ def add_jobs_option(p: argparse.ArgumentParser, what: str) -> None:
 def add_batch_options(p: argparse.ArgumentParser, *, points: str, table: str) -> None:
     """Where a study run by the batch driver runs (``--jobs``, ``--executor``,
     ``--parallel``, ``--scheduler``), ``--resume`` (the ``points`` already in ``table``),
-    ``--jit``, the numerics and ``--out``: the options of ``sweep`` and ``robust``."""
-    from ..runs.batch import PARALLEL_MODES, PROCESS_POINTS
+    ``--jit``, the numerics (``--rtol``, ``--atol``, ``--integrator``: how the study's runs
+    are integrated) and ``--out``: the options of ``sweep`` and ``robust``."""
+    from ..runs.backends import BACKENDS, INTEGRATORS
+    from ..runs.batch import EXECUTORS, PARALLEL_MODES, PROCESS_POINTS
     from ..runs.points import JIT_POINTS
 
     g = p.add_argument_group("batch")
     add_jobs_option(g, "threads, processes or local Dask workers")
-    g.add_argument("--executor", default="local", choices=("local", "dask"),
+    g.add_argument("--executor", default="local", choices=EXECUTORS,
                    help="run on this machine, or on a Dask cluster")
     g.add_argument("--parallel", default="auto", choices=PARALLEL_MODES,
                    help="how --executor local uses the cores (auto: worker processes from "
@@ -114,7 +96,20 @@ def add_batch_options(p: argparse.ArgumentParser, *, points: str, table: str) ->
     g.add_argument("--jit", default=None, action=argparse.BooleanOptionalAction,
                    help=f"compile the simulator to C (default: if a C compiler is found and "
                    f"there are >= {JIT_POINTS} {points} to run)")
-    add_tolerances(p)
+    d = BACKENDS["casadi"].defaults
+    g = p.add_argument_group("numerics")
+    g.add_argument("--rtol", type=number(1e-14, 1e-2), default=None, metavar="R",
+                   help=f"relative tolerance of the engine's integrator [-] (default "
+                   f"{d['rtol']:.0e})".replace("e-0", "e-"))
+    g.add_argument("--atol", type=number(1e-14, 1e-2), default=None, metavar="A",
+                   help=f"absolute tolerance [m, m/s, rad, rad/s: each state's own unit] "
+                   f"(default {d['atol']:.0e}: every metric within 1e-4 of a tight solution, "
+                   f"docs/engine.md)".replace("e-0", "e-"))
+    g.add_argument("--integrator", default=None,
+                   choices=[k for k, engines in INTEGRATORS.items() if "casadi" in engines],
+                   help="what integrates a continuous loop: ndf, the engine's own "
+                   "variable-order BDF in C (default where a C compiler exists), casadi's "
+                   "cvodes (default without one), or hold (sample-and-hold)")
     add_out_option(p)
 
 
