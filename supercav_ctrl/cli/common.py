@@ -239,16 +239,17 @@ def scenario_from(args, vehicle=None, *, name: str | None = None):
                    duration=args.duration, errors=ValueError)
 
 
+#: The words a ``NAME=VALUE`` setting reads as a value (any case), and the value each is.
+_WORDS = {"true": True, "false": False, "none": None}
+
+
 def parse_setting(text: str, flag: str = "--set") -> tuple[str, object]:
     """``NAME=VALUE`` of ``flag``: a number, true/false, none, or a word."""
     name, _, value = (t.strip() for t in text.partition("="))
     if not name or not value:
         raise UsageError(f"{flag} {text!r} must be NAME=VALUE")
-    low = value.lower()
-    if low in ("true", "false"):
-        return name, low == "true"
-    if low == "none":
-        return name, None
+    if value.lower() in _WORDS:
+        return name, _WORDS[value.lower()]
     try:
         return name, float(value)
     except ValueError:
