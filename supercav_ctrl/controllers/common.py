@@ -61,10 +61,8 @@ class ActuatorLimits:
 
     def __post_init__(self):
         for name in ("delta_e_max", "delta_c_max"):
-            v = getattr(self, name)
-            if not v > 0:
-                raise InputError(f"ActuatorLimits.{name} = {v!r} rad is invalid: must be > 0 "
-                                 f"(inf for no limit)")
+            check_number(f"ActuatorLimits.{name}", getattr(self, name), 0, open_low=True,
+                         unit="rad (inf: no limit)", finite=False)
 
     @classmethod
     def coerce(cls, value) -> ActuatorLimits:

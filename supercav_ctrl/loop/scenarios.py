@@ -90,8 +90,8 @@ class Scenario:
                              f"[0, duration); got {times}")
         if any(not math.isfinite(dm) for _, dm in self.mass_schedule):
             raise InputError("Scenario.mass_schedule payload changes must be finite")
-        if not self.dist_duration > 0:
-            raise InputError(f"Scenario.dist_duration = {self.dist_duration!r} s must be > 0")
+        check_number("Scenario.dist_duration", self.dist_duration, 0, open_low=True, unit="s",
+                     finite=False)
         for field in ("dist_start", "dist_force", "dist_moment"):
             check_number(f"Scenario.{field}", getattr(self, field))
 
@@ -260,8 +260,7 @@ def mass_change(seed: int = 0, *, small: float = 0.05, large: float = 0.25,
     check_number("mass_change: seed", seed, 0, integer=True, strict=True)
     check_number("mass_change: small", small, 0, 1, open_high=True)  # fractions of the mass
     check_number("mass_change: large", large, 0, 1, open_high=True)
-    if not interval > 0:
-        raise InputError(f"mass_change: interval = {interval!r} s must be > 0")
+    check_number("mass_change: interval", interval, 0, open_low=True, unit="s", finite=False)
     base = step(**{k: kwargs.pop(k) for k in list(kwargs)
                    if k in ("depth", "shape", "time", "pitch", "duration")})
     rng = np.random.default_rng(seed)

@@ -145,9 +145,8 @@ class Backend:
         for key in ("substeps", "max_num_steps"):
             if opts.get(key) is not None:
                 check_number(key, opts[key], 1, integer=True)
-        if "max_step" in opts and not (isinstance(opts["max_step"], (int, float))
-                                       and opts["max_step"] > 0):
-            raise InputError(f"max_step = {opts['max_step']!r} is invalid: must be > 0")
+        if "max_step" in opts:
+            check_number("max_step", opts["max_step"], 0, open_low=True, finite=False)
         return opts
 
     def simulate(self, loop, scenario, *, params=None, initial_state=None, **options):
