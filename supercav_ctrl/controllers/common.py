@@ -14,7 +14,7 @@ import numpy as np
 from ..model.deprecation import renamed
 from ..model.discretize import discretize
 from ..model.errors import InputError, check_choice, check_number
-from ..model.fielddoc import document_fields
+from ..model.fielddoc import Replaceable, document_fields
 from ..model.lawsys import LawSystem
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
@@ -157,14 +157,10 @@ def settings_class(cls):
     return cls
 
 
-class SettingsMixin:
+class SettingsMixin(Replaceable):
     """``replace``, ``as_dict`` and validation helpers shared by the controllers' settings."""
 
     _label = "controller"
-
-    def replace(self, **changes):
-        """Return a copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -38,7 +38,7 @@ import control as ct
 import numpy as np
 
 from ..model.errors import InputError, check_choice, check_number
-from ..model.fielddoc import document_fields
+from ..model.fielddoc import Replaceable, document_fields
 
 __all__ = [
     "METHODS",
@@ -90,7 +90,7 @@ MAX_ORDER = 40
 # ----------------------------------------------------------------------------- settings
 @document_fields
 @dataclasses.dataclass(frozen=True)
-class OustaloupSettings:
+class OustaloupSettings(Replaceable):
     """Band, order and method of the Oustaloup filters of a design (validated).
 
     A result that uses fractional operators records these settings with it.
@@ -134,10 +134,6 @@ class OustaloupSettings:
                 f"b = {b!r}, d = {d!r} are invalid for the band [{wb!r}, {wh!r}] rad/s: the "
                 f"refined filter needs d wb / b < b wh / d, i.e. (d/b)^2 < wh/wb"
             )
-
-    def replace(self, **changes) -> OustaloupSettings:
-        """Return a copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         """Plain dictionary of the fields (for ``metadata.json``)."""

@@ -43,7 +43,7 @@ import numpy as np
 from ..controllers.common import ActuatorLimits, saturate
 from ..model.discretize import rk4_discretize
 from ..model.errors import InputError, check_number
-from ..model.fielddoc import document_fields
+from ..model.fielddoc import Replaceable, document_fields
 from ..model.lawsys import LawSystem
 
 __all__ = ["Hardware", "RANGES", "servo_law", "actuator_block", "delay_block",
@@ -72,7 +72,7 @@ ACTUATOR_PARAMS = ("actuator_delta_e_max", "actuator_delta_c_max")
 
 @document_fields
 @dataclasses.dataclass(frozen=True)
-class Hardware:
+class Hardware(Replaceable):
     """Servos, rate limits and transport delay of both surfaces (default: ideal).
 
     Every field is validated at construction (the error names it, its value and the
@@ -126,10 +126,6 @@ class Hardware:
         if self.rate is not None and self.bandwidth is None:
             raise InputError(f"Hardware.rate = {self.rate!r} rad/s needs a servo: give "
                              f"Hardware.bandwidth [Hz] too")
-
-    def replace(self, **changes) -> Hardware:
-        """Return a copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         """Plain dictionary of the fields (for ``metadata.json``)."""

@@ -28,7 +28,7 @@ import dataclasses
 from numpy.polynomial.polynomial import polyder, polyval
 
 from ..model.errors import InputError, check_choice
-from ..model.fielddoc import document_fields
+from ..model.fielddoc import Replaceable, document_fields
 from ..model.ops import NUMPY
 
 __all__ = ["REFERENCE_SHAPES", "PITCH_MODES", "ReferenceSpec", "reference_signals",
@@ -50,7 +50,7 @@ _POLY = {
 
 @document_fields
 @dataclasses.dataclass(frozen=True)
-class ReferenceSpec:
+class ReferenceSpec(Replaceable):
     """How a depth command becomes the trajectory the controllers track."""
 
     depth: float = 3.0
@@ -70,9 +70,6 @@ class ReferenceSpec:
                              f"for a shaped reference (use shape='step' for the raw step)")
         if not abs(self.depth) < 1e3:
             raise InputError(f"reference depth = {self.depth!r} m is invalid: |depth| < 1000 m")
-
-    def replace(self, **changes) -> ReferenceSpec:
-        return dataclasses.replace(self, **changes)
 
 
 def _poly(coeffs, tau, order):

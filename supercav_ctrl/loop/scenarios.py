@@ -21,7 +21,7 @@ import numpy as np
 
 from ..model.deprecation import renamed
 from ..model.errors import InputError, check_choice, check_number
-from ..model.fielddoc import document_fields
+from ..model.fielddoc import Replaceable, document_fields
 from ..model.ops import NUMPY
 from ..model.params import VehicleParams
 from .reference import ReferenceSpec
@@ -47,7 +47,7 @@ SCENARIOS = ("step", "mass_change", "disturbance")
 
 @document_fields
 @dataclasses.dataclass(frozen=True)
-class Scenario:
+class Scenario(Replaceable):
     """One closed-loop experiment.
 
     The vehicle starts at the level-flight trim of its initial mass (depth 0)
@@ -94,9 +94,6 @@ class Scenario:
                      finite=False)
         for field in ("dist_start", "dist_force", "dist_moment"):
             check_number(f"Scenario.{field}", getattr(self, field))
-
-    def replace(self, **changes) -> Scenario:
-        return dataclasses.replace(self, **changes)
 
     @property
     def timepts(self) -> np.ndarray:

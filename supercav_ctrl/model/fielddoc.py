@@ -23,7 +23,7 @@ import re
 
 from .errors import check_choice
 
-__all__ = ["document_fields", "field_docs"]
+__all__ = ["document_fields", "field_docs", "Replaceable"]
 
 #: Sections numpydoc places after "Parameters" and "Attributes" (the new section
 #: goes before the first of them that the docstring already has).
@@ -147,3 +147,11 @@ def document_fields(cls=None, *, section: str = "Parameters"):
         return klass
 
     return decorate if cls is None else decorate(cls)
+
+
+class Replaceable:
+    """Mixin of the toolbox's frozen dataclasses (settings, vehicle, scenario): :meth:`replace`."""
+
+    def replace(self, **changes):
+        """Return a copy with some fields changed (validated again by ``__post_init__``)."""
+        return dataclasses.replace(self, **changes)

@@ -12,7 +12,7 @@ from functools import cached_property
 from typing import NamedTuple
 
 from .errors import InputError, check_number
-from .fielddoc import document_fields
+from .fielddoc import Replaceable, document_fields
 
 __all__ = ["VehicleParams", "Coefficients"]
 
@@ -79,7 +79,7 @@ _DERIVED = {
 
 @document_fields
 @dataclasses.dataclass(frozen=True)
-class VehicleParams:
+class VehicleParams(Replaceable):
     """Parameters of the dive-plane supercavitating vehicle.
 
     Defaults are the paper's Table 2 with the body length corrected to the
@@ -161,10 +161,6 @@ class VehicleParams:
                 f"Rc = {self.Rc:.6g} m must exceed the body radius (otherwise the body "
                 f"is always planing); reduce R or sigma"
             )
-
-    def replace(self, **changes) -> VehicleParams:
-        """Return a copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
 
     # ------------------------------------------------------------------ derived
     @property
