@@ -94,13 +94,13 @@ class Runner:
     """Compiled runs of many parameter points at once; picklable (for processes and Dask).
 
     :meth:`run` evaluates ``n`` points of ``fn``, mapped over ``threads``
-    threads by casadi (``Function.map``); the fixed-step scheme is advanced
-    block by block.  The casadi functions travel as their serialized form.
+    threads by casadi (``Function.map``).  The casadi functions travel as their
+    serialized form.
     :class:`~supercav_ctrl.engine.ndf.NDFRunner` is the same interface over
     the engine's own integrator.
     """
 
-    def __init__(self, fn, rows, states, input_spec, time, blocks=None, blob=None):
+    def __init__(self, fn, rows, states, input_spec, time, blob=None):
         self.fn = fn
         self._blob = blob  # compressed serialization, if known (a loaded binary cannot be
         # serialized again by casadi)
@@ -108,7 +108,6 @@ class Runner:
         self.states = bool(states)
         self.input_spec = input_spec
         self.time = time
-        self.blocks = blocks  # None (one cvodes call) or (nblocks, steps, records)
         self._maps = {}
 
     def __getstate__(self):  # the function travels as its compressed serialization
@@ -144,21 +143,9 @@ class Runner:
         ps = np.asarray(ps, dtype=float)
         n = x0s.shape[0]
         call = self._mapped(n, max(1, min(int(threads), n)))
-        if self.blocks is None:
-            extra = [np.hstack([inp[k] for inp in inputs]) for k in range(len(inputs[0]))]
-            res = call(x0s.T, ps.T, *extra)
-            return self._split(res, n)
-        nblocks, K, nrec = self.blocks
-        x = x0s.T
-        parts = []
-        for b in range(nblocks):
-            sl = slice(b * K, (b + 1) * K)
-            extra = [np.hstack([inp[k][:, sl] for inp in inputs]) for k in range(len(inputs[0]))]
-            res = call(x, ps.T, *extra)
-            x = res[0]
-            parts.append(self._split(res[1:], n))
-        return [np.concatenate([pt[j] for pt in parts], axis=2)[:, :, :nrec]
-                for j in range(len(parts[0]))]
+        extra = [np.hstack([inp[k] for inp in inputs]) for k in range(len(inputs[0]))]
+        res = call(x0s.T, ps.T, *extra)
+        return self._split(res, n)
 
     def _split(self, res, n):
         """(rows x n*time) matrices -> arrays (n x rows x time), views of them: a point's

@@ -375,10 +375,8 @@ class Simulator:
                                    decompress, compress)
             self.from_cache = hit if not self._runners else self.from_cache and hit
             self.compile_time += _time.perf_counter() - t0
-        blocks = None if not self.fixed_step else \
-            (self.nblocks, self.block_steps, self.time.size)
         runner = self._runners[key] = Runner(fn, rows, states, self._input_spec, self.time,
-                                             blocks, blob)
+                                             blob)
         return runner
 
     @property
@@ -395,8 +393,9 @@ class Simulator:
         return self._ndf
 
     def _run_function(self, idx, states: bool, jit: bool):
-        """The casadi function of one run (a block of samples for the fixed-step scheme):
-        outputs ``idx`` and optionally the states; its pieces compiled to C if ``jit``."""
+        """The casadi function of one run (for the fixed-step scheme its blocks of samples
+        chained by ``mapaccum``): outputs ``idx`` and optionally the states; its pieces
+        compiled to C if ``jit``."""
         import casadi as ca
 
         x0 = ca.MX.sym("x0", self.nx)
@@ -409,15 +408,19 @@ class Simulator:
                              for Xk, tk, P in pieces])
             outs = [ca.densify(X), ca.densify(Y)] if states else [ca.densify(Y)]
             return ca.Function("closed_loop_run", [x0, p, S], outs)
-        K = self.block_steps
-        D = ca.MX.sym("d", 1 + self.compiled.nr, K)
+        D = ca.MX.sym("d", 1 + self.compiled.nr, self.block_steps)
         Xn, Y = self._accum(jit)(x0, p, D)
         X = ca.horzcat(x0, Xn[:, :-1])[:, ::self.every]
         Y = Y[idx, ::self.every]
         outs = [Xn[:, -1], ca.densify(Y)]
         if states:
             outs.insert(1, ca.densify(X))
-        return ca.Function("closed_loop_block", [x0, p, D], outs)
+        # the blocks one after the other, each from the state the one before ended in
+        blocks = ca.Function("closed_loop_block", [x0, p, D], outs).mapaccum(
+            "blocks", self.nblocks, [0], [0])
+        D = ca.MX.sym("d", 1 + self.compiled.nr, self.nblocks * self.block_steps)
+        outs = [part[:, :self.time.size] for part in blocks(x0, p, D)[1:]]
+        return ca.Function("closed_loop_run", [x0, p, D], outs)
 
     def chain(self, x0, p, S, integrators=None):
         """The cvodes segment chain: ``[(X, times, P), ...]``, stretches of the grid in order.
