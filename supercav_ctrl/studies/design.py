@@ -50,7 +50,7 @@ import functools
 import math
 
 from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
-from ..controllers.registry import OUSTALOUP_AXES, call_factory, resolve_controller, takes_vehicle
+from ..controllers.registry import OUSTALOUP_AXES, resolve_controller, takes_vehicle
 from ..loop.assembly import closed_loop
 from ..loop.hardware import ACTUATOR_PARAMS, Hardware
 from ..loop.scenarios import Scenario, make_scenario
@@ -267,12 +267,8 @@ class DesignSpace:
             st = self.spec.with_settings(self.base_settings, settings)
             ctrl = self.spec.factory(design, variant=self.variant, settings=st,
                                      sample_time=self.sample_time)
-        else:
-            ctrl = call_factory(self.factory, design)
-            if self.sample_time is not None:
-                from ..model.discretize import discretize
-
-                ctrl = discretize(ctrl, self.sample_time)
+        else:  # a user's factory, for another design model (as the space's own controller)
+            ctrl = resolve_controller(self.factory, vehicle=design, sample_time=self.sample_time)[0]
         hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
         return closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
                            hardware=hw)
