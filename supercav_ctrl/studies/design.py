@@ -196,9 +196,8 @@ class DesignSpace:
             return float(self.loop.params[name])
         if kind == "setting":
             return float(self.spec.setting(self.base_settings, name))
-        if kind == "limit":
-            lim = self.delta_max
-            return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
+        if kind == "limit":  # delta_max: both surfaces' (the fin's, as the limits' first)
+            return getattr(self.delta_max, "delta_e_max" if name == "delta_max" else name)
         if kind in ("vehicle", "nominal", "actuator"):  # a field (a hardware one may be None)
             owner = {"vehicle": self.vehicle, "nominal": self.nominal,
                      "actuator": self.hardware or Hardware()}[kind]
