@@ -167,8 +167,6 @@ def controller_label(controller) -> str:
     """How a study records its controller: a name, ``FILE.py:FACTORY``, or the system's."""
     if isinstance(controller, str):
         return controller
-    if hasattr(controller, "controller_name"):
-        return controller.controller_name
     return f"{getattr(controller, 'name', getattr(controller, '__name__', '?'))} " \
            f"({type(controller).__name__})"
 
