@@ -82,8 +82,7 @@ def run(args) -> int:
     if not args.quiet:
         s = result.summary
         print(f"{len(result)} samples of {result.controller} on {s['scenario']}: "
-              + ", ".join(f"{v} {k}" for k, v in s["counts"].items())
-              + f"; {s['simulated']} simulated in {s['sample_time']:.1f} s")
+              f"{result.counts_text()}; {s['simulated']} simulated in {s['sample_time']:.1f} s")
         print(markdown_table([f"requirement (judged on {s['scenario']})", "P(pass)",
                               "95 % interval", "n"],
                              [[r["description"], number(r["probability"], 3, "n/a"),

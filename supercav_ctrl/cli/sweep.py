@@ -63,10 +63,9 @@ def run(args) -> int:
     sweep_figures(table, args.out)
     if not args.quiet:
         meta = table.metadata
-        counts = meta.get("counts", {})
         rate = meta.get("rate")
-        print(f"{len(table)} points: " + ", ".join(f"{v} {k}" for k, v in counts.items())
-              + f"; {meta.get('simulated', 0)} simulated in {meta.get('wall_time', 0):.1f} s"
+        print(f"{len(table)} points: {table.counts_text()}; {meta.get('simulated', 0)} simulated "
+              f"in {meta.get('wall_time', 0):.1f} s"
               + (f" ({rate:.1f} per second)" if rate else ""))
         try:
             best = table.best("iae")

@@ -95,6 +95,11 @@ class TableRows:
         """How many rows have each status of :data:`STATUSES`: ``{status: count}``."""
         return {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}
 
+    def counts_text(self) -> str:
+        """The counts in words, as results and the command line print them: ``"7 ok, 1
+        diverged, 0 failed"``."""
+        return ", ".join(f"{v} {k}" for k, v in self.counts().items())
+
     def __len__(self):
         return len(self.rows)
 

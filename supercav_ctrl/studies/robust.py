@@ -153,8 +153,7 @@ class RobustResult(TableRows):
                           + ("n/a" if r["probability"] is None else f"{r['probability']:.3g}")
                           for r in self.requirements)
         return (f"RobustResult({self.controller} on {self.scenario.name}, {len(self.rows)} "
-                f"samples over {', '.join(self.names)}; "
-                + ", ".join(f"{v} {k}" for k, v in self.counts().items()) + f"; P(pass): {probs})")
+                f"samples over {', '.join(self.names)}; {self.counts_text()}; P(pass): {probs})")
 
 
 # ----------------------------------------------------------------------------- summary

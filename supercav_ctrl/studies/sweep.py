@@ -215,7 +215,7 @@ class SweepTable(TableRows):
 
     def __repr__(self):
         return (f"SweepTable({len(self.rows)} points over {', '.join(self.axes)}; "
-                + ", ".join(f"{v} {k}" for k, v in self.counts().items()) + ")")
+                f"{self.counts_text()})")
 
 
 # ----------------------------------------------------------------------------- sweep
