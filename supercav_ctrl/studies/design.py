@@ -50,7 +50,7 @@ import functools
 import math
 
 from ..controllers.common import ALLOCATION_PARAMS, ActuatorLimits
-from ..controllers.registry import OUSTALOUP_AXES, call_factory, resolve_controller, takes_vehicle
+from ..controllers.registry import OUSTALOUP_AXES, resolve_controller, takes_vehicle
 from ..loop.assembly import closed_loop
 from ..loop.hardware import ACTUATOR_PARAMS, Hardware
 from ..loop.scenarios import Scenario, make_scenario
@@ -196,9 +196,8 @@ class DesignSpace:
             return float(self.loop.params[name])
         if kind == "setting":
             return float(self.spec.setting(self.base_settings, name))
-        if kind == "limit":
-            lim = self.delta_max
-            return lim.delta_c_max if name == "delta_c_max" else lim.delta_e_max
+        if kind == "limit":  # delta_max: both surfaces' (the fin's, as the limits' first)
+            return getattr(self.delta_max, "delta_e_max" if name == "delta_max" else name)
         if kind in ("vehicle", "nominal", "actuator"):  # a field (a hardware one may be None)
             owner = {"vehicle": self.vehicle, "nominal": self.nominal,
                      "actuator": self.hardware or Hardware()}[kind]
@@ -267,12 +266,8 @@ class DesignSpace:
             st = self.spec.with_settings(self.base_settings, settings)
             ctrl = self.spec.factory(design, variant=self.variant, settings=st,
                                      sample_time=self.sample_time)
-        else:
-            ctrl = call_factory(self.factory, design)
-            if self.sample_time is not None:
-                from ..model.discretize import discretize
-
-                ctrl = discretize(ctrl, self.sample_time)
+        else:  # a user's factory, for another design model (as the space's own controller)
+            ctrl = resolve_controller(self.factory, vehicle=design, sample_time=self.sample_time)[0]
         hw = (self.hardware or Hardware()).replace(**hardware) if hardware else self.hardware
         return closed_loop(ctrl, self.plant, delta_max=self.delta_max, bounds=self.bounds,
                            hardware=hw)
