@@ -188,17 +188,16 @@ def requirement_met(test: str, threshold: float, value: float) -> bool | None:
 def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -> list[dict]:
     """Each requirement -- its test and threshold, the metric's unit -- with the measured
     value and ``pass``/``fail``/``n/a`` per controller (a run that did not finish fails;
-    ``n/a``: the metric is undefined on the run)."""
-    by = {tuple(r.label.split("/")[:2]): r for r in results
-          if "/".join(r.label.split("/")[2:]) == suffix}
+    ``n/a``: the metric is undefined on the run), from the runs' :func:`table1` rows."""
+    by = {(r["controller"], r["scenario"]): r for r in table1(results, suffix=suffix)}
     rows = []
     for key, text, scenario, metric, op, thr in REQUIREMENTS:
         row = {"requirement": key, "description": text, "scenario": scenario, "metric": metric,
                "test": op, "threshold": float(thr), "unit": METRIC_UNITS[metric]}
         for c in controllers:
             r = by.get((c, scenario))
-            ok = r is not None and r.status == "ok"
-            v = r.metrics[metric] if ok else math.nan
+            ok = r is not None and r["status"] == "ok"
+            v = r[metric] if ok else math.nan
             met = requirement_met(op, thr, v) if ok else False
             row[f"{c}_value"] = v
             row[f"{c}_pass"] = "n/a" if met is None else "pass" if met else "fail"
