@@ -11,7 +11,7 @@ from pathlib import Path
 from ..runs.columns import Table, table
 from ..runs.files import markdown_table, metadata, write_json
 from ..runs.metrics import METRIC_UNITS
-from ..studies.experiments import VERIFIED_METRICS, spec_table, table1
+from ..studies.experiments import AUTHORITY_METRICS, VERIFIED_METRICS, spec_table, table1
 from .plotting import figure_paper, numerics_caption
 from .study_figures import authority_figure
 
@@ -74,8 +74,7 @@ SPEC_HARDWARE = Table("reproduce", "spec_hardware.csv", "the same behind the har
 #: with each python-control re-run metric (:data:`~.experiments.VERIFIED_METRICS`) beside them.
 AUTHORITY = Table(
     "reproduce", "authority.csv", "one controller x deflection limit on the raw 3 m step",
-    ["controller", "delta_max", "status", "iae", "ise", "settling_time", "overshoot", "rise_time",
-     "time_saturated", "max_deflection", "peak_planing_force", "paper_iae", "paper_ise", "error",
+    ["controller", "delta_max", "status", *AUTHORITY_METRICS, "paper_iae", "paper_ise", "error",
      *(f"{m}_python_control" for m in VERIFIED_METRICS)],
     {f"{m}_python_control": (METRIC_UNITS[m], f"{m} re-simulated with python-control (nan "
                                               "where not re-simulated)")

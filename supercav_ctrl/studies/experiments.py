@@ -34,7 +34,7 @@ __all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "req
            "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
            "AUTHORITY_CONTROLLERS", "AUTHORITY_VERIFY", "authority_table", "authority_jobs",
            "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS",
-           "authority_study", "VERIFIED_METRICS", "hardware_jobs"]
+           "authority_study", "VERIFIED_METRICS", "AUTHORITY_METRICS", "hardware_jobs"]
 
 #: The paper's Table 1 (IAE, ISE) by (scenario, controller).
 PAPER_TABLE1 = {
@@ -215,8 +215,9 @@ AUTHORITY_VERIFY = (1.0, 5.0)
 #: Limits of the beta trend against authority [rad].
 BETA_AUTHORITY_LIMITS = (0.35, 1.0, 2.0, 5.0)
 
-_AUTHORITY_METRICS = ("iae", "ise", "settling_time", "overshoot", "rise_time",
-                      "time_saturated", "max_deflection", "peak_planing_force")
+#: The metrics of the authority rows: the paper's comparison and a few that explain it.
+AUTHORITY_METRICS = ("iae", "ise", "settling_time", "overshoot", "rise_time", "time_saturated",
+                     "max_deflection", "peak_planing_force")
 
 
 def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, *,
@@ -227,8 +228,9 @@ def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, 
     controller's allocation (:class:`~supercav_ctrl.studies.design.DesignSpace`);
     the gains are the paper's.  One sweep per controller on the compiled engine.
     Rows: ``controller``, ``delta_max`` [rad], ``status``, the metrics of the
-    paper's comparison and a few that explain them, the paper's Table 1 IAE and
-    ISE of the step, and the error of a point that did not finish.
+    paper's comparison and a few that explain them (:data:`AUTHORITY_METRICS`), the
+    paper's Table 1 IAE and ISE of the step, and the error of a point that did not
+    finish.
     """
     scenario = scenario if scenario is not None else scen.step()
     rows = []
@@ -238,7 +240,7 @@ def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, 
         paper = PAPER_TABLE1.get((scenario.name, c), (math.nan, math.nan))
         for r in table:
             rows.append({"controller": c, "delta_max": r["delta_max"], "status": r["status"],
-                         **{m: r[m] for m in _AUTHORITY_METRICS},
+                         **{m: r[m] for m in AUTHORITY_METRICS},
                          "paper_iae": paper[0], "paper_ise": paper[1], "error": r["error"]})
     return rows
 
