@@ -34,7 +34,7 @@ __all__ = ["RunStore", "PAPER_TABLE1", "REQUIREMENTS", "REQUIREMENT_TESTS", "req
            "Job", "paper_jobs", "run_jobs", "table1", "spec_table", "AUTHORITY_LIMITS",
            "AUTHORITY_CONTROLLERS", "AUTHORITY_VERIFY", "authority_table", "authority_jobs",
            "authority_reach", "authority_crossover", "beta_authority", "BETA_AUTHORITY_LIMITS",
-           "authority_study", "VERIFIED_METRICS", "hardware_jobs"]
+           "authority_study", "VERIFIED_METRICS", "AUTHORITY_METRICS", "hardware_jobs"]
 
 #: The paper's Table 1 (IAE, ISE) by (scenario, controller).
 PAPER_TABLE1 = {
@@ -188,17 +188,16 @@ def requirement_met(test: str, threshold: float, value: float) -> bool | None:
 def spec_table(results, controllers=("afosmc", "stwsmc"), *, suffix: str = "") -> list[dict]:
     """Each requirement -- its test and threshold, the metric's unit -- with the measured
     value and ``pass``/``fail``/``n/a`` per controller (a run that did not finish fails;
-    ``n/a``: the metric is undefined on the run)."""
-    by = {tuple(r.label.split("/")[:2]): r for r in results
-          if "/".join(r.label.split("/")[2:]) == suffix}
+    ``n/a``: the metric is undefined on the run), from the runs' :func:`table1` rows."""
+    by = {(r["controller"], r["scenario"]): r for r in table1(results, suffix=suffix)}
     rows = []
     for key, text, scenario, metric, op, thr in REQUIREMENTS:
         row = {"requirement": key, "description": text, "scenario": scenario, "metric": metric,
                "test": op, "threshold": float(thr), "unit": METRIC_UNITS[metric]}
         for c in controllers:
             r = by.get((c, scenario))
-            ok = r is not None and r.status == "ok"
-            v = r.metrics[metric] if ok else math.nan
+            ok = r is not None and r["status"] == "ok"
+            v = r[metric] if ok else math.nan
             met = requirement_met(op, thr, v) if ok else False
             row[f"{c}_value"] = v
             row[f"{c}_pass"] = "n/a" if met is None else "pass" if met else "fail"
@@ -216,8 +215,9 @@ AUTHORITY_VERIFY = (1.0, 5.0)
 #: Limits of the beta trend against authority [rad].
 BETA_AUTHORITY_LIMITS = (0.35, 1.0, 2.0, 5.0)
 
-_AUTHORITY_METRICS = ("iae", "ise", "settling_time", "overshoot", "rise_time",
-                      "time_saturated", "max_deflection", "peak_planing_force")
+#: The metrics of the authority rows: the paper's comparison and a few that explain it.
+AUTHORITY_METRICS = ("iae", "ise", "settling_time", "overshoot", "rise_time", "time_saturated",
+                     "max_deflection", "peak_planing_force")
 
 
 def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, *,
@@ -228,8 +228,9 @@ def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, 
     controller's allocation (:class:`~supercav_ctrl.studies.design.DesignSpace`);
     the gains are the paper's.  One sweep per controller on the compiled engine.
     Rows: ``controller``, ``delta_max`` [rad], ``status``, the metrics of the
-    paper's comparison and a few that explain them, the paper's Table 1 IAE and
-    ISE of the step, and the error of a point that did not finish.
+    paper's comparison and a few that explain them (:data:`AUTHORITY_METRICS`), the
+    paper's Table 1 IAE and ISE of the step, and the error of a point that did not
+    finish.
     """
     scenario = scenario if scenario is not None else scen.step()
     rows = []
@@ -239,7 +240,7 @@ def authority_table(limits=AUTHORITY_LIMITS, controllers=AUTHORITY_CONTROLLERS, 
         paper = PAPER_TABLE1.get((scenario.name, c), (math.nan, math.nan))
         for r in table:
             rows.append({"controller": c, "delta_max": r["delta_max"], "status": r["status"],
-                         **{m: r[m] for m in _AUTHORITY_METRICS},
+                         **{m: r[m] for m in AUTHORITY_METRICS},
                          "paper_iae": paper[0], "paper_ise": paper[1], "error": r["error"]})
     return rows
 
