@@ -129,17 +129,15 @@ class NominalModel:
         self.c = check_vehicle(self.vehicle).coefficients
         self.variant = check_variant(variant)
         self._c_mass = self.c._replace(g=0.0)  # the part that scales with 1/mass
-        x0 = np.zeros(4)
-        a0 = np.array(self.mass_accel(x0, 0.0, 0.0), dtype=float)
-        self.B = np.column_stack([np.array(self.mass_accel(x0, 1.0, 0.0), dtype=float) - a0,
-                                  np.array(self.mass_accel(x0, 0.0, 1.0), dtype=float) - a0])
+        x0 = np.zeros(4)  # level flight: the mass-scaled accelerations are zero there
+        self.B = np.column_stack([self.mass_accel(x0, 1.0, 0.0), self.mass_accel(x0, 0.0, 1.0)])
         if not abs(np.linalg.det(self.B)) > 0:
             raise InputError("the nominal input matrix B_s is singular: the controllers need "
                              "both surfaces to act on depth and pitch independently")
         self.Binv = np.linalg.inv(self.B)
         d = vehicle_rhs(x0, (0.0, 0.0, 0.0, 0.0, 0.0), self.c, NUMPY, variant=variant,
                         planing=False)
-        self.gravity = np.array([depth_rate(d[1], d[2], self.c), d[3]], dtype=float) - a0
+        self.gravity = np.array([depth_rate(d[1], d[2], self.c), d[3]], dtype=float)
 
     def mass_accel(self, x, delta_e, delta_c, ops=NUMPY):
         """(z'', theta'') that scale with 1/mass, at state x and deflections, nominal model."""
