@@ -89,7 +89,8 @@ class ScenarioSignals(ct.NonlinearIOSystem):
     these blocks' outputs as the loop's exogenous inputs.
     """
 
-    KINDS = ("reference", "environment")
+    #: The kinds of block, and their outputs.
+    KINDS = {"reference": REFERENCE_SIGNALS, "environment": ENVIRONMENT_SIGNALS}
 
     def __init__(self, kind: str, V: float, dt=0):
         check_choice("ScenarioSignals kind", kind, self.KINDS)
@@ -104,8 +105,7 @@ class ScenarioSignals(ct.NonlinearIOSystem):
                 last[1] = np.array(self.signals(float(t), scenario, SCALAR), dtype=float)
             return last[1]
 
-        outputs = REFERENCE_SIGNALS if kind == "reference" else ENVIRONMENT_SIGNALS
-        super().__init__(None, outfcn, name=kind, inputs=0, outputs=list(outputs),
+        super().__init__(None, outfcn, name=kind, inputs=0, outputs=list(self.KINDS[kind]),
                          params={"scenario": step_scenario()}, dt=dt)
 
     def signals(self, t, scenario, ops=NUMPY):
