@@ -72,12 +72,6 @@ class ReferenceSpec(Replaceable):
             raise InputError(f"reference depth = {self.depth!r} m is invalid: |depth| < 1000 m")
 
 
-def _poly(coeffs, tau, order):
-    """d^order/dtau^order of sum c_k tau^k (numpy's ``polyder``), by Horner's rule (numpy's
-    ``polyval``, which takes casadi symbols as well as numbers and arrays)."""
-    return polyval(tau, polyder(coeffs, order))
-
-
 def reference_signals(t, spec: ReferenceSpec, V: float, ops=NUMPY):
     """Values of :data:`REFERENCE_SIGNALS` at time ``t`` (float, array or casadi symbol).
 
@@ -91,11 +85,13 @@ def reference_signals(t, spec: ReferenceSpec, V: float, ops=NUMPY):
     T = spec.time
     tau = ops.fmin(1.0, ops.fmax(0.0, t / T))  # derivatives vanish at both clamps
     c = _POLY[spec.shape]
-    z, zd, zdd = (spec.depth * _poly(c, tau, k) / T**k for k in range(3))
+    # d^k/dtau^k of the polynomial (polyder), by Horner's rule (polyval, which takes casadi
+    # symbols as well as numbers and arrays)
+    z, zd, zdd = (spec.depth * polyval(tau, polyder(c, k)) / T**k for k in range(3))
     if spec.pitch == "level":
         zero = 0.0 * tau
         return z_cmd, z, zd, zdd, zero, zero, zero
     # The third derivative of the min-jerk profile does not vanish at the ends: clip it.
     inside = ops.if_else(t > 0.0, 1.0, 0.0) * ops.if_else(t < T, 1.0, 0.0)
-    zddd = inside * spec.depth * _poly(c, tau, 3) / T**3
+    zddd = inside * spec.depth * polyval(tau, polyder(c, 3)) / T**3
     return z_cmd, z, zd, zdd, -zd / V, -zdd / V, -zddd / V
