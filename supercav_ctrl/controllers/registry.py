@@ -93,10 +93,7 @@ def controller_spec(name: str) -> ControllerSpec:
 def spec_of(controller) -> ControllerSpec | None:
     """The spec of a system built by a built-in factory (by its ``settings``), else None."""
     settings = getattr(controller, "settings", None)
-    for spec in CONTROLLERS.values():
-        if type(settings) is spec.settings:
-            return spec
-    return None
+    return next((spec for spec in CONTROLLERS.values() if type(settings) is spec.settings), None)
 
 
 @renamed(params="vehicle")
