@@ -146,8 +146,7 @@ class DivergenceBounds:
         X = np.asarray(X, dtype=float)
         with np.errstate(invalid="ignore"):
             bad = ~np.all(np.isfinite(X), axis=0) | (self.ratio(X, z_cmd, NUMPY) > 1.0)
-        idx = np.flatnonzero(bad)
-        return int(idx[0]) if idx.size else None
+        return int(np.argmax(bad)) if bad.any() else None
 
     def verdict(self, time, X, z_cmd, *, complete: bool = True):
         """Judge a recorded trajectory: None if it stayed inside, else ``(index, time, reason)``.
