@@ -132,10 +132,23 @@ def discretize(sys, sample_time: float):
         return out
     if isinstance(sys, ct.StateSpace):
         return ct.sample_system(sys, Ts, method="zoh", name=sys.name)
-    if isinstance(sys, LawSystem):
-        return _euler_law(sys, Ts)
-    if isinstance(sys, ct.NonlinearIOSystem):
-        return _euler_nlsys(sys, Ts)
+    if isinstance(sys, LawSystem):  # forward Euler of its law: a law system again
+        inner = sys.law
+
+        def law(t, x, u, p, ops):
+            rates, out = inner(t, x, u, p, ops)
+            return [x[i] + Ts * rates[i] for i in range(len(x))], out
+
+        return _copy_law(sys, law, ("euler", Ts, sys.structure), Ts)
+    if isinstance(sys, ct.NonlinearIOSystem):  # forward Euler of its update function
+        f, g = sys.updfcn, sys.outfcn
+
+        def euler(t, x, u, params):
+            return x + Ts * np.asarray(f(t, x, u, params))
+
+        return ct.nlsys(euler, g, inputs=sys.input_labels,
+                        outputs=sys.output_labels, states=sys.state_labels or None,
+                        params=sys.params, dt=Ts, name=sys.name)
     raise TypeError(f"cannot discretize {type(sys).__name__} {getattr(sys, 'name', '')!r}")
 
 
@@ -152,27 +165,6 @@ def _copy_law(sys: LawSystem, law, structure, Ts, guard=None) -> LawSystem:
         if hasattr(sys, attr):
             setattr(out, attr, getattr(sys, attr))
     return out
-
-
-def _euler_law(sys: LawSystem, Ts: float) -> LawSystem:
-    inner = sys.law
-
-    def law(t, x, u, p, ops):
-        rates, out = inner(t, x, u, p, ops)
-        return [x[i] + Ts * rates[i] for i in range(len(x))], out
-
-    return _copy_law(sys, law, ("euler", Ts, sys.structure), Ts)
-
-
-def _euler_nlsys(sys: ct.NonlinearIOSystem, Ts: float) -> ct.NonlinearIOSystem:
-    f, g = sys.updfcn, sys.outfcn
-
-    def updfcn(t, x, u, params):
-        return x + Ts * np.asarray(f(t, x, u, params))
-
-    return ct.nlsys(updfcn, g, inputs=sys.input_labels,
-                    outputs=sys.output_labels, states=sys.state_labels or None,
-                    params=sys.params, dt=Ts, name=sys.name)
 
 
 def _axpy(a, x, k):
