@@ -119,8 +119,7 @@ class LawSystem(ct.NonlinearIOSystem):
 
     def evaluate(self, t, x, u, params=None, ops=SCALAR):
         """``(update, output)`` of the law at ``(t, x, u)`` with ``params`` over ``ops``."""
-        merged = dict(self.params)
-        merged.update(params or {})
+        merged = {**self.params, **(params or {})}
         return self.law(t, list(x), list(u), self.numeric(merged), ops)
 
 
