@@ -219,27 +219,28 @@ def _encoded(raw: bytes) -> str:
 
 
 def _decoded(text: str) -> bytes:
-    """The inverse of :func:`_encoded`."""
+    """The inverse of :func:`_encoded` (a serialization's bytes, to read them)."""
     return bytes(((ord(hi) - 97) << 4) | (ord(lo) - 97) for lo, hi in zip(text[::2], text[1::2],
                                                                        strict=True))
+
+
+#: :data:`_DIRECTORY` as it appears in the encoded text (:func:`_encoded`): the letters of
+#: ``/tmp/`` and the prefix, 16 hex digits (``0``-``9`` are ``[a-j]d``, ``a``-``f`` are
+#: ``[b-g]g``) and the slash's letters.
+_ENCODED_DIRECTORY = re.compile(_encoded(f"/tmp/{_PREFIX}".encode()) + "(?:[a-j]d|[b-g]g){16}"
+                                + _encoded(b"/"))
 
 
 def _relocated(text: str) -> str:
     """A serialized function whose libraries will be written to (and loaded from) this
     user's private directory, whichever such directory the serialization names: replaced
     by one of the same length, so every length prefix stays right.  Searched in the
-    encoded text (a 34-MB serialization in about 10 ms)."""
+    encoded text with one regular expression (:data:`_ENCODED_DIRECTORY`; a match at an odd
+    offset straddles two bytes, no name: kept as it is)."""
     if _ROOT is None:
         return text
-    head = _encoded(f"{_ROOT}/{_PREFIX}".encode())
-    size = len(head) + 2 * 17  # 16 hex digits and the slash
-    parts, start, i = [], 0, text.find(head)
-    while i >= 0:
-        if i % 2 == 0 and _DIRECTORY.fullmatch(_decoded(text[i:i + size])):
-            parts += [text[start:i], _encoded(compile_directory().encode())]
-            start = i + size
-        i = text.find(head, i + 1)
-    return "".join([*parts, text[start:]]) if parts else text
+    mine = _encoded(compile_directory().encode())
+    return _ENCODED_DIRECTORY.sub(lambda m: m.group(0) if m.start() % 2 else mine, text)
 
 
 def compress(fn) -> bytes:
