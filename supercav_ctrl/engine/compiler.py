@@ -239,8 +239,6 @@ def _trace_call(block, fn, what, *args):
     try:
         with _numpy_legacy():
             return fn(*args)
-    except TraceError:
-        raise
     except Exception as exc:
         raise TraceError(
             f"block {block.name!r}: its {what} function cannot be evaluated on casadi symbols "
@@ -327,8 +325,6 @@ class _Builder:
             q, _sig = _flatten(_law_numbers(sys, eff), path, self.param)
             try:
                 upd, out = sys.law(self.t, x, u, q, self.ops)
-            except TraceError:
-                raise
             except Exception as exc:
                 raise TraceError(f"block {sys.name!r}: its law cannot be evaluated on casadi "
                                  f"symbols ({type(exc).__name__}: {exc})") from None
