@@ -282,11 +282,6 @@ class ExportedController:
         return {"params": params, "state": state}
 
 
-def _depends_on_t(compiled) -> bool:
-    return any(any(f.which_depends("t", [f.name_out(0)], 1, False))
-               for f in (compiled.update, compiled.output) if f.numel_out(0) and f.numel_in(0))
-
-
 def export_c(controller, sample_time: float, out, *, name: str | None = None,
              settings: dict | None = None, params: dict | None = None,
              command: list | None = None) -> ExportedController:
@@ -358,7 +353,8 @@ def export_c(controller, sample_time: float, out, *, name: str | None = None,
         state_constants=tuple(unique_identifiers(f"{up}_X", compiled.state_labels)),
         param_constants=tuple(unique_identifiers(f"{up}_P", compiled.param_names)),
         defaults=np.asarray(compiled.pack(system, params), dtype=float),
-        depends_on_time=_depends_on_t(compiled), overrides=dict(params or {}),
+        depends_on_time=any(any(f.which_depends("t", [f.name_out(0)], 1, False))
+                            for f in functions), overrides=dict(params or {}),
         work={k: max(_work_size(code, f, k) for f in functions)
               for k in ("sz_arg", "sz_res", "sz_iw", "sz_w")})
     errors = fractional_errors(system, Ts)
