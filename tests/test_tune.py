@@ -39,6 +39,17 @@ def test_bad_tune_input_is_exit_code_2(tmp_path, capsys, argv, message):
     assert len(err.splitlines()) == 1 and message in err, err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["--free", "lambda1", "--constraint", "iae<=1"], "only overshoot<=VALUE"),
+    (["--free", "beta"], "cannot differentiate with respect to 'beta'"),
+])
+def test_bad_ipopt_request_fails_before_the_output_directory(tmp_path, capsys, argv, message):
+    out = tmp_path / "t"
+    assert main(["tune", *argv, "--search", "ipopt", "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_tuned_gains_beat_the_start_and_are_reverified(tmp_path):
     result = tune("afosmc", SHORT, free=("beta",), constraints=["overshoot<=3"], maxiter=3,
                   popsize=4, jobs=2, report_scenarios=[SHORT], progress=False)

@@ -302,6 +302,16 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
         if name not in free:
             raise InputError(f"bounds: {name!r} is not a free parameter")
     cons = tuple(parse_constraint(c) if isinstance(c, str) else tuple(c) for c in constraints)
+    if search == "ipopt":
+        for name, op, _v in cons:
+            if name != "overshoot" or op != "<=":
+                raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, "
+                                 f"not {name}{op}; use search 'de'")
+        for n in free:
+            if space.kind(n) != "param":
+                raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} "
+                                 f"(not a python-control parameter of the controller); use "
+                                 f"search 'de'")
     start = {n: space.value(n) for n in free}
     x_start = np.array([np.clip(start[n], *box[n]) for n in free])
     # Validate the box corners once (a bound outside a setting's range is a usage error).
@@ -506,14 +516,6 @@ def _ipopt(ev, maxiter):
 
     space, names, box = ev.problem.space, ev.problem.free, ev.problem.box
     cons, x_start = ev.problem.constraints, ev.problem.x_start
-    for name, op, _v in cons:
-        if name != "overshoot" or op != "<=":
-            raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, not "
-                             f"{name}{op}; use search 'de'")
-    for n in names:
-        if space.kind(n) != "param":
-            raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} (not "
-                             f"a python-control parameter of the controller); use search 'de'")
     if ev.engine_options.get("integrator") not in (None, "cvodes"):
         raise InputError("search 'ipopt' differentiates through cvodes: integrator = "
                          f"{ev.engine_options['integrator']!r} has no gradients; use search 'de'")
