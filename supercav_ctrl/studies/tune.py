@@ -35,6 +35,7 @@ here (:data:`REPORT`, :data:`HISTORY`), beside the result whose rows they hold.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import time as _time
@@ -414,18 +415,16 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     best = ev.values(x_best)
     start_pt, best_pt = space.point({}), space.point(best)
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
-    flights = {}
 
+    @functools.cache
     def fly(rs, label, engine):
         """The run of the start or the optimum on ``rs`` with ``engine`` (each flown once),
         and its wall time [s]."""
-        if (rs, label, engine) not in flights:
-            pt = start_pt if label == "start" else best_pt
-            t0 = _time.perf_counter()
-            r = run(pt.loop, rs, engine=engine, params=pt.params,
-                    **(opts if engine == "casadi" else {}))
-            flights[rs, label, engine] = r, _time.perf_counter() - t0
-        return flights[rs, label, engine]
+        pt = start_pt if label == "start" else best_pt
+        t0 = _time.perf_counter()
+        r = run(pt.loop, rs, engine=engine, params=pt.params,
+                **(opts if engine == "casadi" else {}))
+        return r, _time.perf_counter() - t0
 
     report = []
     for rs in [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
