@@ -101,10 +101,8 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     if not sep or len(parts) != 2:
         raise InputError(f"bounds {text!r} must be NAME=LO:HI")
     lo, hi = (parse_number(p, f"bounds {text!r}") for p in parts)
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise InputError(f"bounds {text!r}: LO and HI must be finite")
-    if not lo < hi:
-        raise InputError(f"bounds {text!r}: need LO < HI")
+    check_number(f"bounds {text!r}: LO", lo)
+    check_number(f"bounds {text!r}: HI", hi, lo, open_low=True)
     return name.strip(), (lo, hi)
 
 
@@ -297,8 +295,7 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
             raise InputError(f"free: {name!r} is not a tunable parameter of "
                              f"{space.controller_name}; valid: " + ", ".join(tunable))
         box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
-        if not box[name][0] < box[name][1]:
-            raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
+        check_number(f"bounds {name}: HI", box[name][1], box[name][0], open_low=True)
     for name in (bounds or {}):
         if name not in free:
             raise InputError(f"bounds: {name!r} is not a free parameter")
