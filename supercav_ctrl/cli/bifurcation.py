@@ -22,7 +22,7 @@ Columns are declared in :mod:`supercav_ctrl.studies.bifurcation` (``docs/outputs
 
 from __future__ import annotations
 
-from ..model.errors import check_choice, parse_number
+from ..model.errors import check_choice, check_number, parse_number
 from ..model.params import VehicleParams
 from ..model.vehicle import VARIANTS
 from ..report.bifurcation import summary_table, write_bifurcation
@@ -44,7 +44,6 @@ from .common import (
     number_settings,
     prepare_out,
 )
-from .main import UsageError
 
 _DEFAULTS = BifurcationSettings()
 
@@ -123,9 +122,8 @@ def _limits(text: str):
     if text in ("default", "none"):
         return None if text == "none" else text
     value = parse_number(text, "--delta-max ('default', 'none' or a limit in rad)")
-    if not value > 0:
-        raise UsageError(f"--delta-max {text!r} is invalid: a limit must be > 0 rad")
-    return value
+    return checked("--delta-max", check_number, "the limit", value, 0, open_low=True,
+                   unit="rad", finite=False)
 
 
 def _params(items: list[str]) -> VehicleParams:
