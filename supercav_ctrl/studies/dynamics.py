@@ -206,9 +206,7 @@ def _solve_ivp(flow, pl, x0, t_eval, method, rtol, atol, stop=None):
     if method in ("LSODA", "BDF", "Radau"):
         kw["jac"] = lambda t, x: flow.jacobian(x, pl)
     if stop is not None:
-        def event(t, x):
-            return stop(t, x)
-
+        event = functools.partial(stop)  # a copy of stop that carries solve_ivp's flag
         event.terminal = True
         kw["events"] = event
     return solve_ivp(lambda t, x: np.array(flow.rhs(x.tolist(), pl, SCALAR), dtype=float),
