@@ -139,9 +139,7 @@ def closed_loop_flow(vehicle: VehicleParams | None = None, *, gain_set: str = "d
     vehicle = vehicle or VehicleParams()  # a vehicle of another type: state_feedback's TypeError
     if settings is not None and not isinstance(settings, StateFeedbackSettings):
         raise TypeError("settings must be a StateFeedbackSettings")
-    if settings is None:
-        check_choice("gain_set", gain_set, BIFURCATION_GAIN_SETS)
-    s = settings or BIFURCATION_GAIN_SETS[gain_set]
+    s = settings or BIFURCATION_GAIN_SETS[check_choice("gain_set", gain_set, BIFURCATION_GAIN_SETS)]
     lim = s.delta_max if isinstance(delta_max, str) and delta_max == "default" else \
         ActuatorLimits.coerce(delta_max)
     ctrl = state_feedback(vehicle, variant=variant, settings=s.replace(delta_max=lim), gain=gain)
