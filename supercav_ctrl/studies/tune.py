@@ -35,6 +35,7 @@ here (:data:`REPORT`, :data:`HISTORY`), beside the result whose rows they hold.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import time as _time
@@ -100,10 +101,8 @@ def parse_bounds(text: str) -> tuple[str, tuple[float, float]]:
     if not sep or len(parts) != 2:
         raise InputError(f"bounds {text!r} must be NAME=LO:HI")
     lo, hi = (parse_number(p, f"bounds {text!r}") for p in parts)
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise InputError(f"bounds {text!r}: LO and HI must be finite")
-    if not lo < hi:
-        raise InputError(f"bounds {text!r}: need LO < HI")
+    check_number(f"bounds {text!r}: LO", lo)
+    check_number(f"bounds {text!r}: HI", hi, lo, open_low=True)
     return name.strip(), (lo, hi)
 
 
@@ -296,12 +295,21 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
             raise InputError(f"free: {name!r} is not a tunable parameter of "
                              f"{space.controller_name}; valid: " + ", ".join(tunable))
         box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
-        if not box[name][0] < box[name][1]:
-            raise InputError(f"bounds {name}: need LO < HI, got {box[name]}")
+        check_number(f"bounds {name}: HI", box[name][1], box[name][0], open_low=True)
     for name in (bounds or {}):
         if name not in free:
             raise InputError(f"bounds: {name!r} is not a free parameter")
     cons = tuple(parse_constraint(c) if isinstance(c, str) else tuple(c) for c in constraints)
+    if search == "ipopt":
+        for name, op, _v in cons:
+            if name != "overshoot" or op != "<=":
+                raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, "
+                                 f"not {name}{op}; use search 'de'")
+        for n in free:
+            if space.kind(n) != "param":
+                raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} "
+                                 f"(not a python-control parameter of the controller); use "
+                                 f"search 'de'")
     start = {n: space.value(n) for n in free}
     x_start = np.array([np.clip(start[n], *box[n]) for n in free])
     # Validate the box corners once (a bound outside a setting's range is a usage error).
@@ -404,18 +412,16 @@ def tune(controller="afosmc", scenario="step", *, objective: str = "iae",
     best = ev.values(x_best)
     start_pt, best_pt = space.point({}), space.point(best)
     opts = {k: v for k, v in engine_options.items() if k != "jit"}  # one run per loop: no C
-    flights = {}
 
+    @functools.cache
     def fly(rs, label, engine):
         """The run of the start or the optimum on ``rs`` with ``engine`` (each flown once),
         and its wall time [s]."""
-        if (rs, label, engine) not in flights:
-            pt = start_pt if label == "start" else best_pt
-            t0 = _time.perf_counter()
-            r = run(pt.loop, rs, engine=engine, params=pt.params,
-                    **(opts if engine == "casadi" else {}))
-            flights[rs, label, engine] = r, _time.perf_counter() - t0
-        return flights[rs, label, engine]
+        pt = start_pt if label == "start" else best_pt
+        t0 = _time.perf_counter()
+        r = run(pt.loop, rs, engine=engine, params=pt.params,
+                **(opts if engine == "casadi" else {}))
+        return r, _time.perf_counter() - t0
 
     report = []
     for rs in [(make_scenario(s, seed=seed, vehicle=space.vehicle) if isinstance(s, str) else s)
@@ -506,14 +512,6 @@ def _ipopt(ev, maxiter):
 
     space, names, box = ev.problem.space, ev.problem.free, ev.problem.box
     cons, x_start = ev.problem.constraints, ev.problem.x_start
-    for name, op, _v in cons:
-        if name != "overshoot" or op != "<=":
-            raise InputError(f"search 'ipopt' takes only overshoot<=VALUE constraints, not "
-                             f"{name}{op}; use search 'de'")
-    for n in names:
-        if space.kind(n) != "param":
-            raise InputError(f"search 'ipopt' cannot differentiate with respect to {n!r} (not "
-                             f"a python-control parameter of the controller); use search 'de'")
     if ev.engine_options.get("integrator") not in (None, "cvodes"):
         raise InputError("search 'ipopt' differentiates through cvodes: integrator = "
                          f"{ev.engine_options['integrator']!r} has no gradients; use search 'de'")
