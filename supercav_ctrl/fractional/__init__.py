@@ -7,21 +7,14 @@ and ``docs/fractional.md``.  The Bode figure against the ideal operator is
 :mod:`supercav_ctrl.report`).
 """
 
-from .accuracy import ideal_comparison, oustaloup_accuracy, sampled_filter_error
-from .grunwald import grunwald_letnikov, grunwald_letnikov_weights
-from .oustaloup import (
-    CONTROLLER_OUSTALOUP,
-    FORMS,
-    METHODS,
-    OustaloupSettings,
-    oustaloup,
-    oustaloup_bank,
-    oustaloup_zpk,
-    zpk_frequency_response,
+# ruff: noqa: F403 (the names are the modules' own ``__all__``, gathered in ``__all__`` below)
+from inspect import ismodule as _ismodule
+
+from .accuracy import *
+from .grunwald import *
+from .oustaloup import *
+
+#: What the three modules export: every name imported above but the modules themselves.
+__all__ = sorted(
+    name for name, obj in globals().items() if not name.startswith("_") and not _ismodule(obj)
 )
-
-__all__ = ["CONTROLLER_OUSTALOUP", "FORMS", "METHODS", "OustaloupSettings", "grunwald_letnikov",
-           "grunwald_letnikov_weights", "ideal_comparison", "oustaloup", "oustaloup_accuracy",
-           "oustaloup_bank", "oustaloup_zpk", "sampled_filter_error",
-           "zpk_frequency_response"]
-
