@@ -58,15 +58,17 @@ def register(sub) -> None:
 def run(args) -> int:
     wb, wh = args.band
     checked(f"--band {wb:g} {wh:g}", OustaloupSettings, wb=wb, wh=wh)
+    for a in args.alpha:
+        if not -1 < a < 1:
+            raise UsageError(f"--alpha {a:g} is invalid: the order alpha must be in (-1, 1)")
     for flag, pair, unit in (("--signal-band", args.signal_band, "rad/s"),
                              ("--window", args.window, "s")):
         if pair is not None and not pair[0] < pair[1]:
             raise UsageError(f"{flag} {pair[0]:g} {pair[1]:g}: {flag[2:].replace('-', '_')} is "
                              f"invalid: need 0 < LO < HI [{unit}]")
     shape = dict(b=args.b, d=args.d, form=args.form)
-    # Every filter first (its order and settings checked by oustaloup before any output),
-    # then its accuracy; nothing is written before everything is measured (bad input: no
-    # partial output).
+    # Every filter first (its settings checked before any output), then its accuracy; nothing
+    # is written before everything is measured (bad input: no partial output).
     filters = {a: [(m, N, oustaloup(a, wb, wh, N, method=m, **shape))
                    for m in args.method for N in args.order] for a in args.alpha}
     out = prepare_out(args.out)

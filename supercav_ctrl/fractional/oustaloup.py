@@ -74,9 +74,14 @@ def _real(name: str, value, low=None, high=None, **bounds) -> float:
 
 
 def _check_alpha(alpha) -> float:
-    """The order as a float in (-1, 1), the orders the filters realize (others are composed
-    with integer powers of s, ``docs/fractional.md``: s^-1.5 = s^-1 s^-0.5)."""
-    return _real("alpha", alpha, -1.0, 1.0, open_low=True, open_high=True)
+    alpha = _real("alpha", alpha)
+    if not -1.0 < alpha < 1.0:
+        raise InputError(
+            f"alpha = {alpha!r} is out of range: the filters realize s^alpha for "
+            f"-1 < alpha < 1; for other orders compose the fractional part with "
+            f"integer powers of s (e.g. s^-1.5 = s^-1 * s^-0.5)"
+        )
+    return alpha
 
 
 #: Bounds of an approximation band [rad/s] and of its width (wh/wb): beyond them the
