@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 
-from numpy.polynomial.polynomial import polyder, polyval
-
 from ..model.errors import InputError, check_choice
 from ..model.fielddoc import Replaceable, document_fields
 from ..model.ops import NUMPY
@@ -72,6 +70,17 @@ class ReferenceSpec(Replaceable):
             raise InputError(f"reference depth = {self.depth!r} m is invalid: |depth| < 1000 m")
 
 
+def _poly(coeffs, tau, order):
+    """d^order/dtau^order of sum c_k tau^k, by Horner's rule."""
+    c = list(coeffs)
+    for _ in range(order):
+        c = [k * c[k] for k in range(1, len(c))]
+    acc = 0.0 * tau
+    for ck in reversed(c):
+        acc = acc * tau + ck
+    return acc
+
+
 def reference_signals(t, spec: ReferenceSpec, V: float, ops=NUMPY):
     """Values of :data:`REFERENCE_SIGNALS` at time ``t`` (float, array or casadi symbol).
 
@@ -85,13 +94,11 @@ def reference_signals(t, spec: ReferenceSpec, V: float, ops=NUMPY):
     T = spec.time
     tau = ops.fmin(1.0, ops.fmax(0.0, t / T))  # derivatives vanish at both clamps
     c = _POLY[spec.shape]
-    # d^k/dtau^k of the polynomial (polyder), by Horner's rule (polyval, which takes casadi
-    # symbols as well as numbers and arrays)
-    z, zd, zdd = (spec.depth * polyval(tau, polyder(c, k)) / T**k for k in range(3))
+    z, zd, zdd = (spec.depth * _poly(c, tau, k) / T**k for k in range(3))
     if spec.pitch == "level":
         zero = 0.0 * tau
         return z_cmd, z, zd, zdd, zero, zero, zero
     # The third derivative of the min-jerk profile does not vanish at the ends: clip it.
     inside = ops.if_else(t > 0.0, 1.0, 0.0) * ops.if_else(t < T, 1.0, 0.0)
-    zddd = inside * spec.depth * polyval(tau, polyder(c, 3)) / T**3
+    zddd = inside * spec.depth * _poly(c, tau, 3) / T**3
     return z_cmd, z, zd, zdd, -zd / V, -zdd / V, -zddd / V
