@@ -44,6 +44,18 @@ def vdp_cycle():
     return traj.t[late], traj.x[:, late]
 
 
+def test_a_flow_pickles_for_worker_processes():
+    """A flow of a module-level right-hand side travels to a spawned process (pickle) and
+    integrates there as here."""
+    import pickle
+
+    fresh = Flow(vdp_rhs, 2, 1)
+    copy = pickle.loads(pickle.dumps(fresh))
+    a = simulate_flow(copy, [2.0, 0.0], 2.0, [1.0])
+    b = simulate_flow(fresh, [2.0, 0.0], 2.0, [1.0])
+    np.testing.assert_array_equal(a.x, b.x)
+
+
 # ----------------------------------------------------------------------------- classifier
 def test_damped_oscillator_is_an_equilibrium():
     damped = Flow(lambda x, p, ops: (x[1], -2 * 0.1 * x[1] - x[0]), 2)

@@ -81,8 +81,9 @@ class Flow:
             f"x{i}" for i in range(self.n_states))
         if len(self.state_names) != self.n_states:
             raise InputError("Flow: state_names must have n_states entries")
-        self.grid_integrator = functools.cache(self.grid_integrator)  # per flow, per grid
-        self._flow_map_function = functools.cache(self._flow_map_function)  # per tolerance
+        self._casadi = None
+        self._flow_maps = {}
+        self._grids = {}
 
     @classmethod
     def from_casadi(cls, fn, *, state_names: Sequence[str] | None = None) -> Flow:
@@ -116,37 +117,39 @@ class Flow:
         return np.array(self.rhs([float(v) for v in x], self._p(p), SCALAR), dtype=float)
 
     # ---------------------------------------------------------------- casadi side
-    @functools.cached_property
     def _symbols(self):
-        """``(x, p, f, jac)``: the casadi symbols, ``rhs`` on them and ``(f, df/dx)`` as a
-        ``Function``, built on first use."""
-        import casadi as ca
+        if self._casadi is None:
+            import casadi as ca
 
-        ops = casadi_ops()
-        x = ca.SX.sym("x", self.n_states)
-        p = ca.SX.sym("p", self.n_params)
-        f = ca.vertcat(*self.rhs([x[i] for i in range(self.n_states)],
-                                 [p[i] for i in range(self.n_params)], ops))
-        if f.shape != (self.n_states, 1):
-            raise InputError(f"Flow: rhs returned {f.shape[0]} values for "
-                             f"{self.n_states} states")
-        return x, p, f, ca.Function("flow_jacobian", [x, p], [f, ca.jacobian(f, x)])
+            ops = casadi_ops()
+            x = ca.SX.sym("x", self.n_states)
+            p = ca.SX.sym("p", self.n_params)
+            f = ca.vertcat(*self.rhs([x[i] for i in range(self.n_states)],
+                                     [p[i] for i in range(self.n_params)], ops))
+            if f.shape != (self.n_states, 1):
+                raise InputError(f"Flow: rhs returned {f.shape[0]} values for "
+                                 f"{self.n_states} states")
+            jac = ca.Function("flow_jacobian", [x, p], [f, ca.jacobian(f, x)])
+            self._casadi = (x, p, f, jac)
+        return self._casadi
 
     def jacobian(self, x, p=None) -> np.ndarray:
         """``df/dx`` at ``(x, p)`` by casadi's automatic differentiation of ``rhs``."""
-        _, _, _, jac = self._symbols
+        _, _, _, jac = self._symbols()
         return np.array(jac(np.asarray(x, float), self._p(p))[1], dtype=float)
 
     def grid_integrator(self, samples: int, dt: float, rtol: float, atol: float):
-        """Compiled cvodes integrator returning the state at ``dt, 2 dt, ..., samples dt``
-        (built once per flow for each grid and tolerances)."""
+        """Compiled cvodes integrator returning the state at ``dt, 2 dt, ..., samples dt``."""
         import casadi as ca
 
-        xs, ps, f, _ = self._symbols
-        grid = [float(dt) * (i + 1) for i in range(int(samples))]
-        return ca.integrator(
-            "simulate", "cvodes", {"x": xs, "p": ps, "ode": f}, 0.0, grid,
-            {"abstol": atol, "reltol": rtol, "max_num_steps": 100000, **_QUIET})
+        key = (int(samples), float(dt), float(rtol), float(atol))
+        if key not in self._grids:
+            xs, ps, f, _ = self._symbols()
+            grid = [float(dt) * (i + 1) for i in range(int(samples))]
+            self._grids[key] = ca.integrator(
+                "simulate", "cvodes", {"x": xs, "p": ps, "ode": f}, 0.0, grid,
+                {"abstol": atol, "reltol": rtol, "max_num_steps": 100000, **_QUIET})
+        return self._grids[key]
 
     def flow_map(self, x0, period: float, p=None, *, tol: float = 1e-10):
         """``(x(T), dx(T)/dx0)``: the flow over ``period`` and its sensitivity (cvodes).
@@ -155,27 +158,25 @@ class Flow:
         integrator serves every period; the sensitivity (the monodromy matrix
         at a periodic orbit) comes from cvodes' forward sensitivities.
         """
-        with quiet_stderr():
-            xf, M = self._flow_map_function(float(tol))(np.asarray(x0, float), self._p(p),
-                                                        float(period))
-        return np.array(xf, dtype=float).ravel(), np.array(M, dtype=float)
-
-    def _flow_map_function(self, tol: float):
-        """The casadi ``Function`` ``(x0, p, T) -> (x(T), dx(T)/dx0)`` of :meth:`flow_map`
-        (built once per flow for each tolerance)."""
         import casadi as ca
 
-        xs, ps, f, _ = self._symbols
-        T = ca.SX.sym("T")
-        integ = ca.integrator("flow", "cvodes",
-                              {"x": xs, "p": ca.vertcat(ps, T), "ode": T * f}, 0.0, 1.0,
-                              {"abstol": tol, "reltol": tol, "max_num_steps": 200000,
-                               **_QUIET})
-        X0 = ca.MX.sym("x0", self.n_states)
-        P = ca.MX.sym("p", self.n_params)
-        TT = ca.MX.sym("T")
-        xf = integ(x0=X0, p=ca.vertcat(P, TT))["xf"]
-        return ca.Function("flow_map", [X0, P, TT], [xf, ca.jacobian(xf, X0)])
+        key = float(tol)
+        if key not in self._flow_maps:
+            xs, ps, f, _ = self._symbols()
+            T = ca.SX.sym("T")
+            integ = ca.integrator("flow", "cvodes",
+                                  {"x": xs, "p": ca.vertcat(ps, T), "ode": T * f}, 0.0, 1.0,
+                                  {"abstol": tol, "reltol": tol, "max_num_steps": 200000,
+                                   **_QUIET})
+            X0 = ca.MX.sym("x0", self.n_states)
+            P = ca.MX.sym("p", self.n_params)
+            TT = ca.MX.sym("T")
+            xf = integ(x0=X0, p=ca.vertcat(P, TT))["xf"]
+            self._flow_maps[key] = ca.Function("flow_map", [X0, P, TT],
+                                               [xf, ca.jacobian(xf, X0)])
+        with quiet_stderr():
+            xf, M = self._flow_maps[key](np.asarray(x0, float), self._p(p), float(period))
+        return np.array(xf, dtype=float).ravel(), np.array(M, dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
