@@ -123,6 +123,22 @@ def test_the_command_line_takes_a_controller_from_a_file(tmp_path, runs):
         compute_metrics(cas)["iae"], rel=1e-9)
 
 
+def test_a_module_exporting_its_factory_lazily_is_read_like_any_module(tmp_path,
+                                                                        monkeypatch):
+    """``module:FACTORY`` reads the factory as an attribute, so a module-level
+    ``__getattr__`` (a package exporting lazily) is honoured."""
+    from supercav_ctrl.controllers.registry import load_factory
+
+    (tmp_path / "lazy_user_controllers.py").write_text(
+        "import supercav_ctrl as sc\n"
+        "def __getattr__(name):\n"
+        "    if name == 'make':\n"
+        "        return sc.stwsmc\n"
+        "    raise AttributeError(name)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert load_factory("lazy_user_controllers:make") is sc.stwsmc
+
+
 @pytest.mark.parametrize("argv, text", [
     (["--grid", "vehicle.nosuch=1"], "unknown parameter 'vehicle.nosuch'"),
     (["--grid", "gain=1", "--controller", "nofile.py:make"], "no file 'nofile.py'"),
