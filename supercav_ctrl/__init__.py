@@ -16,23 +16,13 @@ The layout follows the architecture, imports flowing one way (``docs/architectur
 * :mod:`.cli` -- the ``supercav-ctrl`` command.
 """
 
-# ruff: noqa: F401 (the imports are the package's public names, ``__all__`` below)
+# ruff: noqa: F401, F403 (the imports are the package's public names, ``__all__`` below;
+# controllers and loop give theirs by their own ``__all__``, python-control's idiom)
 from inspect import ismodule as _ismodule
 
 from . import engine
 from ._version import __version__
-from .controllers import (
-    CONTROLLERS,
-    ActuatorLimits,
-    AFOSMCSettings,
-    NominalModel,
-    StateFeedbackSettings,
-    STWSMCSettings,
-    afosmc,
-    make_controller,
-    state_feedback,
-    stwsmc,
-)
+from .controllers import *
 from .engine import compile_system
 from .export import export_c
 from .fractional import (
@@ -45,15 +35,8 @@ from .fractional import (
     zpk_frequency_response,
 )
 from .interactive import explore
-from .loop import (
-    ClosedLoop,
-    Hardware,
-    LoopResponse,
-    ReferenceSpec,
-    Scenario,
-    closed_loop,
-    scenarios,
-)
+from .loop import *
+from .loop import scenarios
 from .model import (
     INPUTS,
     OUTPUTS,

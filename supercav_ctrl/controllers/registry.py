@@ -31,6 +31,7 @@ import control as ct
 from ..model.deprecation import renamed, warn
 from ..model.discretize import discretize
 from ..model.errors import InputError, check_choice
+from ..model.fielddoc import document_fields
 from .afosmc import AFOSMCSettings, afosmc
 from .common import ActuatorLimits
 from .state_feedback import StateFeedbackSettings, state_feedback
@@ -43,13 +44,18 @@ __all__ = ["ControllerSpec", "CONTROLLERS", "controller_spec", "spec_of", "make_
 OUSTALOUP_AXES = ("wb", "wh", "N")
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class ControllerSpec:
     """A built-in controller: its name, factory and settings dataclass."""
 
     name: str
+    """The controller's name (``"afosmc"``, ``"stwsmc"``, ``"state-feedback"``)."""
     factory: Callable
+    """The function that builds it (:func:`~supercav_ctrl.afosmc`, ...): a python-control
+    system from a design vehicle and settings."""
     settings: type
+    """Its settings dataclass (:class:`~supercav_ctrl.AFOSMCSettings`, ...)."""
 
     def numeric(self) -> tuple[str, ...]:
         """Settings that are numbers (sweep axes, tuning variables), with the Oustaloup band

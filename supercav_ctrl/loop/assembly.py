@@ -87,6 +87,15 @@ class ScenarioSignals(ct.NonlinearIOSystem):
     :data:`~supercav_ctrl.loop.scenarios.ENVIRONMENT_SIGNALS`.  The scenario
     is the python-control parameter ``"scenario"``.  The casadi engine takes
     these blocks' outputs as the loop's exogenous inputs.
+
+    Parameters
+    ----------
+    kind : {"reference", "environment"}
+        Which signals (:attr:`KINDS`).
+    V : float
+        Forward speed [m/s] of the flight-path pitch reference.
+    dt : 0, True or float
+        python-control's sample time of the block (0: continuous).
     """
 
     #: The kinds of block, and their outputs.

@@ -13,9 +13,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from ..model.fielddoc import document_fields
+
 __all__ = ["Signal", "SIGNALS"]
 
 
+@document_fields
 @dataclasses.dataclass(frozen=True)
 class Signal:
     """A signal of the loop: what it is, and how a figure shows it."""
