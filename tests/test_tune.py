@@ -8,7 +8,7 @@ import pytest
 from supercav_ctrl import scenarios
 from supercav_ctrl.cli.main import main
 from supercav_ctrl.report.tune import write_result
-from supercav_ctrl.studies.tune import parse_bounds, parse_constraint, tune
+from supercav_ctrl.studies.tune import parse_bounds, parse_constraint, tune, tuning_problem
 
 SHORT = scenarios.step(duration=2.0)
 
@@ -24,6 +24,10 @@ def test_constraint_and_bounds_syntax():
     for bad in ("beta=0.4:0.1", "beta=0.1", "beta=a:b"):
         with pytest.raises(ValueError):
             parse_bounds(bad)
+    for lo, hi, message in ((math.nan, 1.0, "LO = nan"), (-math.inf, 0.4, "LO = -inf"),
+                            (0.4, 0.1, "HI = 0.1")):  # a bounds mapping: the same checks
+        with pytest.raises(ValueError, match=message):
+            tuning_problem("afosmc", SHORT, free=("beta",), bounds={"beta": (lo, hi)})
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -295,6 +295,7 @@ def tuning_problem(controller="afosmc", scenario="step", *, objective: str = "ia
             raise InputError(f"free: {name!r} is not a tunable parameter of "
                              f"{space.controller_name}; valid: " + ", ".join(tunable))
         box[name] = tuple(map(float, (bounds or {}).get(name) or default_bounds(space, name)))
+        check_number(f"bounds {name}: LO", box[name][0])
         check_number(f"bounds {name}: HI", box[name][1], box[name][0], open_low=True)
     for name in (bounds or {}):
         if name not in free:
