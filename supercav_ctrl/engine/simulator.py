@@ -74,7 +74,7 @@ from .runner import (
     local_times,
 )
 
-__all__ = ["Simulator", "FREEZE_MARGIN", "held_loop", "INTEGRATORS", "get_simulator"]
+__all__ = ["Simulator", "FREEZE_MARGIN", "held_loop", "INTEGRATORS", "get_simulator", "time_key"]
 
 #: Integrators of a continuous loop: casadi's cvodes, the engine's own BDF in C, or the
 #: sample-and-hold scheme (the controller discretized at ``hold`` s).
@@ -109,7 +109,7 @@ def _segments(T: np.ndarray, breakpoints) -> list[tuple[float, float, np.ndarray
     return segs
 
 
-def _time_key(scenario: Scenario, continuous: bool) -> tuple:
+def time_key(scenario: Scenario, continuous: bool) -> tuple:
     """What a scenario must share with a simulator's (grid, breakpoints, reference shape)."""
     ref = scenario.reference
     bp = scenario.breakpoints if continuous else ()
@@ -199,7 +199,7 @@ class Simulator:
         self.nx, self.np = self.compiled.nx, self.compiled.np
         self.V = loop.vehicle_params.V
         self.breakpoints = scenario.breakpoints if not self.fixed_step else ()
-        self._key = _time_key(scenario, not self.fixed_step)
+        self._key = time_key(scenario, not self.fixed_step)
         self._ref_shape = (scenario.reference.shape, scenario.reference.pitch)
         c = self.compiled
         x = ca.SX.sym("x", self.nx)
@@ -330,7 +330,7 @@ class Simulator:
     def check_scenario(self, scenario: Scenario, vehicle=None) -> None:
         """Raise ``ValueError`` unless ``scenario`` fits this simulator (and the mass of
         ``vehicle`` -- default the loop's -- stays > 0)."""
-        if _time_key(scenario, not self.fixed_step) != self._key:
+        if time_key(scenario, not self.fixed_step) != self._key:
             raise ValueError("scenario has another grid, breakpoints or reference shape than "
                              "the one this Simulator was compiled for")
         c = (vehicle or self.loop.vehicle_params).coefficients
@@ -542,7 +542,7 @@ def get_simulator(loop, scenario: Scenario, params: dict | None = None, **option
     :class:`Simulator`), compiled once and kept (the last 32) by the loop's structure: a
     rebuilt loop of the same structure reuses it."""
     held = loop.sample_time is None and options.get("integrator") == "hold"
-    run = (held and options.get("hold"), _time_key(scenario, loop.sample_time is None and not held),
+    run = (held and options.get("hold"), time_key(scenario, loop.sample_time is None and not held),
            tuple(sorted((k, v) for k, v in options.items() if k != "hold")))
     # a loop's own simulators, by run (with parameter overrides: a throwaway dict)
     mine = loop.__dict__.setdefault("_simulators", {}) if not params else {}

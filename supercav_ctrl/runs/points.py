@@ -28,7 +28,7 @@ import numpy as np
 
 from ..engine.cache import c_compiler
 from ..engine.failures import quiet_stderr, short_error
-from ..engine.simulator import _time_key, get_simulator
+from ..engine.simulator import get_simulator, time_key
 from ..model.domain import SimulationDiverged, SimulationFailed
 from ..model.errors import at_point
 from .backends import BACKENDS
@@ -59,8 +59,9 @@ def plan(space, assignments, *, rows=METRIC_ROWS, chunk: int = 16,
     sims, groups = {}, {}  # by loop structure and grid; by simulator
     for index, values in assignments:
         pt = space.point(values)
-        # what a simulator shares: the structure, and the scenario's grid (as it checks it)
-        gkey = (id(pt.loop), tuple(sorted(pt.params)), *_time_key(pt.scenario, True))
+        # what a simulator shares: the structure and the scenario's grid (with its breaks,
+        # which a fixed-step simulator does not check: a finer grouping, never a wrong one)
+        gkey = (id(pt.loop), tuple(sorted(pt.params)), *time_key(pt.scenario, True))
         if gkey not in sims:
             options, _chosen = casadi.engine_options(pt.loop, dict(engine_options or {}))
             sims[gkey] = get_simulator(pt.loop, pt.scenario, pt.params, **options)
