@@ -139,6 +139,24 @@ def test_a_module_exporting_its_factory_lazily_is_read_like_any_module(tmp_path,
     assert load_factory("lazy_user_controllers:make") is sc.stwsmc
 
 
+def test_a_controller_file_may_declare_its_settings_as_a_dataclass(tmp_path):
+    """A user's file written like the toolbox's own (postponed annotations, a settings
+    dataclass) loads: the file runs as a module, so the dataclass finds it."""
+    from supercav_ctrl.controllers.registry import load_factory
+
+    file = tmp_path / "dataclass_user_controller.py"
+    file.write_text(
+        "from __future__ import annotations\n"
+        "import dataclasses\n"
+        "import supercav_ctrl as sc\n"
+        "@dataclasses.dataclass(frozen=True)\n"
+        "class Gains:\n"
+        "    k1: float = 150.0\n"
+        "def make(vehicle=None):\n"
+        "    return sc.stwsmc(vehicle, k1=Gains().k1)\n")
+    assert load_factory(f"{file}:make")().params["k1"] == 150.0
+
+
 @pytest.mark.parametrize("argv, text", [
     (["--grid", "vehicle.nosuch=1"], "unknown parameter 'vehicle.nosuch'"),
     (["--grid", "gain=1", "--controller", "nofile.py:make"], "no file 'nofile.py'"),

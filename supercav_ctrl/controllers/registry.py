@@ -20,9 +20,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
-import importlib.util
 import inspect
 import math
+import runpy
 from collections.abc import Callable
 from pathlib import Path
 
@@ -160,20 +160,17 @@ def load_factory(text: str) -> Callable:
         file = Path(path)
         if not file.is_file():
             raise InputError(f"--controller {text!r}: no file {path!r}")
-        spec = importlib.util.spec_from_file_location(f"_supercav_user_{file.stem}", file)
-        module = importlib.util.module_from_spec(spec)
-        try:
-            spec.loader.exec_module(module)
+        try:  # run as a module while it runs (a dataclass of the file finds its module)
+            factory = runpy.run_path(str(file), run_name=f"_supercav_user_{file.stem}").get(attr)
         except Exception as exc:  # the user's file: say what it raised
             raise InputError(f"--controller {text!r}: importing {path} raised "
                              f"{type(exc).__name__}: {exc}") from None
     else:
-        try:
-            module = importlib.import_module(path)
+        try:  # an attribute: a module's __getattr__ (lazy exports) answers too
+            factory = getattr(importlib.import_module(path), attr, None)
         except ImportError as exc:
             raise InputError(f"--controller {text!r}: cannot import module {path!r} "
                              f"({exc})") from None
-    factory = getattr(module, attr, None)
     if not callable(factory):
         raise InputError(f"--controller {text!r}: {path} has no callable {attr!r}")
     return factory

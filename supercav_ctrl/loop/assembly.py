@@ -102,7 +102,7 @@ class ScenarioSignals(ct.NonlinearIOSystem):
     KINDS = {"reference": REFERENCE_SIGNALS, "environment": ENVIRONMENT_SIGNALS}
 
     def __init__(self, kind: str, V: float, dt=0):
-        check_choice("ScenarioSignals kind", kind, self.KINDS)
+        check_choice("ScenarioSignals kind", kind, tuple(self.KINDS))
         self.kind, self.V = kind, float(V)
         last = [None, None]
 

@@ -47,7 +47,7 @@ def check_number(name: str, value, low=None, high=None, *, integer=False, strict
     if isinstance(value, numbers.Integral if strict else numbers.Real) \
             and not isinstance(value, bool) \
             and (math.isfinite(value) if finite else not math.isnan(value)) \
-            and (not integer or value % 1 == 0) \
+            and (not integer or (math.isfinite(value) and value == int(value))) \
             and (low is None or (value > low if open_low else value >= low)) \
             and (high is None or (value < high if open_high else value <= high)):
         return int(value) if integer else value
